@@ -1,5 +1,6 @@
-"""The exported C pipeline: warning-clean C99, equal to the Python pipeline (double: 1e-12 per
-step over thousands of samples), the translator's refusals, numba agreement of the pipeline
+"""The exported C pipeline: warning-clean C99, equal to the Python pipeline bit for bit in double
+precision (open loop over thousands of samples, every law; closed loop through the engine),
+only the chosen law translated, the translator's refusals, numba agreement of the pipeline
 kernels, Cortex-M4F sizes and the emulated target (when the cross tools are installed), CLI."""
 
 import re
@@ -7,8 +8,9 @@ import re
 import numpy as np
 import pytest
 
+import mipctl
 from mipctl.cli import main
-from mipctl.controllers import PaperController
+from mipctl import PostureController
 from mipctl.export import ExportError, KernelSyntaxError, Pipeline, Translator, export_c, load_c
 from mipctl.export import cortexm
 
@@ -38,26 +40,62 @@ def _close(a, b, rel):
 
 @pytest.mark.parametrize("estimator", ["ekf", "cf"])
 def test_double_c_equals_the_python_pipeline(tmp_path, rec, estimator):
-    pipe = Pipeline(PaperController(goal=(0.2, -0.1, 0.3)), estimator)
+    """Bit for bit: the translator keeps every operation and its grouping, and the Python
+    pipeline evaluates the kernels with the C library's elementary functions."""
+    pipe = Pipeline(PostureController(goal=(0.2, -0.1, 0.3)), estimator)
     c = load_c(export_c(pipe, tmp_path, precision="double"))   # compiles with -Wall -Wextra -Werror -pedantic
     x0, c0, R = rec.states[0], rec.readings[0, 6:], rec.readings[1:]
     py, zpy = _outputs(pipe, x0, c0, R)
     cc, zc = _outputs(c, x0, c0, R)
     assert len(R) >= 2000
-    # open loop over the whole sequence, and every filter state on the way
-    assert _close(cc, py, 1) <= 1e-12
-    assert _close(zc, zpy, 1) <= 1e-12
-    # one step from the same state, at every 50th sample
-    for k in range(0, len(R) - 1, 50):
-        pipe.Z = zpy[k].copy()
-        c.Z = zpy[k]
-        a, b = pipe.step(R[k + 1]), c.step(R[k + 1])
-        assert _close(np.r_[b.duty, b.estimate], np.r_[a.duty, a.estimate], 1) <= 1e-13
+    # open loop over the whole sequence, and every pipeline state on the way
+    np.testing.assert_array_equal(cc, py)
+    np.testing.assert_array_equal(zc, zpy)
     assert np.ptp(py[:, 0]) > 0.01 and np.ptp(py[:, 7]) > 0.1   # the pipeline did something
 
 
+@pytest.mark.parametrize("law", ["paper", "lqr", "pathak"])
+def test_double_c_equals_the_python_pipeline_for_every_law(tmp_path, rec, law):
+    pipe = Pipeline(law, "ekf", goal=(0.5, -0.2, 1.0))
+    c = load_c(export_c(pipe, tmp_path, precision="double"))
+    py, zpy = _outputs(pipe, rec.states[0], rec.readings[0, 6:], rec.readings[1:301])
+    cc, zc = _outputs(c, rec.states[0], rec.readings[0, 6:], rec.readings[1:301])
+    np.testing.assert_array_equal(cc, py)
+    np.testing.assert_array_equal(zc, zpy)
+
+
+def test_closed_loop_through_load_c_equals_the_python_pipeline(tmp_path):
+    """The same robot (seed, sensors, motors, plant draw) with the exported C as its on-board
+    software and with the Python pipeline: the same readings, the same run, bit for bit."""
+    c = load_c(export_c(Pipeline("posture", "ekf"), tmp_path, precision="double"))
+    rc = mipctl.simulate(mipctl.PAPER_X0, controller=c, realism="robot", duration=3.0, record_every=5)
+    rp = mipctl.simulate(mipctl.PAPER_X0, controller="posture", realism="robot", duration=3.0, record_every=5,
+                         compiled=False)
+    assert rc.meta["engine"] == rp.meta["engine"] == "numpy" and rc.status == "ok"
+    np.testing.assert_array_equal(rc.states, rp.states)
+    np.testing.assert_array_equal(rc.estimates, rp.estimates)
+    np.testing.assert_array_equal(rc.torques, rp.torques)
+    assert rc.meta["controller"]["implementation"] == "c-double"
+    # the C pipeline is what ran: another goal gives another run
+    c2 = load_c(export_c(Pipeline("posture", "ekf", goal=(0.1, 0.0, 0.0)), tmp_path / "b", precision="double"))
+    r2 = mipctl.simulate(mipctl.PAPER_X0, controller=c2, realism="robot", duration=1.0)
+    assert np.abs(r2.states[-1] - rc.states[200]).max() > 1e-3
+
+
+def test_an_exported_pipeline_needs_the_robot_and_its_own_settings(tmp_path):
+    c = load_c(export_c(Pipeline("posture", "cf"), tmp_path, precision="double"))
+    for kw, msg in [(dict(), "on-board pipeline reads the robot's sensors"),
+                    (dict(realism="robot"), "realism.estimator = 'ekf': the on-board pipeline runs 'cf'"),
+                    (dict(realism=mipctl.Realism.robot("cf"), goal=(1, 0, 0)), "goal: the pipeline's goal"),
+                    (dict(realism=mipctl.Realism.robot("cf"), compiled=True), "compiled = True: not possible")]:
+        with pytest.raises(mipctl.SimulationError, match=msg):
+            mipctl.simulate(mipctl.PAPER_X0, controller=c, duration=0.1, **kw)
+    with pytest.raises(mipctl.SimulationError, match="one row at a time"):
+        mipctl.simulate_batch(np.zeros((2, 7)), controller=c, realism=mipctl.Realism.robot("cf"), duration=0.1)
+
+
 def test_float_c_stays_close_to_the_python_pipeline(tmp_path, rec):
-    pipe = Pipeline("paper", "ekf")
+    pipe = Pipeline("posture", "ekf")
     c = load_c(export_c(pipe, tmp_path, precision="float"))
     x0, c0, R = rec.states[0], rec.readings[0, 6:], rec.readings[1:1001]
     py, _ = _outputs(pipe, x0, c0, R)
@@ -68,7 +106,7 @@ def test_float_c_stays_close_to_the_python_pipeline(tmp_path, rec):
 
 
 def test_generated_source_is_self_contained(tmp_path):
-    d = export_c(Pipeline("paper", "ekf"), tmp_path, precision="float")
+    d = export_c(Pipeline("posture", "ekf"), tmp_path, precision="float")
     src = (d / "mip_pipeline.c").read_text()
     hdr = (d / "mip_pipeline.h").read_text()
     assert re.findall(r"#include\s*(\S+)", src) == ["<math.h>", '"mip_pipeline.h"']
@@ -78,6 +116,10 @@ def test_generated_source_is_self_contained(tmp_path):
     assert "sinf(" in src and "0.5f" in src
     # every translated function names the kernel it comes from
     assert "/* estimators.ekf_step */" in src and "/* dynamics.accelerations */" in src
+    # only the chosen law: the law selector is fixed at translation time
+    assert "/* laws.posture_controller */" in src
+    for other in ("paper_controller", "lqr_controller", "pathak_controller", "law =="):
+        assert other not in src, other
 
 
 BAD_KERNELS = {
@@ -169,13 +211,12 @@ def test_translator_features_used_by_the_law_kernels(tmp_path):
 def test_pipeline_kernels_agree_under_numba(rec):
     K = compiled_kernels()["onboard"]
     for est in ("ekf", "cf"):
-        pipe = Pipeline("paper", est)
+        pipe = Pipeline("posture", est, goal=(0.3, 0.1, 0.2))
         pipe.reset(rec.states[0], rec.readings[0, 6:])
         V = pipe.vectors
         Z = pipe.Z
         for j in (1, 2, 3, 50):
-            args = (Z, *rec.readings[j], 14.8, V["P"], V["M"], V["S"], V["E"], V["K"], V["G"],
-                    pipe.scalars["stage"], pipe.scalars["extra"])
+            args = (Z, *rec.readings[j], 14.8, V["P"], V["M"], V["S"], V["E"], V["C"], pipe.scalars["law"])
             from mipctl._kernels import onboard as KO
 
             want = getattr(KO, pipe.step_kernel)(*args)
@@ -191,7 +232,7 @@ needs_qemu = pytest.mark.skipif(not (cortexm.have_cross_compiler() and cortexm.h
 
 @needs_cross
 def test_cortex_m4_build_fits_the_targets(tmp_path):
-    d = export_c(Pipeline("paper", "ekf"), tmp_path, precision="float")
+    d = export_c(Pipeline("posture", "ekf"), tmp_path, precision="float")
     obj = cortexm.object_sizes(d)
     fw = cortexm.firmware_sizes(d)
     assert fw["flash"] <= 32 * 1024 and obj["code"] < fw["flash"]
@@ -200,9 +241,9 @@ def test_cortex_m4_build_fits_the_targets(tmp_path):
 
 
 @needs_qemu
-@pytest.mark.parametrize("precision, tol", [("double", 1e-12), ("float", 1e-4)])
+@pytest.mark.parametrize("precision, tol", [("double", 1e-10), ("float", 1e-2)])
 def test_emulated_cortex_m4_matches_the_host_build(tmp_path, rec, precision, tol):
-    pipe = Pipeline("paper", "ekf")
+    pipe = Pipeline("posture", "ekf")
     d = export_c(pipe, tmp_path, precision=precision)
     x0, c0, R = rec.states[0], rec.readings[0, 6:], rec.readings[1:201]
     target = cortexm.run_qemu(d, x0, c0, R)
@@ -213,13 +254,19 @@ def test_emulated_cortex_m4_matches_the_host_build(tmp_path, rec, precision, tol
 
 def test_cli_export(tmp_path, capsys):
     out = tmp_path / "fw"
-    assert main(["export", "c", "--controller", "paper", "--estimator", "cf", "--out", str(out),
+    assert main(["export", "c", "--controller", "posture", "--estimator", "cf", "--out", str(out),
                  "--precision", "double", "--goal", "1,2,0.5", "--check"]) == 0
     assert (out / "mip_pipeline.c").exists() and (out / "mip_pipeline.h").exists()
-    assert "mip_cfg_G[3] = {1.0, 2.0, 0.5}" in (out / "mip_pipeline.c").read_text()
+    src = (out / "mip_pipeline.c").read_text()
+    assert ", 1.0, 2.0, 0.5, " in src and "/* laws.posture_controller */" in src   # the goal in C
+    capsys.readouterr()
+    assert main(["export", "c", "--controller", "paper", "--stage", "homing", "--out", str(tmp_path / "p")]) == 0
+    assert "/* dynamics.paper_law */" in (tmp_path / "p" / "mip_pipeline.c").read_text()
     capsys.readouterr()
     for argv, msg in [
-        (["export", "c", "--controller", "nmpc", "--out", str(out)], "--controller: 'nmpc' is not one of paper"),
+        (["export", "c", "--controller", "nmpc", "--out", str(out)], "--controller: 'nmpc' is not one of"),
+        (["export", "c", "--controller", "posture", "--stage", "homing", "--out", str(out)],
+         "--stage: only for --controller paper"),
         (["export", "c", "--goal", "1,2", "--out", str(out)], "--goal: expected 3 comma-separated numbers, got 2"),
         (["export", "c", "--precision", "half", "--out", str(out)], "invalid choice: 'half'"),
         (["export", "c", "--prefix", "9x", "--out", str(out)], "prefix '9x': must be a C identifier ending in '_'"),

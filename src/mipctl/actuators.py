@@ -18,7 +18,7 @@ wheel's inertia (``docs/robot.md`` quantifies the neglected pitch coupling).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -26,7 +26,7 @@ import numpy as np
 from ._kernels import motors as KM
 from .params import Params, ParamsError
 
-__all__ = ["DCMotor", "ActuatorError", "RPM", "TAU_MAX"]
+__all__ = ["DCMotor", "Motors", "ActuatorError", "RPM", "TAU_MAX"]
 
 RPM = 2.0 * math.pi / 60.0
 
@@ -162,3 +162,31 @@ class DCMotor:
             raise ActuatorError(f"motor.inductance = {self.inductance!r}: L/R_a = "
                                 f"{self.inductance / self.resistance:.3g} s is shorter than the step dt = {dt!r} "
                                 "(use a smaller dt or inductance = 0)")
+
+
+@dataclass(frozen=True)
+class Motors:
+    """The realism part of the robot's drive (:class:`mipctl.Realism`, ``motors=``): both wheels
+    driven by ``motor`` through H-bridges, so that the plant input is the duty cycle and the
+    torque comes from the motor model at the true wheel speeds and battery voltage.  The
+    plant's wheel axle inertia includes the reflected rotor inertia
+    (:meth:`DCMotor.reflected_params`), as the inertia a builder identifies does.
+
+    >>> Motors().motor.battery_voltage
+    14.8
+    >>> Motors(motor=3)
+    Traceback (most recent call last):
+    ...
+    mipctl.actuators.ActuatorError: motors.motor = 3: must be a mipctl.actuators.DCMotor
+    """
+
+    motor: DCMotor = field(default_factory=DCMotor)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.motor, dict):
+            object.__setattr__(self, "motor", DCMotor(**self.motor))
+        if not isinstance(self.motor, DCMotor):
+            raise ActuatorError(f"motors.motor = {self.motor!r}: must be a mipctl.actuators.DCMotor")
+
+    def to_dict(self) -> dict[str, Any]:
+        return self.motor.to_dict()

@@ -21,7 +21,7 @@ from .actuators import DCMotor
 from .params import Params, ParamsError
 from .sensors import Sensors
 
-__all__ = ["EKFTuning", "CFTuning", "ExtendedKalmanFilter", "ComplementaryFilter", "EstimatorError",
+__all__ = ["Estimator", "EKFTuning", "CFTuning", "ExtendedKalmanFilter", "ComplementaryFilter", "EstimatorError",
            "get_estimator", "ESTIMATORS", "READING_NAMES", "ESTIMATE_NAMES"]
 
 READING_NAMES = ("gx", "gy", "gz", "ax", "ay", "az", "cnt_r", "cnt_l")
@@ -285,3 +285,52 @@ def get_estimator(name: str, **options) -> _Estimator:
     if name not in ESTIMATORS:
         raise EstimatorError(f"estimator {name!r}: must be one of {sorted(ESTIMATORS)}")
     return ESTIMATORS[name](**options)
+
+
+@dataclass(frozen=True)
+class Estimator:
+    """The realism part of the robot's state estimation (:class:`mipctl.Realism`,
+    ``estimator=``): which filter the on-board pipeline runs ("ekf" or "cf") and its tuning
+    (None: the defaults of :class:`EKFTuning` / :class:`CFTuning`; a dict: overrides).
+
+    >>> Estimator("cf").period
+    0.005
+    >>> Estimator("kalman")
+    Traceback (most recent call last):
+    ...
+    mipctl.estimators.EstimatorError: estimator.kind = 'kalman': must be one of 'cf', 'ekf'
+    """
+
+    kind: str = "ekf"
+    tuning: "EKFTuning | CFTuning | dict | None" = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in ESTIMATORS:
+            raise EstimatorError(f"estimator.kind = {self.kind!r}: must be one of "
+                                 f"{', '.join(repr(k) for k in sorted(ESTIMATORS))}")
+        cls = EKFTuning if self.kind == "ekf" else CFTuning
+        t = self.tuning
+        if t is None:
+            t = cls()
+        elif isinstance(t, dict):
+            try:
+                t = cls(**t)
+            except TypeError as exc:
+                raise EstimatorError(f"estimator.tuning: {exc}") from None
+        if not isinstance(t, cls):
+            raise EstimatorError(f"estimator.tuning = {self.tuning!r}: must be a {cls.__name__} for kind "
+                                 f"{self.kind!r}")
+        object.__setattr__(self, "tuning", t)
+
+    @property
+    def period(self) -> float:
+        return self.tuning.period
+
+    def vector(self, sensors: Sensors) -> np.ndarray:
+        """The tuning vector ``E`` of the filter's kernels."""
+        return self.tuning.as_array(sensors)
+
+    def to_dict(self) -> dict[str, Any]:
+        from dataclasses import asdict
+
+        return {"kind": self.kind, "tuning": asdict(self.tuning)}

@@ -7,17 +7,24 @@ A :class:`Realism` is a signal chain between controller and plant, made of parts
   delay), :class:`SensorNoise` (seeded Gaussian noise on the state the controller sees),
   :class:`Saturation` (torque limit per wheel);
 * plant side — :class:`WheelFriction` (viscous and Coulomb friction in the wheels) and
-  :class:`ParamMismatch` (the plant's parameters drawn within ±rel of the controller's).
+  :class:`ParamMismatch` (the plant's parameters drawn within ±rel of the controller's, one
+  range for all or one per field);
+* the robot as built — :class:`~mipctl.sensors.Sensors` (IMU and wheel encoders),
+  :class:`~mipctl.actuators.Motors` (DC gear motors: the plant input is the duty cycle) and
+  :class:`~mipctl.estimators.Estimator` (the on-board filter), together: the controller then
+  runs inside the on-board pipeline (estimator → law → torque to duty) and sees only the
+  sensor readings (:meth:`Realism.robot`, the string ``"robot"`` wherever a Realism goes).
 
 The same object serves :func:`mipctl.simulate`, :func:`mipctl.simulate_batch`, sweeps, the
 comparison and the Gymnasium environment; the closed loop (:mod:`mipctl.engine`) implements
 every part once, in the kernels (:mod:`mipctl._kernels.realism`), on both its paths.
 ``Realism()`` is the benchmark's profile (200 Hz, noise, 1.5 N m, friction, ±20 %);
-``Realism.ideal()`` has no part.
+``Realism.ideal()`` has no part; ``Realism.robot()`` is the robot as built.
 
 Randomness is per run: run ``i`` of a seed draws its noise from the key
 ``SeedSequence([seed, i, 0])`` and its parameter mismatch from ``SeedSequence([seed, i, 1])``,
-so a run's draws depend on (seed, run id) only — not on batching, chunking or threads.
+and its sensors' (biases, white noise, bias walk) from ``SeedSequence([seed, i, 2])``, so a
+run's draws depend on (seed, run id) only — not on batching, chunking or threads.
 
 Friction model
 --------------
@@ -34,17 +41,20 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field, fields
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from ._kernels import realism as KR
+from .actuators import DCMotor, Motors
+from .estimators import Estimator
 from .models import Model, get_model
 from .params import Params, ParamsError
+from .sensors import IMU, Encoders, Sensors
 
 __all__ = ["Realism", "RealismError", "Sampler", "Delay", "SensorNoise", "Saturation", "WheelFriction",
-           "ParamMismatch", "FrictionPlant", "perturb_params", "run_keys", "wheel_speeds", "DEFAULT_NOISE_STD",
-           "REALISTIC", "PERTURBED"]
+           "ParamMismatch", "Sensors", "Motors", "Estimator", "FrictionPlant", "perturb_params", "run_keys", "wheel_speeds", "DEFAULT_NOISE_STD",
+           "REALISTIC", "PERTURBED", "ROBOT_MISMATCH", "ROBOT_PARTS"]
 
 #: default sensor noise std per state (x, y, θ, α, α̇, v, θ̇): 1 mm, 1 mm, 0.1°, 0.06°,
 #: 0.01 rad/s, 5 mm/s, 0.01 rad/s — a motion-capture/odometry pose, an IMU pitch and rates,
@@ -53,7 +63,7 @@ DEFAULT_NOISE_STD = (1e-3, 1e-3, 1.75e-3, 1e-3, 1e-2, 5e-3, 1e-2)
 #: the fields perturbed by :func:`perturb_params` (gravity is not a robot parameter)
 PERTURBED = ("M_b", "M_w", "R", "c_z", "b", "I_x", "I_y", "I_z", "I_wd", "I_wa")
 #: SeedSequence streams of a run
-_STREAM_NOISE, _STREAM_MISMATCH = 0, 1
+_STREAM_NOISE, _STREAM_MISMATCH, _STREAM_SENSORS = 0, 1, 2
 
 
 class RealismError(ValueError):
@@ -162,19 +172,61 @@ class WheelFriction:
 @dataclass(frozen=True)
 class ParamMismatch:
     """The plant's physical parameters drawn, per run, uniformly within ±``rel`` of the
-    controller's (each field of :data:`PERTURBED` independently; gravity kept)."""
+    controller's: each field of :data:`PERTURBED` independently (gravity kept), or, with
+    ``rel`` a mapping ``{field: rel}`` (per-field relative ranges), the fields named there.
 
-    rel: float = 0.2
+    >>> ParamMismatch({"R": 0.005, "b": 0.005}).ranges()
+    {'R': 0.005, 'b': 0.005}
+    >>> ParamMismatch({"g": 0.1})
+    Traceback (most recent call last):
+    ...
+    mipctl.realism.RealismError: mismatch.rel['g']: must be one of M_b, M_w, R, c_z, b, I_x, I_y, I_z, I_wd, I_wa
+    """
+
+    rel: Any = 0.2
 
     def __post_init__(self) -> None:
+        if isinstance(self.rel, Mapping) or (isinstance(self.rel, tuple) and self.rel
+                                             and all(isinstance(p, tuple) for p in self.rel)):
+            items = list(self.rel.items()) if isinstance(self.rel, Mapping) else list(self.rel)
+            if not items:
+                raise RealismError("mismatch.rel = {}: name at least one field")
+            out = []
+            for name, r in items:
+                if name not in PERTURBED:
+                    raise RealismError(f"mismatch.rel[{name!r}]: must be one of {', '.join(PERTURBED)}")
+                v = _number(f"mismatch.rel[{name!r}]", r)
+                if not 0.0 < v < 1.0:
+                    raise RealismError(f"mismatch.rel[{name!r}] = {r!r}: must be in (0, 1)")
+                out.append((name, v))
+            object.__setattr__(self, "rel", tuple(out))   # hashable, in the given order
+            return
         v = _number("mismatch.rel", self.rel)
         if not 0.0 < v < 1.0:
             raise RealismError(f"mismatch.rel = {self.rel!r}: must be in (0, 1)")
         object.__setattr__(self, "rel", v)
 
+    @property
+    def per_field(self) -> bool:
+        return isinstance(self.rel, tuple)
+
+    def ranges(self) -> dict[str, float]:
+        """field -> relative range of the draws."""
+        return dict(self.rel) if self.per_field else {n: self.rel for n in PERTURBED}
+
+    def describe(self):
+        return self.ranges() if self.per_field else self.rel
+
 
 _PARTS = {"sampling": Sampler, "delay": Delay, "noise": SensorNoise, "saturation": Saturation,
-          "friction": WheelFriction, "mismatch": ParamMismatch}
+          "friction": WheelFriction, "mismatch": ParamMismatch, "sensors": Sensors, "motors": Motors,
+          "estimator": Estimator}
+#: the parts of the robot as built (they go together: :meth:`Realism.robot`)
+ROBOT_PARTS = ("sensors", "motors", "estimator")
+#: the robot preset's mismatch: ±20 % of masses and inertias, ±0.5 % of wheel radius and track
+#: (what a builder weighs or estimates, and what they calibrate)
+ROBOT_MISMATCH = {"M_b": 0.2, "M_w": 0.2, "R": 0.005, "b": 0.005, "I_x": 0.2, "I_y": 0.2, "I_z": 0.2,
+                  "I_wd": 0.2, "I_wa": 0.2}
 
 
 def _coerce(name: str, value):
@@ -182,6 +234,22 @@ def _coerce(name: str, value):
     cls = _PARTS[name]
     if value is None or isinstance(value, cls):
         return value
+    if name == "motors" and isinstance(value, DCMotor):
+        return Motors(value)
+    if name == "motors" and isinstance(value, dict) and "motor" not in value:
+        try:
+            return Motors(DCMotor(**value))
+        except TypeError as exc:
+            raise RealismError(f"motors: {exc}") from None
+    if name == "estimator" and isinstance(value, str):
+        return Estimator(value)
+    if name == "sensors" and isinstance(value, dict):
+        try:
+            return Sensors(imu=IMU(**value.get("imu", {})), encoders=Encoders(**value.get("encoders", {})))
+        except TypeError as exc:
+            raise RealismError(f"sensors: {exc}") from None
+    if name == "mismatch" and isinstance(value, Mapping):
+        return cls(value)
     if isinstance(value, (dict,)):
         try:
             return cls(**value)
@@ -209,8 +277,13 @@ class Realism:
     noise : SensorNoise or std (one or 7 numbers) or None
     saturation : Saturation or limit [N m] or None
     friction : WheelFriction or (viscous, coulomb[, smoothing]) or None
-    mismatch : ParamMismatch or rel or None
-    seed : seed of the noise and mismatch draws (an integer >= 0)
+    mismatch : ParamMismatch or rel (a number, or a mapping of per-field ranges) or None
+    seed : seed of the noise, sensor and mismatch draws (an integer >= 0)
+    sensors, motors, estimator : the robot as built (together, see :meth:`robot`):
+        :class:`~mipctl.sensors.Sensors` (IMU and encoders), :class:`~mipctl.actuators.Motors`
+        (or a :class:`~mipctl.actuators.DCMotor`), :class:`~mipctl.estimators.Estimator` (or
+        "ekf" / "cf"); the controller then runs inside the on-board pipeline and sees only
+        the readings, and the plant input is the duty cycle
 
     Noise and delay need a sampled loop: without ``sampling`` the controller is then sampled
     at every step.
@@ -234,13 +307,71 @@ class Realism:
     friction: WheelFriction | None = field(default_factory=WheelFriction)
     mismatch: ParamMismatch | None = field(default_factory=ParamMismatch)
     seed: int = 0
+    sensors: Sensors | None = None
+    motors: Motors | None = None
+    estimator: Estimator | None = None
 
     def __post_init__(self) -> None:
         for name in _PARTS:
-            object.__setattr__(self, name, _coerce(name, getattr(self, name)))
+            try:
+                object.__setattr__(self, name, _coerce(name, getattr(self, name)))
+            except ParamsError as exc:   # the sensor, motor and estimator errors name their field
+                if isinstance(exc, RealismError):
+                    raise
+                raise RealismError(str(exc)) from None
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise RealismError(f"seed = {self.seed!r}: must be an integer >= 0")
         object.__setattr__(self, "seed", int(self.seed))
+        given = [p for p in ROBOT_PARTS if getattr(self, p) is not None]
+        if given and len(given) < len(ROBOT_PARTS):
+            missing = [p for p in ROBOT_PARTS if p not in given]
+            raise RealismError(f"{missing[0]}: the robot chain needs sensors, motors and estimator together "
+                               f"(given: {', '.join(given)}); start from Realism.robot()")
+        if given:
+            if self.noise is not None:
+                raise RealismError("noise: not with the robot's sensors (they model the noise); set noise=None")
+            if self.saturation is not None:
+                raise RealismError("saturation: not with the robot's motors (the current limit and the battery "
+                                   "bound the torque); set saturation=None")
+            if self.sampling is None:
+                raise RealismError("sampling: the robot's on-board pipeline runs sampled; give its period")
+            if abs(self.estimator.period - self.sampling.period) > 1e-12 * self.sampling.period:
+                raise RealismError(f"estimator.period = {self.estimator.period!r}: must equal sampling.period = "
+                                   f"{self.sampling.period!r} (the filter runs once per pipeline sample)")
+
+    @classmethod
+    def robot(cls, estimator: "str | Estimator" = "ekf", **changes: Any) -> "Realism":
+        """The robot as built: IMU and encoders (:class:`~mipctl.sensors.Sensors` defaults), the
+        on-board pipeline at 200 Hz (``estimator`` → controller → torque to duty), DC motors
+        (:class:`~mipctl.actuators.DCMotor` defaults), wheel friction, and the mismatch
+        :data:`ROBOT_MISMATCH`; ``changes`` replace parts (e.g. ``seed=3``).
+
+        >>> r = Realism.robot()
+        >>> r.estimator.kind, r.sampling.period, r.mismatch.ranges()["R"], r.noise is None
+        ('ekf', 0.005, 0.005, True)
+        >>> Realism.robot("cf").estimator.kind
+        'cf'
+        """
+        base = cls(sampling=Sampler(0.005), delay=None, noise=None, saturation=None, friction=WheelFriction(),
+                   mismatch=ParamMismatch(ROBOT_MISMATCH), sensors=Sensors(), motors=Motors(),
+                   estimator=_coerce("estimator", estimator))
+        return base.replace(**changes) if changes else base
+
+    @classmethod
+    def preset(cls, name: str) -> "Realism":
+        """A realism by name: "default" (``Realism()``), "robot" (:meth:`robot`) or "ideal"."""
+        if name == "default":
+            return cls()
+        if name == "robot":
+            return cls.robot()
+        if name == "ideal":
+            return cls.ideal()
+        raise RealismError(f"realism {name!r}: must be one of 'default', 'robot', 'ideal'")
+
+    @property
+    def is_robot(self) -> bool:
+        """True if the robot chain (sensors, motors, estimator) is on."""
+        return self.sensors is not None
 
     @classmethod
     def ideal(cls) -> "Realism":
@@ -264,12 +395,18 @@ class Realism:
                 "noise_std": list(self.noise.std) if self.noise else None,
                 "torque_limit": self.saturation.limit if self.saturation else None,
                 "friction": list(self.friction.as_tuple()) if self.friction else None,
-                "mismatch": self.mismatch.rel if self.mismatch else None, "seed": self.seed}
+                "mismatch": self.mismatch.describe() if self.mismatch else None, "seed": self.seed,
+                **({"sensors": self.sensors.to_dict(), "motors": self.motors.to_dict(),
+                    "estimator": self.estimator.to_dict()} if self.is_robot else {})}
 
     # ------------------------------------------------------------------ per-run draws
     def noise_keys(self, run_ids) -> np.ndarray:
         """uint64 key of each run's noise stream."""
         return run_keys(self.seed, run_ids, _STREAM_NOISE)
+
+    def sensor_keys(self, run_ids) -> np.ndarray:
+        """uint64 key of each run's sensor stream (biases, white noise, bias walk)."""
+        return run_keys(self.seed, run_ids, _STREAM_SENSORS)
 
     def plant_params(self, params: Params, run_ids, episode: int | None = None) -> list[Params]:
         """The plant parameters of each run: ``params`` itself, or drawn within ±rel (from
@@ -279,7 +416,8 @@ class Realism:
         if self.mismatch is None:
             return [params] * ids.size
         tail = [] if episode is None else [int(episode)]
-        return [perturb_params(params, self.mismatch.rel, np.random.default_rng(
+        rel = self.mismatch.ranges() if self.mismatch.per_field else self.mismatch.rel
+        return [perturb_params(params, rel, np.random.default_rng(
             np.random.SeedSequence([self.seed, int(i), _STREAM_MISMATCH, *tail]))) for i in ids]
 
 
@@ -361,11 +499,12 @@ class FrictionPlant:
         return {"viscous": self.viscous, "coulomb": self.coulomb, "smoothing": self.smoothing}
 
 
-def perturb_params(params: Params, rel: float, rng: "np.random.Generator | int | None" = None,
+def perturb_params(params: Params, rel: "float | Mapping[str, float]", rng: "np.random.Generator | int | None" = None,
                    names: Sequence[str] = PERTURBED, max_tries: int = 100) -> Params:
     """A parameter set with each physical field scaled by an independent factor drawn
-    uniformly from [1 − rel, 1 + rel] (``g`` is kept).  Draws that break the paper's standing
-    assumptions are redrawn.
+    uniformly from [1 − rel, 1 + rel] (``g`` is kept); ``rel`` a mapping ``{field: rel}``
+    gives each named field its own range (``names`` is then its keys).  Draws that break the
+    paper's standing assumptions are redrawn.
 
     Examples
     --------
@@ -375,15 +514,24 @@ def perturb_params(params: Params, rel: float, rng: "np.random.Generator | int |
     (True, True)
     >>> perturb_params(p, 0.2, 1) == perturb_params(p, 0.2, 1)
     True
+    >>> q = perturb_params(p, {"R": 0.005, "M_b": 0.2}, 0)
+    >>> abs(q.R / p.R - 1) <= 0.005, q.b == p.b
+    (True, True)
     """
-    if not (math.isfinite(rel) and 0 <= rel < 1):
+    if isinstance(rel, Mapping):
+        names = tuple(rel)
+        r = np.array([float(rel[n]) for n in names])
+    else:
+        r = float(rel)
+    if not (np.all(np.isfinite(r)) and np.all(r >= 0) and np.all(r < 1)):
         raise RealismError(f"mismatch rel = {rel!r}: must be in [0, 1)")
     rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     unknown = [n for n in names if n not in {f.name for f in fields(Params)}]
     if unknown:
         raise RealismError(f"perturb_params: unknown parameter {unknown[0]!r}")
     for _ in range(max_tries):
-        factors = rng.uniform(1 - rel, 1 + rel, size=len(names))
+        # (a scalar range draws exactly as it always did)
+        factors = rng.uniform(1 - r, 1 + r, size=len(names)) if np.ndim(r) == 0 else rng.uniform(1 - r, 1 + r)
         try:
             return params.replace(**{n: getattr(params, n) * f for n, f in zip(names, factors)})
         except ParamsError:

@@ -12,7 +12,9 @@ Submodules:
   error model (noise, bias walk, quantisation, clipping), wheel-angle rates and encoders;
 * :mod:`.motors` — DC gear motors from an H-bridge: duty → torque and its inverse;
 * :mod:`.estimators` — complementary filter and extended Kalman filter with odometry;
-* :mod:`.onboard` — the on-board pipeline, one sample: estimator → law → duty.
+* :mod:`.onboard` — the on-board pipeline, one sample: estimator → law → duty;
+* :mod:`.robot` — the robot in the closed loop: the plant driven by duty cycles through its
+  motors (with the wheel angles and currents as auxiliary states), its sensors' samples.
 
 The kernel subset
 -----------------
@@ -68,7 +70,7 @@ from .dynamics import (HALF_PI, accelerations, energy, from_z, paper_inputs, pap
                        theta_ref, to_goal_frame, to_z)
 from .estimators import NZ_CF, NZ_EKF, cf_init, cf_step, ekf_init, ekf_step
 from .motors import duty_for_torques, motor_current_rates, motor_torques, torques_from_currents, wheel_speeds
-from .onboard import law_paper, torque_command
+from .onboard import init_cf, init_ekf, law_init, law_step, step_cf, step_ekf, torque_command
 from .sensors import (body_rates, encoder_angles, encoder_counts, imu_bias_init, imu_bias_step, imu_sample,
                       sensor_readings, specific_force, wheel_angle_rates)
 
@@ -78,4 +80,4 @@ __all__ = ["HALF_PI", "accelerations", "energy", "from_z", "paper_inputs", "pape
            "imu_sample", "imu_bias_init", "imu_bias_step", "sensor_readings",
            "wheel_speeds", "motor_torques", "motor_current_rates", "torques_from_currents", "duty_for_torques",
            "ekf_init", "ekf_step", "cf_init", "cf_step", "NZ_EKF", "NZ_CF",
-           "law_paper", "torque_command"]
+           "law_init", "law_step", "init_ekf", "step_ekf", "init_cf", "step_cf", "torque_command"]

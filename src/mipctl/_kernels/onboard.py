@@ -1,31 +1,72 @@
 """The on-board pipeline, one sample: readings → estimator → controller law → duty cycles.
 
-Every ``step_<estimator>_<law>`` function has the signature::
+One step kernel per estimator, generic in the control law (``law``, a configuration scalar,
+selects one of the kernels of :mod:`.laws` in :func:`law_step`)::
 
-    step(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E, <law parameters>)
+    step_<est>(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E, C, law)
         -> (Z_new, duty_r, duty_l, tau_r, tau_l, x, y, th, al, ald, v, thd)
+    init_<est>(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E, C, law) -> Z
 
-``Z``: the filter state (:data:`~mipctl._kernels.estimators.NZ_EKF` or ``NZ_CF`` entries);
-readings: gyro [rad/s], accelerometer [m/s²], encoder counts (as floats), battery voltage
-[V]; ``P``: the parameters the robot believes (:meth:`mipctl.Params.as_array`), ``M`` the
-motor vector, ``S`` the sensor vector, ``E`` the estimator's tuning.  Out: the next filter
-state, the duty cycles to apply until the next sample, the torques the law asked for, and the
-estimate the law saw.  The matching ``init_<estimator>`` gives the first ``Z``.
+``Z``: the pipeline state — the filter state (:data:`~.estimators.NZ_EKF` or ``NZ_CF``
+entries), then the law's internal state (:data:`~.laws.NZ` entries, from :data:`L_EKF` /
+:data:`L_CF`), then the number of samples taken (:data:`K_EKF` / :data:`K_CF`): the law runs
+at t = k T (T the period, ``E[0]``).  Readings: gyro [rad/s], accelerometer [m/s²],
+encoder counts (as floats), battery voltage [V]; ``P``: the parameters the robot believes
+(:meth:`mipctl.Params.as_array`), ``M`` the motor vector, ``S`` the sensor vector, ``E`` the
+estimator's tuning, ``C`` the law's parameter vector (that of the simulator:
+:meth:`mipctl.controllers.Controller.law_params`, goal included).  Out: the next state, the
+duty cycles to apply until the next sample, the torques the law asked for and the estimate
+it saw.  ``init`` is called once, one period before the first step, with a guess of the
+state and the encoder counts then.
 
 Torque to duty (:func:`torque_command`): the inverse of the motor model with back-EMF
 compensation from the estimated relative wheel speeds and the measured battery voltage.
 """
 
-from .dynamics import paper_law, pfl_torques, to_goal_frame
-from .estimators import Z_DL, Z_DR, cf_init, cf_step, ekf_init, ekf_step
+from .estimators import E_T, F_T, NZ_CF, NZ_EKF, Z_DL, Z_DR, cf_init, cf_step, ekf_init, ekf_step
+from .laws import (NZ, lqr_controller, lqr_init, paper_controller, paper_init, pathak_controller, pathak_init,
+                   posture_controller, posture_init)
 from .motors import duty_for_torques, wheel_speeds
 
-def law_paper(x, y, th, al, ald, v, thd, P, K, G, stage, extra):
-    """The paper's law (17)/(24)/(28) in the frame of the goal ``G = (x_d, y_d, θ_d)``, through
-    the torque law (inverse of (5), ``extra = 0``; or of the complete model, ``extra = 1``)."""
-    xr, yr, thr = to_goal_frame(x, y, th, G[0], G[1], G[2])
-    u1, u2 = paper_law(xr, yr, thr, al, ald, v, thd, K, stage)
-    return pfl_torques(al, ald, v, thd, u1, u2, P, extra)
+#: values of the ``law`` selector
+LAW_PAPER, LAW_POSTURE, LAW_LQR, LAW_PATHAK = 0, 1, 2, 3
+#: pipeline state layout: law state from L_*, sample count at K_*, size NP_*
+L_EKF = NZ_EKF
+K_EKF = NZ_EKF + NZ
+NP_EKF = NZ_EKF + NZ + 1
+L_CF = NZ_CF
+K_CF = NZ_CF + NZ
+NP_CF = NZ_CF + NZ + 1
+
+
+def law_init(law, t, x, y, th, al, ald, v, thd, C):
+    """The internal state of the law ``law`` before its first call (:mod:`.laws`)."""
+    if law == LAW_PAPER:
+        Z = paper_init(t, x, y, th, al, ald, v, thd, C)
+    else:
+        if law == LAW_POSTURE:
+            Z = posture_init(t, x, y, th, al, ald, v, thd, C)
+        else:
+            if law == LAW_LQR:
+                Z = lqr_init(t, x, y, th, al, ald, v, thd, C)
+            else:
+                Z = pathak_init(t, x, y, th, al, ald, v, thd, C)
+    return Z
+
+
+def law_step(law, t, x, y, th, al, ald, v, thd, C, Z):
+    """The law ``law`` on the estimate: (τ_r, τ_l, z0..z11) (:mod:`.laws`)."""
+    if law == LAW_PAPER:
+        out = paper_controller(t, x, y, th, al, ald, v, thd, C, Z)
+    else:
+        if law == LAW_POSTURE:
+            out = posture_controller(t, x, y, th, al, ald, v, thd, C, Z)
+        else:
+            if law == LAW_LQR:
+                out = lqr_controller(t, x, y, th, al, ald, v, thd, C, Z)
+            else:
+                out = pathak_controller(t, x, y, th, al, ald, v, thd, C, Z)
+    return out
 
 
 def torque_command(tau_r, tau_l, ald, v, thd, vbat, P, M):
@@ -34,29 +75,63 @@ def torque_command(tau_r, tau_l, ald, v, thd, vbat, P, M):
     return duty_for_torques(tau_r, tau_l, w_r, w_l, vbat, M)
 
 
-def init_ekf(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E):
-    """First filter state of the EKF pipelines."""
-    return ekf_init(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E)
+def init_ekf(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E, C, law):
+    """First pipeline state of the EKF pipeline (see the module docstring)."""
+    Zf = ekf_init(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E)
+    LZ = law_init(law, 0.0 * x, x, y, th, al, ald, v, thd, C)
+    Z = [0.0] * NP_EKF
+    for i in range(NZ_EKF):
+        Z[i] = Zf[i]
+    for i in range(NZ):
+        Z[L_EKF + i] = LZ[i]
+    return Z
 
 
-def init_cf(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E):
-    """First filter state of the complementary-filter pipelines."""
-    return cf_init(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E)
-
-
-def step_ekf_paper(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E, K, G, stage, extra):
-    """EKF + the paper's law (see the module docstring for the signature)."""
-    Zn, x, y, th, al, ald, v, thd = ekf_step(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E)
-    tau_r, tau_l = law_paper(x, y, th, al, ald, v, thd, P, K, G, stage, extra)
-    duty_r, duty_l = torque_command(tau_r, tau_l, ald, v, thd, vbat, P, M)
-    Zn[Z_DR] = duty_r
+def step_ekf(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E, C, law):
+    """EKF + the law ``law`` + torque to duty, one sample (see the module docstring)."""
+    Zf, x, y, th, al, ald, v, thd = ekf_step(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E)
+    k = Z[K_EKF] + 1.0
+    LZ = [0.0] * NZ
+    for i in range(NZ):
+        LZ[i] = Z[L_EKF + i]
+    out = law_step(law, k * E[E_T], x, y, th, al, ald, v, thd, C, LZ)
+    duty_r, duty_l = torque_command(out[0], out[1], ald, v, thd, vbat, P, M)
+    Zn = [0.0] * NP_EKF
+    for i in range(NZ_EKF):
+        Zn[i] = Zf[i]
+    Zn[Z_DR] = duty_r    # the EKF's model is driven by the duty applied until its next sample
     Zn[Z_DL] = duty_l
-    return Zn, duty_r, duty_l, tau_r, tau_l, x, y, th, al, ald, v, thd
+    for i in range(NZ):
+        Zn[L_EKF + i] = out[2 + i]
+    Zn[K_EKF] = k
+    return Zn, duty_r, duty_l, out[0], out[1], x, y, th, al, ald, v, thd
 
 
-def step_cf_paper(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E, K, G, stage, extra):
-    """Complementary filter + the paper's law (see the module docstring for the signature)."""
-    Zn, x, y, th, al, ald, v, thd = cf_step(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E)
-    tau_r, tau_l = law_paper(x, y, th, al, ald, v, thd, P, K, G, stage, extra)
-    duty_r, duty_l = torque_command(tau_r, tau_l, ald, v, thd, vbat, P, M)
-    return Zn, duty_r, duty_l, tau_r, tau_l, x, y, th, al, ald, v, thd
+def init_cf(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E, C, law):
+    """First pipeline state of the complementary-filter pipeline (see the module docstring)."""
+    Zf = cf_init(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E)
+    LZ = law_init(law, 0.0 * x, x, y, th, al, ald, v, thd, C)
+    Z = [0.0] * NP_CF
+    for i in range(NZ_CF):
+        Z[i] = Zf[i]
+    for i in range(NZ):
+        Z[L_CF + i] = LZ[i]
+    return Z
+
+
+def step_cf(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E, C, law):
+    """Complementary filter + the law ``law`` + torque to duty, one sample."""
+    Zf, x, y, th, al, ald, v, thd = cf_step(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E)
+    k = Z[K_CF] + 1.0
+    LZ = [0.0] * NZ
+    for i in range(NZ):
+        LZ[i] = Z[L_CF + i]
+    out = law_step(law, k * E[F_T], x, y, th, al, ald, v, thd, C, LZ)
+    duty_r, duty_l = torque_command(out[0], out[1], ald, v, thd, vbat, P, M)
+    Zn = [0.0] * NP_CF
+    for i in range(NZ_CF):
+        Zn[i] = Zf[i]
+    for i in range(NZ):
+        Zn[L_CF + i] = out[2 + i]
+    Zn[K_CF] = k
+    return Zn, duty_r, duty_l, out[0], out[1], x, y, th, al, ald, v, thd

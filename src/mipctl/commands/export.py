@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from .common import floats, gains_from_args, add_gain_options, load_params
+from . import UsageError
+from .common import add_gain_options, check_controller_options, floats, gains_from_args, load_params
 
 
 def add_parser(sub):
@@ -12,15 +13,18 @@ def add_parser(sub):
                                    "and header, translated from the kernels the simulator runs, with the "
                                    "parameters and gains baked in.")
     p.add_argument("target", choices=["c"], help="output language (c)")
-    p.add_argument("--controller", default="paper", help="controller law (default paper)")
+    p.add_argument("--controller", default="posture",
+                   help="controller law: posture (default), paper, lqr or pathak")
     p.add_argument("--estimator", default="ekf", choices=["ekf", "cf"],
                    help="extended Kalman filter (default) or complementary filter")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--precision", default="float", choices=["float", "double"], help="C floating type (default float)")
     p.add_argument("--goal", default="0,0,0", help="goal pose x,y,theta (default 0,0,0)")
-    p.add_argument("--stage", default="integrated", choices=["homing", "toward", "integrated"],
-                   help="stage of the paper's law (default integrated)")
-    p.add_argument("--params", default=None, help="TOML file of the parameters the robot believes (default: Table 2)")
+    p.add_argument("--stage", default=None, choices=["homing", "toward", "integrated"],
+                   help="stage of the paper's law, --controller paper only (default integrated)")
+    p.add_argument("--params", default=None,
+                   help="TOML file of the parameters the robot believes (default: Table 2 with the motors' rotor "
+                        "inertia on the wheel axle, as the robot preset of the simulator believes)")
     p.add_argument("--prefix", default="mip_", help="prefix of every C name (default mip_)")
     p.add_argument("--check", action="store_true", help="compile the result with gcc and the warning flags (default: off)")
     add_gain_options(p)
@@ -28,15 +32,24 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..controllers import PaperController
+    from ..actuators import DCMotor
+    from ..controllers import get_controller
     from ..export import LAWS, ExportError, Pipeline, compile_shared, export_c
 
     if args.controller not in LAWS:
-        raise ExportError(f"--controller: {args.controller!r} is not one of {','.join(sorted(LAWS))}")
-    params = load_params(args.params)
-    ctrl = PaperController(params=params, gains=gains_from_args(args), stage=args.stage,
-                           goal=floats(args.goal, 3, "--goal"))
-    pipe = Pipeline(ctrl, args.estimator, params=params)
+        raise ExportError(f"--controller: {args.controller!r} is not one of {', '.join(LAWS)}")
+    if args.stage is not None and args.controller != "paper":
+        raise UsageError(f"--stage: only for --controller paper (not {args.controller})")
+    params = load_params(args.params) if args.params else DCMotor().reflected_params(load_params(None))
+    goal = tuple(floats(args.goal, 3, "--goal"))
+    check_controller_options(args, params, goal)
+    opts = {"params": params, "goal": goal}
+    gains = gains_from_args(args)
+    if gains:
+        opts["gains"] = gains
+    if args.controller == "paper" and args.stage is not None:
+        opts["stage"] = args.stage
+    pipe = Pipeline(get_controller(args.controller, **opts), args.estimator, params=params)
     out = export_c(pipe, args.out, precision=args.precision, prefix=args.prefix)
     files = sorted(p.name for p in out.iterdir() if p.suffix in (".c", ".h", ".json"))
     print(f"wrote {', '.join(files)} to {out}")

@@ -15,13 +15,24 @@ takes the same vector path, a trajectory's numbers do not depend on the block it
 A single run takes :func:`run_row` instead: the same step, fused, in registers.
 
 Configuration vectors (built by :mod:`mipctl.engine.spec`): ``CFG`` floats and ``ICFG``
-integers, indices below.
+integers, indices below; ``RV`` the robot chain's (:mod:`mipctl.engine.robot`).
+
+The robot as built (sensors, on-board pipeline, motors; the step of
+:func:`mipctl.engine.numpy_loop.run_rows`) is compiled in builds of its own, with ``ROBOT``
+true and the pipeline kernels of one estimator bound (``PIPE_INIT``, ``PIPE_STEP``, its state
+size ``NPZ``); in every other build ``ROBOT`` is false and numba prunes those branches before
+typing them, so the nominal loops are unchanged.  Per row the chain adds the auxiliary plant
+states (φ_r, φ_l, i_r, i_l), the sensor state ``SS`` (14 numbers), the pipeline state (``NPZ``
+numbers: a row of a (64, NPZ) array in a block, contiguous, so that both loops hand the
+pipeline the same array type) and the latest estimate.
 """
 
 from __future__ import annotations
 
 import numpy as np  # rebound per build
 from numba import prange
+
+from .._kernels.robot import NSS
 
 BLOCK = 64
 NZ = 12
@@ -34,8 +45,8 @@ ROWS_MAX = 8
 F_DT, F_LIMIT, F_EXTRA, F_FV, F_FC, F_FS, F_CONV_POS, F_CONV_TOL, F_POSE_POS, F_POSE_ANG, F_STD = range(11)
 NCFG = F_STD + 7
 # ICFG (int) layout
-I_NSTEPS, I_HOLD, I_NDELAY, I_CAP, I_REC_EVERY, I_RECORD, I_CONV, I_NOISE, I_FRICTION = range(9)
-NICFG = 9
+I_NSTEPS, I_HOLD, I_NDELAY, I_CAP, I_REC_EVERY, I_RECORD, I_CONV, I_NOISE, I_FRICTION, I_IMU_HOLD, I_ENC_HOLD = range(11)
+NICFG = 11
 # OUT rows (per trajectory)
 O_STATUS, O_TE, O_CONV, O_PEAK_A, O_PEAK_T, O_INT_T2, O_TV_R, O_TV_L, O_REACH_POSE, O_LAST_POSE = range(10)
 NOUT = 10
@@ -43,9 +54,18 @@ NOUT = 10
 _A, _A0, _GO, _PR, _PL, _D2 = range(6)
 _NM = 6
 
+# RV layout (filled by :func:`mipctl.engine.robot.robot_vector`): what the pipeline believes
+# (parameters P 10, motor 7, sensors 22, estimator tuning 15, zero-padded), the true motor (7)
+# and sensors (22), battery voltage, law selector, inductance switch
+RV_PB, RV_MB, RV_SB, RV_EB, RV_MT, RV_ST, RV_VBAT, RV_LAW, RV_IND = 0, 10, 17, 39, 54, 61, 83, 84, 85
+NRV = 86
+
 # bound per build (placeholders so that the plain module imports)
 LAW = LAW_INIT = None
 derivative = derivative_friction = saturate = state_noise = status_step = tolerance_step = None
+ROBOT = False
+NPZ = 1
+PIPE_INIT = PIPE_STEP = robot_derivative = sensors_start = imu_read = encoders_read = None
 
 
 def _ld7(A, j):
@@ -84,6 +104,46 @@ def _stZ(A, j, z):
     A[9 * B + j] = z[11]
     A[10 * B + j] = z[12]
     A[11 * B + j] = z[13]
+
+
+def _ld4(A, j):
+    B = BLOCK
+    return (A[j], A[B + j], A[2 * B + j], A[3 * B + j])
+
+
+def _st4(A, j, v):
+    B = BLOCK
+    A[j] = v[0]
+    A[B + j] = v[1]
+    A[2 * B + j] = v[2]
+    A[3 * B + j] = v[3]
+
+
+def _ldSS(A, j):
+    B = BLOCK
+    return (A[j], A[B + j], A[2 * B + j], A[3 * B + j], A[4 * B + j], A[5 * B + j], A[6 * B + j],
+            A[7 * B + j], A[8 * B + j], A[9 * B + j], A[10 * B + j], A[11 * B + j], A[12 * B + j],
+            A[13 * B + j])
+
+
+def _stSS(A, j, v):
+    B = BLOCK
+    for i in range(NSS):
+        A[i * B + j] = v[i]
+
+
+def _ax4(a, c, k):
+    return (a[0] + c * k[0], a[1] + c * k[1], a[2] + c * k[2], a[3] + c * k[3])
+
+
+def _kx7(k):
+    """The plant part (7) of a robot derivative (13)."""
+    return (k[0], k[1], k[2], k[3], k[4], k[5], k[6])
+
+
+def _kx4(k):
+    """The auxiliary part (φ_r, φ_l, i_r, i_l) of a robot derivative (13)."""
+    return (k[7], k[8], k[9], k[10])
 
 
 def ldC(Q, j):
@@ -224,6 +284,107 @@ def tolerance_pass(TOL2, step, M, REACH, LAST, nb):
             LAST[k * B + j] = r[1]
 
 
+# ------------------------------------------------------------------------------ robot passes
+def _rderiv(y, a, dr, dl, P, RV, extra, fv, fc, fs):
+    """The robot's plant derivative (13 numbers: 7 + 4 auxiliary + motor torques)."""
+    return robot_derivative(y[0], y[1], y[2], y[3], y[4], y[5], y[6], a[0], a[1], a[2], a[3], dr, dl, RV[RV_VBAT], P,
+                            RV[RV_MT:RV_MT + 7], extra, fv, fc, fs, RV[RV_IND])
+
+
+def _sense(s, a, ss, dr, dl, P, RV, extra, fv, fc, fs, key, imu, enc, m):
+    """The sensor state after this step's sensor samples (IMU sample number ``m``)."""
+    if imu:
+        kd = _rderiv(s, a, dr, dl, P, RV, extra, fv, fc, fs)
+        ss = imu_read(ss, s[3], s[4], s[5], s[6], kd[4], kd[5], kd[6], key, np.uint64(2 * m + 1),
+                      np.uint64(2 * m + 2), RV[RV_ST:RV_ST + 22], P[7])
+    if enc:
+        ss = encoders_read(ss, a[0], a[1], s[3], RV[RV_ST:RV_ST + 22])
+    return ss
+
+
+def _pipe_start(s, ss, C, RV, ZP):
+    """ZP = the pipeline state at the start (from the state and the counts)."""
+    z = PIPE_INIT(s[0], s[1], s[2], s[3], s[4], s[5], s[6], ss[12], ss[13], RV[RV_PB:RV_PB + 10],
+                  RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + 15], C, RV[RV_LAW])
+    for i in range(NPZ):
+        ZP[i] = z[i]
+
+
+def _pipe(ss, C, RV, ZP):
+    """One sample of the on-board pipeline (ZP updated): (duty_r, duty_l, estimate (7))."""
+    out = PIPE_STEP(ZP, ss[6], ss[7], ss[8], ss[9], ss[10], ss[11], ss[12], ss[13], RV[RV_VBAT],
+                    RV[RV_PB:RV_PB + 10], RV[RV_MB:RV_MB + 7], RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + 15], C,
+                    RV[RV_LAW])
+    zn = out[0]
+    for i in range(NPZ):
+        ZP[i] = zn[i]
+    return out[1], out[2], (out[5], out[6], out[7], out[8], out[9], out[10], out[11])
+
+
+def robot_start_pass(S, A, SSB, ZPB, ESTB, QC, KB, RV, nb):
+    """Auxiliary states, sensor state, pipeline state and estimate of each trajectory at the start."""
+    for j in range(nb):
+        s = _ld7(S, j)
+        a = (s[3], s[3], 0.0, 0.0)
+        _st4(A, j, a)
+        ss = sensors_start(a[0], a[1], s[3], KB[j], np.uint64(0), RV[RV_ST:RV_ST + 22])
+        _stSS(SSB, j, ss)
+        _pipe_start(s, ss, ldC(QC, j), RV, ZPB[j])
+        _st7(ESTB, j, s)
+
+
+def robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, imu, enc, m, nb):
+    """This step's sensor samples."""
+    B = BLOCK
+    for j in range(nb):
+        ss = _sense(_ld7(S, j), _ld4(A, j), _ldSS(SSB, j), DPR[j], DPR[B + j], _ldP(QP, j), RV, extra, fv, fc, fs,
+                    KB[j], imu, enc, m)
+        _stSS(SSB, j, ss)
+
+
+def robot_pipe_pass(SSB, QC, RV, ZPB, CMD, ESTB, nb):
+    """The on-board pipeline of each trajectory: duty cycles to CMD, estimates to ESTB."""
+    B = BLOCK
+    for j in range(nb):
+        dr, dl, est = _pipe(_ldSS(SSB, j), ldC(QC, j), RV, ZPB[j])
+        CMD[j] = dr
+        CMD[B + j] = dl
+        _st7(ESTB, j, est)
+
+
+def robot_deriv_pass(Y, YA, DUTY, QP, RV, extra, fv, fc, fs, KK, KA, AC, ACA, TQ, wk, first, nb):
+    """The robot's RK4 stage: KK, KA = f(Y, YA, DUTY); AC, ACA accumulate; TQ = motor torques."""
+    B = BLOCK
+    for j in range(nb):
+        k = _rderiv(_ld7(Y, j), _ld4(YA, j), DUTY[j], DUTY[B + j], _ldP(QP, j), RV, extra, fv, fc, fs)
+        k7 = _kx7(k)
+        k4 = _kx4(k)
+        _st7(KK, j, k7)
+        _st4(KA, j, k4)
+        TQ[j] = k[11]
+        TQ[B + j] = k[12]
+        if first:
+            _st7(AC, j, k7)
+            _st4(ACA, j, k4)
+        else:
+            _st7(AC, j, _ax7(_ld7(AC, j), wk, k7))
+            _st4(ACA, j, _ax4(_ld4(ACA, j), wk, k4))
+
+
+def axpy_aux_pass(YA, A, c, KA, nb):
+    """YA = A + c · KA."""
+    for j in range(nb):
+        _st4(YA, j, _ax4(_ld4(A, j), c, _ld4(KA, j)))
+
+
+def update_aux_pass(A, ACA, w, M, nb):
+    """A = A + w · ACA for the trajectories still running."""
+    B = BLOCK
+    for j in range(nb):
+        if M[_GO * B + j] > 0.5:
+            _st4(A, j, _ax4(_ld4(A, j), w, _ld4(ACA, j)))
+
+
 # ------------------------------------------------------------------------------ one row, fused
 def _col7(A, j):
     return (A[0, j], A[1, j], A[2, j], A[3, j], A[4, j], A[5, j], A[6, j])
@@ -245,7 +406,7 @@ def _ax7(s, c, k):
             s[6] + c * k[6])
 
 
-def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST, TRAJ, TTRQ):
+def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """Trajectory ``jj`` alone, every quantity in registers: the latency-bound single run.
     The same operations as :func:`run_block` (and :func:`mipctl.engine.numpy_loop.run_rows`)."""
     ntol = TOL2.shape[0]
@@ -294,34 +455,71 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST, TRAJ,
     alive = True
     kk = s
     acc = s
+    if ROBOT:
+        # the robot: auxiliary states (wheel angles from α(0): zero counts), sensor state,
+        # pipeline state from the initial state and counts, duty of the previous step
+        imu_hold = ICFG[I_IMU_HOLD]
+        enc_hold = ICFG[I_ENC_HOLD]
+        a = (s[3], s[3], 0.0, 0.0)
+        ka = a
+        acca = a
+        ss = sensors_start(a[0], a[1], s[3], key, np.uint64(0), RV[RV_ST:RV_ST + 22])
+        ZP = np.zeros(NPZ)
+        _pipe_start(s, ss, C, RV, ZP)
+        est = s
+        dpr = 0.0
+        dpl = 0.0
+        m_imu = 0
+        to_imu = 0
+        to_enc = 0
+        kr = _rderiv(s, a, 0.0, 0.0, P, RV, extra, fv, fc, fs)
     for step in range(n_steps + 1):
         t = step * dt
         due = cont or to_hold == 0
         if due:
             to_hold = hold
         to_hold -= 1
+        if ROBOT:   # the sensors' samples of this step (before the control sample)
+            ss = _sense(s, a, ss, dpr, dpl, P, RV, extra, fv, fc, fs, key, to_imu == 0, to_enc == 0, m_imu)
+            if to_imu == 0:
+                m_imu += 1
+                to_imu = imu_hold
+            if to_enc == 0:
+                to_enc = enc_hold
+            to_imu -= 1
+            to_enc -= 1
         go = True
         # stage 0 is the control sample (when due); stages 1..3 the later RK4 stages, where
         # the continuous-time loop evaluates the law again (one call site of the law)
         for stg in range(4):
             c = 0.0 if stg == 0 else (dt if stg == 3 else h)
             y = s if stg == 0 else _ax7(s, c, kk)
-            if (stg == 0 and due) or (stg > 0 and cont):
-                seen = y
-                if stg == 0 and noise:
-                    n7 = state_noise(key, np.uint64(sample))
-                    seen = (y[0] + std[0] * n7[0], y[1] + std[1] * n7[1], y[2] + std[2] * n7[2],
-                            y[3] + std[3] * n7[3], y[4] + std[4] * n7[4], y[5] + std[5] * n7[5],
-                            y[6] + std[6] * n7[6])
-                if step == 0 and stg == 0:
-                    Z = LAW_INIT(t, seen[0], seen[1], seen[2], seen[3], seen[4], seen[5], seen[6], C)
-                out = LAW(t + c, seen[0], seen[1], seen[2], seen[3], seen[4], seen[5], seen[6], C, Z)
-                Z = out[2:]
-                cr = saturate(out[0], limit)
-                cl = saturate(out[1], limit)
-            else:
+            if ROBOT:
+                ya = a if stg == 0 else _ax4(a, c, ka)
                 cr = tr
                 cl = tl
+                if stg == 0 and due:   # the on-board pipeline (zero duty until its first step)
+                    cr = 0.0
+                    cl = 0.0
+                    if step > 0:
+                        cr, cl, est = _pipe(ss, C, RV, ZP)
+            else:
+                if (stg == 0 and due) or (stg > 0 and cont):
+                    seen = y
+                    if stg == 0 and noise:
+                        n7 = state_noise(key, np.uint64(sample))
+                        seen = (y[0] + std[0] * n7[0], y[1] + std[1] * n7[1], y[2] + std[2] * n7[2],
+                                y[3] + std[3] * n7[3], y[4] + std[4] * n7[4], y[5] + std[5] * n7[5],
+                                y[6] + std[6] * n7[6])
+                    if step == 0 and stg == 0:
+                        Z = LAW_INIT(t, seen[0], seen[1], seen[2], seen[3], seen[4], seen[5], seen[6], C)
+                    out = LAW(t + c, seen[0], seen[1], seen[2], seen[3], seen[4], seen[5], seen[6], C, Z)
+                    Z = out[2:]
+                    cr = saturate(out[0], limit)
+                    cl = saturate(out[1], limit)
+                else:
+                    cr = tr
+                    cl = tl
             if stg == 0:
                 if due and nd > 0:
                     slot = (sample % cap) * 2
@@ -342,16 +540,25 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST, TRAJ,
                         tl = 0.0
                 cr = tr
                 cl = tl
+                qr = tr
+                ql = tl
+                if ROBOT:   # the motor torques at the step start (and the stage-0 derivative)
+                    kr = _rderiv(y, ya, tr, tl, P, RV, extra, fv, fc, fs)
+                    qr = kr[11]
+                    ql = kr[12]
                 if record and to_rec == 0:
                     r = step // rec_every
                     for i in range(7):
                         TRAJ[jj, r, i] = s[i]
-                    TTRQ[jj, r, 0] = tr
-                    TTRQ[jj, r, 1] = tl
+                    TTRQ[jj, r, 0] = qr
+                    TTRQ[jj, r, 1] = ql
+                    if ROBOT:
+                        for i in range(7):
+                            TEST[jj, r, i] = est[i]
                     to_rec = rec_every
                 to_rec -= 1
                 fstep = float(step)
-                res = status_step(s, tr, tl, (gx, gy, gth), alive, step == 0, step == n_steps, cfg, fstep, m)
+                res = status_step(s, qr, ql, (gx, gy, gth), alive, step == 0, step == n_steps, cfg, fstep, m)
                 go = res[0]
                 d2 = res[1]
                 m = res[2]
@@ -362,14 +569,27 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST, TRAJ,
                 alive = go
                 if not go:
                     break
-            if fric:
-                kk = derivative_friction(y[0], y[1], y[2], y[3], y[4], y[5], y[6], cr, cl, P, extra, fv, fc, fs)
+            if ROBOT:
+                if stg > 0:
+                    kr = _rderiv(y, ya, cr, cl, P, RV, extra, fv, fc, fs)
+                kk = _kx7(kr)
+                ka = _kx4(kr)
+                acc = kk if stg == 0 else _ax7(acc, 1.0 if stg == 3 else 2.0, kk)
+                acca = ka if stg == 0 else _ax4(acca, 1.0 if stg == 3 else 2.0, ka)
             else:
-                kk = derivative(y[0], y[1], y[2], y[3], y[4], y[5], y[6], cr, cl, P, extra)
-            acc = kk if stg == 0 else _ax7(acc, 1.0 if stg == 3 else 2.0, kk)
+                if fric:
+                    kk = derivative_friction(y[0], y[1], y[2], y[3], y[4], y[5], y[6], cr, cl, P, extra, fv, fc,
+                                             fs)
+                else:
+                    kk = derivative(y[0], y[1], y[2], y[3], y[4], y[5], y[6], cr, cl, P, extra)
+                acc = kk if stg == 0 else _ax7(acc, 1.0 if stg == 3 else 2.0, kk)
         if not go:
             break
         s = _ax7(s, w, acc)
+        if ROBOT:
+            a = _ax4(a, w, acca)
+            dpr = tr
+            dpl = tl
     for i in range(7):
         F[i, jj] = s[i]
     for i in range(8):
@@ -382,7 +602,7 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST, TRAJ,
 
 
 # ------------------------------------------------------------------------------ one block
-def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST, TRAJ, TTRQ):
+def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """Trajectories g0 .. g0+nb-1: the closed loop of :mod:`mipctl.engine.numpy_loop`."""
     B = BLOCK
     ntol = TOL2.shape[0]
@@ -434,6 +654,22 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST,
         M[_A * B + j] = 1.0
         OB[O_REACH_POSE * B + j] = -1.0
         OB[O_LAST_POSE * B + j] = -1.0
+    if ROBOT:
+        imu_hold = ICFG[I_IMU_HOLD]
+        enc_hold = ICFG[I_ENC_HOLD]
+        A = np.zeros(4 * B)
+        YA = np.zeros(4 * B)
+        KA = np.zeros(4 * B)
+        ACA = np.zeros(4 * B)
+        SSB = np.zeros(NSS * B)
+        ZPB = np.zeros((B, NPZ))
+        ESTB = np.zeros(7 * B)
+        DPR = np.zeros(2 * B)
+        TQ = np.zeros(2 * B)
+        robot_start_pass(S, A, SSB, ZPB, ESTB, QC, KB, RV, B)
+        m_imu = 0
+        to_imu = 0
+        to_enc = 0
     h = 0.5 * dt
     w = dt / 6.0
     to_hold = 0
@@ -441,12 +677,28 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST,
     to_rec = 0
     for step in range(n_steps + 1):
         t = step * dt
+        if ROBOT:   # ---- the sensors' samples of this step
+            if to_imu == 0 or to_enc == 0:
+                robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, to_imu == 0, to_enc == 0, m_imu, B)
+            if to_imu == 0:
+                m_imu += 1
+                to_imu = imu_hold
+            if to_enc == 0:
+                to_enc = enc_hold
+            to_imu -= 1
+            to_enc -= 1
         # ---- the control sample: the law on the state seen (with noise), saturated
         # (no array variable is reassigned in this loop: each reassignment costs atomic
         # reference-count updates)
         due = cont or to_hold == 0
         if due:
-            if noise:
+            if ROBOT:   # the on-board pipeline (zero duty until its first step)
+                if step > 0:
+                    robot_pipe_pass(SSB, QC, RV, ZPB, CMD, ESTB, B)
+                else:
+                    for j in range(2 * B):
+                        CMD[j] = 0.0
+            elif noise:
                 noise_pass(Y, S, KB, sample, std, B)
                 if step == 0:
                     init_pass(t, Y, QC, ZZ, B)
@@ -477,6 +729,8 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST,
                 for j in range(B):
                     TAU[j] = 0.0
                     TAU[B + j] = 0.0
+        if ROBOT:   # stage 0 of RK4 under the duty applied: the motor torques at the step start
+            robot_deriv_pass(S, A, TAU, QP, RV, extra, fv, fc, fs, KK, KA, AC, ACA, TQ, 1.0, True, B)
         # ---- record, status, metrics of the state at the step start
         if record and to_rec == 0:
             r = step // rec_every
@@ -484,17 +738,38 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST,
                 if M[_A * B + j] > 0.5:
                     for i in range(7):
                         TRAJ[g0 + j, r, i] = S[i * B + j]
-                    TTRQ[g0 + j, r, 0] = TAU[j]
-                    TTRQ[g0 + j, r, 1] = TAU[B + j]
+                    if ROBOT:
+                        TTRQ[g0 + j, r, 0] = TQ[j]
+                        TTRQ[g0 + j, r, 1] = TQ[B + j]
+                        for i in range(7):
+                            TEST[g0 + j, r, i] = ESTB[i * B + j]
+                    else:
+                        TTRQ[g0 + j, r, 0] = TAU[j]
+                        TTRQ[g0 + j, r, 1] = TAU[B + j]
             to_rec = rec_every
         to_rec -= 1
-        status_pass(S, TAU, G, CFG, do_conv, step, step == n_steps, M, OB, B)
+        if ROBOT:
+            status_pass(S, TQ, G, CFG, do_conv, step, step == n_steps, M, OB, B)
+        else:
+            status_pass(S, TAU, G, CFG, do_conv, step, step == n_steps, M, OB, B)
         tolerance_pass(TOL2, step, M, RE, LA, B)
         running = False
         for j in range(nb):
             running = running or M[_GO * B + j] > 0.5
         if not running:
             break
+        if ROBOT:   # ---- RK4 of the plant and the auxiliary states under the held duty
+            for stg in range(1, 4):
+                c = dt if stg == 3 else h
+                wk = 1.0 if stg == 3 else 2.0
+                axpy_pass(Y, S, c, KK, B)
+                axpy_aux_pass(YA, A, c, KA, B)
+                robot_deriv_pass(Y, YA, TAU, QP, RV, extra, fv, fc, fs, KK, KA, AC, ACA, TQ, wk, False, B)
+            update_pass(S, AC, w, M, B)
+            update_aux_pass(A, ACA, w, M, B)
+            for j in range(2 * B):
+                DPR[j] = TAU[j]
+            continue
         # ---- RK4; in the continuous-time loop the law is evaluated at every stage
         if fric:
             deriv_friction_pass(S, TAU, QP, extra, fv, fc, fs, KK, AC, 1.0, True, B)
@@ -526,23 +801,25 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST,
             LAST[k, gj] = LA[k * B + j]
 
 
-def run_rows(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST, TRAJ, TTRQ):
+def run_rows(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """All trajectories one by one, fused (single runs and very small batches)."""
     for jj in range(X.shape[1]):
-        run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST, TRAJ, TTRQ)
+        run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST)
 
 
-def run_serial(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST, TRAJ, TTRQ):
+def run_serial(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """All trajectories, block after block (SIMD within a block)."""
     N = X.shape[1]
     for b in range((N + BLOCK - 1) // BLOCK):
         g0 = b * BLOCK
-        run_block(g0, min(BLOCK, N - g0), X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST, TRAJ, TTRQ)
+        run_block(g0, min(BLOCK, N - g0), X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ,
+                  TEST)
 
 
-def run_parallel(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST, TRAJ, TTRQ):
+def run_parallel(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """All trajectories, blocks in parallel (numba threads)."""
     N = X.shape[1]
     for b in prange((N + BLOCK - 1) // BLOCK):
         g0 = b * BLOCK
-        run_block(g0, min(BLOCK, N - g0), X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, F, O, REACH, LAST, TRAJ, TTRQ)
+        run_block(g0, min(BLOCK, N - g0), X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ,
+                  TEST)

@@ -60,7 +60,7 @@ __all__ = ["variant", "law_loop", "prepare", "VARIANTS", "FAST_FLAGS", "SOURCE_T
 FAST_FLAGS = frozenset({"nsz", "arcp", "contract", "afn"})
 VARIANTS = ("exact", "poly", "fast")
 #: kernel modules in dependency order
-KERNEL_MODULES = ("dynamics", "motors", "laws", "realism", "metrics")
+KERNEL_MODULES = ("dynamics", "motors", "laws", "realism", "metrics", "sensors", "estimators", "onboard", "robot")
 
 _KDIR = Path(_kernels.__file__).parent
 _SOURCES = [*(_KDIR / f"{m}.py" for m in KERNEL_MODULES), Path(_block_py.__file__), Path(_fm.__file__),
@@ -68,10 +68,17 @@ _SOURCES = [*(_KDIR / f"{m}.py" for m in KERNEL_MODULES), Path(_block_py.__file_
 #: hash of every source the compiled code is built from (part of every compiled name)
 SOURCE_TAG = hashlib.sha256(b"".join(p.read_bytes() for p in _SOURCES)).hexdigest()[:12]
 
-_LOOP_HELPERS = ("_ld7", "_st7", "_ldZ", "_stZ", "ldC", "_ldP", "_col7", "_col10", "_col32", "_ax7")
+_LOOP_HELPERS = ("_ld7", "_st7", "_ldZ", "_stZ", "ldC", "_ldP", "_col7", "_col10", "_col32", "_ax7", "_ld4", "_st4",
+                 "_ldSS", "_stSS", "_ax4", "_kx7", "_kx4")
 _LOOP_SHARED = ("noise_pass", "deriv_pass", "deriv_friction_pass", "axpy_pass", "update_pass", "status_pass",
                 "tolerance_pass")
 _LOOP_PER_LAW = ("init_pass", "law_pass", "run_block", "run_row", "run_rows", "run_serial")
+#: the robot chain's parts of the loop, compiled in the robot builds only
+_LOOP_ROBOT = ("_rderiv", "_sense", "_pipe_start", "_pipe", "robot_start_pass", "robot_sense_pass", "robot_pipe_pass",
+               "robot_deriv_pass", "axpy_aux_pass", "update_aux_pass")
+_ROBOT_KERNELS = ("robot_derivative", "sensors_start", "imu_read", "encoders_read")
+#: the robot builds: estimator -> (pipeline init, pipeline step, pipeline state size)
+ROBOT_BUILDS = {"ekf": ("init_ekf", "step_ekf", "NP_EKF"), "cf": ("init_cf", "step_cf", "NP_CF")}
 _KERNEL_NAMES = ("derivative", "derivative_friction", "saturate", "state_noise", "status_step", "tolerance_step")
 
 _lock = threading.RLock()
@@ -159,20 +166,35 @@ def variant(name: str = "fast") -> Variant:
 
 
 def law_loop(law: str, name: str = "fast") -> types.SimpleNamespace:
-    """The compiled loop of control law ``law`` (a key of :data:`mipctl._kernels.laws.LAWS`):
-    ``rows(...)`` (fused, one trajectory after the other), ``serial(...)`` (SIMD blocks) and
-    ``parallel(...)`` (blocks on threads), the signature of :func:`mipctl.engine.block.run_serial`."""
+    """The compiled loop of control law ``law`` (a key of :data:`mipctl._kernels.laws.LAWS`), or
+    of the robot chain with the estimator ``e`` for ``law = "robot-e"`` (its pipeline runs every
+    law of :func:`mipctl._kernels.onboard.law_step`): ``rows(...)`` (fused, one trajectory
+    after the other), ``serial(...)`` (SIMD blocks) and ``parallel(...)`` (blocks on threads),
+    the signature of :func:`mipctl.engine.block.run_serial`."""
     v = variant(name)
     with _lock:
         if law in v.loops:
             return v.loops[law]
-        if law not in _laws_py.LAWS:
-            raise ValueError(f"law {law!r}: must be one of {sorted(_laws_py.LAWS)}")
-        fn_law, fn_init, _ = _laws_py.LAWS[law]
+        robot = law[6:] if law.startswith("robot-") else None
+        if robot is None and law not in _laws_py.LAWS:
+            raise ValueError(f"law {law!r}: must be one of {sorted(_laws_py.LAWS)} or robot-ekf, robot-cf")
+        if robot is not None and robot not in ROBOT_BUILDS:
+            raise ValueError(f"law {law!r}: the robot builds are robot-ekf, robot-cf")
+        fn_law, fn_init, _ = _laws_py.LAWS["held" if robot else law]
         globs = dict(v.loop_globals)
         globs["LAW"] = v.compiled[fn_law]
         globs["LAW_INIT"] = v.compiled[fn_init]
-        tag = f"{law}_{v.tag}"
+        tag = f"{law.replace('-', '_')}_{v.tag}"
+        if robot is not None:
+            fi, fs, npz = ROBOT_BUILDS[robot]
+            globs["ROBOT"] = True
+            globs["NPZ"] = int(getattr(v.kernels["onboard"], npz))
+            globs["PIPE_INIT"] = v.compiled[fi]
+            globs["PIPE_STEP"] = v.compiled[fs]
+            for k in _ROBOT_KERNELS:
+                globs[k] = v.compiled[k]
+            for fname in _LOOP_ROBOT:
+                globs[fname] = njit(**v.opts)(_renamed(getattr(_block_py, fname), globs, tag))
         for fname in _LOOP_PER_LAW:
             globs[fname] = njit(**v.opts)(_renamed(getattr(_block_py, fname), globs, tag))
         par = njit(parallel=True, **v.opts)(_renamed(_block_py.run_parallel, globs, tag + "_par"))
@@ -241,13 +263,16 @@ def _tiny_call(loop, which: str) -> None:
     icfg = np.zeros(B.NICFG, dtype=np.int64)
     icfg[B.I_NSTEPS] = 1
     icfg[B.I_REC_EVERY] = 1
+    icfg[B.I_HOLD] = icfg[B.I_IMU_HOLD] = icfg[B.I_ENC_HOLD] = 1
+    rv = np.ones(B.RV_IND + 1)
+    rv[B.RV_IND] = 0.0
     F = np.empty((7, n))
     O = np.empty((B.NOUT, n))
     R = np.empty((1, n))
     L = np.empty((1, n))
     T = np.empty((0, 0, 7))
     U = np.empty((0, 0, 2))
-    getattr(loop, which)(X, QC, QP, G, keys, tol2, cfg, icfg, F, O, R, L, T, U)
+    getattr(loop, which)(X, QC, QP, G, keys, tol2, cfg, icfg, rv, F, O, R, L, T, U, T.copy())
 
 
 def prepare(law: str, name: str = "fast", kernels=("serial", "parallel"), quiet: bool = False) -> types.SimpleNamespace:
@@ -264,8 +289,9 @@ def prepare(law: str, name: str = "fast", kernels=("serial", "parallel"), quiet:
     def notice():
         nonlocal msg_shown
         if not quiet:
-            print(f"mipctl: compiling the {law} controller's closed loop ({name} build) — once, then cached",
-                  file=sys.stderr, flush=True)
+            what = (f"the robot chain's ({law[6:]}) closed loop" if law.startswith("robot-")
+                    else f"the {law} controller's closed loop")
+            print(f"mipctl: compiling {what} ({name} build) — once, then cached", file=sys.stderr, flush=True)
         msg_shown = True
 
     timer = threading.Timer(1.0, notice)

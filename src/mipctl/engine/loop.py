@@ -24,6 +24,7 @@ from ..realism import Realism
 from . import block as B
 from . import numpy_loop
 from .results import BatchResult, Result
+from .robot import robot_vector
 from .spec import LoopSpec, SimulationError, build, check_state, check_states
 
 __all__ = ["ClosedLoop", "run_spec"]
@@ -82,7 +83,9 @@ class ClosedLoop:
         stop_at_convergence, convergence_tol : stop a run once within min(tolerances) of the
             goal with |α|, |α̇|, |v|, |θ̇| ≤ convergence_tol
         compiled : force (True) or forbid (False) the compiled loop; default: when possible
-        fastmath : the compiled loop's fast-math build (default) or the plain polynomial one
+        fastmath : the compiled loop's fast-math build (default) or the plain polynomial one;
+            or a build by name, "fast", "poly" or "exact" (the C library's functions, no
+            fast-math: the NumPy path's numbers with the robot chain, bit for bit)
         threads : cores for a compiled batch (default all; 1 = the serial kernel)
         run_ids : the runs' ids (default 0..N−1): they seed each run's noise and mismatch
         rtol, atol : tolerances of ``method="adaptive"``
@@ -102,6 +105,8 @@ class ClosedLoop:
             if mode not in ("metrics", "trajectories"):
                 raise SimulationError(f"mode = {mode!r}: must be 'metrics' or 'trajectories'")
             record = mode == "trajectories"
+        if isinstance(fastmath, str) and fastmath not in ("fast", "poly", "exact"):
+            raise SimulationError(f"fastmath = {fastmath!r}: must be True, False, 'fast', 'poly' or 'exact'")
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
                                     or threads < 1):
             raise SimulationError(f"threads = {threads!r}: must be an integer >= 1")
@@ -134,8 +139,9 @@ def run_spec(spec: LoopSpec, compiled: bool | None = None, fastmath: bool = True
     use = why is None if compiled is None else bool(compiled)
     t0 = time.perf_counter()
     if use:
-        out = _run_compiled(spec, fastmath, threads, fused)
-        engine = "compiled-fast" if fastmath else "compiled-poly"
+        variant = fastmath if isinstance(fastmath, str) else ("fast" if fastmath else "poly")
+        out = _run_compiled(spec, variant, threads, fused)
+        engine = f"compiled-{variant}"
     else:
         if spec.controller is not None and hasattr(spec.controller, "reset"):
             spec.controller.reset()
@@ -148,13 +154,14 @@ def run_spec(spec: LoopSpec, compiled: bool | None = None, fastmath: bool = True
     return out, engine, time.perf_counter() - t0
 
 
-def _run_compiled(spec: LoopSpec, fastmath: bool, threads: int | None, fused: bool) -> numpy_loop.Outputs:
+def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool) -> numpy_loop.Outputs:
     from . import compiled as CP
 
     n = spec.n
     kernel = "rows" if fused else ("serial" if (n <= B.BLOCK or threads == 1) else "parallel")
     # a batch loads both the serial and the threaded kernel: a later call of either size pays no compile
-    loop = CP.prepare(spec.law, "fast" if fastmath else "poly", ("rows",) if kernel == "rows" else ("serial", "parallel"))
+    build = spec.law if spec.robot is None else f"robot-{spec.robot.estimator}"
+    loop = CP.prepare(build, variant, ("rows",) if kernel == "rows" else ("serial", "parallel"))
     cfg = np.zeros(B.NCFG)
     cfg[B.F_DT] = spec.dt
     cfg[B.F_LIMIT] = spec.limit
@@ -176,6 +183,10 @@ def _run_compiled(spec: LoopSpec, fastmath: bool, threads: int | None, fused: bo
     icfg[B.I_CONV] = int(spec.conv_tol >= 0.0)
     icfg[B.I_NOISE] = int(spec.noise is not None)
     icfg[B.I_FRICTION] = int(spec.friction is not None)
+    rb = spec.robot
+    icfg[B.I_IMU_HOLD] = rb.imu_hold if rb is not None else 1
+    icfg[B.I_ENC_HOLD] = rb.enc_hold if rb is not None else 1
+    RV = robot_vector(rb) if rb is not None else np.zeros(B.NRV)
     F = np.empty((7, n))
     O = np.empty((B.NOUT, n))
     T = len(spec.tolerances)
@@ -188,15 +199,17 @@ def _run_compiled(spec: LoopSpec, fastmath: bool, threads: int | None, fused: bo
     else:
         TRAJ = np.empty((0, 0, 7))
         TTRQ = np.empty((0, 0, 2))
+    TEST = np.full(TRAJ.shape, np.nan) if rb is not None and spec.record else np.empty((0, 0, 7))
     # C-contiguous and writeable (a read-only array would be another signature: another compile)
-    args = (_c(spec.X.T), _c(spec.C.T), _c(spec.QP.T), _c(spec.G.T), _c(spec.keys), _c(spec.tol2), cfg, icfg, F, O,
-            RE, LA, TRAJ, TTRQ)
+    args = (_c(spec.X.T), _c(spec.C.T), _c(spec.QP.T), _c(spec.G.T), _c(spec.keys), _c(spec.tol2), cfg, icfg, RV,
+            F, O, RE, LA, TRAJ, TTRQ, TEST)
     if kernel == "parallel":
         with CP.threads(threads):
             loop.parallel(*args)
     else:
         getattr(loop, kernel)(*args)
-    return numpy_loop.Outputs(F.T.copy(), O, RE, LA, TRAJ if spec.record else None, TTRQ if spec.record else None)
+    return numpy_loop.Outputs(F.T.copy(), O, RE, LA, TRAJ if spec.record else None, TTRQ if spec.record else None,
+                              TEST if rb is not None and spec.record else None)
 
 
 def _c(a: np.ndarray) -> np.ndarray:
@@ -232,7 +245,7 @@ def _batch_result(spec: LoopSpec, out, wall: float) -> BatchResult:
     return BatchResult(out.final, tm["code"].astype(np.int8), tm["t_end"], O[B.O_CONV] > 0.5, spec.G,
                        spec.tolerances, tm["t_reach"], tm["t_settle"], spec.pose_tol, tm["t_reach_pose"],
                        tm["t_settle_pose"], O[B.O_PEAK_A].copy(), O[B.O_PEAK_T].copy(), O[B.O_INT_T2].copy(),
-                       np.maximum(O[B.O_TV_R], O[B.O_TV_L]), t, out.traj, out.ttrq, spec.meta, wall)
+                       np.maximum(O[B.O_TV_R], O[B.O_TV_L]), t, out.traj, out.ttrq, spec.meta, wall, out.test)
 
 
 def _result(spec: LoopSpec, out, wall: float) -> Result:
@@ -244,11 +257,14 @@ def _result(spec: LoopSpec, out, wall: float) -> Result:
     t = np.arange(n_rec) * spec.dt * spec.record_every
     states = out.traj[0, :n_rec].copy()
     torques = out.ttrq[0, :n_rec].copy()
+    est = None if out.test is None else out.test[0, :n_rec].copy()
     if status != "ok" and te_step % spec.record_every:
         # keep the state at which the run stopped (between two records)
         t = np.append(t, te_step * spec.dt)
         states = np.vstack([states, out.final[0]])
         torques = np.vstack([torques, [np.nan, np.nan]])
+        if est is not None:
+            est = np.vstack([est, np.full(7, np.nan)])
     metrics = b.row(0)
     metrics["final_state"] = out.final[0].tolist()
-    return Result(t, states, torques, None, None, status, float(b.t_end[0]), spec.meta, metrics)
+    return Result(t, states, torques, None, None, status, float(b.t_end[0]), spec.meta, metrics, est)

@@ -20,6 +20,23 @@ The plant is the kernel :func:`~mipctl._kernels.realism.derivative` (the ODE mod
 parameter vector per row), any object with a vectorised ``derivative(states, torques)``, or
 a stepped engine (:func:`run_stepped`).  The controller is a kernel law (``law`` with its
 parameter rows ``C``) or any vectorised callable ``(t, states (N, 7)) -> torques (N, 2)``.
+
+The robot as built (``spec.robot``, :mod:`mipctl.engine.robot`) changes the step as follows:
+
+0. **sensors**, before the control sample: at each IMU sample the readings of the true state
+   and of the plant's accelerations under the duty applied over the step just ended (the left
+   limit), with the run's biases and draws, then the bias walk; at each encoder sample the
+   counts of the wheel angles (:mod:`mipctl._kernels.robot`);
+   These kernels, and the pipeline's, run with the C library's elementary functions
+   (:mod:`mipctl.engine.libm`): the same numbers as the exported C and the exact compiled
+   build, bit for bit;
+1. the control sample runs the **on-board pipeline** on the latest readings (estimator → law
+   → duty; at step 0 it was initialised from the initial state and the counts, and applies
+   zero duty for the first period): its duty cycles are the command (delay as above; no
+   torque saturation — the motors limit the torque);
+2. the torques recorded and measured are the **motor torques** at the step start;
+4. the RK4 step integrates the plant, the wheel angles and (with inductance) the motor
+   currents under the held duty (:func:`~mipctl._kernels.robot.robot_derivative`).
 """
 
 from __future__ import annotations
@@ -29,18 +46,22 @@ import numpy as np
 from .._kernels import laws as KL
 from .._kernels import metrics as KM
 from .._kernels import realism as KR
+from .._kernels import robot as KRB
 from ..integrators import rk4_step
 from . import block as B
+from . import libm
 
 __all__ = ["run_rows", "run_stepped", "Outputs"]
 
 
 class Outputs:
     """Raw results of a loop: ``final`` (N, 7), ``O`` (NOUT, N) (rows :mod:`.block` ``O_*``),
-    ``reach``/``last`` (T, N) steps (−1: never), ``traj`` (N, R, 7) / ``ttrq`` (N, R, 2) or None."""
+    ``reach``/``last`` (T, N) steps (−1: never), ``traj`` (N, R, 7) / ``ttrq`` (N, R, 2) or None,
+    ``test`` (N, R, 7) the on-board estimates (the robot chain) or None."""
 
-    def __init__(self, final, O, reach, last, traj, ttrq):
+    def __init__(self, final, O, reach, last, traj, ttrq, test=None):
         self.final, self.O, self.reach, self.last, self.traj, self.ttrq = final, O, reach, last, traj, ttrq
+        self.test = test
 
 
 def _cols(a):
@@ -84,6 +105,57 @@ class _Callable:
             raise ControllerOutputError(f"controller at t = {t:g}: must return torques of shape "
                                         f"{(self.n, 2) if self.n > 1 else (2,)}, got {u.shape}")
         return u
+
+
+def _rows_of(values, n):
+    """A kernel's tuple of results (scalars or rows) as an (len, n) array."""
+    return np.stack([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in values])
+
+
+class _Onboard:
+    """The on-board pipeline kernel of :mod:`mipctl._kernels.onboard` on all rows."""
+
+    def __init__(self, rb, C, n):
+        KO = libm.kernels().onboard
+        self.init_fn = getattr(KO, f"init_{rb.estimator}")
+        self.step_fn = getattr(KO, f"step_{rb.estimator}")
+        self.rb, self.C, self.n = rb, C, n
+        self.Z = None
+
+    def init(self, s, cnt_r, cnt_l):
+        rb = self.rb
+        self.Z = _rows_of(self.init_fn(*_cols(s), cnt_r, cnt_l, rb.PB, rb.SB, rb.EB, self.C, rb.law), self.n)
+
+    def step(self, SS):
+        rb = self.rb
+        out = self.step_fn(self.Z, *(SS[KRB.SS_IMU + i] for i in range(8)), rb.vbat, rb.PB, rb.MB, rb.SB, rb.EB,
+                           self.C, rb.law)
+        self.Z = _rows_of(out[0], self.n)
+        return _rows_of(out[1:3], self.n).T, _rows_of(out[5:12], self.n).T
+
+
+class _External:
+    """An external on-board pipeline (one row), called with the same readings."""
+
+    def __init__(self, pipe, vbat):
+        self.pipe, self.vbat = pipe, vbat
+
+    def init(self, s, cnt_r, cnt_l):
+        self.pipe.reset(np.asarray(s[0], dtype=float), (float(cnt_r[0]), float(cnt_l[0])))
+
+    def step(self, SS):
+        out = self.pipe.step([float(SS[KRB.SS_IMU + i][0]) for i in range(8)], self.vbat)
+        return (np.asarray(out.duty, dtype=float).reshape(1, 2), np.asarray(out.estimate, dtype=float).reshape(1, 7))
+
+
+def _robot_deriv(spec, y, duty):
+    """The robot's plant (N, 11) under the duty cycles: derivative (N, 11) and motor torques (N, 2)."""
+    rb = spec.robot
+    fv, fc, fs = spec.friction if spec.friction is not None else (0.0, 0.0, 1.0)
+    k = libm.kernels().robot.robot_derivative(*_cols(y), duty[:, 0], duty[:, 1], rb.vbat, spec.QP.T, rb.MT,
+                                              spec.extra, fv, fc, fs, 1.0 if rb.inductive else 0.0)
+    n = y.shape[0]
+    return _rows_of(k[:11], n).T, _rows_of(k[11:13], n).T
 
 
 class ControllerOutputError(ValueError):
@@ -134,17 +206,20 @@ def run_stepped(spec, plant) -> Outputs:
 def _run(spec, advance) -> Outputs:
     n = spec.X.shape[0]
     S = spec.X.copy()
-    ctrl = _controller(spec, n)
+    rb = spec.robot
+    ctrl = _controller(spec, n) if rb is None else None
     ntol = spec.tol2.shape[0]
     O = np.zeros((B.NOUT, n))
     O[B.O_REACH_POSE] = O[B.O_LAST_POSE] = -1.0
     reach = np.full((ntol, n), -1.0)
     last = np.full((ntol, n), -1.0)
-    traj = ttrq = None
+    traj = ttrq = test = None
     if spec.record:
         R = spec.n_steps // spec.record_every + 1
         traj = np.full((n, R, 7), np.nan)
         ttrq = np.full((n, R, 2), np.nan)
+        if rb is not None:
+            test = np.full((n, R, 7), np.nan)
     alive = np.ones(n, dtype=bool)
     tau = np.zeros((n, 2))
     prev = np.zeros((n, 2))
@@ -155,15 +230,42 @@ def _run(spec, advance) -> Outputs:
     keys = spec.keys
     sample = 0
     fstep = 0.0
+    if rb is not None:
+        # the robot: auxiliary plant states (φ_r, φ_l from α(0): zero counts; no current), the
+        # sensor state, the pipeline started from the initial state and counts
+        A = np.zeros((n, KRB.NAUX))
+        A[:, 0] = A[:, 1] = S[:, 3]
+        LK = libm.kernels().robot   # (the robot chain: C-library elementary functions, see libm)
+        SS = _rows_of(LK.sensors_start(A[:, 0], A[:, 1], S[:, 3], keys, np.zeros(n, dtype=np.uint64), rb.ST), n)
+        pipe = _Onboard(rb, spec.C.T, n) if rb.pipeline is None else _External(rb.pipeline, rb.vbat)
+        pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1])
+        est = S.copy()
+        dprev = np.zeros((n, 2))
+        m_imu = 0
+        g = spec.QP[:, 7]
     for step in range(spec.n_steps + 1):
         t = step * dt
         fstep = float(step)
+        if rb is not None:   # ---- the sensors' samples (before the control sample)
+            if step % rb.imu_hold == 0:
+                k, _ = _robot_deriv(spec, np.hstack([S, A]), dprev)
+                cw = np.full(n, 2 * m_imu + 1, dtype=np.uint64)
+                SS = _rows_of(LK.imu_read(SS, S[:, 3], S[:, 4], S[:, 5], S[:, 6], k[:, 4], k[:, 5], k[:, 6], keys, cw,
+                                          cw + np.uint64(1), rb.ST, g), n)
+                m_imu += 1
+            if step % rb.enc_hold == 0:
+                SS = _rows_of(LK.encoders_read(SS, A[:, 0], A[:, 1], S[:, 3], rb.ST), n)
         if cont or step % hold == 0:
-            seen = S
-            if spec.noise is not None:
-                nz = KR.state_noise(keys, np.full(n, sample, dtype=np.uint64))
-                seen = np.stack([S[:, i] + spec.noise[i] * nz[i] for i in range(7)], axis=-1)
-            cmd = KR.saturate(ctrl(t, seen, step == 0), limit)
+            if rb is not None:   # the on-board pipeline on the readings (zero duty until its first step)
+                cmd = np.zeros((n, 2))
+                if step > 0:
+                    cmd, est = pipe.step(SS)
+            else:
+                seen = S
+                if spec.noise is not None:
+                    nz = KR.state_noise(keys, np.full(n, sample, dtype=np.uint64))
+                    seen = np.stack([S[:, i] + spec.noise[i] * nz[i] for i in range(7)], axis=-1)
+                cmd = KR.saturate(ctrl(t, seen, step == 0), limit)
             if nd > 0:
                 ring[sample % spec.cap] = cmd
             else:
@@ -171,15 +273,20 @@ def _run(spec, advance) -> Outputs:
             sample += 1
         if nd > 0:
             tau = ring[((step - nd) // hold) % spec.cap] if step >= nd else np.zeros((n, 2))
+        trq = tau
+        if rb is not None:   # the motor torques at the step start
+            _, trq = _robot_deriv(spec, np.hstack([S, A]), tau)
         if spec.record and step % spec.record_every == 0:
             r = step // spec.record_every
             traj[alive, r] = S[alive]
-            ttrq[alive, r] = tau[alive]
+            ttrq[alive, r] = trq[alive]
+            if test is not None:
+                test[alive, r] = est[alive]
         # ---- status and metrics of the state at the step start
         cfg = (spec.conv_tol >= 0.0, spec.conv_pos, spec.conv_tol, spec.pose_tol[0], spec.pose_tol[1], dt)
         m = (O[B.O_STATUS], O[B.O_TE], O[B.O_CONV], O[B.O_PEAK_A], O[B.O_PEAK_T], O[B.O_INT_T2], O[B.O_TV_R],
              O[B.O_TV_L], prev[:, 0], prev[:, 1], O[B.O_REACH_POSE], O[B.O_LAST_POSE])
-        go, d2, m = KM.status_step(_cols(S), tau[:, 0], tau[:, 1], (G[:, 0], G[:, 1], G[:, 2]), alive, step == 0,
+        go, d2, m = KM.status_step(_cols(S), trq[:, 0], trq[:, 1], (G[:, 0], G[:, 1], G[:, 2]), alive, step == 0,
                                    step == spec.n_steps, cfg, fstep, m)
         for i in range(8):
             O[i] = m[i]
@@ -194,6 +301,12 @@ def _run(spec, advance) -> Outputs:
         if advance is not None:
             S = advance(S, tau)
             continue
+        if rb is not None:   # plant and auxiliary states under the held duty
+            Y = rk4_step(lambda y, u: _robot_deriv(spec, y, u)[0], np.hstack([S, A]), tau, dt)
+            Y = np.where(alive[:, None], Y, np.hstack([S, A]))
+            S, A = Y[:, :7].copy(), Y[:, 7:].copy()
+            dprev = tau
+            continue
         command = (lambda tt, y: KR.saturate(ctrl(tt, y, False), limit)) if cont else None
         S = np.where(alive[:, None], rk4_step(lambda y, u: _deriv(spec, y, u), S, tau, dt, command, t), S)
-    return Outputs(S, O, reach, last, traj, ttrq)
+    return Outputs(S, O, reach, last, traj, ttrq, test)

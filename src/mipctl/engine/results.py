@@ -56,13 +56,18 @@ class Result:
     t_end : time at which the run ended
     meta : set-up of the run (model, controller, realism, integrator, ...)
     metrics : the loop's metrics of the run (the :class:`BatchResult` columns of its row)
+    estimates : (N, 7) with the robot chain (``realism="robot"``): what the controller saw,
+        the on-board pipeline's estimate (x, y, θ, α, α̇, v, θ̇) held from its latest sample
+        (NaN where the run stopped between records); else None
 
     Signals by label: ``result["alpha"]``, ``result["tau_r"]``, ``result["u1"]``, ``result["z3"]``.
     """
 
     def __init__(self, t, states, torques, u=None, z=None, status: str = "ok", t_end: float = 0.0,
-                 meta: dict[str, Any] | None = None, metrics: dict[str, Any] | None = None) -> None:
+                 meta: dict[str, Any] | None = None, metrics: dict[str, Any] | None = None,
+                 estimates: np.ndarray | None = None) -> None:
         self.t = t
+        self.estimates = estimates
         self.states = states
         self.torques = torques
         self._u = u
@@ -107,12 +112,15 @@ class Result:
             return self.u[:, int(label[1]) - 1]
         if label in tuple(f"z{i}" for i in range(1, 8)):
             return self.z[:, int(label[1]) - 1]
-        raise KeyError(f"signal {label!r}: expected t, {', '.join(STATE_NAMES + TORQUE_NAMES)}, u1, u2 or z1..z7")
+        if label.endswith("_hat") and label[:-4] in STATE_NAMES and self.estimates is not None:
+            return self.estimates[:, STATE_NAMES.index(label[:-4])]
+        hat = ", x_hat .. theta_dot_hat" if self.estimates is not None else ""
+        raise KeyError(f"signal {label!r}: expected t, {', '.join(STATE_NAMES + TORQUE_NAMES)}, u1, u2, z1..z7{hat}")
 
     def subset(self, idx) -> "Result":
         """The samples ``idx`` of the run (same status and metadata)."""
         return Result(self.t[idx], self.states[idx], self.torques[idx], None, None, self.status, self.t_end,
-                      self.meta, self.metrics)
+                      self.meta, self.metrics, None if self.estimates is None else self.estimates[idx])
 
     def table(self) -> np.ndarray:
         """(N, 12) array in the column order of :data:`CSV_COLUMNS`."""
@@ -135,12 +143,14 @@ class Result:
         return path
 
     def to_npz(self, path: str | Path) -> Path:
-        """Write t, states, torques and the metadata; u and z are recomputed on loading."""
+        """Write t, states, torques (and the estimates, if any) and the metadata; u and z are
+        recomputed on loading."""
         path = Path(path)
         try:
             with open(path, "wb") as fh:
+                extra = {} if self.estimates is None else {"estimates": self.estimates}
                 np.savez_compressed(fh, t=self.t, states=self.states, torques=self.torques, status=self.status,
-                                    t_end=self.t_end, meta=json.dumps(self._meta_json()))
+                                    t_end=self.t_end, meta=json.dumps(self._meta_json()), **extra)
         except OSError as exc:
             raise ResultFileError(f"{path}: cannot write ({exc.strerror})") from None
         return path
@@ -164,6 +174,7 @@ class Result:
                     meta = json.loads(str(d["meta"]))
                     t, states, torques = d["t"], d["states"], d["torques"]
                     status, t_end = str(d["status"]), float(d["t_end"])
+                    estimates = d["estimates"] if "estimates" in d.files else None
             elif path.suffix == ".csv":
                 side = Path(str(path) + ".meta.json")
                 meta = json.loads(side.read_text()) if side.exists() else {}
@@ -176,6 +187,7 @@ class Result:
                     raise ResultFileError(f"{path}: must hold rows of {len(CSV_COLUMNS)} numbers")
                 t, states, torques = data[:, 0], data[:, 1:8], data[:, 8:10]
                 status, t_end = meta.get("status", "ok"), float(meta.get("t_end", data[-1, 0]))
+                estimates = None
             else:
                 raise ResultFileError(f"{path}: must end in .csv or .npz")
         except ResultFileError:
@@ -185,9 +197,10 @@ class Result:
         except Exception as exc:  # numpy / zipfile / json raise many types for damaged files
             raise ResultFileError(f"{path}: not a readable mipctl run file ({type(exc).__name__})") from None
         if (not isinstance(meta, dict) or t.ndim != 1 or states.shape != (t.size, 7)
-                or torques.shape != (t.size, 2) or status not in STATUS_NAMES or t.size == 0):
+                or torques.shape != (t.size, 2) or status not in STATUS_NAMES or t.size == 0
+                or (estimates is not None and estimates.shape != (t.size, 7))):
             raise ResultFileError(f"{path}: not a mipctl run file (inconsistent arrays or status)")
-        return cls(t, states, torques, None, None, status, t_end, meta, meta.get("loop_metrics", {}))
+        return cls(t, states, torques, None, None, status, t_end, meta, meta.get("loop_metrics", {}), estimates)
 
     def _meta_json(self) -> dict[str, Any]:
         return {**self.meta, "status": self.status, "t_end": self.t_end, "loop_metrics": self.metrics}
@@ -216,6 +229,8 @@ class BatchResult:
     tv_tau : (N,) torque total variation Σ|τ(t_k) − τ(t_{k−1})|, the larger wheel [N m]
     t, states, torques : (R,), (N, R, 7), (N, R, 2) samples every ``record_every`` steps (NaN
         after a run stopped) in mode "trajectories", else None
+    estimates : (N, R, 7) with the robot chain in mode "trajectories": the on-board estimates
+        at the same samples (see :class:`Result`), else None
     meta : set-up (engine, model, controller, realism, dt, ...); ``wall_time`` [s]
     """
 
@@ -239,6 +254,7 @@ class BatchResult:
     torques: np.ndarray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
     wall_time: float = 0.0
+    estimates: np.ndarray | None = None
 
     @property
     def status(self) -> np.ndarray:

@@ -24,8 +24,9 @@ from .._kernels import metrics as KM
 from ..controllers import Controller, ControllerError, get_controller
 from ..models import STATE_NAMES, Model, get_model
 from ..params import Params
-from ..realism import FrictionPlant, Realism
+from ..realism import FrictionPlant, Realism, RealismError
 from . import block as B
+from . import robot as RB
 
 __all__ = ["SimulationError", "LoopSpec", "build", "check_state", "check_states", "run_length",
            "MAX_STEPS"]
@@ -145,6 +146,7 @@ class LoopSpec:
     record: bool
     record_every: int
     meta: dict
+    robot: RB.RobotChain | None = None   # the robot as built (realism sensors, motors, estimator)
 
     @property
     def n(self) -> int:
@@ -153,6 +155,8 @@ class LoopSpec:
     @property
     def compilable(self) -> str | None:
         """None if the compiled loop can run this, else why not."""
+        if self.robot is not None and self.robot.pipeline is not None:
+            return "the on-board pipeline is an external one (e.g. exported C), called from Python"
         if self.law is None:
             return "the controller is a Python callable (only the built-in paper, posture, lqr, pathak compile)"
         if self.stepped is not None:
@@ -241,9 +245,19 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
     """A validated :class:`LoopSpec` (raises :class:`SimulationError` naming the field)."""
     n = X.shape[0]
     duration, dt, n_steps = run_length(duration, dt)
+    if isinstance(realism, str):
+        try:
+            realism = Realism.preset(realism)
+        except RealismError as exc:
+            raise SimulationError(str(exc)) from None
     if realism is not None and not isinstance(realism, Realism):
-        raise SimulationError(f"realism {realism!r}: must be a mipctl.Realism (or None)")
+        raise SimulationError(f"realism {realism!r}: must be a mipctl.Realism, 'default', 'robot', 'ideal' or None")
     rl = realism if realism is not None else Realism.ideal()
+    robot = rl.is_robot
+    external = RB.is_external_pipeline(controller)
+    if external and not robot:
+        raise SimulationError("controller: an on-board pipeline reads the robot's sensors; use it with "
+                              "realism='robot' (or a Realism with sensors, motors and estimator)")
     if params is not None and not isinstance(params, Params):
         raise SimulationError(f"params {params!r}: must be a mipctl.Params")
     if controller_params is not None and not isinstance(controller_params, Params):
@@ -272,6 +286,9 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
         models = list(plant_obj)
         if len(models) != n or not all(_kernel_model(m) is not None for m in models):
             raise SimulationError(f"model: a list must hold one ODE model per row ({n})")
+        if robot:
+            raise SimulationError("model: the robot chain draws its plant per row (realism.mismatch); give one "
+                                  "model")
         if len({m.extra for m in models}) != 1:
             raise SimulationError("model: the models of a list must be of one kind (paper or full)")
         if rl.mismatch is not None:
@@ -281,6 +298,9 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
         base_params = models[0].params
         model_name = models[0].name
     else:
+        if robot and not isinstance(plant_obj, (str, FrictionPlant)) and _kernel_model(plant_obj) is None:
+            raise SimulationError(f"model {getattr(plant_obj, 'name', plant_obj)!r}: the robot chain runs on the ODE "
+                                  "models ('paper', 'full') only")
         if isinstance(plant_obj, FrictionPlant):
             if friction is not None:
                 raise SimulationError("friction: both a FrictionPlant and realism.friction; give one")
@@ -291,7 +311,9 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
         if km is not None:
             extra = float(km.extra)
             base_params = km.params
-            QP = np.stack([p.as_array() for p in rl.plant_params(km.params, ids)])
+            if robot:   # the plant the motors drive: the rotor inertia on the wheel axle
+                base_params = rl.motors.motor.reflected_params(base_params)
+            QP = np.stack([p.as_array() for p in rl.plant_params(base_params, ids)])
         elif hasattr(plant_obj, "step") and hasattr(plant_obj, "reset") and hasattr(plant_obj, "state"):
             if n != 1:
                 raise SimulationError(f"model {model_name!r}: a stepped engine runs one row at a time")
@@ -320,7 +342,19 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
             raise SimulationError(f"model {plant!r}: must be a name or a plant with derivative(state, torque) "
                                   "or reset/step/state")
     # ---- controller
-    law, C, py_ctrl, G, cdesc = _resolve_controller(controller, n, G, goals_given, controller_params, base_params)
+    if external:
+        law = C = py_ctrl = None
+        info = controller.onboard_info()
+        if n != 1:
+            raise SimulationError(f"controller: an external on-board pipeline runs one row at a time, got {n} rows")
+        if goals_given and not np.allclose(G[0], info["goal"]):
+            raise SimulationError(f"goal: the pipeline's goal is {tuple(info['goal'])} (built in); give that or "
+                                  "none")
+        G = np.asarray(info["goal"], dtype=float).reshape(1, 3)
+        cdesc = {"name": "onboard pipeline", **info}
+    else:
+        law, C, py_ctrl, G, cdesc = _resolve_controller(controller, n, G, goals_given, controller_params,
+                                                        base_params)
     if C is not None and C.shape[1] < B.NC:
         C = np.hstack([C, np.zeros((n, B.NC - C.shape[1]))])
     # ---- loop: sampling, delay, saturation, noise
@@ -339,6 +373,10 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
     except ValueError as exc:
         raise SimulationError(str(exc)) from None
     noise = np.asarray(rl.noise.std) if rl.noise else None
+    chain = None
+    if robot:
+        chain = _robot_chain(rl, controller, law, dt, controller_params or base_params,
+                             controller if external else None)
     if (noise is not None or n_delay) and hold == 0:
         hold = 1   # noise and delay need a sampled loop: sample every step
     if stepped is not None and hold == 0:
@@ -346,6 +384,8 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
     cap = n_delay // hold + 2 if n_delay else 0
     limit = rl.saturation.limit if rl.saturation else math.inf
     keys = rl.noise_keys(ids) if noise is not None else np.zeros(n, dtype=np.uint64)
+    if robot:
+        keys = rl.sensor_keys(ids)
     # ---- recording and metrics
     if record_every is None:
         record_every = 1 if n == 1 else max(1, -(-n_steps // 1000))
@@ -369,7 +409,7 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
     ct = _finite_number("convergence_tol", convergence_tol) if convergence_tol != 0 else 0.0
     if record:
         R = n_steps // record_every + 1
-        need = 72 * n * R
+        need = (72 + (56 if robot else 0)) * n * R
         _check_memory(need, "recording the trajectories", record_every)
     meta = {"model": model_name, "params": base_params.to_dict() if base_params is not None else None,
             "controller": cdesc, "dt": dt, "duration": duration, "n_steps": n_steps,
@@ -380,7 +420,45 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
                     limit=limit, noise=noise, keys=keys, G=G, tolerances=tols,
                     tol2=np.array([t * t for t in tols]), pose_tol=ptol, conv_pos=min(tols),
                     conv_tol=ct if stop_at_convergence else -1.0, record=record, record_every=record_every,
-                    meta=meta)
+                    meta=meta, robot=chain)
+
+
+def _robot_chain(rl: Realism, controller, law, dt: float, believed: Params, external) -> RB.RobotChain:
+    """The robot chain of ``rl`` (validated against the step ``dt``)."""
+    from ..actuators import ActuatorError
+    from ..sensors import SensorError
+
+    motor = rl.motors.motor
+    try:
+        motor.check_step(dt)
+        holds = rl.sensors.check_periods(dt)
+    except (ActuatorError, SensorError) as exc:
+        raise SimulationError(str(exc)) from None
+    kind = rl.estimator.kind
+    if external is not None:
+        info = external.onboard_info()
+        if info["estimator"] != kind:
+            raise SimulationError(f"realism.estimator = {kind!r}: the on-board pipeline runs {info['estimator']!r}; "
+                                  f"use Realism.robot(estimator={info['estimator']!r})")
+        if abs(float(info["period"]) - rl.sampling.period) > 1e-12:
+            raise SimulationError(f"realism.sampling.period = {rl.sampling.period!r}: the on-board pipeline runs "
+                                  f"every {info['period']!r} s")
+        law_id = -1.0
+    else:
+        if law not in RB.LAW_IDS:
+            raise SimulationError(f"controller: the robot's on-board pipeline runs the laws "
+                                  f"{', '.join(RB.LAW_IDS)} (or an exported pipeline, mipctl.export.load_c); "
+                                  f"got {law or getattr(controller, 'name', controller)!r}")
+        law_id = float(RB.LAW_IDS[law])
+        params = getattr(controller, "params", None)
+        if isinstance(params, Params):
+            believed = params
+    S = rl.sensors.as_array()
+    M = motor.as_array()
+    return RB.RobotChain(estimator=kind, law=law_id, PB=believed.as_array(), MB=M, SB=S,
+                         EB=rl.estimator.vector(rl.sensors), MT=M.copy(), ST=S.copy(), vbat=motor.battery_voltage,
+                         inductive=motor.inductance > 0.0, imu_hold=holds["imu"], enc_hold=holds["encoders"],
+                         pipeline=external)
 
 
 def available_memory() -> int:

@@ -80,6 +80,8 @@ class Stepper:
         self._L = np.empty((1, self.n))
         self._T = np.empty((0, 0, 7))
         self._U = np.empty((0, 0, 2))
+        self._icfg[B.I_IMU_HOLD] = self._icfg[B.I_ENC_HOLD] = 1
+        self._RV = np.zeros(B.NRV)
         self._kernel = None
         if self.compiled:
             from . import compiled as CP
@@ -104,6 +106,6 @@ class Stepper:
             return out.final, out.O[B.O_STATUS].astype(np.int64)
         self._X[:] = np.asarray(X, dtype=float).reshape(self.n, 7).T
         self._QC[0:2] = np.asarray(tau, dtype=float).reshape(self.n, 2).T
-        self._kernel(self._X, self._QC, self._QP, self._G, self._keys, self._tol2, self._cfg, self._icfg, self._F,
-                     self._O, self._R, self._L, self._T, self._U)
+        self._kernel(self._X, self._QC, self._QP, self._G, self._keys, self._tol2, self._cfg, self._icfg, self._RV,
+                     self._F, self._O, self._R, self._L, self._T, self._U, self._T)
         return self._F.T.copy(), self._O[B.O_STATUS].astype(np.int64)

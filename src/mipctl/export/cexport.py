@@ -117,17 +117,17 @@ def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", 
     Examples
     --------
     >>> import tempfile
-    >>> d = export_c(Pipeline("paper", "cf"), tempfile.mkdtemp(), precision="double")
+    >>> d = export_c(Pipeline("posture", "cf"), tempfile.mkdtemp(), precision="double")
     >>> sorted(p.name for p in d.iterdir())
     ['manifest.json', 'mip_pipeline.c', 'mip_pipeline.h']
     """
     if not (isinstance(prefix, str) and prefix.isidentifier() and prefix.endswith("_")):
         raise ExportError(f"prefix {prefix!r}: must be a C identifier ending in '_'")
-    tr = Translator(precision, prefix)
+    tr = Translator(precision, prefix, fixed=dict(pipeline.scalars))   # only the chosen law is translated
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     info = {"version": _version(), "estimator": pipeline.estimator.name, "law": pipeline.law,
-            "period": pipeline.estimator.tuning.period}
+            "period": pipeline.period, "goal": pipeline.goal.tolist()}
     body = tr.translate([f"onboard.{pipeline.init_kernel}", f"onboard.{pipeline.step_kernel}"])
     init_fn = tr.info("onboard", pipeline.init_kernel).cname
     step_fn = tr.info("onboard", pipeline.step_kernel).cname
@@ -145,7 +145,7 @@ def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", 
 #include <math.h>
 #include "{prefix}pipeline.h"
 
-/* parameters baked in: P the robot's model, M motor, S sensors, E estimator, then the law's */
+/* parameters baked in: P the robot's model, M motor, S sensors, E estimator, C the law's (goal included) */
 {consts}
 
 {body}
@@ -201,7 +201,9 @@ def _manifest(d: Path) -> dict[str, Any]:
 
 class CPipeline:
     """An exported pipeline compiled and loaded through ctypes; the ``reset``/``step``
-    interface of :class:`~mipctl.export.pipeline.Pipeline` (scalar samples)."""
+    interface of :class:`~mipctl.export.pipeline.Pipeline` (scalar samples), and an on-board
+    pipeline for the closed loop: ``simulate(x0, controller=load_c(DIR), realism="robot")``
+    calls it once per sample with the simulated readings (NumPy path)."""
 
     def __init__(self, directory: str | Path, lib: Path, manifest: dict[str, Any]) -> None:
         self.directory = Path(directory)
@@ -246,6 +248,12 @@ class CPipeline:
         for i, x in enumerate(v):
             self._s.z[i] = float(x)
 
+    def onboard_info(self) -> dict[str, Any]:
+        """What the closed loop checks against its realism: estimator, period, goal, law."""
+        m = self.manifest
+        return {"estimator": m["estimator"], "period": float(m["period"]), "goal": list(m["goal"]), "law": m["law"],
+                "implementation": f"c-{m['precision']}", "directory": str(self.directory)}
+
     def reset(self, x0=(0.0,) * 7, counts=(0, 0)) -> None:
         x = (self._real * 7)(*[float(v) for v in x0])
         self._init(ctypes.byref(self._s), ctypes.byref(x), int(counts[0]), int(counts[1]))
@@ -275,7 +283,7 @@ def load_c(directory: str | Path, cc: str = "gcc", flags: tuple[str, ...] = ("-O
     Examples
     --------
     >>> import tempfile
-    >>> d = export_c(Pipeline("paper", "cf"), tempfile.mkdtemp(), precision="double")
+    >>> d = export_c(Pipeline("posture", "cf"), tempfile.mkdtemp(), precision="double")
     >>> c = load_c(d); c.reset([0, 0, 0, 0.05, 0, 0, 0])
     >>> c.step([0, 0, 0, -0.49, 0, 9.79, 0, 0]).duty.shape
     (2,)

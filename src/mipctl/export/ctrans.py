@@ -165,9 +165,14 @@ class FunctionInfo:
 class Translator:
     """Translates kernel functions and everything they call into one C99 translation unit."""
 
-    def __init__(self, precision: str = "float", prefix: str = "mip_", kernel_dir: Path = KERNEL_DIR) -> None:
+    def __init__(self, precision: str = "float", prefix: str = "mip_", kernel_dir: Path = KERNEL_DIR,
+                 fixed: dict[str, float] | None = None) -> None:
         if precision not in ("float", "double"):
             raise ValueError(f"precision {precision!r}: must be 'float' or 'double'")
+        #: configuration scalars known at translation time: a parameter of this name in any
+        #: function is that constant, and an ``if`` comparing it with a constant keeps only the
+        #: branch it selects (e.g. ``{"law": 1.0}``: only the chosen control law is translated)
+        self.fixed = dict(fixed or {})
         self.precision = precision
         self.T = precision
         self.sfx = "f" if precision == "float" else ""
@@ -210,6 +215,44 @@ class Translator:
         self.infos[key] = info
         return info
 
+    def _static(self, info: FunctionInfo, test: ast.AST) -> bool | None:
+        """The value of an ``if`` test on a fixed configuration scalar, or None."""
+        if not (isinstance(test, ast.Compare) and len(test.ops) == 1 and isinstance(test.ops[0], (ast.Eq, ast.NotEq))
+                and isinstance(test.left, ast.Name) and test.left.id in self.fixed and test.left.id in info.params):
+            return None
+        rhs = test.comparators[0]
+        if isinstance(rhs, ast.Constant) and isinstance(rhs.value, (int, float)):
+            val = rhs.value
+        elif isinstance(rhs, ast.Name) and rhs.id in self.mods[info.module].constants:
+            val = self.mods[info.module].constants[rhs.id]
+        else:
+            return None
+        eq = float(self.fixed[test.left.id]) == float(val)
+        return eq if isinstance(test.ops[0], ast.Eq) else not eq
+
+    def _live(self, info: FunctionInfo, body: list[ast.stmt]) -> list[ast.stmt]:
+        """``body`` with every ``if`` on a fixed scalar replaced by the branch it takes."""
+        out: list[ast.stmt] = []
+        for st in body:
+            v = self._static(info, st.test) if isinstance(st, ast.If) else None
+            if v is None:
+                out.append(st)
+            else:
+                out += self._live(info, st.body if v else st.orelse)
+        return out
+
+    def _walk_live(self, info: FunctionInfo, body: list[ast.stmt]):
+        """Every node of ``body`` that is translated (``ast.walk`` without pruned branches)."""
+        for st in self._live(info, body):
+            if isinstance(st, (ast.If, ast.For)):
+                yield st
+                for part in ((st.test,) if isinstance(st, ast.If) else (st.target, st.iter)):
+                    yield from ast.walk(part)
+                yield from self._walk_live(info, st.body)
+                yield from self._walk_live(info, st.orelse)
+            else:
+                yield from ast.walk(st)
+
     def _analyse(self, module: str, name: str) -> FunctionInfo:
         node = self.mods[module].functions[name]
         a = node.args
@@ -222,7 +265,7 @@ class Translator:
         body = [s for s in node.body if not _is_docstring(s)]
         if not body or not isinstance(body[-1], ast.Return) or body[-1].value is None:
             self._err(info, node, "must end with one return statement returning a value")
-        for sub in ast.walk(node):
+        for sub in self._walk_live(info, body):
             if isinstance(sub, ast.Return) and sub is not body[-1]:
                 self._err(info, sub, "only one return, as the last statement")
             if isinstance(sub, ast.Subscript) and isinstance(sub.value, ast.Name) and sub.value.id in params \
@@ -387,7 +430,7 @@ class Translator:
             info.local_kinds[name] = kind
 
     def _locals(self, info: FunctionInfo, body: list[ast.stmt], loops: set[str]) -> None:
-        for st in body:
+        for st in self._live(info, body):
             if _is_docstring(st) or isinstance(st, (ast.Pass, ast.Return)):
                 if isinstance(st, ast.Return):
                     self._kind(info, st.value, loops) if not isinstance(st.value, ast.Tuple) else [
@@ -577,7 +620,7 @@ class Translator:
                 return True
             return False
 
-        for st in body:
+        for st in self._live(info, body):
             if _is_docstring(st) or isinstance(st, ast.Pass):
                 continue
             if isinstance(st, ast.Return):
@@ -673,11 +716,11 @@ class Translator:
 
     def function(self, info: FunctionInfo) -> str:
         body = [s for s in info.node.body if not _is_docstring(s)]
-        used = {n.id for n in ast.walk(info.node) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load)}
-        loop_vars = {n.target.id for n in ast.walk(info.node) if isinstance(n, ast.For)}
+        used = {n.id for n in self._walk_live(info, body) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load)}
+        loop_vars = {n.target.id for n in self._walk_live(info, body) if isinstance(n, ast.For)}
         # locals first assigned inside a loop or a branch are declared at the top
         top_level: set[str] = set()
-        for st in body:
+        for st in self._live(info, body):
             if isinstance(st, ast.Assign):
                 for t in (st.targets[0].elts if isinstance(st.targets[0], ast.Tuple) else [st.targets[0]]):
                     if isinstance(t, ast.Name):

@@ -1,0 +1,84 @@
+"""The robot as built, inside the closed loop: the plant driven by duty cycles through its DC
+motors, and the samples of its sensors.
+
+Plant (:func:`robot_derivative`): the complete or the paper's model (1)-(3) with the motor
+torques of :mod:`.motors` at the true wheel speeds and battery voltage, wheel friction
+(:func:`~.realism.friction_torques`; zero coefficients for none) and the auxiliary states the
+sensors need — the absolute wheel angles (φ_r, φ_l) (:func:`~.sensors.wheel_angle_rates`) and,
+with inductance (``inductive`` = 1, a configuration scalar), the armature currents (i_r, i_l).
+The closed loop integrates all eleven with the same RK4 step.
+
+Sensors (:func:`sensors_start`, :func:`imu_read`, :func:`encoders_read`): the sensor state
+``SS`` of :data:`NSS` numbers — IMU biases (gyro x, y, z, accelerometer x, y, z), the latest
+IMU readings, the latest encoder counts — advanced at each sensor's own sample.  The standard
+normal draws come from the counter-based source (:func:`~.realism.state_noise`): draw number
+0 of a run's sensor key gives the constant biases, IMU sample m draws its white noise from
+number 2m + 1 and its bias walk from 2m + 2 (the loop passes those counters), so a run's
+readings depend on its key and the sample index only.
+"""
+
+import numpy as np
+
+from .dynamics import accelerations
+from .motors import motor_current_rates, motor_torques, torques_from_currents, wheel_speeds
+from .realism import friction_torques, state_noise
+from .sensors import encoder_counts, imu_bias_init, imu_bias_step, imu_sample, imu_true, wheel_angle_rates
+
+#: sensor state SS: biases 0..5, IMU readings 6..11 (gx, gy, gz, ax, ay, az), counts 12, 13
+SS_B, SS_IMU, SS_CNT, NSS = 0, 6, 12, 14
+#: auxiliary plant states: φ_r, φ_l, i_r, i_l
+NAUX = 4
+
+
+def robot_derivative(x, y, th, al, ald, v, thd, phi_r, phi_l, i_r, i_l, duty_r, duty_l, vbat, P, M, extra,
+                     fv, fc, fs, inductive):
+    """Derivative of the plant driven by the duty cycles: (ẋ, ẏ, θ̇, α̇, α̈, v̇, θ̈, φ̇_r, φ̇_l,
+    di_r/dt, di_l/dt) and the motor torques (τ_r, τ_l) on the wheels (friction not included).
+
+    ``P`` the true parameters, ``M`` the motor vector, ``vbat`` the battery voltage, ``extra``
+    1 for the complete model, (``fv``, ``fc``, ``fs``) the wheel friction; ``inductive`` = 1:
+    the torques come from the currents (i_r, i_l), which integrate
+    :func:`~.motors.motor_current_rates`; 0: the current settles within a step
+    (:func:`~.motors.motor_torques`) and (i_r, i_l) stay 0."""
+    w_r, w_l = wheel_speeds(ald, v, thd, P)
+    if inductive > 0.5:
+        tr, tl = torques_from_currents(i_r, i_l, M)
+        di_r, di_l = motor_current_rates(duty_r, duty_l, w_r, w_l, i_r, i_l, vbat, M)
+    else:
+        tr, tl = motor_torques(duty_r, duty_l, w_r, w_l, vbat, M)
+        di_r = 0.0 * i_r
+        di_l = 0.0 * i_l
+    fr, fl = friction_torques(ald, v, thd, P, fv, fc, fs)
+    thdd, vd, aldd = accelerations(al, ald, v, thd, tr + fr, tl + fl, P, extra)
+    pr, pl = wheel_angle_rates(v, thd, P)
+    return v * np.cos(th), v * np.sin(th), thd, ald, aldd, vd, thdd, pr, pl, di_r, di_l, tr, tl
+
+
+def sensors_start(phi_r, phi_l, al, key, c0, S):
+    """The sensor state at the start of a run: constant biases from draw ``c0`` (0), no IMU
+    reading yet, the encoder counts of the initial wheel angles."""
+    n = state_noise(key, c0)
+    b0, b1, b2, b3, b4, b5 = imu_bias_init(n[0], n[1], n[2], n[3], n[4], n[5], S)
+    cr, cl = encoder_counts(phi_r, phi_l, al, S)
+    z = 0.0 * b0
+    return b0, b1, b2, b3, b4, b5, z, z, z, z, z, z, cr, cl
+
+
+def imu_read(SS, al, ald, v, thd, aldd, vd, thdd, key, cw, cb, S, g):
+    """One IMU sample: the readings of the true body rates and specific force (the plant's
+    accelerations (α̈, v̇, θ̈) at this instant) with the current biases and the white noise
+    of draw ``cw``; then the biases walk (draw ``cb``).  Returns the new sensor state."""
+    nw = state_noise(key, cw)
+    nb = state_noise(key, cb)
+    wx, wy, wz, fx, fy, fz = imu_true(al, ald, v, thd, aldd, vd, thdd, S, g)
+    gx, gy, gz, ax, ay, az = imu_sample(wx, wy, wz, fx, fy, fz, SS[0], SS[1], SS[2], SS[3], SS[4], SS[5],
+                                        nw[0], nw[1], nw[2], nw[3], nw[4], nw[5], S)
+    b0, b1, b2, b3, b4, b5 = imu_bias_step(SS[0], SS[1], SS[2], SS[3], SS[4], SS[5],
+                                           nb[0], nb[1], nb[2], nb[3], nb[4], nb[5], S)
+    return b0, b1, b2, b3, b4, b5, gx, gy, gz, ax, ay, az, SS[12], SS[13]
+
+
+def encoders_read(SS, phi_r, phi_l, al, S):
+    """One encoder sample: the counts of the wheel angles relative to the chassis."""
+    cr, cl = encoder_counts(phi_r, phi_l, al, S)
+    return SS[0], SS[1], SS[2], SS[3], SS[4], SS[5], SS[6], SS[7], SS[8], SS[9], SS[10], SS[11], cr, cl

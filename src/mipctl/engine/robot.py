@@ -1,0 +1,85 @@
+"""The robot as built in the closed loop: what :mod:`.spec` resolves from the robot parts of a
+:class:`~mipctl.Realism` (sensors, motors, estimator) and the controller.
+
+With the robot chain on, the loop (both paths) adds to each step (see
+:mod:`mipctl.engine.numpy_loop`): the auxiliary plant states (wheel angles; motor currents
+with inductance) integrated by the same RK4; the sensor state (biases, latest readings)
+advanced at each sensor's sample; and, at each control sample, the on-board pipeline
+(estimator → law → torque to duty, :mod:`mipctl._kernels.onboard`) on the readings only,
+whose duty cycles are the plant's input.
+
+The pipeline is either the kernel of the chosen estimator, generic in the law (paper, posture,
+lqr, pathak: compiled or NumPy), or an *external pipeline* — an object with
+``reset(x0, counts)``, ``step(readings, vbat) -> out`` (``out.duty``, ``out.estimate``) and
+``onboard_info()`` (estimator, period, goal), such as the exported C of
+:func:`mipctl.export.load_c` — called once per sample with the same readings (NumPy path).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._kernels import estimators as KE
+from .._kernels import onboard as KO
+from .._kernels import robot as KRB
+from .._kernels.sensors import NS as KRB_NS
+from .block import NRV, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_ST, RV_VBAT
+
+__all__ = ["RobotChain", "LAW_IDS", "robot_vector", "is_external_pipeline", "NRV",
+           "RV_PB", "RV_MB", "RV_SB", "RV_EB", "RV_MT", "RV_ST", "RV_VBAT", "RV_LAW", "RV_IND"]
+
+#: the laws the on-board pipeline runs (:func:`mipctl._kernels.onboard.law_step`)
+LAW_IDS = {"paper": KO.LAW_PAPER, "posture": KO.LAW_POSTURE, "lqr": KO.LAW_LQR, "pathak": KO.LAW_PATHAK}
+#: sizes of the pipeline state per estimator
+NPZ = {"ekf": KO.NP_EKF, "cf": KO.NP_CF}
+assert RV_MT - RV_EB >= max(KE.NE_EKF, KE.NE_CF) and RV_ST - RV_MT == 7 and RV_VBAT - RV_ST == KRB_NS
+
+
+def is_external_pipeline(obj: Any) -> bool:
+    """An on-board pipeline object the loop calls per sample (e.g. :func:`mipctl.export.load_c`)."""
+    return all(callable(getattr(obj, k, None)) for k in ("reset", "step", "onboard_info"))
+
+
+@dataclass
+class RobotChain:
+    """The resolved robot chain of a loop (one configuration for every row)."""
+
+    estimator: str               # "ekf" or "cf"
+    law: float                   # law selector (LAW_IDS), -1 with an external pipeline
+    PB: np.ndarray               # (10,) parameters the pipeline believes
+    MB: np.ndarray               # (7,) motor vector the pipeline believes
+    SB: np.ndarray               # (22,) sensor vector the pipeline believes
+    EB: np.ndarray               # (15,) estimator tuning (zero-padded)
+    MT: np.ndarray               # (7,) the true motors
+    ST: np.ndarray               # (22,) the true sensors
+    vbat: float                  # battery voltage [V] (measured exactly)
+    inductive: bool              # motor currents are plant states
+    imu_hold: int                # steps per IMU sample
+    enc_hold: int                # steps per encoder sample
+    pipeline: Any = None         # an external pipeline, or None (the kernel)
+
+    @property
+    def npz(self) -> int:
+        return NPZ[self.estimator]
+
+    @property
+    def nss(self) -> int:
+        return KRB.NSS
+
+
+def robot_vector(rb: RobotChain) -> np.ndarray:
+    """The configuration vector RV of the compiled loop."""
+    RV = np.zeros(NRV)
+    RV[RV_PB:RV_PB + 10] = rb.PB
+    RV[RV_MB:RV_MB + 7] = rb.MB
+    RV[RV_SB:RV_SB + 22] = rb.SB
+    RV[RV_EB:RV_EB + len(rb.EB)] = rb.EB
+    RV[RV_MT:RV_MT + 7] = rb.MT
+    RV[RV_ST:RV_ST + 22] = rb.ST
+    RV[RV_VBAT] = rb.vbat
+    RV[RV_LAW] = rb.law
+    RV[RV_IND] = 1.0 if rb.inductive else 0.0
+    return RV
