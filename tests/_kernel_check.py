@@ -52,7 +52,7 @@ _shim.minimum = _minimum
 _shim.maximum = _maximum
 
 
-def compiled_kernels(modules=("dynamics", "sensors", "motors", "laws", "estimators", "onboard")) -> dict[str, types.ModuleType]:
+def compiled_kernels(modules=("dynamics", "sensors", "motors", "laws", "realism", "estimators", "onboard")) -> dict[str, types.ModuleType]:
     """Fresh copies of the kernel modules with every function ``njit``-compiled (lazily)."""
     name = f"_mipctl_kernels_numba_{next(_count)}"
     pkg = types.ModuleType(name)

@@ -49,16 +49,19 @@ def test_compare_writes_table_json_and_figures(tmp_path):
     lines = []
     res = compare(tmp_path, controllers=("posture", "paper"), n_random=2, duration=2.0, by=1.0,
                   progress=lines.append)
-    assert lines[0].startswith("compare [1/4] posture / nominal") and "ETA" in lines[0]
+    assert lines[0].startswith("compare [1/6] posture / nominal") and "ETA" in lines[0]
     data = json.loads((tmp_path / "comparison.json").read_text())
     assert set(data["controllers"]) == {"posture", "paper"}
     runs = data["controllers"]["posture"]["runs"]
-    assert set(runs) == {"nominal", "realism"}
+    assert set(runs) == {"nominal", "realism", "robot"}
     assert set(runs["nominal"]["scenarios"]) == set(scenarios())
     assert runs["realism"]["random"]["n"] == 2
+    assert runs["robot"]["random"]["n"] == 2 and runs["robot"]["engine"].startswith("compiled")
+    assert data["robot"]["estimator"]["kind"] == "ekf"
     assert data["controllers"]["posture"]["compute_time_per_step"]["mean_s"] > 0
     md = (tmp_path / "comparison.md").read_text()
     assert "| posture |" in md and "turn 180°" in md and "figures/comparison_paths_nominal.png" in md
+    assert "### robot" in md and "figures/comparison_paths_robot.png" in md
     assert (tmp_path / "figures" / "comparison_paper_x0.png").stat().st_size > 1000
     assert res["n_random"] == 2
 

@@ -106,8 +106,10 @@ def test_ekf_is_consistent_on_its_own_model_near_upright():
     M = motor.as_array()
     sens = Sensors(imu=IMU(position=(0.02, 0.0, 0.15)))
     S = sens.as_array()
+    # (no friction in the model: its tanh at rest is no near-linear case)
     ekf = ExtendedKalmanFilter(p, sens, motor, EKFTuning(r_accel=1e-3, q_bias=1e-8, q_alpha=0.5, q_v=0.02,
-                                                          q_theta=1e-4, s0_theta_dot=1e-3))
+                                                          q_theta=1e-4, s0_theta_dot=1e-3, friction_viscous=0.0,
+                                                          friction_coulomb=0.0))
     E = ekf.vectors["E"]
     T = E[KE.E_T]
     A, B = FullModel(p).linearize()
@@ -128,10 +130,10 @@ def test_ekf_is_consistent_on_its_own_model_near_upright():
         tau = -(Kl @ xi[[0, 1, 2]])
         w_r, w_l = KE.wheel_speeds(xi[1], xi[2], xi[3], P)
         duty = motor.duty_for(np.stack([tau, tau], -1), np.stack([w_r, w_l], -1)).T    # (2, runs)
-        out = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S))
+        out = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
         f = np.array([xi[1], out[0], out[1], out[2], out[3], out[4], 0 * xi[6], 0 * xi[7], 0 * xi[8]])
         xi = xi + T * f + np.sqrt(q)[:, None] * rng.normal(size=(9, Mr))
-        h = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S))
+        h = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
         y = np.concatenate([h[5:8] + xi[6:9], h[8:11], [xi[4] - xi[0], xi[5] - xi[0]]])
         y = y + np.sqrt(r)[:, None] * rng.normal(size=(8, Mr))
         e_r, e_l = y[6] / (2 * math.pi / 360.0), y[7] / (2 * math.pi / 360.0)   # as "counts"

@@ -95,7 +95,9 @@ def test_an_exported_pipeline_needs_the_robot_and_its_own_settings(tmp_path):
 
 
 def test_float_c_stays_close_to_the_python_pipeline(tmp_path, rec):
-    pipe = Pipeline("posture", "ekf")
+    # the paper's law: the one that made the recorded run (the EKF's model is driven by the
+    # pipeline's own duty; another law would drive it away from the recorded motion)
+    pipe = Pipeline("paper", "ekf")
     c = load_c(export_c(pipe, tmp_path, precision="float"))
     x0, c0, R = rec.states[0], rec.readings[0, 6:], rec.readings[1:1001]
     py, _ = _outputs(pipe, x0, c0, R)
@@ -241,9 +243,9 @@ def test_cortex_m4_build_fits_the_targets(tmp_path):
 
 
 @needs_qemu
-@pytest.mark.parametrize("precision, tol", [("double", 1e-10), ("float", 1e-2)])
+@pytest.mark.parametrize("precision, tol", [("double", 1e-10), ("float", 1e-4)])
 def test_emulated_cortex_m4_matches_the_host_build(tmp_path, rec, precision, tol):
-    pipe = Pipeline("posture", "ekf")
+    pipe = Pipeline("paper", "ekf")   # the law of the recorded run (see the float test)
     d = export_c(pipe, tmp_path, precision=precision)
     x0, c0, R = rec.states[0], rec.readings[0, 6:], rec.readings[1:201]
     target = cortexm.run_qemu(d, x0, c0, R)

@@ -102,10 +102,10 @@ def nees(q_theta: float, s0_theta_dot: float, steps: int = 300, runs: int = 200)
         tau = -(Kl @ xi[[0, 1, 2]])
         w = np.stack(KE.wheel_speeds(xi[1], xi[2], xi[3], P), -1)
         duty = motor.duty_for(np.stack([tau, tau], -1), w).T
-        f = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S))
+        f = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
         xi = xi + T * np.array([xi[1], *f[:5], 0 * xi[6], 0 * xi[7], 0 * xi[8]]) + np.sqrt(q)[:, None] * rng.normal(
             size=(9, runs))
-        h = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S))
+        h = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
         y = np.concatenate([h[5:8] + xi[6:9], h[8:11], [xi[4] - xi[0], xi[5] - xi[0]]])
         y = y + np.sqrt(r)[:, None] * rng.normal(size=(8, runs))
         Z = Z.copy()

@@ -23,8 +23,9 @@ from ._kernels.metrics import LIMIT_ALPHA, LIMIT_TAU, TOL_ANG, TOL_POS
 from .batch import simulate_batch
 from .controllers import get_controller
 from .engine import BatchResult
+from .actuators import DCMotor
 from .params import PAPER_X0, Params
-from .realism import REALISTIC
+from .realism import REALISTIC, Realism
 
 __all__ = ["random_set", "scenarios", "compare", "render_markdown", "success_mask", "TOL_POS", "TOL_ANG",
            "LIMIT_TAU", "LIMIT_ALPHA", "CONTROLLERS"]
@@ -59,6 +60,15 @@ def random_set(n: int = 1000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
 #: the paper's quadrant starts (as in :mod:`mipctl.reproduce`): (±3, ±3) with the rest of x(0)
 QUADRANT_RADIUS = 3.0
 CONTROLLERS = ("posture", "lqr", "pathak", "paper", "nmpc")
+#: the controllers that also run as the robot's on-board software (label "robot")
+ROBOT_CONTROLLERS = ("posture", "lqr", "pathak", "paper")
+#: the robot as built (``docs/robot.md``): the third case of the comparison
+ROBOT = Realism.robot()
+
+
+def labels(name: str) -> tuple[str, ...]:
+    """The cases a controller runs: nominal, realism, and robot for the on-board laws."""
+    return ("nominal", "realism", "robot") if name in ROBOT_CONTROLLERS else ("nominal", "realism")
 #: how each controller's law changes structure
 SWITCHING = {"posture": "no (one smooth law + observers)", "lqr": "yes (2 modes)",
              "pathak": "yes (2 modes)", "paper": "sign terms", "nmpc": "no"}
@@ -134,7 +144,10 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
 
     Every controller runs the named scenarios and the random set (:func:`random_set`, seed 0;
     ``n_random`` runs, default 200, 20 with ``quick``) on the complete model, without realism
-    (continuous-time loop) and with :data:`~mipctl.realism.REALISTIC`.  NMPC (if CasADi is
+    (continuous-time loop), with :data:`~mipctl.realism.REALISTIC`, and — posture, lqr,
+    pathak, paper — as the on-board software of the robot as built (:data:`ROBOT`,
+    ``Realism.robot()``: the controller sees the EKF's estimate from IMU and encoders and
+    drives DC motors; it believes Table 2 with the rotor inertia on the wheel axle).  NMPC (if CasADi is
     installed) runs the named scenarios only (the first three with ``quick``): its rows are
     solved one after the other.  ``progress`` receives one line per finished group (default:
     stderr).
@@ -152,12 +165,12 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
         "model": "full", "duration": duration, "success_by": by, "dt": 1e-3,
         "tolerance": {"pos_m": TOL_POS, "ang_deg": math.degrees(TOL_ANG)},
         "limits": {"tau_Nm": LIMIT_TAU, "alpha_rad": LIMIT_ALPHA},
-        "realism": REALISTIC.describe(), "n_random": n_random,
+        "realism": REALISTIC.describe(), "robot": ROBOT.describe(), "n_random": n_random,
         "scenarios": {k: {"x0": list(sc[k][0]), "goal": list(sc[k][1])} for k in names},
         "controllers": {},
     }
     traces: dict[Any, BatchResult] = {}
-    groups = [(c, lab) for c in controllers for lab in ("nominal", "realism")]
+    groups = [(c, lab) for c in controllers for lab in labels(c)]
     t0 = time.perf_counter()
     k = 0
     for name in controllers:
@@ -169,7 +182,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
             except ImportError as exc:
                 say(f"nmpc: skipped ({exc})")
                 results["controllers"]["nmpc"] = {"skipped": str(exc)}
-                k += 2
+                k += len(labels(name))
                 continue
         entry: dict[str, Any] = {"switching": SWITCHING.get(name, "?"), "runs": {}}
         subset = names[:3] if (name == "nmpc" and quick) else names
@@ -178,8 +191,11 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
             X, G = X_sc[:n_sc], G_sc[:n_sc]
         else:
             X, G = np.vstack([X_sc, x_r]), np.vstack([G_sc, g_r])
-        for label, realism in (("nominal", None), ("realism", REALISTIC)):
-            ctrl = get_controller(name, params=Params.paper(), goal=(0.0, 0.0, 0.0))
+        cases = {"nominal": None, "realism": REALISTIC, "robot": ROBOT}
+        for label in labels(name):
+            realism = cases[label]
+            believed = Params.paper() if label != "robot" else DCMotor().reflected_params(Params.paper())
+            ctrl = get_controller(name, params=believed, goal=(0.0, 0.0, 0.0))
             r = simulate_batch(X, controller=ctrl, goal=G, duration=duration, realism=realism,
                                mode="trajectories", record_every=20)
             if name == "nmpc":
@@ -211,7 +227,9 @@ def _figures(traces, names, fig_dir: Path) -> list[str]:
     fig_dir.mkdir(parents=True, exist_ok=True)
     ctrls = sorted({k[0] for k in traces}, key=lambda c: CONTROLLERS.index(c) if c in CONTROLLERS else 99)
     files = []
-    for label in ("nominal", "realism"):
+    for label in ("nominal", "realism", "robot"):
+        if not any(k[1] == label for k in traces):
+            continue
         fig, axes = plt.subplots(2, 4, figsize=(16, 8))
         for j, scen in enumerate(names[:8]):
             ax = axes.flat[j]
@@ -285,7 +303,11 @@ def _markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
              f"*Realism*: control sampled and held at {1 / rl['control_period']:g} Hz, Gaussian sensor "
              f"noise with std {rl['noise_std']} on (x, y, θ, α, α̇, v, θ̇), torque limit {rl['torque_limit']} N m, "
              f"wheel friction (viscous, Coulomb, tanh scale) = {rl['friction']}, plant parameters drawn "
-             f"within ±{100 * rl['mismatch']:g} % of the controller's (one draw per run, seed {rl['seed']}).\n")
+             f"within ±{100 * rl['mismatch']:g} % of the controller's (one draw per run, seed {rl['seed']}).  "
+             "*Robot*: the robot as built (`docs/robot.md`): the controller runs in the on-board pipeline at "
+             "200 Hz and sees only the EKF's estimate from a simulated IMU and wheel encoders; DC motors "
+             "driven by duty cycles, wheel friction, ±20 % of masses and inertias and ±0.5 % of wheel "
+             "radius and track; success is judged on the true state.\n")
     L.append("Torque total variation TV = Σ|τ(t_k) − τ(t_{k−1})| over the run, the larger of the two "
              "wheels: a smooth response has TV of a few N m; chattering or noise make it grow with "
              "the number of samples.  Compute time: one control step on one state, mean over 200 "
@@ -317,7 +339,9 @@ def _markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
              "heading 0.  Cells: time to 1 cm/1° [s] (— never) · final position error [m] · final "
              "heading error [°] · peak |τ| [N m] · peak |α| [rad] · TV [N m].\n")
     names = list(res["scenarios"])
-    for label in ("nominal", "realism"):
+    present = [lab for lab in ("nominal", "realism", "robot")
+               if any(lab in e.get("runs", {}) for e in res["controllers"].values())]
+    for label in present:
         L.append(f"### {label}\n")
         L.append("| controller | " + " | ".join(names) + " |")
         L.append("|---|" + "---|" * len(names))

@@ -32,10 +32,10 @@ class EstimatorError(ParamsError):
     """Estimator tuning that is not valid (names the field and the rule)."""
 
 
-def _validate(prefix: str, obj: Any, may_be_zero: tuple[str, ...] = ()) -> None:
+def _validate(prefix: str, obj: Any, may_be_zero: tuple[str, ...] = (), skip: tuple[str, ...] = ()) -> None:
     for f in fields(obj):
         val = getattr(obj, f.name)
-        if val is None:
+        if val is None or f.name in skip:
             continue
         try:
             fval = float(val)
@@ -61,6 +61,11 @@ class EKFTuning:
     accel_model_std : std added to the accelerometer's (model error: the specific force
         depends on the torque the model assumes) [m/s²]
     s0_alpha, s0_alpha_dot, s0_v, s0_theta_dot, s0_phi, s0_bias : initial stds
+    friction_viscous [N m s/rad], friction_coulomb [N m], friction_smoothing [rad/s] : the
+        wheel friction the model assumes (identified by the builder; default that of
+        :class:`mipctl.WheelFriction`, the simulator's default; zeros for none)
+    heading : "encoders" (θ from the wheel angles, scaled by the believed R/b) or "gyro"
+        (gyro-aided: the filtered yaw rate integrated)
     """
 
     period: float = 0.005
@@ -79,9 +84,16 @@ class EKFTuning:
     s0_theta_dot: float = 0.1
     s0_phi: float = 1e-3
     s0_bias: float = 2e-3
+    friction_viscous: float = 0.01
+    friction_coulomb: float = 0.03
+    friction_smoothing: float = 0.02
+    heading: str = "encoders"
 
     def __post_init__(self) -> None:
-        _validate("ekf", self, may_be_zero=("q_phi", "q_bias", "accel_model_std"))
+        if self.heading not in ("encoders", "gyro"):
+            raise EstimatorError(f"ekf.heading = {self.heading!r}: must be 'encoders' or 'gyro'")
+        _validate("ekf", self, may_be_zero=("q_phi", "q_bias", "accel_model_std", "friction_viscous",
+                                            "friction_coulomb"), skip=("heading",))
 
     def as_array(self, sensors: Sensors) -> np.ndarray:
         """The tuning vector ``E`` of :func:`mipctl._kernels.estimators.ekf_step`."""
@@ -97,6 +109,8 @@ class EKFTuning:
         E[KE.E_R_E] = enc.resolution ** 2 / 12.0 if self.r_enc is None else self.r_enc
         E[KE.E_S0_AL:KE.E_S0_B + 1] = (self.s0_alpha, self.s0_alpha_dot, self.s0_v, self.s0_theta_dot,
                                        self.s0_phi, self.s0_bias)
+        E[KE.E_FV], E[KE.E_FC], E[KE.E_FS] = self.friction_viscous, self.friction_coulomb, self.friction_smoothing
+        E[KE.E_HEAD] = 1.0 if self.heading == "gyro" else 0.0
         return E
 
 

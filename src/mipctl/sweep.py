@@ -51,7 +51,7 @@ _RUN_KEYS = {"model": str, "controller": str, "stage": str, "duration": float, "
              "control_period": float, "torque_limit": float, "tolerances": list,
              "stop_at_convergence": bool, "convergence_tol": float, "pfl_model": str,
              "controller_knows_params": bool, "noise_std": "noise", "delay": float,
-             "friction": "friction", "noise_seed": int}
+             "friction": "friction", "noise_seed": int, "realism": str, "estimator": str}
 _SECTIONS = ("run", "sample", "initial", "gains", "params", "goal")
 
 
@@ -190,9 +190,24 @@ def parse_config(raw: dict[str, Any], source: str = "<config>") -> SweepConfig:
         raise SweepError(f"[run] stage = {run['stage']!r}: must be homing, toward or integrated")
     if run["pfl_model"] not in ("paper", "full"):
         raise SweepError(f"[run] pfl_model = {run['pfl_model']!r}: must be 'paper' or 'full'")
-    if (run["noise_std"] is not None or run["delay"] is not None) and run["control_period"] is None:
+    if "realism" in run:   # the robot as built (only when given: older configs keep their hash)
+        if run["realism"] != "robot":
+            raise SweepError(f"[run] realism = {run['realism']!r}: must be 'robot' (the other realism parts have "
+                             "keys of their own)")
+        for k, why in (("noise_std", "the robot's sensors model the noise"),
+                       ("torque_limit", "the motors' current limit and the battery bound the torque"),
+                       ("control_period", "the on-board pipeline runs at its estimator's period, 0.005 s")):
+            if k in run_in:
+                raise SweepError(f"[run] {k}: not with realism = 'robot' ({why})")
+    if "estimator" in run:
+        if run.get("realism") != "robot":
+            raise SweepError("[run] estimator: only with realism = 'robot'")
+        if run["estimator"] not in ("ekf", "cf"):
+            raise SweepError(f"[run] estimator = {run['estimator']!r}: must be 'ekf' or 'cf'")
+    robot = "realism" in run
+    if not robot and (run["noise_std"] is not None or run["delay"] is not None) and run["control_period"] is None:
         raise SweepError("[run] noise_std / delay: need control_period (the sensors are read once per period)")
-    if run["delay"] is not None:
+    if run["delay"] is not None and not robot:
         m = run["delay"] / run["control_period"]
         if abs(m - round(m)) > 1e-9 * max(1.0, m):
             raise SweepError(f"[run] delay = {run['delay']!r}: must be a whole multiple of control_period")
@@ -247,7 +262,7 @@ def parse_config(raw: dict[str, Any], source: str = "<config>") -> SweepConfig:
                 raise SweepError(f"[gains] {k}: k1..k4 must be > 0, k5 and k6 >= 0")
     _check_applies(raw, run, data)
     cfg = SweepConfig(data, source)
-    if not _varying(cfg) and not (kind == "random" and run["noise_std"] is not None):
+    if not _varying(cfg) and not (kind == "random" and (run["noise_std"] is not None or "realism" in run)):
         raise SweepError(f"{source}: nothing to sweep: no quantity varies (give a list or a range in [initial], "
                          "[gains], [params] or [goal])")
     n = n_runs(cfg)
@@ -273,8 +288,8 @@ def _check_applies(raw: dict[str, Any], run: dict[str, Any], data: dict[str, Any
         if data["gains"]:
             raise SweepError(f"[gains] {next(iter(data['gains']))}: k1..k6 are the paper controller's gains "
                              f"(not {run['controller']!r})")
-    if "noise_seed" in given and run["noise_std"] is None:
-        raise SweepError("[run] noise_seed: only with noise_std")
+    if "noise_seed" in given and run["noise_std"] is None and "realism" not in run:
+        raise SweepError("[run] noise_seed: only with noise_std or realism")
 
 
 def _dry_build(cfg: SweepConfig) -> None:
@@ -379,6 +394,9 @@ def _realism(run: dict[str, Any]):
     """The :class:`~mipctl.Realism` of a sweep's [run] keys (None when none is set)."""
     from .realism import Realism
 
+    if run.get("realism") == "robot":   # the robot preset; delay and friction may be changed
+        over = {k: run[key] for k, key in (("delay", "delay"), ("friction", "friction")) if run[key] is not None}
+        return Realism.robot(run.get("estimator", "ekf"), seed=run["noise_seed"], **over)
     parts = {"sampling": run["control_period"], "delay": run["delay"], "noise": run["noise_std"],
              "saturation": run["torque_limit"], "friction": run["friction"]}
     if all(v is None for v in parts.values()):
@@ -416,6 +434,9 @@ def _batch_inputs(cfg: SweepConfig, cols: dict[str, np.ndarray]) -> dict[str, An
     except ValueError as exc:
         raise SweepError(f"[params]: {exc}") from None
     kw["params"] = plist if plist is not None else nominal
+    rl = kw["realism"]
+    if rl is not None and rl.is_robot:   # on board, the controller believes the rotor inertia on the axle
+        nominal = rl.motors.motor.reflected_params(nominal)
     cparams = plist if (plist is not None and run["controller_knows_params"]) else [nominal] * n
     # the controller: one per run when anything of it varies, else one for all
     gains = None

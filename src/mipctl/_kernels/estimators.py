@@ -33,15 +33,22 @@ Extended Kalman filter on the complete model
     for a diagonal measurement covariance; the innovation of each is linearised at the
     prediction).
 
+Heading: from the encoders (above), or — gyro-aided, ``E[E_HEAD]`` = 1 — the filter's yaw
+rate θ̇ integrated (trapezoid): θ̇ is estimated from the gyro and the encoders together, and
+over more than a few samples the gyro dominates it, so that an error of the believed track
+width b (which scales the encoders' heading) no longer scales θ.
+
 EKF filter state ``Z`` (:data:`NZ_EKF` entries): ξ at 0..8, P (row-major 9×9) at 9..89,
 x, y at 90, 91, θ_0 at 92, the duty cycles applied since this sample at 93, 94 (set by the
-pipeline after the controller ran).  Tuning vector ``E``: indices ``E_*`` below.
+pipeline after the controller ran), the integrated heading at 95.  Tuning vector ``E``:
+indices ``E_*`` below.
 """
 
 import numpy as np
 
 from .dynamics import accelerations
 from .motors import motor_torques, wheel_speeds
+from .realism import friction_torques
 from .sensors import S_RX, S_RY, S_RZ, encoder_angles, specific_force, wheel_angle_rates, body_rates
 
 #: central-difference step of the Jacobians (rad, rad/s, m/s, rad/s)
@@ -55,7 +62,8 @@ Z_PY = 91           # odometry y
 Z_TH0 = 92          # heading offset θ_0
 Z_DR = 93           # duty applied over the coming period, right
 Z_DL = 94           # ... left
-NZ_EKF = 95
+Z_TH = 95           # heading integrated from the filtered yaw rate (gyro-aided heading)
+NZ_EKF = 96
 # ---------------------------------------------------------------- EKF tuning E
 E_T = 0             # sample period T [s]
 E_Q_AL = 1          # process noise density on α̈ [(rad/s²)²/Hz]
@@ -72,7 +80,11 @@ E_S0_V = 11         # ... v [m/s]
 E_S0_THD = 12       # ... θ̇ [rad/s]
 E_S0_PHI = 13       # ... φ_r, φ_l [rad]
 E_S0_B = 14         # ... each gyro bias [rad/s]
-NE_EKF = 15
+E_FV = 15           # wheel friction the model assumes: viscous [N m s/rad]
+E_FC = 16           # ... Coulomb [N m]
+E_FS = 17           # ... tanh smoothing speed [rad/s] (> 0)
+E_HEAD = 18         # heading: 0 from the encoders, 1 the filtered yaw rate integrated (gyro-aided)
+NE_EKF = 19
 # ---------------------------------------------------------------- complementary filter
 C_AL = 0            # filter state: α
 C_V = 1             # v (low-passed)
@@ -133,31 +145,33 @@ def cf_step(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E):
 
 
 # ===================================================================== EKF: model
-def model_outputs(al, ald, v, thd, duty_r, duty_l, vbat, P, M, S):
+def model_outputs(al, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E):
     """What the EKF's model says at (α, α̇, v, θ̇) with the duty cycles applied:
     (α̈, v̇, θ̈, φ̇_r, φ̇_l, ω_x, ω_y, ω_z, f_x, f_y, f_z) — accelerations, wheel-angle rates,
-    unbiased body rates and the specific force at the IMU."""
+    unbiased body rates and the specific force at the IMU.  The wheels' torque is the motors'
+    plus the friction the model assumes (``E[E_FV]``, ``E[E_FC]``, ``E[E_FS]``: zero for none)."""
     w_r, w_l = wheel_speeds(ald, v, thd, P)
     tau_r, tau_l = motor_torques(duty_r, duty_l, w_r, w_l, vbat, M)
-    thdd, vd, aldd = accelerations(al, ald, v, thd, tau_r, tau_l, P, 1.0)
+    fr, fl = friction_torques(ald, v, thd, P, E[E_FV], E[E_FC], E[E_FS])
+    thdd, vd, aldd = accelerations(al, ald, v, thd, tau_r + fr, tau_l + fl, P, 1.0)
     pr, pl = wheel_angle_rates(v, thd, P)
     wx, wy, wz = body_rates(al, ald, thd)
     fx, fy, fz = specific_force(al, ald, v, thd, aldd, vd, thdd, S[S_RX], S[S_RY], S[S_RZ], P[7])
     return aldd, vd, thdd, pr, pl, wx, wy, wz, fx, fy, fz
 
 
-def model_jacobian(al, ald, v, thd, duty_r, duty_l, vbat, P, M, S):
+def model_jacobian(al, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E):
     """:func:`model_outputs` at the point (11 values) and its derivatives with respect to
     (α, α̇, v, θ̇) by central differences (11×4, row-major)."""
-    f0 = model_outputs(al, ald, v, thd, duty_r, duty_l, vbat, P, M, S)
-    pa = model_outputs(al + FD_H, ald, v, thd, duty_r, duty_l, vbat, P, M, S)
-    ma = model_outputs(al - FD_H, ald, v, thd, duty_r, duty_l, vbat, P, M, S)
-    pb = model_outputs(al, ald + FD_H, v, thd, duty_r, duty_l, vbat, P, M, S)
-    mb = model_outputs(al, ald - FD_H, v, thd, duty_r, duty_l, vbat, P, M, S)
-    pc = model_outputs(al, ald, v + FD_H, thd, duty_r, duty_l, vbat, P, M, S)
-    mc = model_outputs(al, ald, v - FD_H, thd, duty_r, duty_l, vbat, P, M, S)
-    pd = model_outputs(al, ald, v, thd + FD_H, duty_r, duty_l, vbat, P, M, S)
-    md = model_outputs(al, ald, v, thd - FD_H, duty_r, duty_l, vbat, P, M, S)
+    f0 = model_outputs(al, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E)
+    pa = model_outputs(al + FD_H, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E)
+    ma = model_outputs(al - FD_H, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E)
+    pb = model_outputs(al, ald + FD_H, v, thd, duty_r, duty_l, vbat, P, M, S, E)
+    mb = model_outputs(al, ald - FD_H, v, thd, duty_r, duty_l, vbat, P, M, S, E)
+    pc = model_outputs(al, ald, v + FD_H, thd, duty_r, duty_l, vbat, P, M, S, E)
+    mc = model_outputs(al, ald, v - FD_H, thd, duty_r, duty_l, vbat, P, M, S, E)
+    pd = model_outputs(al, ald, v, thd + FD_H, duty_r, duty_l, vbat, P, M, S, E)
+    md = model_outputs(al, ald, v, thd - FD_H, duty_r, duty_l, vbat, P, M, S, E)
     J = [0.0] * 44
     k = 0.5 / FD_H
     for i in range(11):
@@ -226,7 +240,7 @@ def ekf_init(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E):
     """EKF filter state from a guess of the state and the encoder counts at the start;
     covariance diag of the initial stds ``E[E_S0_*]``², biases 0, duty 0."""
     e_r, e_l = encoder_angles(cnt_r, cnt_l, S)
-    Z = [0.0] * 95
+    Z = [0.0] * NZ_EKF
     Z[0] = al
     Z[1] = ald
     Z[2] = v
@@ -240,13 +254,14 @@ def ekf_init(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E):
     Z[Z_PX] = x
     Z[Z_PY] = y
     Z[Z_TH0] = th - heading(0.0, e_r, e_l, P)
+    Z[Z_TH] = th
     return Z
 
 
 def ekf_predict(Z, vbat, P, M, S, E):
     """Prediction over one period: (X⁻ (9,), P⁻ (81,))."""
     T = E[E_T]
-    f, J = model_jacobian(Z[0], Z[1], Z[2], Z[3], Z[Z_DR], Z[Z_DL], vbat, P, M, S)
+    f, J = model_jacobian(Z[0], Z[1], Z[2], Z[3], Z[Z_DR], Z[Z_DL], vbat, P, M, S, E)
     Xp = [Z[0] + T * Z[1], Z[1] + T * f[0], Z[2] + T * f[1], Z[3] + T * f[2], Z[4] + T * f[3],
           Z[5] + T * f[4], Z[6], Z[7], Z[8]]
     F = [0.0] * 81
@@ -263,9 +278,9 @@ def ekf_predict(Z, vbat, P, M, S, E):
     return Xp, Pp
 
 
-def ekf_measure(Xp, duty_r, duty_l, vbat, P, M, S):
+def ekf_measure(Xp, duty_r, duty_l, vbat, P, M, S, E):
     """Predicted measurements (8,) at X⁻ and their rows H (8×9, row-major)."""
-    h, J = model_jacobian(Xp[0], Xp[1], Xp[2], Xp[3], duty_r, duty_l, vbat, P, M, S)
+    h, J = model_jacobian(Xp[0], Xp[1], Xp[2], Xp[3], duty_r, duty_l, vbat, P, M, S, E)
     Yh = [h[5] + Xp[6], h[6] + Xp[7], h[7] + Xp[8], h[8], h[9], h[10], Xp[4] - Xp[0], Xp[5] - Xp[0]]
     H = [0.0] * 72
     for i in range(6):  # gyro and accelerometer rows: model outputs 5..10
@@ -288,7 +303,7 @@ def ekf_step(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E):
     and the accelerometer model; ``Z_new`` carries them on until the pipeline sets the new
     ones."""
     Xp, Pp = ekf_predict(Z, vbat, P, M, S, E)
-    Yh, H = ekf_measure(Xp, Z[Z_DR], Z[Z_DL], vbat, P, M, S)
+    Yh, H = ekf_measure(Xp, Z[Z_DR], Z[Z_DL], vbat, P, M, S, E)
     e_r, e_l = encoder_angles(cnt_r, cnt_l, S)
     Y = [gx, gy, gz, ax, ay, az, e_r, e_l]
     rg = E[E_R_G]
@@ -296,11 +311,13 @@ def ekf_step(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E):
     re = E[E_R_E]
     Rv = [rg, rg, rg, ra, ra, ra, re, re]
     Xn, Pn = kalman_update(Xp, Pp, H, Y, Yh, Rv)
-    th_old = heading(Z[Z_TH0], Z[4], Z[5], P)
-    th = heading(Z[Z_TH0], Xn[4], Xn[5], P)
+    gyro = E[E_HEAD] > 0.5
+    th_g = Z[Z_TH] + 0.5 * E[E_T] * (Z[3] + Xn[3])
+    th_old = np.where(gyro, Z[Z_TH], heading(Z[Z_TH0], Z[4], Z[5], P))
+    th = np.where(gyro, th_g, heading(Z[Z_TH0], Xn[4], Xn[5], P))
     ds = 0.5 * P[5] * ((Xn[4] - Z[4]) + (Xn[5] - Z[5]))
     x, y = odometry(Z[Z_PX], Z[Z_PY], th_old, th, ds)
-    Zn = [0.0] * 95
+    Zn = [0.0] * NZ_EKF
     for i in range(9):
         Zn[i] = Xn[i]
     for i in range(81):
@@ -310,4 +327,5 @@ def ekf_step(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E):
     Zn[Z_TH0] = Z[Z_TH0]
     Zn[Z_DR] = Z[Z_DR]
     Zn[Z_DL] = Z[Z_DL]
+    Zn[Z_TH] = th_g
     return Zn, x, y, th, Xn[0], Xn[1], Xn[2], Xn[3]

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from . import UsageError
-from ..realism import DEFAULT_NOISE_STD, REALISTIC, Realism
+from ..realism import DEFAULT_NOISE_STD, REALISTIC, Realism, RealismError
 from .common import floats
 
 __all__ = ["add_realism_options", "realism_from_args", "realism_text"]
@@ -29,10 +29,16 @@ def add_realism_options(p) -> None:
 
     ``--control-period`` and ``--torque-limit`` are expected to exist already.
     """
-    p.add_argument("--realism", action="store_true",
+    p.add_argument("--realism", nargs="?", const="default", default=None, choices=("default", "robot"),
+                   metavar="PROFILE",
                    help=f"the benchmark's realism profile, i.e. {_profile_text()} (sampled control, sensor "
-                        "noise, torque limit, wheel friction, plant-parameter mismatch); the single options "
-                        "below override its parts")
+                        "noise, torque limit, wheel friction, plant-parameter mismatch), with --realism alone or "
+                        "--realism default; --realism robot: the robot as built (IMU and encoders, the on-board estimator and controller at "
+                        "200 Hz, DC motors, wheel friction, ±20 %% mass and inertia, ±0.5 %% wheel radius and "
+                        "track; docs/robot.md); the single options below override parts (default: none)")
+    p.add_argument("--estimator", default=None, choices=("ekf", "cf"),
+                   help="the robot's on-board estimator, with --realism robot: ekf (default) or cf "
+                        "(complementary filter)")
     p.add_argument("--delay", default=None,
                    help="computation delay [s], a whole multiple of --dt (default: none)")
     p.add_argument("--noise", default=None,
@@ -99,11 +105,29 @@ def realism_from_args(args) -> Realism | None:
         if seed < 0:
             raise UsageError(f"--seed {args.seed}: must be an integer >= 0")
         parts["seed"] = seed
-    if getattr(args, "realism", False):
-        return REALISTIC.replace(**parts)
-    if not parts or set(parts) == {"seed"}:
-        return None
-    return Realism.ideal().replace(**parts)
+    profile = getattr(args, "realism", None)
+    if profile is True:   # (a caller that still sets the old flag)
+        profile = "default"
+    est = getattr(args, "estimator", None)
+    if est is not None and profile != "robot":
+        raise UsageError(f"--estimator {est}: only with --realism robot")
+    if profile == "robot":
+        for part, option, why in (("saturation", "--torque-limit", "the motors' current limit and the battery "
+                                   "bound the torque"), ("noise", "--noise", "the robot's sensors model the noise"),
+                                  ("sampling", "--control-period", "the on-board pipeline runs at its estimator's "
+                                   "period, 0.005 s")):
+            if part in parts:
+                raise UsageError(f"{option}: not with --realism robot ({why})")
+    try:
+        if profile == "robot":
+            return Realism.robot(est or "ekf").replace(**parts)
+        if profile == "default":
+            return REALISTIC.replace(**parts)
+        if not parts or set(parts) == {"seed"}:
+            return None
+        return Realism.ideal().replace(**parts)
+    except RealismError as exc:
+        raise UsageError(f"--realism {profile or ''}: {exc}".replace("--realism : ", "")) from None
 
 
 def realism_text(realism: Realism | None) -> str:
@@ -112,6 +136,8 @@ def realism_text(realism: Realism | None) -> str:
         return "none"
     d = realism.describe()
     parts = []
+    if realism.is_robot:
+        parts.append(f"robot ({realism.estimator.kind.upper()}, IMU and encoders, DC motors)")
     if d.get("control_period"):
         parts.append(f"sampled {1 / d['control_period']:.0f} Hz")
     if d.get("delay"):
@@ -122,6 +148,9 @@ def realism_text(realism: Realism | None) -> str:
         parts.append(f"|τ| ≤ {d['torque_limit']:g} N m")
     if d.get("friction"):
         parts.append("friction")
-    if d.get("mismatch"):
-        parts.append(f"mismatch ±{100 * d['mismatch']:.0f} %")
+    mm = d.get("mismatch")
+    if isinstance(mm, dict):
+        parts.append("mismatch " + ", ".join(f"{k} ±{100 * v:g} %" for k, v in mm.items()))
+    elif mm:
+        parts.append(f"mismatch ±{100 * mm:.0f} %")
     return ", ".join(parts)

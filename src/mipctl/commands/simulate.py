@@ -25,7 +25,8 @@ def add_parser(sub):
                               "run diverged; 2 bad input (one line on stderr naming the option).")
     p.add_argument("--model", default="full", choices=MODELS,
                    help="plant: full (the complete model), paper (eq. 1-2) or mujoco (MuJoCo physics)")
-    p.add_argument("--controller", default="paper", choices=CONTROLLERS, help="controller")
+    p.add_argument("--controller", default=None, choices=CONTROLLERS,
+                   help="controller (default: paper; posture with --realism robot)")
     p.add_argument("--stage", default=None, choices=["homing", "toward", "integrated"],
                    help="paper controller stage: homing (17), toward (24), integrated (28); --controller paper "
                         "only (default: integrated)")
@@ -59,6 +60,8 @@ def _title(args, realism, goal) -> str:
     from .realism_options import realism_text
 
     ctrl = args.controller + (f" ({args.stage or 'integrated'} stage)" if args.controller == "paper" else "")
+    if realism is not None and realism.is_robot:
+        ctrl += " on board"
     g = ", ".join(f"{v:g}" for v in goal)
     return f"{ctrl} controller to goal ({g}) on the {args.model} model; realism: {realism_text(realism)}"
 
@@ -84,8 +87,16 @@ def run(args) -> int:
                  f"({n_rec:.3g} recorded samples)", f"record fewer with --record-every {every} or more")
     params = load_params(args.params)
     realism = realism_from_args(args)
-    check_controller_options(args, params, goal)
-    opts = {"params": params, "goal": tuple(goal)}
+    robot = realism is not None and realism.is_robot
+    if args.controller is None:
+        args.controller = "posture" if robot else "paper"
+    if robot and args.model == "mujoco":
+        raise UsageError("--model mujoco: the robot chain (--realism robot) runs on the ODE models (full, paper)")
+    # on board, the controller believes what a builder identifies: the wheel's axle inertia
+    # includes the motors' rotor inertia (as the robot preset assumes for a controller by name)
+    cparams = realism.motors.motor.reflected_params(params) if robot else params
+    check_controller_options(args, cparams, goal)
+    opts = {"params": cparams, "goal": tuple(goal)}
     gains = gains_from_args(args)
     if gains:
         opts["gains"] = gains
@@ -106,4 +117,8 @@ def run(args) -> int:
     s = res.final_state
     print(f"status={res.status} t_end={res.t_end:.3f} final x={s[0]:.4f} y={s[1]:.4f} "
           f"theta={s[2]:.4f} alpha={s[3]:.2e} v={s[5]:.2e}", file=sys.stdout)
+    if res.estimates is not None:
+        e = res.estimates[-1] if res.status == "ok" else res.estimates[-2]
+        print(f"on-board estimate x={e[0]:.4f} y={e[1]:.4f} theta={e[2]:.4f} alpha={e[3]:.2e} v={e[5]:.2e}",
+              file=sys.stdout)
     return 0 if res.status == "ok" else 1

@@ -55,10 +55,11 @@ _A, _A0, _GO, _PR, _PL, _D2 = range(6)
 _NM = 6
 
 # RV layout (filled by :func:`mipctl.engine.robot.robot_vector`): what the pipeline believes
-# (parameters P 10, motor 7, sensors 22, estimator tuning 15, zero-padded), the true motor (7)
+# (parameters P 10, motor 7, sensors 22, estimator tuning 20, zero-padded), the true motor (7)
 # and sensors (22), battery voltage, law selector, inductance switch
-RV_PB, RV_MB, RV_SB, RV_EB, RV_MT, RV_ST, RV_VBAT, RV_LAW, RV_IND = 0, 10, 17, 39, 54, 61, 83, 84, 85
-NRV = 86
+RV_PB, RV_MB, RV_SB, RV_EB, RV_MT, RV_ST, RV_VBAT, RV_LAW, RV_IND = 0, 10, 17, 39, 59, 66, 88, 89, 90
+NRV = 91
+NE = RV_MT - RV_EB
 
 # bound per build (placeholders so that the plain module imports)
 LAW = LAW_INIT = None
@@ -305,7 +306,7 @@ def _sense(s, a, ss, dr, dl, P, RV, extra, fv, fc, fs, key, imu, enc, m):
 def _pipe_start(s, ss, C, RV, ZP):
     """ZP = the pipeline state at the start (from the state and the counts)."""
     z = PIPE_INIT(s[0], s[1], s[2], s[3], s[4], s[5], s[6], ss[12], ss[13], RV[RV_PB:RV_PB + 10],
-                  RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + 15], C, RV[RV_LAW])
+                  RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], C, RV[RV_LAW])
     for i in range(NPZ):
         ZP[i] = z[i]
 
@@ -313,7 +314,7 @@ def _pipe_start(s, ss, C, RV, ZP):
 def _pipe(ss, C, RV, ZP):
     """One sample of the on-board pipeline (ZP updated): (duty_r, duty_l, estimate (7))."""
     out = PIPE_STEP(ZP, ss[6], ss[7], ss[8], ss[9], ss[10], ss[11], ss[12], ss[13], RV[RV_VBAT],
-                    RV[RV_PB:RV_PB + 10], RV[RV_MB:RV_MB + 7], RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + 15], C,
+                    RV[RV_PB:RV_PB + 10], RV[RV_MB:RV_MB + 7], RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], C,
                     RV[RV_LAW])
     zn = out[0]
     for i in range(NPZ):

@@ -88,6 +88,9 @@ def _check_realism(realism, dt: float) -> tuple[Realism | None, int]:
     """(realism, action delay in environment steps); the environment's step is its sampling."""
     if realism is None:
         return None, 0
+    if realism == "robot" or (isinstance(realism, Realism) and realism.is_robot):
+        raise ValueError("realism 'robot': not in the environment (its action is the wheel torque and its "
+                         "observation the state; the robot chain's controller runs on board: mipctl.simulate)")
     if not isinstance(realism, Realism):
         raise ValueError(f"realism {realism!r}: must be a mipctl.Realism or None")
     if realism.sampling is not None and abs(realism.sampling.period - dt) > 1e-12:
