@@ -1,11 +1,12 @@
 """Speed and size of the exported on-board pipeline.
 
-Per configuration (estimator ekf / cf, precision double / float, the paper's law):
+Per configuration (law posture / paper, estimator ekf / cf, precision double / float):
 
 * host time per ``mip_step`` call in C (a timing loop compiled with gcc -O2 around the
   exported module, over 2000 recorded samples of the paper's x(0) run, repeated);
 * host time per call through ctypes (``mipctl.export.load_c``) and of the Python/NumPy
-  pipeline (``mipctl.export.Pipeline``), the reference the simulator runs;
+  pipeline (``mipctl.export.Pipeline``, with the C library's elementary functions), the
+  reference the simulator's NumPy path runs;
 * Cortex-M4F sizes (``arm-none-eabi-gcc -Os``): code of the module, flash and static RAM of a
   minimal firmware with newlib-nano's libm, stack of ``mip_step`` (when the cross compiler is
   installed).
@@ -91,12 +92,13 @@ def per_call(fn, n: int) -> float:
 def main() -> None:
     x0, c0, R = readings()
     rows = []
-    for est in ("ekf", "cf"):
+    for law, est in (("posture", "ekf"), ("posture", "cf"), ("paper", "ekf"), ("paper", "cf")):
         for prec in ("double", "float"):
-            pipe = Pipeline("paper", est)
+            pipe = Pipeline(law, est)
             with tempfile.TemporaryDirectory() as tmp:
                 d = export_c(pipe, tmp, precision=prec)
-                row = {"estimator": est, "precision": prec, "law": "paper (28)", "c_ns_per_step": c_loop(d, R, x0, c0)}
+                row = {"estimator": est, "precision": prec, "law": law, "c_ns_per_step": c_loop(d, R, x0, c0),
+                       "c_source_lines": len((d / "mip_pipeline.c").read_text().splitlines())}
                 c = load_c(d)
                 c.reset(x0, c0)
 

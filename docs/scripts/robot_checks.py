@@ -83,7 +83,8 @@ def nees(q_theta: float, s0_theta_dot: float, steps: int = 300, runs: int = 200)
     sens = Sensors(imu=IMU(position=(0.02, 0.0, 0.15)))
     S = sens.as_array()
     ekf = ExtendedKalmanFilter(p, sens, motor, EKFTuning(r_accel=1e-3, q_bias=1e-8, q_alpha=0.5, q_v=0.02,
-                                                          q_theta=q_theta, s0_theta_dot=s0_theta_dot))
+                                                          q_theta=q_theta, s0_theta_dot=s0_theta_dot,
+                                                          friction_viscous=0.0, friction_coulomb=0.0))
     E = ekf.vectors["E"]
     T = E[KE.E_T]
     A, B = FullModel(p).linearize()

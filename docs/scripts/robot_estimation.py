@@ -27,7 +27,7 @@ import mipctl
 from mipctl._kernels import estimators as KE
 from mipctl._kernels.motors import wheel_speeds
 from mipctl.actuators import DCMotor
-from mipctl.estimators import ComplementaryFilter, ExtendedKalmanFilter
+from mipctl.estimators import ComplementaryFilter, EKFTuning, ExtendedKalmanFilter
 from mipctl.sensors import Sensors
 
 SEEDS = 10
@@ -57,7 +57,10 @@ def run_case(x0, controller, goal, believed: mipctl.Params) -> dict:
     guess = np.repeat(truth[0][None], SEEDS, axis=0)
     guess[:, 4:] = 0.0
     out = {}
-    for est in (ExtendedKalmanFilter(believed), ComplementaryFilter(believed)):
+    # (these runs have no wheel friction: the EKF's model assumes none either; the closed-loop
+    # statistics with friction are benchmarks/bench_robot.py's)
+    no_friction = EKFTuning(friction_viscous=0.0, friction_coulomb=0.0)
+    for est in (ExtendedKalmanFilter(believed, tuning=no_friction), ComplementaryFilter(believed)):
         if est.name == "cf":
             E = np.repeat(est.vectors["E"][:, None], SEEDS, axis=1)
             E[KE.F_BX:KE.F_BZ + 1] = bias0[:, :3].T
