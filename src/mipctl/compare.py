@@ -25,6 +25,7 @@ from .controllers import get_controller
 from .engine import BatchResult
 from .actuators import DCMotor
 from .params import PAPER_X0, Params
+from .progress import Progress
 from .realism import REALISTIC, Realism
 
 __all__ = ["random_set", "scenarios", "compare", "render_markdown", "success_mask", "TOL_POS", "TOL_ANG",
@@ -131,12 +132,6 @@ def _agg_metrics(r: BatchResult, idx: np.ndarray, by: float) -> dict[str, Any]:
             "fell": int((r.status_code[idx] != 0).sum())}
 
 
-def _say_progress(say, k: int, total: int, t0: float, what: str) -> None:
-    done = time.perf_counter() - t0
-    eta = done / k * (total - k) if k else float("nan")
-    say(f"compare [{k}/{total}] {what} ({done:.0f} s elapsed, ETA {eta:.0f} s)")
-
-
 def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int | None = None,
             controllers: Sequence[str] = CONTROLLERS, duration: float = 25.0, by: float = 20.0,
             progress: Callable[[str], None] | None = None, figures: bool = True) -> dict[str, Any]:
@@ -170,9 +165,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
         "controllers": {},
     }
     traces: dict[Any, BatchResult] = {}
-    groups = [(c, lab) for c in controllers for lab in labels(c)]
-    t0 = time.perf_counter()
-    k = 0
+    bar = Progress(sum(len(labels(c)) for c in controllers), "mipctl compare", "groups", enabled=False)
     for name in controllers:
         if name == "nmpc":
             try:
@@ -180,9 +173,9 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
 
                 require_casadi()
             except ImportError as exc:
-                say(f"nmpc: skipped ({exc})")
+                say(f"mipctl compare: nmpc skipped ({exc})")
                 results["controllers"]["nmpc"] = {"skipped": str(exc)}
-                k += len(labels(name))
+                bar.total -= len(labels(name))
                 continue
         entry: dict[str, Any] = {"switching": SWITCHING.get(name, "?"), "runs": {}}
         subset = names[:3] if (name == "nmpc" and quick) else names
@@ -206,15 +199,16 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
                 run["random"] = _agg_metrics(r, np.arange(n_sc, len(X)), by)
             entry["runs"][label] = run
             traces[(name, label)] = r
-            k += 1
-            _say_progress(say, k, len(groups), t0, f"{name} / {label}: {len(X)} runs in {r.wall_time:.1f} s")
+            bar.done += 1
+            say(bar.line(f"{name} / {label}: {len(X)} runs in {r.wall_time:.1f} s"))
         entry["compute_time_per_step"] = compute_time(name)
         results["controllers"][name] = entry
     out.mkdir(parents=True, exist_ok=True)
     (out / "comparison.json").write_text(json.dumps(results, indent=1))
     figs = _figures(traces, names, out / "figures") if figures else []
     (out / "comparison.md").write_text(_markdown(results, figs, out))
-    say(f"wrote {out / 'comparison.json'}, {out / 'comparison.md'}" + (f" and {len(figs)} figures" if figs else ""))
+    say(f"mipctl compare: wrote {out / 'comparison.json'}, {out / 'comparison.md'}"
+        + (f" and {len(figs)} figures" if figs else ""))
     return results
 
 
@@ -245,7 +239,7 @@ def _figures(traces, names, fig_dir: Path) -> list[str]:
                 if hi - lo < 0.2:
                     mid = 0.5 * (lo + hi)
                     put(mid - 0.1, mid + 0.1)
-            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_aspect("equal", adjustable="box")
             ax.grid(alpha=0.3)
         axes.flat[0].legend(fontsize=8)
         for ax in axes.flat[len(names):]:

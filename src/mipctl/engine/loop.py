@@ -115,6 +115,7 @@ class ClosedLoop:
                      controller_params=self.controller_params, record=record, record_every=record_every,
                      tolerances=tolerances, pose_tolerance=pose_tolerance,
                      stop_at_convergence=stop_at_convergence, convergence_tol=convergence_tol, run_ids=run_ids)
+        spec.single = single
         if method == "adaptive":
             from .adaptive import run_adaptive
 
@@ -158,7 +159,8 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
     from . import compiled as CP
 
     n = spec.n
-    kernel = "rows" if fused else ("serial" if (n <= B.BLOCK or threads == 1) else "parallel")
+    small = n <= B.BLOCK or n * spec.n_steps < B.PARALLEL_MIN_WORK
+    kernel = "rows" if fused else ("serial" if (small or threads == 1) else "parallel")
     # a batch loads both the serial and the threaded kernel: a later call of either size pays no compile
     build = spec.law if spec.robot is None else f"robot-{spec.robot.estimator}"
     loop = CP.prepare(build, variant, ("rows",) if kernel == "rows" else ("serial", "parallel"))
