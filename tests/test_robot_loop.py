@@ -16,7 +16,6 @@ from mipctl._kernels import sensors as KS
 from mipctl.actuators import DCMotor
 from mipctl.compare import random_set
 from mipctl.engine import spec as SP
-from mipctl.engine.loop import run_spec
 from mipctl.estimators import Estimator
 from mipctl.export import Pipeline
 from mipctl.realism import RealismError, WheelFriction
@@ -271,3 +270,23 @@ def test_estimator_part_and_tuning():
         Estimator("ekf", {"heading": "compass"})
     with pytest.raises(RealismError):
         Realism.robot().replace(estimator=3)
+
+
+def test_sweep_runs_the_robot():
+    from mipctl.sweep import SweepError, parse_config, run_chunk
+
+    raw = {"run": {"controller": "posture", "duration": 0.3, "realism": "robot", "estimator": "cf",
+                   "noise_seed": 2},
+           "sample": {"kind": "random", "n": 3}, "initial": {"x": {"min": -1.0, "max": 1.0}}}
+    cfg = parse_config(raw)
+    out = run_chunk(cfg.data, 0, 3)
+    X0 = np.zeros((3, 7))
+    X0[:, 0] = out["x0"]
+    ref = simulate_batch(X0, controller="posture", realism=Realism.robot("cf", seed=2), duration=0.3,
+                         run_ids=out["run"])
+    np.testing.assert_array_equal(out["final_x"], ref.final_states[:, 0])
+    for run, msg in ((dict(realism="robots"), "realism = 'robots': must be 'robot'"),
+                     (dict(realism="robot", noise_std=0.01, control_period=0.005), "noise_std: not with realism"),
+                     (dict(estimator="cf"), "estimator: only with realism = 'robot'")):
+        with pytest.raises(SweepError, match=msg):
+            parse_config({**raw, "run": {"controller": "posture", **run}})

@@ -6,7 +6,10 @@ kernel that imports a sibling's function gets the sibling's compiled copy.  Inli
 to LLVM, with its threshold raised (:data:`LLVM_INLINE_THRESHOLD`) so that a whole control
 law and the model end up in the loop over trajectories, where they vectorise: numba's own
 inlining gives the same machine code but costs five to seven times the compile time.  The loop (:mod:`mipctl.engine.block`) is compiled the same way, once per
-control law, with ``LAW`` bound to that law's kernel.  No formula and no loop exists twice.
+control law, with ``LAW`` bound to that law's kernel, and once per estimator for the robot as
+built (``"robot-ekf"``, ``"robot-cf"``: ``ROBOT`` true and the on-board pipeline's kernels
+bound; numba prunes the robot's branches from every other build).  No formula and no loop
+exists twice.
 
 Builds ("variants"), chosen by what ``np`` means inside the kernels and by fast-math:
 
