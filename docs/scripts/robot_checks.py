@@ -83,7 +83,8 @@ def nees(q_theta: float, s0_theta_dot: float, steps: int = 300, runs: int = 200)
     sens = Sensors(imu=IMU(position=(0.02, 0.0, 0.15)))
     S = sens.as_array()
     ekf = ExtendedKalmanFilter(p, sens, motor, EKFTuning(r_accel=1e-3, q_bias=1e-8, q_alpha=0.5, q_v=0.02,
-                                                          q_theta=q_theta, s0_theta_dot=s0_theta_dot))
+                                                          q_theta=q_theta, s0_theta_dot=s0_theta_dot,
+                                                          friction_viscous=0.0, friction_coulomb=0.0))
     E = ekf.vectors["E"]
     T = E[KE.E_T]
     A, B = FullModel(p).linearize()
@@ -102,10 +103,10 @@ def nees(q_theta: float, s0_theta_dot: float, steps: int = 300, runs: int = 200)
         tau = -(Kl @ xi[[0, 1, 2]])
         w = np.stack(KE.wheel_speeds(xi[1], xi[2], xi[3], P), -1)
         duty = motor.duty_for(np.stack([tau, tau], -1), w).T
-        f = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S))
+        f = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
         xi = xi + T * np.array([xi[1], *f[:5], 0 * xi[6], 0 * xi[7], 0 * xi[8]]) + np.sqrt(q)[:, None] * rng.normal(
             size=(9, runs))
-        h = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S))
+        h = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
         y = np.concatenate([h[5:8] + xi[6:9], h[8:11], [xi[4] - xi[0], xi[5] - xi[0]]])
         y = y + np.sqrt(r)[:, None] * rng.normal(size=(8, runs))
         Z = Z.copy()

@@ -21,7 +21,7 @@ from .actuators import DCMotor
 from .params import Params, ParamsError
 from .sensors import Sensors
 
-__all__ = ["EKFTuning", "CFTuning", "ExtendedKalmanFilter", "ComplementaryFilter", "EstimatorError",
+__all__ = ["Estimator", "EKFTuning", "CFTuning", "ExtendedKalmanFilter", "ComplementaryFilter", "EstimatorError",
            "get_estimator", "ESTIMATORS", "READING_NAMES", "ESTIMATE_NAMES"]
 
 READING_NAMES = ("gx", "gy", "gz", "ax", "ay", "az", "cnt_r", "cnt_l")
@@ -32,10 +32,10 @@ class EstimatorError(ParamsError):
     """Estimator tuning that is not valid (names the field and the rule)."""
 
 
-def _validate(prefix: str, obj: Any, may_be_zero: tuple[str, ...] = ()) -> None:
+def _validate(prefix: str, obj: Any, may_be_zero: tuple[str, ...] = (), skip: tuple[str, ...] = ()) -> None:
     for f in fields(obj):
         val = getattr(obj, f.name)
-        if val is None:
+        if val is None or f.name in skip:
             continue
         try:
             fval = float(val)
@@ -61,6 +61,11 @@ class EKFTuning:
     accel_model_std : std added to the accelerometer's (model error: the specific force
         depends on the torque the model assumes) [m/s²]
     s0_alpha, s0_alpha_dot, s0_v, s0_theta_dot, s0_phi, s0_bias : initial stds
+    friction_viscous [N m s/rad], friction_coulomb [N m], friction_smoothing [rad/s] : the
+        wheel friction the model assumes (identified by the builder; default that of
+        :class:`mipctl.WheelFriction`, the simulator's default; zeros for none)
+    heading : "encoders" (θ from the wheel angles, scaled by the believed R/b) or "gyro"
+        (gyro-aided: the filtered yaw rate integrated)
     """
 
     period: float = 0.005
@@ -79,9 +84,16 @@ class EKFTuning:
     s0_theta_dot: float = 0.1
     s0_phi: float = 1e-3
     s0_bias: float = 2e-3
+    friction_viscous: float = 0.01
+    friction_coulomb: float = 0.03
+    friction_smoothing: float = 0.02
+    heading: str = "encoders"
 
     def __post_init__(self) -> None:
-        _validate("ekf", self, may_be_zero=("q_phi", "q_bias", "accel_model_std"))
+        if self.heading not in ("encoders", "gyro"):
+            raise EstimatorError(f"ekf.heading = {self.heading!r}: must be 'encoders' or 'gyro'")
+        _validate("ekf", self, may_be_zero=("q_phi", "q_bias", "accel_model_std", "friction_viscous",
+                                            "friction_coulomb"), skip=("heading",))
 
     def as_array(self, sensors: Sensors) -> np.ndarray:
         """The tuning vector ``E`` of :func:`mipctl._kernels.estimators.ekf_step`."""
@@ -97,6 +109,8 @@ class EKFTuning:
         E[KE.E_R_E] = enc.resolution ** 2 / 12.0 if self.r_enc is None else self.r_enc
         E[KE.E_S0_AL:KE.E_S0_B + 1] = (self.s0_alpha, self.s0_alpha_dot, self.s0_v, self.s0_theta_dot,
                                        self.s0_phi, self.s0_bias)
+        E[KE.E_FV], E[KE.E_FC], E[KE.E_FS] = self.friction_viscous, self.friction_coulomb, self.friction_smoothing
+        E[KE.E_HEAD] = 1.0 if self.heading == "gyro" else 0.0
         return E
 
 
@@ -285,3 +299,52 @@ def get_estimator(name: str, **options) -> _Estimator:
     if name not in ESTIMATORS:
         raise EstimatorError(f"estimator {name!r}: must be one of {sorted(ESTIMATORS)}")
     return ESTIMATORS[name](**options)
+
+
+@dataclass(frozen=True)
+class Estimator:
+    """The realism part of the robot's state estimation (:class:`mipctl.Realism`,
+    ``estimator=``): which filter the on-board pipeline runs ("ekf" or "cf") and its tuning
+    (None: the defaults of :class:`EKFTuning` / :class:`CFTuning`; a dict: overrides).
+
+    >>> Estimator("cf").period
+    0.005
+    >>> Estimator("kalman")
+    Traceback (most recent call last):
+    ...
+    mipctl.estimators.EstimatorError: estimator.kind = 'kalman': must be one of 'cf', 'ekf'
+    """
+
+    kind: str = "ekf"
+    tuning: "EKFTuning | CFTuning | dict | None" = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in ESTIMATORS:
+            raise EstimatorError(f"estimator.kind = {self.kind!r}: must be one of "
+                                 f"{', '.join(repr(k) for k in sorted(ESTIMATORS))}")
+        cls = EKFTuning if self.kind == "ekf" else CFTuning
+        t = self.tuning
+        if t is None:
+            t = cls()
+        elif isinstance(t, dict):
+            try:
+                t = cls(**t)
+            except TypeError as exc:
+                raise EstimatorError(f"estimator.tuning: {exc}") from None
+        if not isinstance(t, cls):
+            raise EstimatorError(f"estimator.tuning = {self.tuning!r}: must be a {cls.__name__} for kind "
+                                 f"{self.kind!r}")
+        object.__setattr__(self, "tuning", t)
+
+    @property
+    def period(self) -> float:
+        return self.tuning.period
+
+    def vector(self, sensors: Sensors) -> np.ndarray:
+        """The tuning vector ``E`` of the filter's kernels."""
+        return self.tuning.as_array(sensors)
+
+    def to_dict(self) -> dict[str, Any]:
+        from dataclasses import asdict
+
+        return {"kind": self.kind, "tuning": asdict(self.tuning)}

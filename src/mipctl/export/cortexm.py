@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cexport import WARNING_FLAGS, ExportError, _manifest
+from .cexport import WARNING_FLAGS, ExportError, read_manifest
 
 __all__ = ["M4_FLAGS", "CROSS_CC", "QEMU", "have_cross_compiler", "have_qemu", "object_sizes", "firmware_sizes",
            "run_qemu"]
@@ -139,7 +139,7 @@ def object_sizes(directory: str | Path, opt: str = "-Os") -> dict[str, int]:
     a Cortex-M4F, and the stack frame of ``<prefix>step`` (the callees are inlined)."""
     _need_cross()
     d = Path(directory)
-    man = _manifest(d)
+    man = read_manifest(d)
     with tempfile.TemporaryDirectory() as tmp:
         obj = Path(tmp) / "pipeline.o"
         _run([CROSS_CC, *WARNING_FLAGS, *M4_FLAGS, opt, "-fstack-usage", "-ffunction-sections", "-c",
@@ -160,7 +160,7 @@ def object_sizes(directory: str | Path, opt: str = "-Os") -> dict[str, int]:
 
 
 def _firmware(d: Path, build: Path, main_c: str, opt: str) -> Path:
-    man = _manifest(d)
+    man = read_manifest(d)
     (build / "link.ld").write_text(_LINKER_SCRIPT)
     (build / "startup.s").write_text(_STARTUP_S)
     (build / "runtime.c").write_text(_RUNTIME_C)
@@ -178,7 +178,7 @@ def firmware_sizes(directory: str | Path, opt: str = "-Os") -> dict[str, int]:
     firmware: start-up, one state, a loop of ``<prefix>step`` on volatile readings, libm."""
     _need_cross()
     d = Path(directory)
-    man = _manifest(d)
+    man = read_manifest(d)
     pre = man["prefix"]
     main_c = f"""#include "{man['header']}"
 static {pre}state state;
@@ -218,7 +218,7 @@ def run_qemu(directory: str | Path, x0, counts0, readings, vbat: float = 14.8, o
     if not have_qemu():
         raise ExportError(f"{QEMU}: not on PATH (Debian: apt-get install qemu-system-arm)")
     d = Path(directory)
-    man = _manifest(d)
+    man = read_manifest(d)
     pre, prec = man["prefix"], man["precision"]
     R = np.asarray(readings, dtype=float)
     lit = (lambda v: repr(float(np.float32(v))) + "f") if prec == "float" else (lambda v: repr(float(v)))
