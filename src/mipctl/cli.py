@@ -12,7 +12,7 @@ import sys
 
 __all__ = ["main", "UsageError", "COMMANDS"]
 
-COMMANDS = ("simulate", "reproduce", "sweep", "compare", "animate")
+COMMANDS = ("simulate", "reproduce", "sweep", "compare", "animate", "plan")
 
 
 class UsageError(ValueError):

@@ -1,0 +1,80 @@
+"""``mipctl plan``: the minimum-time manoeuvre to a goal pose, saved as NPZ/CSV and plotted."""
+
+from __future__ import annotations
+
+import sys
+
+from ..cli import UsageError
+from .common import floats, load_params, positive
+
+PAPER_X0 = "1,-5,0.3,-0.25,0.25,0.25,0.25"
+
+
+def _int_at_least(name: str, least: int):
+    import argparse
+
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if v < least:
+            raise argparse.ArgumentTypeError(f"{text!r} must be >= {least}")
+        return v
+    return conv
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "plan", help="minimum-time manoeuvre to a goal pose (CasADi + IPOPT)",
+        description="Minimum-time trajectory of the complete model from --x0 to --goal at rest under "
+                    "torque, tilt, speed and yaw-rate bounds (multiple shooting, free final time, "
+                    "warm-started from a posture-controller run). State order: "
+                    "x,y,theta,alpha,alpha_dot,v,theta_dot. See docs/planning.md.")
+    p.add_argument("--x0", default=PAPER_X0, help=f"start state, 7 numbers (default: the paper's {PAPER_X0})")
+    p.add_argument("--goal", default="0,0,0", help="goal pose x,y,theta (default 0,0,0)")
+    p.add_argument("--torque-limit", type=positive("--torque-limit"), default=1.5,
+                   help="|tau_r|, |tau_l| bound [N m] (default 1.5)")
+    p.add_argument("--alpha-limit", type=positive("--alpha-limit"), default=0.35,
+                   help="|alpha| bound [rad] (default 0.35)")
+    p.add_argument("--v-max", type=positive("--v-max"), default=1.5, help="|v| bound [m/s] (default 1.5)")
+    p.add_argument("--omega-max", type=positive("--omega-max"), default=3.0,
+                   help="|theta_dot| bound [rad/s] (default 3)")
+    p.add_argument("--intervals", type=_int_at_least("--intervals", 4), default=60,
+                   help="number of intervals N of the grid h = T/N (default 60)")
+    p.add_argument("--substeps", type=_int_at_least("--substeps", 1), default=6,
+                   help="RK4 steps per interval; the bounds also hold at the intermediate steps (default 6)")
+    p.add_argument("--starts", type=_int_at_least("--starts", 1), default=1,
+                   help="posture warm starts tried, the best plan kept (1-4, default 1)")
+    p.add_argument("--no-wrap", action="store_true",
+                   help="plan to the goal heading as given (default: its representative modulo 2 pi "
+                        "nearest to the start heading)")
+    p.add_argument("--params", default=None, help="TOML file of physical parameters (default: Table 2)")
+    p.add_argument("--out", default=None, help="write the plan to plan.npz or plan.csv")
+    p.add_argument("--plot", default=None, help="draw the plan to a PNG")
+    return p
+
+
+def run(args) -> int:
+    from ..plan import min_time
+
+    x0 = floats(args.x0, 7, "--x0")
+    goal = floats(args.goal, 3, "--goal")
+    if args.out and not args.out.endswith((".csv", ".npz")):
+        raise UsageError(f"--out {args.out!r}: must end in .csv or .npz")
+    params = load_params(args.params)
+    try:
+        plan = min_time(x0, goal, args.torque_limit, args.alpha_limit, args.v_max, args.omega_max,
+                        params=params, N=args.intervals, substeps=args.substeps, starts=args.starts,
+                        wrap=not args.no_wrap, raise_on_failure=False)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.out:
+        plan.save(args.out)
+    if args.plot:
+        plan.plot(args.plot)
+    err = plan.meta.get("consistency_error")
+    print(f"status={plan.status} T={plan.T:.4f} N={plan.N} h={plan.h:.4f} "
+          f"consistency={'-' if err is None else format(err, '.1e')} "
+          f"wall={plan.meta['total_wall_time_s']:.2f}s", file=sys.stdout)
+    return 0 if plan.success else 1

@@ -1,0 +1,123 @@
+"""``min_time``: the minimum-time manoeuvre from a state to a goal pose at rest."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..params import Params
+from .bounds import Bounds, PlanError, PlanFailed, check_x0, goal_state
+from .result import Plan
+from .transcription import transcription
+from .warmstart import POSTURE_STARTS, posture_guess, resample_plan
+
+__all__ = ["min_time", "CONSISTENCY_TOL"]
+
+#: the dynamic-consistency requirement: re-integration reproduces each next node within this
+CONSISTENCY_TOL = 1e-4
+
+
+def _positive_int(val, name: str, least: int) -> int:
+    if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < least:
+        raise PlanError(f"{name} = {val!r}: must be an integer >= {least}")
+    return int(val)
+
+
+def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: float = 0.35,
+             v_max: float = 1.5, omega_max: float = 3.0, *, params: Params | None = None,
+             N: int = 60, substeps: int = 6, wrap: bool = True, warm_start="posture", starts: int = 1,
+             reg: float = 1e-4, max_iter: int = 1000, max_wall_time: float = 60.0,
+             tol: float = 1e-8, raise_on_failure: bool = True, verbose: bool = False) -> Plan:
+    """Minimum-time trajectory of the complete model from ``x0`` to ``goal`` at rest.
+
+    Multiple shooting (see :mod:`mipctl.plan.transcription`): N intervals of h = T/N with T
+    free, torques held over each interval, ``substeps`` RK4 steps of the shared kernel per
+    interval; the bounds hold at every node.
+
+    Parameters
+    ----------
+    x0 : start state (x, y, θ, α, α̇, v, θ̇), inside the bounds
+    goal : goal pose (x_d, y_d, θ_d); the plan ends there upright at rest (α = α̇ = v = θ̇ = 0)
+    torque_limit, alpha_limit, v_max, omega_max : |τ_r|, |τ_l| ≤ torque_limit [N m],
+        |α| ≤ alpha_limit [rad], |v| ≤ v_max [m/s], |θ̇| ≤ omega_max [rad/s]
+    params : physical parameters (Table 2 by default)
+    N, substeps : intervals and RK4 steps per interval
+    wrap : plan to the representative of θ_d modulo 2π nearest to x0's heading (default);
+        ``False``: to θ_d exactly as given
+    warm_start : "posture" (a posture-controller run, :func:`mipctl.simulate`) or a
+        :class:`Plan` (e.g. one on a coarser grid), resampled on this grid
+    starts : with "posture", the number of warm starts (posture gain sets of
+        :data:`~mipctl.plan.warmstart.POSTURE_STARTS`, 1 to 4); the plan with the least T
+        among the successful solves is returned (IPOPT finds local optima: T is the best
+        one found, an upper bound on the true minimum)
+    reg : weight [s] of the energy term ε·h·Σ|U|²/τ_max² added to T
+    max_iter, max_wall_time, tol : IPOPT's limits and tolerance
+    raise_on_failure : raise :class:`PlanFailed` (one line, IPOPT's status) when IPOPT fails
+        or the consistency check does not pass; ``False`` returns the plan with
+        ``success = False`` instead
+
+    Returns
+    -------
+    Plan
+
+    Examples
+    --------
+    >>> import math
+    >>> p = min_time([0, 0, 0, 0, 0, 0, 0], (0, 0, math.pi / 2), N=20)   # turn in place by 90°
+    >>> p.success, round(p.T, 2), p.consistency_error() < 1e-4
+    (True, 0.55, True)
+    """
+    bounds = Bounds(torque_limit, alpha_limit, v_max, omega_max)
+    params = params if params is not None else Params.paper()
+    if not isinstance(params, Params):
+        raise PlanError(f"params {params!r}: must be a mipctl.Params")
+    N = _positive_int(N, "N", 4)
+    substeps = _positive_int(substeps, "substeps", 1)
+    if not (isinstance(reg, (int, float)) and np.isfinite(reg) and reg >= 0):
+        raise PlanError(f"reg = {reg!r}: must be a finite number >= 0")
+    s0 = check_x0(x0, bounds)
+    xf = goal_state(goal, float(s0[2]), wrap=bool(wrap))
+    if isinstance(warm_start, Plan):
+        if starts != 1:
+            raise PlanError(f"starts = {starts!r}: only with warm_start='posture'")
+        guesses = [("plan", lambda: resample_plan(warm_start, N))]
+    elif isinstance(warm_start, str) and warm_start == "posture":
+        starts = _positive_int(starts, "starts", 1)
+        if starts > len(POSTURE_STARTS):
+            raise PlanError(f"starts = {starts}: must be at most {len(POSTURE_STARTS)}")
+        guesses = [(f"posture{'' if g is None else ' ' + str(g)}",
+                    lambda g=g: posture_guess(s0, np.asarray(goal, dtype=float), xf, N, params, g))
+                   for g in POSTURE_STARTS[:starts]]
+    else:
+        raise PlanError(f"warm_start {warm_start!r}: must be 'posture' or a Plan")
+    t_all = time.perf_counter()
+    nlp = transcription(params, N, substeps, reg)
+    best, tried = None, []
+    for source, make in guesses:
+        t_start = time.perf_counter()
+        T0, X0, U0 = make()
+        t_guess = time.perf_counter() - t_start
+        out = nlp.solve(s0, xf, bounds, T0, X0, U0, max_iter=max_iter, max_wall_time=max_wall_time,
+                        tol=tol, verbose=verbose)
+        plan = Plan(out.T, np.linspace(0.0, out.T, N + 1), out.states, out.torques, s0,
+                    np.asarray(goal, dtype=float), bounds, substeps, params, out.status, out.success,
+                    {"iterations": out.iterations, "solve_time_s": out.solve_time, "guess_time_s": t_guess,
+                     "wall_time_s": time.perf_counter() - t_start, "warm_start": source, "T_guess": T0,
+                     "reg": reg, "wrap": bool(wrap), "max_defect": out.max_defect})
+        if plan.success:
+            err = plan.consistency_error()
+            plan.meta["consistency_error"] = err
+            if not err <= CONSISTENCY_TOL:
+                plan.success = False
+                plan.status = f"consistency check failed ({err:.2e} > {CONSISTENCY_TOL:g})"
+        tried.append({"warm_start": source, "T": plan.T, "status": plan.status, "success": plan.success})
+        if best is None or (plan.success and (not best.success or plan.T < best.T)):
+            best = plan
+    plan = best
+    plan.meta["starts"] = tried
+    plan.meta["total_wall_time_s"] = time.perf_counter() - t_all
+    if not plan.success and raise_on_failure:
+        raise PlanFailed(f"min_time: no plan from x0 = {np.round(s0, 4).tolist()} to goal = "
+                         f"{np.asarray(goal, float).round(4).tolist()}: {plan.status}", plan)
+    return plan
