@@ -29,7 +29,7 @@ def _load_plugins() -> None:
     """Import the optional controller modules that register themselves."""
     import importlib
 
-    for mod in ("posture", "lqr", "pathak", "nmpc"):
+    for mod in ("posture", "lqr", "pathak", "nmpc", "track"):
         try:
             importlib.import_module(f"{__name__}.{mod}")
         except ImportError:

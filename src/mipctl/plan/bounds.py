@@ -32,6 +32,8 @@ class Bounds:
     alpha_limit : |α| ≤ alpha_limit [rad], < π/2
     v_max : |v| ≤ v_max [m/s]
     omega_max : |θ̇| ≤ omega_max [rad/s]
+    alpha_dot_max : |α̇| ≤ alpha_dot_max [rad/s] (default ∞: not a bound of the task; a
+        tracker may ask for it to get a plan without fast tilt flips)
 
     Defaults: the comparison's success bounds (1.5 N m, 0.35 rad) and the posture
     controller's cruise limits (1.5 m/s, 3 rad/s).
@@ -46,6 +48,7 @@ class Bounds:
     alpha_limit: float = 0.35
     v_max: float = 1.5
     omega_max: float = 3.0
+    alpha_dot_max: float = math.inf
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -54,7 +57,9 @@ class Bounds:
                 fval = float(val)
             except (TypeError, ValueError):
                 raise PlanError(f"{f.name} = {val!r}: must be a number") from None
-            if not (math.isfinite(fval) and fval > 0):
+            if f.name == "alpha_dot_max" and fval == math.inf:
+                pass
+            elif not (math.isfinite(fval) and fval > 0):
                 raise PlanError(f"{f.name} = {val!r}: must be a finite number > 0")
             object.__setattr__(self, f.name, fval)
         if not self.alpha_limit < math.pi / 2:
@@ -62,7 +67,8 @@ class Bounds:
 
     def scaled(self, torque: float = 1.0, alpha: float = 1.0) -> "Bounds":
         """These bounds with the torque and tilt limits multiplied by the given factors."""
-        return Bounds(self.torque_limit * torque, self.alpha_limit * alpha, self.v_max, self.omega_max)
+        return Bounds(self.torque_limit * torque, self.alpha_limit * alpha, self.v_max, self.omega_max,
+                      self.alpha_dot_max)
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -70,7 +76,7 @@ class Bounds:
     def state_box(self) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) bounds on the 7 state components (±inf where unbounded)."""
         hi = np.full(7, np.inf)
-        hi[3], hi[5], hi[6] = self.alpha_limit, self.v_max, self.omega_max
+        hi[3], hi[4], hi[5], hi[6] = self.alpha_limit, self.alpha_dot_max, self.v_max, self.omega_max
         return -hi, hi
 
 
@@ -85,9 +91,9 @@ def check_x0(x0, bounds: Bounds, name: str = "x0") -> np.ndarray:
     if not np.all(np.isfinite(s)):
         raise PlanError(f"{name}: {STATE_NAMES[int(np.flatnonzero(~np.isfinite(s))[0])]} must be finite")
     lo, hi = bounds.state_box()
-    for i in (3, 5, 6):
+    for i in (3, 4, 5, 6):
         if abs(s[i]) > hi[i]:
-            limit = {3: "alpha_limit", 5: "v_max", 6: "omega_max"}[i]
+            limit = {3: "alpha_limit", 4: "alpha_dot_max", 5: "v_max", 6: "omega_max"}[i]
             raise PlanError(f"{name}: |{STATE_NAMES[i]}| = {abs(s[i]):g} exceeds {limit} = {hi[i]:g} "
                             "(the plan would start infeasible)")
     return s

@@ -75,10 +75,13 @@ class Plan:
         return float(np.max(np.abs(self.reintegrate() - self.states[1:])))
 
     def bound_violation(self) -> float:
-        """Largest excess of |τ|, |α|, |v|, |θ̇| over its bound at the nodes (≤ 0: respected)."""
+        """Largest excess of |τ|, |α|, |α̇|, |v|, |θ̇| over its bound at the nodes (≤ 0: respected;
+        the tilt is checked after the relaxed start of ``alpha_ramp`` intervals, if any)."""
         b = self.bounds
+        k0 = int(self.meta.get("alpha_ramp", 0))
         return float(max(np.max(np.abs(self.torques)) - b.torque_limit,
-                         np.max(np.abs(self.states[:, 3])) - b.alpha_limit,
+                         np.max(np.abs(self.states[k0:, 3])) - b.alpha_limit,
+                         np.max(np.abs(self.states[:, 4])) - b.alpha_dot_max,
                          np.max(np.abs(self.states[:, 5])) - b.v_max,
                          np.max(np.abs(self.states[:, 6])) - b.omega_max))
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -25,9 +26,11 @@ def _positive_int(val, name: str, least: int) -> int:
 
 
 def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: float = 0.35,
-             v_max: float = 1.5, omega_max: float = 3.0, *, params: Params | None = None,
+             v_max: float = 1.5, omega_max: float = 3.0, *, alpha_dot_max: float = math.inf,
+             params: Params | None = None,
              N: int = 60, substeps: int = 6, wrap: bool = True, warm_start="posture", starts: int = 1,
-             reg: float = 1e-4, max_iter: int = 1000, max_wall_time: float = 60.0,
+             alpha_ramp: int = 0,
+             reg: float = 1e-4, reg_omega: float = 0.0, max_iter: int = 1000, max_wall_time: float = 60.0,
              tol: float = 1e-8, raise_on_failure: bool = True, verbose: bool = False) -> Plan:
     """Minimum-time trajectory of the complete model from ``x0`` to ``goal`` at rest.
 
@@ -41,6 +44,7 @@ def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: f
     goal : goal pose (x_d, y_d, θ_d); the plan ends there upright at rest (α = α̇ = v = θ̇ = 0)
     torque_limit, alpha_limit, v_max, omega_max : |τ_r|, |τ_l| ≤ torque_limit [N m],
         |α| ≤ alpha_limit [rad], |v| ≤ v_max [m/s], |θ̇| ≤ omega_max [rad/s]
+    alpha_dot_max : optional |α̇| bound [rad/s] (not one of the task's bounds; default none)
     params : physical parameters (Table 2 by default)
     N, substeps : intervals and RK4 steps per interval
     wrap : plan to the representative of θ_d modulo 2π nearest to x0's heading (default);
@@ -51,7 +55,14 @@ def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: f
         :data:`~mipctl.plan.warmstart.POSTURE_STARTS`, 1 to 4); the plan with the least T
         among the successful solves is returned (IPOPT finds local optima: T is the best
         one found, an upper bound on the true minimum)
-    reg : weight [s] of the energy term ε·h·Σ|U|²/τ_max² added to T
+    alpha_ramp : 0 (default): x0 must respect the tilt bound; k > 0: x0 may start tilted
+        beyond it (up to π/2) and the bound is relaxed at the first k intervals, linearly from
+        1.02 |α0| at the start down to alpha_limit at node k (a tracker planning with a margin
+        from a tilted start)
+    reg_omega : weight ε_ω of a yaw-rate term ε_ω·h·Σθ̇²/ω_max² (default 0: pure minimum
+        time; see :mod:`mipctl.plan.transcription`)
+    reg : weight ε of the energy term ε·h·Σ|U|²/τ_max² added to T (T moves by less than
+        2ε·T; a tracker may ask for a larger ε to get smoother torques off the critical path)
     max_iter, max_wall_time, tol : IPOPT's limits and tolerance
     raise_on_failure : raise :class:`PlanFailed` (one line, IPOPT's status) when IPOPT fails
         or the consistency check does not pass; ``False`` returns the plan with
@@ -68,15 +79,27 @@ def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: f
     >>> p.success, round(p.T, 2), p.consistency_error() < 1e-4
     (True, 0.55, True)
     """
-    bounds = Bounds(torque_limit, alpha_limit, v_max, omega_max)
+    bounds = Bounds(torque_limit, alpha_limit, v_max, omega_max, alpha_dot_max)
     params = params if params is not None else Params.paper()
     if not isinstance(params, Params):
         raise PlanError(f"params {params!r}: must be a mipctl.Params")
     N = _positive_int(N, "N", 4)
     substeps = _positive_int(substeps, "substeps", 1)
-    if not (isinstance(reg, (int, float)) and np.isfinite(reg) and reg >= 0):
-        raise PlanError(f"reg = {reg!r}: must be a finite number >= 0")
-    s0 = check_x0(x0, bounds)
+    for name, val in (("reg", reg), ("reg_omega", reg_omega)):
+        if isinstance(val, bool) or not (isinstance(val, (int, float)) and np.isfinite(val) and val >= 0):
+            raise PlanError(f"{name} = {val!r}: must be a finite number >= 0")
+    alpha_ramp = _positive_int(alpha_ramp, "alpha_ramp", 0)
+    if alpha_ramp > N:
+        raise PlanError(f"alpha_ramp = {alpha_ramp}: must be at most N = {N}")
+    alpha_nodes = None
+    if alpha_ramp:
+        from dataclasses import replace
+
+        s0 = check_x0(x0, replace(bounds, alpha_limit=math.pi / 2 - 1e-9))
+        extra = max(0.0, 1.02 * abs(float(s0[3])) - bounds.alpha_limit)
+        alpha_nodes = bounds.alpha_limit + extra * np.clip(1.0 - np.arange(N + 1) / alpha_ramp, 0.0, 1.0)
+    else:
+        s0 = check_x0(x0, bounds)
     xf = goal_state(goal, float(s0[2]), wrap=bool(wrap))
     if isinstance(warm_start, Plan):
         if starts != 1:
@@ -92,19 +115,21 @@ def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: f
     else:
         raise PlanError(f"warm_start {warm_start!r}: must be 'posture' or a Plan")
     t_all = time.perf_counter()
-    nlp = transcription(params, N, substeps, reg)
+    nlp = transcription(params, N, substeps)
     best, tried = None, []
     for source, make in guesses:
         t_start = time.perf_counter()
         T0, X0, U0 = make()
         t_guess = time.perf_counter() - t_start
         out = nlp.solve(s0, xf, bounds, T0, X0, U0, max_iter=max_iter, max_wall_time=max_wall_time,
-                        tol=tol, verbose=verbose)
+                        tol=tol, verbose=verbose, alpha_nodes=alpha_nodes, reg=reg,
+                        reg_omega=reg_omega)
         plan = Plan(out.T, np.linspace(0.0, out.T, N + 1), out.states, out.torques, s0,
                     np.asarray(goal, dtype=float), bounds, substeps, params, out.status, out.success,
                     {"iterations": out.iterations, "solve_time_s": out.solve_time, "guess_time_s": t_guess,
                      "wall_time_s": time.perf_counter() - t_start, "warm_start": source, "T_guess": T0,
-                     "reg": reg, "wrap": bool(wrap), "max_defect": out.max_defect})
+                     "reg": reg, "reg_omega": reg_omega, "wrap": bool(wrap), "max_defect": out.max_defect,
+                     "alpha_ramp": alpha_ramp})
         if plan.success:
             err = plan.consistency_error()
             plan.meta["consistency_error"] = err

@@ -14,10 +14,16 @@ shared RK4 step on CasADi symbols); ``X_0 = x0`` and ``X_N = goal at rest`` (bou
 node respects them), and the same state bounds at the ``substeps − 1`` intermediate RK4
 points of every interval: a minimum-time plan rides its bounds, and with the tilt bounded at
 the nodes only it would swing through α = ±0.41 rad between them.  Cost ``T + ε·h·Σ|U_k|²/τ_max²``: the small energy term (ε = 1e-4 s by
-default) makes the optimum unique on singular arcs and moves T by less than ε·2T.
+default) makes the optimum unique on singular arcs and moves T by less than ε·2T (the plan
+p* minimises T + εE with E ≤ 2T, so T(p*) ≤ T(p₀) + εE(p₀) ≤ (1 + 2ε) T(p₀) for the
+minimum-time plan p₀).
 
-The NLP is built once per (parameters, N, substeps, ε) and cached: x0, the goal and the
-bounds enter as numbers at solve time.
+An optional yaw-rate term ``ε_ω·h·Σθ̇_k²/ω_max²`` (off for T*) lets a tracker ask for plans
+that do not spin: the minimum-time plans yaw back and forth at ±ω_max while tilted, because
+the complete model's centripetal term ``b5 sinα θ̇²`` adds to the forward force.
+
+The NLP is built once per (parameters, N, substeps) and cached: x0, the goal, the bounds and
+ε enter as numbers at solve time.
 """
 
 from __future__ import annotations
@@ -50,24 +56,24 @@ class SolveOutput:
 
 
 class Transcription:
-    """The cached NLP for one (params, N, substeps, reg); :meth:`solve` runs IPOPT."""
+    """The cached NLP for one (params, N, substeps); :meth:`solve` runs IPOPT."""
 
-    def __init__(self, params: Params, N: int, substeps: int, reg: float) -> None:
+    def __init__(self, params: Params, N: int, substeps: int) -> None:
         from ..controllers.nmpc import require_casadi, symbolic_model, symbolic_rk4
 
         ca = require_casadi()
-        self.params, self.N, self.substeps, self.reg = params, N, substeps, reg
+        self.params, self.N, self.substeps = params, N, substeps
         F = symbolic_rk4(symbolic_model(params, extra=1.0), substeps, inner=True)
         w = ca.SX.sym("w", 1 + 7 * (N + 1) + 2 * N)
-        p = ca.SX.sym("p", 1)                       # 1/τ_max² for the energy term
+        p = ca.SX.sym("p", 4)                       # (ε, 1/τ_max², ε_ω, 1/ω_max²)
         T = w[0]
         X = ca.reshape(w[1:1 + 7 * (N + 1)], 7, N + 1)
         U = ca.reshape(w[1 + 7 * (N + 1):], 2, N)
         h = T / N
         ends, mids = F.map(N)(X[:, :N], U, ca.repmat(h, 1, N))
         defects = ends - X[:, 1:]
-        path = mids[[3, 5, 6], :]                   # α, v, θ̇ at the intermediate RK4 points
-        cost = T + reg * h * p[0] * ca.sumsqr(U)
+        path = mids[[3, 4, 5, 6], :]                # α, α̇, v, θ̇ at the intermediate RK4 points
+        cost = T + p[0] * h * p[1] * ca.sumsqr(U) + p[2] * h * p[3] * ca.sumsqr(X[6, :N])
         self.n_path = int(path.numel())
         nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(ca.reshape(defects, -1, 1), ca.reshape(path, -1, 1))}
         self._defects = ca.Function("defects", [w], [defects])
@@ -90,12 +96,18 @@ class Transcription:
 
     def solve(self, x0: np.ndarray, xf: np.ndarray, bounds: Bounds, T0: float, X0: np.ndarray,
               U0: np.ndarray, max_iter: int = 1000, max_wall_time: float = 60.0,
-              tol: float = 1e-8, verbose: bool = False) -> SolveOutput:
-        """One IPOPT solve from the initial guess (T0, X0 (N+1, 7), U0 (N, 2))."""
+              tol: float = 1e-8, verbose: bool = False, alpha_nodes: np.ndarray | None = None,
+              reg: float = 1e-4, reg_omega: float = 0.0) -> SolveOutput:
+        """One IPOPT solve from the initial guess (T0, X0 (N+1, 7), U0 (N, 2)); ``alpha_nodes``
+        (N+1,) replaces the tilt bound node by node (interval k's inner points use node k's)."""
         N = self.N
         lo, hi = bounds.state_box()
         lbX = np.tile(lo, (N + 1, 1))
         ubX = np.tile(hi, (N + 1, 1))
+        if alpha_nodes is not None:
+            lbX[:, 3], ubX[:, 3] = -alpha_nodes, alpha_nodes
+        per = self.n_path // (4 * N)                 # inner points per interval
+        box = np.repeat(ubX[:N, 3:7], per, axis=0).ravel()
         lbX[0] = ubX[0] = x0
         lbX[N] = ubX[N] = xf
         tl = bounds.torque_limit
@@ -104,16 +116,15 @@ class Transcription:
         X0 = np.array(X0, dtype=float, copy=True)
         X0[0], X0[N] = x0, xf
         # the guess inside the box (IPOPT would move it there anyway)
-        X0 = np.clip(X0, np.where(np.isfinite(lo), 0.98 * lo, -np.inf), np.where(np.isfinite(hi), 0.98 * hi, np.inf))
+        X0 = np.clip(X0, np.where(np.isfinite(lbX), 0.98 * lbX, -np.inf), np.where(np.isfinite(ubX), 0.98 * ubX, np.inf))
         X0[0], X0[N] = x0, xf
         U0 = np.clip(U0, -0.98 * tl, 0.98 * tl)
         w0 = np.concatenate([[np.clip(T0, 2 * T_MIN, T_MAX / 2)], X0.ravel(), U0.ravel()])
         solver = self.solver(max_iter, max_wall_time, tol, verbose)
         t0 = time.perf_counter()
-        box = np.tile([bounds.alpha_limit, bounds.v_max, bounds.omega_max], self.n_path // 3)
         lbg = np.concatenate([np.zeros(7 * N), -box])
         ubg = np.concatenate([np.zeros(7 * N), box])
-        sol = solver(x0=w0, p=[1.0 / tl ** 2], lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        sol = solver(x0=w0, p=[reg, 1.0 / tl ** 2, reg_omega, 1.0 / bounds.omega_max ** 2], lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         wall = time.perf_counter() - t0
         stats = solver.stats()
         w = np.asarray(sol["x"]).ravel()
@@ -127,10 +138,10 @@ class Transcription:
 
 
 @functools.lru_cache(maxsize=16)
-def _cached(params: Params, N: int, substeps: int, reg: float) -> Transcription:
-    return Transcription(params, N, substeps, reg)
+def _cached(params: Params, N: int, substeps: int) -> Transcription:
+    return Transcription(params, N, substeps)
 
 
-def transcription(params: Params, N: int, substeps: int, reg: float) -> Transcription:
+def transcription(params: Params, N: int, substeps: int) -> Transcription:
     """The NLP for these settings, built on first use and then reused."""
-    return _cached(params, int(N), int(substeps), float(reg))
+    return _cached(params, int(N), int(substeps))
