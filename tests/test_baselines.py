@@ -1,10 +1,7 @@
 """Baseline controllers: lqr (balances and moves), pathak (reaches the position, then turns in
-place), nmpc (tiny problem, only if CasADi is importable)."""
-
-import sys
+place).  NMPC: tests/test_nmpc.py."""
 
 import numpy as np
-import pytest
 
 import mipctl
 from mipctl.controllers import get_controller
@@ -62,24 +59,3 @@ def test_baselines_vectorised_and_registered():
         for i, s in enumerate(S):
             c.reset()
             np.testing.assert_allclose(c(0.0, s), batch[i], atol=1e-12)
-
-
-def test_nmpc_needs_casadi(monkeypatch):
-    from mipctl.controllers import nmpc
-
-    monkeypatch.setitem(sys.modules, "casadi", None)
-    with pytest.raises(ImportError, match="pip install casadi"):
-        nmpc.NMPCController()
-
-
-def test_nmpc_tiny_problem():
-    pytest.importorskip("casadi")
-    from mipctl.controllers.nmpc import NMPCController
-
-    c = NMPCController(N=6, Ts=0.1, max_iter=30)
-    res = mipctl.simulate([0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], controller=c, duration=3.0,
-                          control_period=0.01)
-    assert res.status == "ok"
-    assert abs(res.final_state[0]) < 0.1                     # moved most of the 0.3 m
-    assert np.max(np.abs(res.torques)) <= 1.5 + 1e-6
-    assert len(c.solve_times) in (30, 31) and c.real_time_factor() > 0   # one solve per Ts

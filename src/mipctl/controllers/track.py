@@ -43,7 +43,51 @@ from . import register_controller
 from .base import Controller, GoalFrame
 from .posture import PostureController, wrap_angle
 
-__all__ = ["PlanTracker", "TrackOptions", "tvlqr_gains"]
+__all__ = ["PlanTracker", "TrackOptions", "TorqueObserver", "tvlqr_gains"]
+
+
+class TorqueObserver:
+    """Input-disturbance observer: a torque offset ``d`` (per wheel) from the measured rates.
+
+    Wheel friction and model error enter like a torque offset (friction acts exactly where the
+    motors do), so ``(α̈, v̇, θ̈) = a(x, τ + d)``.  Second-order observer on the measured rates
+    y = (α̇, v, θ̇) with the complete model's accelerations (the shared kernel through
+    :meth:`mipctl.models.FullModel.derivative`)::
+
+        ŷ' = a(x, τ + d̂) + 2λ (y − ŷ),      d̂' = λ² B⁺ (y − ŷ)
+
+    with B⁺ the pseudo-inverse of the upright torque-to-acceleration map (a double pole at −λ
+    in its range), Euler-advanced between calls, d̂ clamped to ±d_max.  The controller cancels
+    d̂ (τ − d̂) and reports the torque it applied with :meth:`applied`.  Vectorised over rows.
+    """
+
+    def __init__(self, params: Params, bandwidth: float, d_max: float) -> None:
+        self.model = FullModel(params)
+        _, B = self.model.linearize()
+        self.B_pinv = np.linalg.pinv(B[[4, 5, 6]])
+        self.bandwidth, self.d_max = float(bandwidth), float(d_max)
+        self._t = None
+
+    def update(self, t: float, rows: np.ndarray) -> np.ndarray:
+        """Advance to time ``t`` with the measured states ``rows`` (n, 7); return d̂ (n, 2)."""
+        y = rows[:, [4, 5, 6]]
+        if self._t is None or t < self._t or len(rows) != len(self._d):
+            self._t, self._yh = float(t), y.copy()
+            self._d, self._tau = np.zeros((len(rows), 2)), np.zeros((len(rows), 2))
+            return self._d
+        h = float(t) - self._t
+        if h > 0.0 and self.bandwidth > 0.0:
+            lam = self.bandwidth
+            err = y - self._yh
+            acc = self.model.derivative(rows, self._tau + self._d)[:, [4, 5, 6]]
+            self._yh += h * (acc + 2.0 * lam * err)
+            self._d = np.clip(self._d + h * lam * lam * err @ self.B_pinv.T, -self.d_max, self.d_max)
+            self._t = float(t)
+        return self._d
+
+    def applied(self, tau: np.ndarray) -> None:
+        """The torque (n, 2) applied from now on (what the observer's model is driven with)."""
+        self._tau = np.array(tau, dtype=float).reshape(-1, 2)
 
 
 @dataclass(frozen=True)
@@ -170,9 +214,6 @@ class PlanTracker(Controller):
         self._given = plan
         self._given_grid = None
         self.K_hold = self._hold_gain()
-        self._model = FullModel(self.params)
-        _, B = self._model.linearize()
-        self._B_pinv = np.linalg.pinv(B[[4, 5, 6]])
         self.reset()
 
     @property
@@ -187,7 +228,7 @@ class PlanTracker(Controller):
         self.plans: list = []
         self.plan_errors: list[str | None] = []
         self._stack = None
-        self._dob = None          # (t, ŷ (n, 3), d̂ (n, 2), τ applied (n, 2))
+        self._dob = TorqueObserver(self.params, self.options.l_dob, self.options.d_max)
         if self._given is not None and self._given_grid is None:
             self._given_grid = self._track_grid(self._given)
 
@@ -317,29 +358,6 @@ class PlanTracker(Controller):
     def _new_posture(self) -> PostureController:
         return PostureController(self.params, tuple(self.goal), gains=self.posture_gains or None)
 
-    def _observe(self, t: float, rows: np.ndarray) -> np.ndarray:
-        """Advance the input-disturbance observer to ``t``; return d̂ (n, 2).
-
-        Wheel friction and model error enter like a torque offset ``d`` (friction acts exactly
-        where the motors do), so ``(α̈, v̇, θ̈) = a(x, τ + d)``.  A second-order observer on the
-        measured rates y = (α̇, v, θ̇) with the kernel's accelerations:
-        ``ŷ' = a(x, τ + d̂) + 2λ(y − ŷ)``, ``d̂' = λ² B⁺(y − ŷ)`` with B⁺ the pseudo-inverse of the
-        upright torque-to-acceleration map (double pole at −λ in its range)."""
-        o = self.options
-        y = rows[:, [4, 5, 6]]
-        if self._dob is None or t < self._dob[0]:
-            self._dob = [float(t), y.copy(), np.zeros((len(rows), 2)), np.zeros((len(rows), 2))]
-            return self._dob[2]
-        t_prev, yh, d, tau_prev = self._dob
-        h = float(t) - t_prev
-        if h > 0.0 and o.l_dob > 0.0:
-            err = y - yh
-            acc = self._model.derivative(rows, tau_prev + d)[:, [4, 5, 6]]
-            yh += h * (acc + 2.0 * o.l_dob * err)
-            d[:] = np.clip(d + h * o.l_dob ** 2 * err @ self._B_pinv.T, -o.d_max, o.d_max)
-            self._dob[0] = float(t)
-        return d
-
     def torque(self, t: float, state: np.ndarray) -> np.ndarray:
         s = np.asarray(state, dtype=float)
         rows = s.reshape(-1, 7)
@@ -351,7 +369,7 @@ class PlanTracker(Controller):
         if n != st["n"]:
             raise ValueError(f"controller 'plan': planned for {st['n']} rows, called with {n} (reset first)")
         tau = float(t) - self._t0
-        d = self._observe(t, rows)
+        d = self._dob.update(t, rows)
         out = np.zeros((n, 2))
         free = np.ones(n, dtype=bool)
         free[list(self._posture_rows)] = False
@@ -378,7 +396,7 @@ class PlanTracker(Controller):
         for j, ctrl in self._posture_rows.items():
             out[j] = ctrl(t, rows[j])          # (the posture law has observers of its own)
         out = np.clip(out, -self.options.torque_limit, self.options.torque_limit)
-        self._dob[3] = out.copy()
+        self._dob.applied(out)
         return out.reshape(s.shape[:-1] + (2,))
 
     def describe(self) -> dict[str, Any]:
