@@ -4,7 +4,7 @@
    manoeuvre of :func:`mipctl.plan.min_time` to the goal, computed with a *margin* on the
    bounds — by default 85 % of the torque limit, 65 % of the tilt limit, 95 % of the speed
    limit and 85 % of the yaw-rate limit — so that the feedback keeps authority to correct
-   errors without saturating (with ±20 % parameter error the true plant needs up to ~30 %
+   errors without saturating (with ±20 % parameter error the true plant needs markedly
    more tilt than planned for the planned accelerations: ``docs/planning.md``).
 2. **Track**: the plan's states are re-integrated on a fine grid (steps of at most
    ``dt_track`` = 5 ms, each plan interval cut into equal steps so the planned torque is
@@ -12,7 +12,9 @@
    along it (CasADi Jacobians of the shared kernel, :func:`~mipctl.controllers.nmpc.symbolic_rk4`)
    and the discrete Riccati recursion is run backward from a terminal weight, giving gains
    ``K_i``; then ``τ = τ_plan(t) − K_i (x − x_plan(t))`` (heading error wrapped), clipped to the
-   full torque limit.  ``x_plan(t)`` is interpolated linearly between grid points.
+   full torque limit.  ``x_plan(t)`` is interpolated linearly between grid points.  A
+   torque-disturbance observer (:class:`TorqueObserver`) estimates wheel friction and model
+   error as a torque offset, which is cancelled.
 3. **Hold the goal** once the plan has ended: an LQR at the goal on the controllable part
    of the upright linearisation — distance along the goal heading, heading, α, α̇, v, θ̇
    (:meth:`mipctl.models.Model.linearize`; the lateral direction of a nonholonomic robot is

@@ -1,0 +1,334 @@
+"""Minimum-time planning: T*, the planner's cost and accuracy, and how close the controllers come.
+
+    python benchmarks/bench_plan.py planner          # T* of the named scenarios, 20 random pairs
+    python benchmarks/bench_plan.py track            # plan-and-track: named scenarios + --n-track random
+    python benchmarks/bench_plan.py posture          # posture controller, default and other gains
+    python benchmarks/bench_plan.py others           # lqr, pathak, paper on the named scenarios
+    python benchmarks/bench_plan.py all
+    python benchmarks/bench_plan.py tables           # Markdown tables of docs/planning.md from the JSON
+
+Writes (merges into) ``benchmarks/results/bench_plan.json``; ``docs/planning.md`` quotes it.
+All runs on the complete model, RK4 dt = 1 ms, 25 s, the comparison's success rule
+(:func:`mipctl.compare.success_mask`: within 1 cm and 1° from some time ≤ 20 s to the end,
+|τ| ≤ 1.5 N m, |α| ≤ 0.35 rad, no fall), nominal (continuous loop) and under
+:data:`mipctl.realism.REALISTIC`.  Time / T* uses T* of the ``planner`` part (bounds 1.5 N m,
+0.35 rad, 1.5 m/s, 3 rad/s; the best of 3 warm starts).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import RESULTS, machine  # noqa: E402
+
+from mipctl.compare import random_set, run_batch, scenarios, success_mask  # noqa: E402
+from mipctl.controllers.posture import PostureController  # noqa: E402
+from mipctl.controllers.track import PlanTracker  # noqa: E402
+from mipctl.integrators import rk4_step  # noqa: E402
+from mipctl.models import FullModel  # noqa: E402
+from mipctl.plan import min_time  # noqa: E402
+from mipctl.realism import REALISTIC  # noqa: E402
+
+OUT = RESULTS / "bench_plan.json"
+BOUNDS = {"torque_limit": 1.5, "alpha_limit": 0.35, "v_max": 1.5, "omega_max": 3.0}
+#: posture gain sets explored (defaults first); see docs/planning.md
+POSTURE_SETS = {
+    "defaults": {},
+    "fast turn": {"k_theta": 6.0, "k_omega": 15.0},
+    "fast turn + a_max 2": {"a_max": 2.0, "k_theta": 6.0, "k_omega": 15.0},
+    "fast turn + a_max 1.2, v_sat 0.4, q_p 60": {"a_max": 1.2, "v_sat": 0.4, "q_p": 60.0, "k_theta": 6.0,
+                                                 "k_omega": 15.0},
+    "aggressive": {"q_p": 100.0, "a_max": 1.2, "v_sat": 0.45, "k_theta": 6.0, "k_omega": 15.0},
+}
+
+
+def _named():
+    sc = scenarios()
+    names = list(sc)
+    return names, np.array([sc[k][0] for k in names], float), np.array([sc[k][1] for k in names], float)
+
+
+def _load() -> dict:
+    return json.loads(OUT.read_text()) if OUT.exists() else {}
+
+
+def _save(key: str, value) -> None:
+    data = _load()
+    data[key] = value
+    data["benchmark"] = "bench_plan"
+    data.setdefault("machine", {})[key] = machine()
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(data, indent=1, default=float) + "\n")
+    print(f"-> {OUT} [{key}]", file=sys.stderr)
+
+
+def _fin(x):
+    return None if x is None or not math.isfinite(float(x)) else float(x)
+
+
+# ---------------------------------------------------------------------------- planner
+def _plan_record(p, wall: float) -> dict:
+    f = FullModel(p.params).derivative
+    s = p.states[:-1].copy()
+    m = 10 * p.substeps
+    for _ in range(m):
+        s = rk4_step(f, s, p.torques, p.h / m)
+    t, S, _ = p.dense(1e-3)
+    w = p.states[:, 6]
+    big = w[np.abs(w) > 0.5]
+    return {"T": p.T, "status": p.status, "success": p.success, "wall_s": wall,
+            "iterations": [st for st in p.meta.get("starts", [])],
+            "consistency_error": p.meta.get("consistency_error"),
+            "fine_integration_error": float(np.max(np.abs(s - p.states[1:]))),
+            "node_bound_violation": p.bound_violation(),
+            "dense_max": {"alpha": float(np.max(np.abs(S[:, 3]))), "v": float(np.max(np.abs(S[:, 5]))),
+                          "theta_dot": float(np.max(np.abs(S[:, 6])))},
+            "yaw_sign_changes": int(np.sum(np.diff(np.sign(big)) != 0)) if len(big) else 0}
+
+
+def part_planner(n_random: int) -> dict:
+    names, X, G = _named()
+    named = {}
+    for i, name in enumerate(names):
+        t0 = time.perf_counter()
+        p = min_time(X[i], G[i], **BOUNDS, starts=3)
+        rec = _plan_record(p, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        fine = min_time(X[i], G[i], **BOUNDS, N=120, warm_start=p)
+        rec["T_N120"] = fine.T
+        rec["wall_N120_s"] = time.perf_counter() - t0
+        named[name] = rec
+        print(f"{name:14s} T*={p.T:.4f} (N=120: {fine.T:.4f}) wall={rec['wall_s']:.1f}s "
+              f"cons={rec['consistency_error']:.1e} fine={rec['fine_integration_error']:.1e} "
+              f"dense max alpha={rec['dense_max']['alpha']:.4f}", flush=True)
+    Xr, Gr = random_set(n_random, seed=0)
+    rnd = []
+    for i in range(n_random):
+        t0 = time.perf_counter()
+        p = min_time(Xr[i], Gr[i], **BOUNDS, raise_on_failure=False)
+        wall = time.perf_counter() - t0
+        rec = {"i": i, "T": p.T, "status": p.status, "success": p.success, "wall_s": wall,
+               "consistency_error": p.meta.get("consistency_error"), "node_bound_violation": p.bound_violation()}
+        rnd.append(rec)
+        print(f"random {i:2d} T={p.T:.3f} {p.status} wall={wall:.1f}s", flush=True)
+    walls = [r["wall_s"] for r in rnd]
+    out = {"command": "python benchmarks/bench_plan.py planner", "bounds": BOUNDS,
+           "settings": {"N": 60, "substeps": 6, "named_starts": 3, "random_starts": 1},
+           "t_star": {k: v["T"] for k, v in named.items()}, "named": named,
+           "random": {"n": n_random, "n_success": int(sum(r["success"] for r in rnd)),
+                      "wall_max_s": max(walls), "wall_median_s": float(np.median(walls)),
+                      "consistency_max": max(r["consistency_error"] or 0.0 for r in rnd), "runs": rnd},
+           "named_wall_max_s": max(v["wall_s"] for v in named.values())}
+    _save("planner", out)
+    return out
+
+
+def _t_star() -> dict:
+    data = _load()
+    if "planner" not in data:
+        raise SystemExit("run `python benchmarks/bench_plan.py planner` first (T* of the named scenarios)")
+    return data["planner"]["t_star"]
+
+
+# ---------------------------------------------------------------------------- runs
+def _named_runs(ctrl_factory, names, X, G, ts, label_realism) -> tuple[dict, dict]:
+    out = {}
+    extra = {}
+    for label, rl in (("nominal", None), ("realism", REALISTIC)):
+        ctrl = ctrl_factory()
+        t0 = time.perf_counter()
+        r = run_batch(ctrl, X, G, duration=25.0, record_rows=list(range(len(names))), record_every=10,
+                      **({"realism": rl} if rl else {}))
+        ok = success_mask(r, 20.0)
+        rows = {}
+        for j, n in enumerate(names):
+            S = r.states_rec[:, j]
+            e = np.hypot(S[:, 0], S[:, 1])
+            within = {}
+            for lim in (0.5, 0.1, 0.03):           # last time the run was farther than lim, + one sample
+                far = np.flatnonzero(e >= lim)
+                within[str(lim)] = float(r.t_rec[far[-1] + 1]) if len(far) and far[-1] + 1 < len(e) else (
+                    0.0 if not len(far) else None)
+            tset = _fin(r.t_settle[j])
+            rows[n] = {"success": bool(ok[j]), "t_settle": tset,
+                       "ratio": None if tset is None else tset / ts[n],
+                       "final_pos_err": float(r.final_pos_err[j]),
+                       "final_ang_err_deg": float(np.degrees(r.final_ang_err[j])),
+                       "peak_tau": float(r.peak_tau[j]), "peak_alpha": float(r.peak_alpha[j]),
+                       "peak_v": float(np.max(np.abs(S[:, 5]))), "peak_theta_dot": float(np.max(np.abs(S[:, 6]))),
+                       "status": ["ok", "fell", "diverged"][int(r.status[j])], "t_within_m": within}
+        out[label] = {"wall_s": time.perf_counter() - t0, "scenarios": rows,
+                      "max_ratio": max((v["ratio"] if v["ratio"] is not None else math.inf) for v in rows.values()),
+                      "n_success": int(ok.sum())}
+        extra[label] = ctrl
+        print(f"  {label}: " + " ".join(f"{v['ratio']:.2f}{'' if v['success'] else '!'}" if v["ratio"] else "never"
+                                        for v in rows.values()), flush=True)
+    return out, extra
+
+
+def _random_runs(ctrl_factory, n: int) -> dict:
+    Xr, Gr = random_set(n, seed=0)
+    out = {}
+    for label, rl in (("nominal", None), ("realism", REALISTIC)):
+        t0 = time.perf_counter()
+        r = run_batch(ctrl_factory(), Xr, Gr, duration=25.0, **({"realism": rl} if rl else {}))
+        ok = success_mask(r, 20.0)
+        fin = np.isfinite(r.t_settle)
+        out[label] = {"n": n, "success_rate": float(ok.mean()), "n_success": int(ok.sum()),
+                      "failures": [int(i) for i in np.flatnonzero(~ok)],
+                      "t_settle_median": float(np.median(r.t_settle[fin])) if fin.any() else None,
+                      "t_settle_max": float(r.t_settle[fin].max()) if fin.any() else None,
+                      "peak_tau_max": float(r.peak_tau.max()), "peak_alpha_max": float(r.peak_alpha.max()),
+                      "fell": int((r.status != 0).sum()), "wall_s": time.perf_counter() - t0}
+        print(f"  random {label}: {100 * ok.mean():.1f} % ({int(ok.sum())}/{n}) in {out[label]['wall_s']:.0f}s",
+              flush=True)
+    return out
+
+
+def part_track(n_track: int) -> dict:
+    ts = _t_star()
+    names, X, G = _named()
+    print("plan and track (named)", flush=True)
+    named, ctrls = _named_runs(PlanTracker, names, X, G, ts, True)
+    named["plans_T"] = {n: float(p.T) for n, p in zip(names, ctrls["nominal"].plans)}
+    named["plan_failures"] = [n for n, e in zip(names, ctrls["nominal"].plan_errors) if e]
+    out = {"command": f"python benchmarks/bench_plan.py track --n-track {n_track}",
+           "options": ctrls["nominal"].describe()["options"], "named": named}
+    if n_track:
+        print(f"plan and track (random {n_track})", flush=True)
+        out["random"] = _random_runs(PlanTracker, n_track)
+    _save("track", out)
+    return out
+
+
+def part_posture(n_posture: int, sets: list[str]) -> dict:
+    ts = _t_star()
+    names, X, G = _named()
+    data = _load().get("posture", {"sets": {}})
+    for key in sets:
+        gains = POSTURE_SETS[key]
+        print(f"posture {key}: {gains}", flush=True)
+        named, _ = _named_runs(lambda: PostureController(gains=gains), names, X, G, ts, True)
+        rec = {"gains": gains, "named": named}
+        if n_posture:
+            rec["random"] = _random_runs(lambda: PostureController(gains=gains), n_posture)
+        elif "random" in data["sets"].get(key, {}):
+            rec["random"] = data["sets"][key]["random"]      # --n-posture 0: keep the random results
+        data["sets"][key] = rec
+        if n_posture:
+            data["command"] = f"python benchmarks/bench_plan.py posture --n-posture {n_posture}"
+        _save("posture", data)
+    return data
+
+
+def part_others() -> dict:
+    from mipctl.controllers import get_controller
+    from mipctl.params import Params
+
+    ts = _t_star()
+    names, X, G = _named()
+    data = {"command": "python benchmarks/bench_plan.py others", "controllers": {}}
+    for name in ("lqr", "pathak", "paper"):
+        print(name, flush=True)
+        named, _ = _named_runs(lambda: get_controller(name, params=Params.paper(), goal=(0.0, 0.0, 0.0)),
+                               names, X, G, ts, True)
+        data["controllers"][name] = {"named": named}
+    _save("others", data)
+    return data
+
+
+# ---------------------------------------------------------------------------- tables
+def _r(x, spec=".2f"):
+    return "never" if x is None else format(x, spec)
+
+
+def tables() -> str:
+    """The tables of docs/planning.md, from bench_plan.json and bench_nmpc.json."""
+    data = _load()
+    L = []
+    pl = data.get("planner")
+    if pl:
+        L += ["| scenario | T* [s] | T (N = 120) [s] | wall, 3 starts [s] | consistency | RK4 ×10 error | "
+              "max abs α between nodes | yaw sign changes |", "|---|---|---|---|---|---|---|---|"]
+        for n, v in pl["named"].items():
+            L.append(f"| {n} | {v['T']:.4f} | {v['T_N120']:.4f} | {v['wall_s']:.1f} | {v['consistency_error']:.0e} | "
+                     f"{v['fine_integration_error']:.0e} | {v['dense_max']['alpha']:.4f} | {v['yaw_sign_changes']} |")
+        rnd = pl["random"]
+        L += ["", f"Random pairs: {rnd['n_success']}/{rnd['n']} solved, wall median {rnd['wall_median_s']:.1f} s, "
+              f"max {rnd['wall_max_s']:.1f} s, consistency ≤ {rnd['consistency_max']:.0e}; named: wall max "
+              f"{pl['named_wall_max_s']:.1f} s.", ""]
+    rows = []
+    tr = data.get("track")
+    if tr:
+        rows.append(("plan and track", tr["named"]))
+    for key, rec in data.get("posture", {}).get("sets", {}).items():
+        rows.append((f"posture: {key}", rec["named"]))
+    for key, rec in data.get("others", {}).get("controllers", {}).items():
+        rows.append((key, rec["named"]))
+    nm = json.loads((RESULTS / "bench_nmpc.json").read_text()) if (RESULTS / "bench_nmpc.json").exists() else {}
+    for key in ("warm_start_plan", "warm_start_none"):
+        if key in nm:
+            rows.append((f"nmpc ({key.replace('_', ' ')})", nm[key]["runs"]))
+    if rows and pl:
+        names = list(pl["t_star"])
+        for label in ("nominal", "realism"):
+            L += [f"Time to 1 cm/1° over T*, {label} (✗: not a success; peak |v|, |θ̇| of the run in the "
+                  "last columns):", "",
+                  "| controller | " + " | ".join(names) + " | max | peak abs v | peak abs θ̇ |",
+                  "|---|" + "---|" * (len(names) + 3)]
+            for name, runs in rows:
+                sc = runs[label]["scenarios"]
+                cells = [(_r(sc[n]["ratio"]) + ("" if sc[n]["success"] else " ✗")) for n in names]
+                ratios = [sc[n]["ratio"] if sc[n]["ratio"] is not None else math.inf for n in names]
+                L.append(f"| {name} | " + " | ".join(cells) + f" | {_r(max(ratios) if max(ratios) < math.inf else None)} | "
+                         f"{max(sc[n]['peak_v'] for n in names):.2f} | {max(sc[n]['peak_theta_dot'] for n in names):.2f} |")
+            L.append("")
+    rand = []
+    if tr and "random" in tr:
+        rand.append(("plan and track", tr["random"]))
+    for key, rec in data.get("posture", {}).get("sets", {}).items():
+        if "random" in rec:
+            rand.append((f"posture: {key}", rec["random"]))
+    if rand:
+        L += ["| controller | runs | success nominal | success realism | t 1 cm/1° median nominal / realism [s] |",
+              "|---|---|---|---|---|"]
+        for name, r in rand:
+            a, b = r["nominal"], r["realism"]
+            L.append(f"| {name} | {a['n']} | {100 * a['success_rate']:.1f} % | {100 * b['success_rate']:.1f} % | "
+                     f"{_r(a['t_settle_median'])} / {_r(b['t_settle_median'])} |")
+        L.append("")
+    return "\n".join(L)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("part", choices=["planner", "track", "posture", "others", "all", "tables"])
+    ap.add_argument("--n-random", type=int, default=20, help="random start/goal pairs planned (default 20)")
+    ap.add_argument("--n-track", type=int, default=50, help="random runs of plan-and-track (default 50)")
+    ap.add_argument("--n-posture", type=int, default=200, help="random runs per posture gain set (default 200)")
+    ap.add_argument("--sets", default=";".join(POSTURE_SETS), help="posture gain sets (names separated by ';')")
+    args = ap.parse_args(argv)
+    if args.part == "tables":
+        print(tables())
+        return 0
+    if args.part in ("planner", "all"):
+        part_planner(args.n_random)
+    if args.part in ("track", "all"):
+        part_track(args.n_track)
+    if args.part in ("posture", "all"):
+        part_posture(args.n_posture, [s.strip() for s in args.sets.split(";") if s.strip()])
+    if args.part in ("others", "all"):
+        part_others()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
