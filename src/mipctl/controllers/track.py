@@ -104,6 +104,7 @@ class TrackOptions:
         tracking error and of the torque correction [N m]
     q_final : terminal weight of the lateral error, as a multiple of q_pos (the other terminal
         weights are the hold law's cost-to-go)
+    q_hold_pos : weight of the distance along the goal heading in the hold law
     r_recover [m] : distance from the goal beyond which the posture controller takes over
         after the plan
     dt_track [s] : largest step of the tracking grid
@@ -121,7 +122,7 @@ class TrackOptions:
     margin_alpha: float = 0.65
     margin_v: float = 0.95
     margin_omega: float = 0.85
-    alpha_dot_max: float = 4.0
+    alpha_dot_max: float = 2.5
     q_pos: float = 1000.0
     q_theta: float = 100.0
     q_alpha: float = 10.0
@@ -130,6 +131,7 @@ class TrackOptions:
     q_omega: float = 1.0
     r: float = 1.0
     q_final: float = 10.0
+    q_hold_pos: float = 5000.0
     r_recover: float = 0.03
     dt_track: float = 0.005
     N: int = 60
@@ -342,18 +344,23 @@ class PlanTracker(Controller):
         return Tm.T @ P @ Tm
 
     def _hold_gain(self) -> np.ndarray:
-        """(2, 7) LQR gain at the goal on (x, θ, α, α̇, v, θ̇) of the goal frame (zero on y)."""
+        """(2, 7) LQR gain at the goal on (x, θ, α, α̇, v, θ̇) of the goal frame (zero on y),
+        with the weight ``q_hold_pos`` on x.  The same design with ``q_pos`` gives the
+        cost-to-go used as the tracking recursion's terminal weight (a stiffer hold must not
+        stiffen the last tracking gains)."""
         from scipy.linalg import solve_continuous_are
 
         o = self.options
         A, B = FullModel(self.params).linearize()
         idx = [0, 2, 3, 4, 5, 6]
-        Q = np.diag([o.q_pos, o.q_theta, o.q_alpha, o.q_alpha_dot, o.q_v, o.q_omega])
         Ar, Br = A[np.ix_(idx, idx)], B[idx]
-        X = solve_continuous_are(Ar, Br, Q, o.r * np.eye(2))
-        self._hold_idx, self._hold_P = idx, X
+        R = o.r * np.eye(2)
+        rest = [o.q_theta, o.q_alpha, o.q_alpha_dot, o.q_v, o.q_omega]
+        self._hold_idx = idx
+        self._hold_P = solve_continuous_are(Ar, Br, np.diag([o.q_pos] + rest), R)
+        X = solve_continuous_are(Ar, Br, np.diag([o.q_hold_pos] + rest), R)
         K = np.zeros((2, 7))
-        K[:, idx] = np.linalg.solve(o.r * np.eye(2), Br.T @ X)
+        K[:, idx] = np.linalg.solve(R, Br.T @ X)
         return K
 
     # ------------------------------------------------------------------ control
