@@ -250,21 +250,22 @@ def _r(x, spec=".2f"):
     return "never" if x is None else format(x, spec)
 
 
-def tables() -> str:
-    """The tables of docs/planning.md, from bench_plan.json and bench_nmpc.json."""
+def tables() -> dict[str, str]:
+    """The tables of docs/planning.md (by section), from bench_plan.json and bench_nmpc.json."""
     data = _load()
-    L = []
+    out: dict[str, str] = {}
     pl = data.get("planner")
     if pl:
-        L += ["| scenario | T* [s] | T (N = 120) [s] | wall, 3 starts [s] | consistency | RK4 ×10 error | "
-              "max abs α between nodes | yaw sign changes |", "|---|---|---|---|---|---|---|---|"]
+        L = ["| scenario | T* [s] | T (N = 120) [s] | wall, 3 starts [s] | consistency | RK4 ×10 error | "
+             "max abs α between nodes | yaw sign changes |", "|---|---|---|---|---|---|---|---|"]
         for n, v in pl["named"].items():
             L.append(f"| {n} | {v['T']:.4f} | {v['T_N120']:.4f} | {v['wall_s']:.1f} | {v['consistency_error']:.0e} | "
                      f"{v['fine_integration_error']:.0e} | {v['dense_max']['alpha']:.4f} | {v['yaw_sign_changes']} |")
         rnd = pl["random"]
         L += ["", f"Random pairs: {rnd['n_success']}/{rnd['n']} solved, wall median {rnd['wall_median_s']:.1f} s, "
               f"max {rnd['wall_max_s']:.1f} s, consistency ≤ {rnd['consistency_max']:.0e}; named: wall max "
-              f"{pl['named_wall_max_s']:.1f} s.", ""]
+              f"{pl['named_wall_max_s']:.1f} s."]
+        out["planner"] = "\n".join(L)
     rows = []
     tr = data.get("track")
     if tr:
@@ -279,9 +280,9 @@ def tables() -> str:
             rows.append((f"nmpc ({key.replace('_', ' ')})", nm[key]["runs"]))
     if rows and pl:
         names = list(pl["t_star"])
+        L = []
         for label in ("nominal", "realism"):
-            L += [f"Time to 1 cm/1° over T*, {label} (✗: not a success; peak |v|, |θ̇| of the run in the "
-                  "last columns):", "",
+            L += [f"**{label}** (✗: not a success; the peaks are over the seven runs):", "",
                   "| controller | " + " | ".join(names) + " | max | peak abs v | peak abs θ̇ |",
                   "|---|" + "---|" * (len(names) + 3)]
             for name, runs in rows:
@@ -291,6 +292,7 @@ def tables() -> str:
                 L.append(f"| {name} | " + " | ".join(cells) + f" | {_r(max(ratios) if max(ratios) < math.inf else None)} | "
                          f"{max(sc[n]['peak_v'] for n in names):.2f} | {max(sc[n]['peak_theta_dot'] for n in names):.2f} |")
             L.append("")
+        out["ratios"] = "\n".join(L).rstrip()
     rand = []
     if tr and "random" in tr:
         rand.append(("plan and track", tr["random"]))
@@ -298,14 +300,26 @@ def tables() -> str:
         if "random" in rec:
             rand.append((f"posture: {key}", rec["random"]))
     if rand:
-        L += ["| controller | runs | success nominal | success realism | t 1 cm/1° median nominal / realism [s] |",
-              "|---|---|---|---|---|"]
+        L = ["| controller | runs | success nominal | success realism | t 1 cm/1° median nominal / realism [s] |",
+             "|---|---|---|---|---|"]
         for name, r in rand:
             a, b = r["nominal"], r["realism"]
             L.append(f"| {name} | {a['n']} | {100 * a['success_rate']:.1f} % | {100 * b['success_rate']:.1f} % | "
                      f"{_r(a['t_settle_median'])} / {_r(b['t_settle_median'])} |")
-        L.append("")
-    return "\n".join(L)
+        out["random"] = "\n".join(L)
+    if nm:
+        L = ["| first warm start | case | named successes | real-time factor | solve mean / p95 / max [ms] | "
+             "planning [s] |", "|---|---|---|---|---|---|"]
+        for key in ("warm_start_plan", "warm_start_none"):
+            if key not in nm:
+                continue
+            for label, r in nm[key]["runs"].items():
+                plan_s = f"{min(r['planning_s']):.1f}–{max(r['planning_s']):.1f}" if r["planning_s"] else "—"
+                L.append(f"| {key.split('_')[-1]} | {label} | {r['n_success']}/7 | {r['real_time_factor']:.3f} | "
+                         f"{1e3 * r['solve_mean_s']:.1f} / {1e3 * r['solve_p95_s']:.0f} / {1e3 * r['solve_max_s']:.0f} | "
+                         f"{plan_s} |")
+        out["nmpc"] = "\n".join(L)
+    return out
 
 
 def main(argv=None) -> int:
@@ -317,7 +331,8 @@ def main(argv=None) -> int:
     ap.add_argument("--sets", default=";".join(POSTURE_SETS), help="posture gain sets (names separated by ';')")
     args = ap.parse_args(argv)
     if args.part == "tables":
-        print(tables())
+        for key, text in tables().items():
+            print(f"<!-- {key} -->\n{text}\n")
         return 0
     if args.part in ("planner", "all"):
         part_planner(args.n_random)
