@@ -18,8 +18,12 @@ __all__ = ["floats", "positive", "integer", "load_params", "add_gain_options", "
            "available_memory", "check_steps", "size_text"]
 
 #: the built-in controllers (``mipctl.get_controller`` names)
-CONTROLLERS = ("paper", "posture", "lqr", "pathak", "nmpc")
+CONTROLLERS = ("paper", "posture", "lqr", "pathak", "nmpc", "plan")
 GAINS = ("k1", "k2", "k3", "k4", "k5", "k6")
+
+
+#: the figure formats Matplotlib writes (``--plot``)
+PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".eps", ".ps")
 
 
 def floats(text: str, n: int | tuple[int, ...], name: str) -> list[float]:

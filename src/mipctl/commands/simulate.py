@@ -5,15 +5,14 @@ from __future__ import annotations
 import sys
 
 from . import UsageError
-from .common import (CONTROLLERS, add_gain_options, available_memory, check_controller_options, check_memory, check_out_file,
-                     check_steps, floats, gains_from_args, integer, load_params, positive)
+from .common import (CONTROLLERS, PLOT_SUFFIXES, add_gain_options, available_memory, check_controller_options,
+                     check_memory, check_out_file, check_steps, floats, gains_from_args, integer, load_params, positive)
 
 PAPER_X0 = "1,-5,0.3,-0.25,0.25,0.25,0.25"
 MODELS = ("full", "paper", "mujoco")
 #: bytes kept per recorded sample: t, states, torques, u, z (float64) and the copies made
 #: while the result is assembled and written
 _BYTES_PER_SAMPLE = 8 * (1 + 7 + 2 + 2 + 7) * 2 + 8 * 12
-_PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".eps", ".ps")
 
 
 def add_parser(sub):
@@ -77,7 +76,7 @@ def run(args) -> int:
     if args.out:
         check_out_file(args.out, "--out", (".csv", ".npz"))
     if args.plot:
-        check_out_file(args.plot, "--plot", _PLOT_SUFFIXES)
+        check_out_file(args.plot, "--plot", PLOT_SUFFIXES)
     n_rec = n_steps // args.record_every + 1
     avail = available_memory()
     every = args.record_every

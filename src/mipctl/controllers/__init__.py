@@ -8,7 +8,7 @@ __all__ = ["Controller", "ControllerError", "ControllerLike", "GoalFrame", "Held
 
 _REGISTRY: dict[str, object] = {}
 #: modules of the built-in controllers that register themselves on import
-_BUILT_IN = ("posture", "lqr", "pathak", "nmpc")
+_BUILT_IN = ("posture", "lqr", "pathak", "nmpc", "track")
 
 
 def register_controller(name: str, factory) -> None:
