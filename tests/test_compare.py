@@ -65,6 +65,17 @@ def test_compare_writes_table_json_and_figures(tmp_path):
     assert "### robot" in md and "figures/comparison_paths_robot.png" in md
     assert (tmp_path / "figures" / "comparison_paper_x0.png").stat().st_size > 1000
     assert res["n_random"] == 2
+    # T*: the turn in place by 180° by hand (yaw a double integrator: |θ̈| ≤ 2 b τ_max/(R b4), |θ̇| ≤ 3)
+    p = mipctl.Params.paper()
+    b4 = (p.R**2 * (p.I_z + 2 * p.I_wd + 2 * p.b**2 * p.M_w) + 2 * p.b**2 * p.I_wa) / p.R**2
+    acc = 2.0 * p.b * 1.5 / (p.R * b4)
+    ts = data["t_star"]["seconds"]
+    assert ts["turn 180°"] == pytest.approx(math.pi / 3.0 + 3.0 / acc, rel=5e-3)
+    assert 3.0 < ts["paper x(0)"] < 8.3            # below the posture controller's 8.3 s
+    turn = runs["nominal"]["scenarios"]["turn 180°"]
+    assert turn["t_over_t_star"] is None or turn["t_over_t_star"] == pytest.approx(turn["t_settle"] / ts["turn 180°"])
+    assert "## Time against the physical limit T*" in md and "| T* [s] |" in md
+    assert (tmp_path / "figures" / "comparison_t_star.png").stat().st_size > 1000
 
 
 def test_cli_errors(capsys):

@@ -60,7 +60,12 @@ def random_set(n: int = 1000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
 # ---------------------------------------------------------------------------- scenarios
 #: the paper's quadrant starts (as in :mod:`mipctl.reproduce`): (±3, ±3) with the rest of x(0)
 QUADRANT_RADIUS = 3.0
-CONTROLLERS = ("posture", "lqr", "pathak", "paper", "nmpc")
+CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc")
+#: the controllers that run the named scenarios only (each row solves or plans on its own)
+NAMED_ONLY = ("nmpc", "plan")
+#: the bounds of T* (:func:`mipctl.plan.t_star`): the success rule's torque and tilt limits and the
+#: posture controller's cruise limits
+T_STAR_BOUNDS = {"torque_limit": LIMIT_TAU, "alpha_limit": LIMIT_ALPHA, "v_max": 1.5, "omega_max": 3.0}
 #: the controllers that also run as the robot's on-board software (label "robot")
 ROBOT_CONTROLLERS = ("posture", "lqr", "pathak", "paper")
 #: the robot as built (``docs/robot.md``): the third case of the comparison
@@ -72,7 +77,8 @@ def labels(name: str) -> tuple[str, ...]:
     return ("nominal", "realism", "robot") if name in ROBOT_CONTROLLERS else ("nominal", "realism")
 #: how each controller's law changes structure
 SWITCHING = {"posture": "no (one smooth law + observers)", "lqr": "yes (2 modes)",
-             "pathak": "yes (2 modes)", "paper": "sign terms", "nmpc": "no"}
+             "pathak": "yes (2 modes)", "paper": "sign terms", "nmpc": "no",
+             "plan": "no (time-varying LQR along a plan, then an LQR hold)"}
 
 
 def scenarios() -> dict[str, tuple[tuple[float, ...], tuple[float, float, float]]]:
@@ -167,20 +173,20 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     traces: dict[Any, BatchResult] = {}
     bar = Progress(sum(len(labels(c)) for c in controllers), "mipctl compare", "groups", enabled=False)
     for name in controllers:
-        if name == "nmpc":
+        if name in NAMED_ONLY:
             try:
                 from .controllers.nmpc import require_casadi
 
                 require_casadi()
             except ImportError as exc:
-                say(f"mipctl compare: nmpc skipped ({exc})")
-                results["controllers"]["nmpc"] = {"skipped": str(exc)}
+                say(f"mipctl compare: {name} skipped ({exc})")
+                results["controllers"][name] = {"skipped": str(exc)}
                 bar.total -= len(labels(name))
                 continue
         entry: dict[str, Any] = {"switching": SWITCHING.get(name, "?"), "runs": {}}
-        subset = names[:3] if (name == "nmpc" and quick) else names
+        subset = names[:3] if (name in NAMED_ONLY and quick) else names
         n_sc = len(subset)
-        if name == "nmpc":
+        if name in NAMED_ONLY:
             X, G = X_sc[:n_sc], G_sc[:n_sc]
         else:
             X, G = np.vstack([X_sc, x_r]), np.vstack([G_sc, g_r])
@@ -195,7 +201,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
                 entry["real_time_factor_" + label] = ctrl.real_time_factor()
             run = {"wall_s": r.wall_time, "engine": r.meta.get("engine"),
                    "scenarios": {subset[i]: _row_metrics(r, i, by) for i in range(n_sc)}}
-            if name != "nmpc":
+            if name not in NAMED_ONLY:
                 run["random"] = _agg_metrics(r, np.arange(n_sc, len(X)), by)
             entry["runs"][label] = run
             traces[(name, label)] = r
@@ -203,13 +209,39 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
             say(bar.line(f"{name} / {label}: {len(X)} runs in {r.wall_time:.1f} s"))
         entry["compute_time_per_step"] = compute_time(name)
         results["controllers"][name] = entry
+    results["t_star"] = _t_star_column(results, sc, quick, say)
     out.mkdir(parents=True, exist_ok=True)
     (out / "comparison.json").write_text(json.dumps(results, indent=1))
     figs = _figures(traces, names, out / "figures") if figures else []
+    if figures and "seconds" in results["t_star"]:
+        figs.append(_t_star_figure(results, out / "figures"))
     (out / "comparison.md").write_text(_markdown(results, figs, out))
     say(f"mipctl compare: wrote {out / 'comparison.json'}, {out / 'comparison.md'}"
         + (f" and {len(figs)} figures" if figs else ""))
     return results
+
+
+def _t_star_column(results: dict[str, Any], sc: dict, quick: bool, say) -> dict[str, Any]:
+    """T* of every named scenario (:func:`mipctl.plan.t_star`, :data:`T_STAR_BOUNDS`) and each run's
+    time to 1 cm/1° divided by it (``"t_over_t_star"`` in the scenario metrics; None: never)."""
+    try:
+        from .controllers.nmpc import require_casadi
+
+        require_casadi()
+    except ImportError as exc:
+        say(f"mipctl compare: T* skipped ({exc})")
+        return {"skipped": str(exc)}
+    from .plan import t_star
+
+    starts = 1 if quick else 3
+    t0 = time.perf_counter()
+    ts = {k: t_star(x0, goal, **T_STAR_BOUNDS, starts=starts) for k, (x0, goal) in sc.items()}
+    for e in results["controllers"].values():
+        for run in e.get("runs", {}).values():
+            for k, m in run["scenarios"].items():
+                m["t_over_t_star"] = (m["t_settle"] / ts[k] if m["t_settle"] is not None and ts.get(k) else None)
+    say(f"mipctl compare: T* of {len(ts)} scenarios in {time.perf_counter() - t0:.1f} s")
+    return {"bounds": dict(T_STAR_BOUNDS), "starts": starts, "seconds": ts}
 
 
 def _figures(traces, names, fig_dir: Path) -> list[str]:
@@ -271,6 +303,59 @@ def _figures(traces, names, fig_dir: Path) -> list[str]:
     plt.close(fig)
     files.append(f.name)
     return files
+
+
+#: ratios above this are drawn at it (hatched), and "never" above it
+_RATIO_CAP = 5.0
+
+
+def _t_star_figure(results: dict[str, Any], fig_dir: Path) -> str:
+    """Bars of each controller's time to 1 cm/1° over T*, per named scenario, nominal and realism."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    names = list(results["scenarios"])
+    cases = [c for c in ("nominal", "realism")
+             if any(c in e.get("runs", {}) for e in results["controllers"].values())]
+    ctrls = [c for c, e in results["controllers"].items() if "runs" in e]
+    fig, axes = plt.subplots(len(cases), 1, figsize=(14, 4.2 * len(cases)), squeeze=False)
+    w = 0.8 / max(len(ctrls), 1)
+    for ax, case in zip(axes[:, 0], cases):
+        for i, c in enumerate(ctrls):
+            run = results["controllers"][c]["runs"].get(case)
+            if run is None:
+                continue
+            xs, hs, capped = [], [], []
+            for j, n in enumerate(names):
+                m = run["scenarios"].get(n)
+                if m is None:
+                    continue
+                r = m.get("t_over_t_star")
+                xs.append(j - 0.4 + (i + 0.5) * w)
+                hs.append(_RATIO_CAP if r is None else min(r, _RATIO_CAP))
+                capped.append(r is None or r > _RATIO_CAP)
+            bars = ax.bar(xs, hs, w, label=c, color=f"C{i}")
+            for bar, cap in zip(bars, capped):
+                if cap:
+                    bar.set_hatch("//")
+                    bar.set_alpha(0.5)
+        ax.axhline(1.0, color="k", lw=1)
+        ax.axhline(1.3, color="k", lw=0.8, ls="--")
+        ax.set_xticks(range(len(names)), names)
+        ax.set_ylim(0, _RATIO_CAP * 1.2)   # headroom for the legend
+        ax.set_ylabel("time to 1 cm/1° / T*")
+        ax.set_title(f"{case}: each controller against the minimum time T* (hatched: > {_RATIO_CAP:g}× or never; "
+                     "dashed: 1.3×)", fontsize=10)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0, 0].legend(fontsize=9, ncol=len(ctrls), loc="upper left")
+    fig.tight_layout()
+    f = fig_dir / "comparison_t_star.png"
+    fig.savefig(f, dpi=90)
+    plt.close(fig)
+    return f.name
 
 
 def render_markdown(out: str | Path = "docs") -> Path:
@@ -354,14 +439,46 @@ def _markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
                              f"{m['tv_tau']:.3g}" + ("" if m["status"] == "ok" else f" ({m['status']})"))
             L.append(f"| {c} | " + " | ".join(cells) + " |")
         L.append("")
+    ts = res.get("t_star", {})
+    if "seconds" in ts:
+        bd = ts["bounds"]
+        L.append("## Time against the physical limit T*\n")
+        L.append(f"T* = the minimum time of the manoeuvre (`mipctl.plan.t_star`: complete model, "
+                 f"|τ| ≤ {bd['torque_limit']:g} N m per wheel, |α| ≤ {bd['alpha_limit']:g} rad, "
+                 f"|v| ≤ {bd['v_max']:g} m/s, |θ̇| ≤ {bd['omega_max']:g} rad/s, to the goal at rest; "
+                 + ("one warm start" if ts["starts"] == 1 else f"the best of {ts['starts']} warm starts")
+                 + "; `docs/planning.md`).  Cells: time to 1 cm/1° divided by T* "
+                 "(✗: not a success; never: not within 1 cm/1° at the end).\n")
+        L.append("| | " + " | ".join(names) + " |")
+        L.append("|---|" + "---|" * len(names))
+        L.append("| T* [s] | " + " | ".join(_fmt(ts["seconds"].get(n), ".3f", "no plan") for n in names) + " |")
+        for label in ("nominal", "realism"):
+            for c, e in res["controllers"].items():
+                if "skipped" in e or label not in e["runs"]:
+                    continue
+                cells = []
+                for n in names:
+                    m = e["runs"][label]["scenarios"].get(n)
+                    if m is None:
+                        cells.append("not run")
+                        continue
+                    r = m.get("t_over_t_star")
+                    cells.append(("never" if r is None else f"{r:.2f}") + ("" if m["success"] else " ✗"))
+                L.append(f"| {c}, {label} | " + " | ".join(cells) + " |")
+        L.append("")
+    elif "skipped" in ts:
+        L.append(f"T* skipped: {ts['skipped']}\n")
     for c, e in res["controllers"].items():
         if "skipped" in e:
-            L.append(f"NMPC skipped: {e['skipped']}\n")
+            L.append(f"{c} skipped: {e['skipped']}\n")
         elif c == "nmpc":
             rtf = [e.get("real_time_factor_nominal"), e.get("real_time_factor_realism")]
             L.append(f"NMPC ran on the named scenarios only ({len(e['runs']['nominal']['scenarios'])} of "
                      f"them; its rows are solved one after the other); real-time factor (mean IPOPT solve time / Ts): "
                      f"nominal {_fmt(rtf[0], '.3f')}, realism {_fmt(rtf[1], '.3f')}.\n")
+        elif c == "plan":
+            L.append("Plan and track ran on the named scenarios only (each row plans on its first call; its "
+                     "random-set results are in `docs/planning.md`).\n")
     L.append("## Compute time per control step\n")
     L.append("One control step on one state (the paper's x(0)), 200 steps 5 ms apart, NumPy "
              "(NMPC: CasADi/IPOPT, a solve every Ts = 0.1 s included).\n")
@@ -377,10 +494,12 @@ def _markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
              "disturbance observers).  `lqr`: LQR about upright with a go-to-goal outer loop and a "
              "final-rotation mode.  `pathak`: a reconstruction of the two-level PFL controller of "
              "Pathak, Franch & Agrawal (2005) with an in-place final rotation (its gains are ours).  "
-             "`paper`: the integrated controller (28) with Table 3 gains, as published.  `nmpc`: "
-             "CasADi/IPOPT, horizon 20 × 0.1 s, pre-stabilised by an LQR.")
-    L.append("* Only `posture` compensates friction and model error (disturbance observers); the "
-             "others have neither integral action nor disturbance estimation.")
+             "`paper`: the integrated controller (28) with Table 3 gains, as published.  `plan`: a "
+             "minimum-time plan with margins on the bounds, tracked by a time-varying LQR "
+             "(`docs/planning.md`).  `nmpc`: CasADi/IPOPT, a 3 s horizon with move blocking, "
+             "multiple shooting, soft state bounds, pre-stabilised by an LQR (`docs/planning.md`).")
+    L.append("* `posture`, `plan` and `nmpc` compensate friction and model error (disturbance observers); "
+             "`lqr`, `pathak` and `paper` have neither integral action nor disturbance estimation.")
     L.append("* The random set of the posture benchmark (1000 runs) is in `docs/posture.md`; this "
              "comparison uses the first runs of the same seeded set.")
     L.append("")
