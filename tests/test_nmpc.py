@@ -19,7 +19,7 @@ def test_nmpc_needs_casadi(monkeypatch):
 
 def test_symbolic_rk4_is_the_numpy_rk4(params):
     pytest.importorskip("casadi")
-    from mipctl.controllers.nmpc import symbolic_model, symbolic_rk4
+    from mipctl.symbolic import symbolic_model, symbolic_rk4
     from mipctl.integrators import rk4_step
 
     F = symbolic_rk4(symbolic_model(params), 3, inner=True)

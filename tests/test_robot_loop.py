@@ -95,7 +95,7 @@ def test_the_pipeline_reads_the_sensor_models_of_the_true_state():
     rec = Recording(Pipeline("posture", "ekf"))
     r = simulate(PAPER_X0, controller=rec, realism=R, duration=1.0)
     p = DCMotor().reflected_params(Params.paper())
-    S, U = r.states, r.torques
+    S = r.states
     k = np.arange(5, 1001, 5)                       # the pipeline's samples (the first at 5 ms)
     Y = np.array(rec.readings)
     assert Y.shape == (200, 8)

@@ -175,7 +175,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     for name in controllers:
         if name in NAMED_ONLY:
             try:
-                from .controllers.nmpc import require_casadi
+                from .symbolic import require_casadi
 
                 require_casadi()
             except ImportError as exc:
@@ -225,7 +225,7 @@ def _t_star_column(results: dict[str, Any], sc: dict, quick: bool, say) -> dict[
     """T* of every named scenario (:func:`mipctl.plan.t_star`, :data:`T_STAR_BOUNDS`) and each run's
     time to 1 cm/1° divided by it (``"t_over_t_star"`` in the scenario metrics; None: never)."""
     try:
-        from .controllers.nmpc import require_casadi
+        from .symbolic import require_casadi
 
         require_casadi()
     except ImportError as exc:

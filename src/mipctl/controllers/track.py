@@ -9,7 +9,7 @@
 2. **Track**: the plan's states are re-integrated on a fine grid (steps of at most
    ``dt_track`` = 5 ms, each plan interval cut into equal steps so the planned torque is
    constant over each), the complete model's RK4 step over each grid step is linearised
-   along it (CasADi Jacobians of the shared kernel, :func:`~mipctl.controllers.nmpc.symbolic_rk4`)
+   along it (CasADi Jacobians of the shared kernel, :func:`~mipctl.symbolic.symbolic_rk4`)
    and the discrete Riccati recursion is run backward from a terminal weight, giving gains
    ``K_i``; then ``τ = τ_plan(t) − K_i (x − x_plan(t))`` (heading error wrapped), clipped to the
    full torque limit.  ``x_plan(t)`` is interpolated linearly between grid points.  A
@@ -303,7 +303,7 @@ class PlanTracker(Controller):
 
     def _track_grid(self, plan) -> dict[str, np.ndarray]:
         """Reference states, torques and TV-LQR gains on the tracking grid of ``plan``."""
-        from .nmpc import require_casadi, symbolic_model, symbolic_rk4
+        from ..symbolic import require_casadi, symbolic_model, symbolic_rk4
 
         o = self.options
         m = max(1, int(np.ceil(plan.h / o.dt_track - 1e-9)))

@@ -8,7 +8,7 @@ Decision vector ``w = (T, X_0, …, X_N, U_0, …, U_{N−1})``:
 * ``U_k`` the torques (τ_r, τ_l), held over interval ``k`` (zero-order hold).
 
 Constraints: ``X_{k+1} = F(X_k, U_k, h)`` where ``F`` is ``substeps`` RK4 steps of the
-complete model (:func:`mipctl.controllers.nmpc.symbolic_rk4`: the shared kernel and the
+complete model (:func:`mipctl.symbolic.symbolic_rk4`: the shared kernel and the
 shared RK4 step on CasADi symbols); ``X_0 = x0`` and ``X_N = goal at rest`` (bounds);
 ``|U| ≤ τ_max``, ``|α| ≤ α_max``, ``|v| ≤ v_max``, ``|θ̇| ≤ ω_max`` (variable bounds, so every
 node respects them), and the same state bounds at the ``substeps − 1`` intermediate RK4
@@ -59,7 +59,7 @@ class Transcription:
     """The cached NLP for one (params, N, substeps); :meth:`solve` runs IPOPT."""
 
     def __init__(self, params: Params, N: int, substeps: int) -> None:
-        from ..controllers.nmpc import require_casadi, symbolic_model, symbolic_rk4
+        from ..symbolic import require_casadi, symbolic_model, symbolic_rk4
 
         ca = require_casadi()
         self.params, self.N, self.substeps = params, N, substeps

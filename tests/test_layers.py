@@ -1,0 +1,106 @@
+"""The package's layers (docs/CONTRIBUTING.md): each module imports only modules of its own
+layer or below, never the package root, never a private name of another module.  Read from
+the source with :mod:`ast` (nothing is imported), so a new upward import fails here."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "mipctl"
+
+#: top-level module or package -> layer (parameters → models → controllers → realism → engine →
+#: simulation → analysis → CLI); an import may go to the same layer or below
+LAYER = {
+    "_version": 0, "params": 0, "_kernels": 0, "integrators": 0, "progress": 0, "sweep_store": 0,
+    "derivation": 1, "models": 1, "transforms": 1, "sensors": 1, "actuators": 1, "symbolic": 1, "metrics": 1,
+    "estimators": 2,
+    "controllers": 3,
+    "realism": 4,
+    "engine": 5,
+    "simulate": 6,
+    "batch": 7, "mujoco": 7, "export": 7, "animate": 7, "plots": 7, "roa": 7,
+    "envs": 8, "plan": 8, "sweep": 8,
+    "compare": 9, "reproduce": 9,
+    "commands": 10,
+    "cli": 11,
+}
+#: imports that go up, each inside a function and each for a stated reason
+UPWARD = {
+    # controller "plan" plans on its first call; the planner warm-starts from a posture run,
+    # so it sits above the simulation layer
+    ("mipctl.controllers.track", "plan"),
+    # the NMPC's first solve is warm-started from a minimum-time plan (docs/planning.md)
+    ("mipctl.controllers.nmpc", "plan"),
+}
+
+
+def _imports():
+    """(module, imported top-level name, imported name or None, inside a function) of every
+    import of a mipctl module."""
+    out = []
+    for path in sorted(SRC.rglob("*.py")):
+        parts = list(path.relative_to(SRC.parent).with_suffix("").parts)
+        is_pkg = parts[-1] == "__init__"
+        if is_pkg:
+            parts = parts[:-1]
+        module = ".".join(parts)
+        package = parts if is_pkg else parts[:-1]
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        top = {id(n) for n in tree.body}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package[:len(package) - (node.level - 1)]
+                    target = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    target = node.module or ""
+                if target.split(".")[0] == "mipctl":
+                    out += [(module, target, a.name, id(node) not in top) for a in node.names]
+            elif isinstance(node, ast.Import):
+                out += [(module, a.name, None, id(node) not in top) for a in node.names
+                        if a.name.split(".")[0] == "mipctl"]
+    return out
+
+
+IMPORTS = _imports()
+
+
+def _top(dotted: str, name: str | None = None) -> str:
+    parts = dotted.split(".")
+    if len(parts) > 1:
+        return parts[1]
+    return name or "ROOT"           # "from mipctl import x" (or "from .. import x" at the top)
+
+
+def test_the_scan_sees_the_package():
+    modules = {m for m, *_ in IMPORTS}
+    assert {"mipctl.simulate", "mipctl.engine.loop", "mipctl.controllers.posture", "mipctl.commands.plan"} <= modules
+    assert set(LAYER) >= {_top(m) for m in modules if m != "mipctl"}, "a new top-level module needs a layer"
+
+
+def test_nothing_inside_imports_the_package_root():
+    bad = [(m, n) for m, t, n, _ in IMPORTS
+           if m != "mipctl" and t == "mipctl" and (n is None or not (SRC / n).exists() and not (SRC / f"{n}.py").exists())]
+    assert not bad
+
+
+def test_no_private_name_crosses_a_module():
+    bad = [(m, t, n) for m, t, n, _ in IMPORTS
+           if n and n.startswith("_") and not n.startswith("__") and n not in ("_kernels", "_version")]
+    assert not bad
+
+
+@pytest.mark.parametrize("lazy", [False, True], ids=["module level", "inside functions"])
+def test_imports_go_down_the_layers(lazy):
+    bad = []
+    for m, t, n, inner in IMPORTS:
+        if m == "mipctl" or inner != lazy:
+            continue
+        src, dst = _top(m), _top(t, n)
+        if dst in LAYER and LAYER[dst] > LAYER[src] and (m, dst) not in UPWARD:
+            bad.append(f"{m} (layer {LAYER[src]}) imports {t}{'.' + n if n else ''} (layer {LAYER[dst]})")
+    assert not bad, "\n".join(bad)
+    if lazy:   # every exception is still needed (a stale one would hide a new import)
+        used = {(m, _top(t, n)) for m, t, n, inner in IMPORTS if inner}
+        assert UPWARD <= used
