@@ -9,7 +9,7 @@
 2. ``mipctl.simulate_batch`` with the posture controller: 4000 random starts and goals
    (:func:`mipctl.compare.random_set`, seed 1: |x|, |y| ≤ 5 m, any heading, random goals),
    5 s each, nominal and with ``mipctl.Realism()``; the paper controller on a hard random
-   set (the same set: some runs fall).  RK4 steps per second counts the steps actually
+   set (the same starts with |α0| ≤ 1 rad, |α̇0| ≤ 3 rad/s: about 12 % fall).  RK4 steps per second counts the steps actually
    taken (runs that fall stop early), 2 threads.
 3. The first batch call of a process: a warm call with N = 10 and then N = 4000 is as fast
    as the steady state (both kernels are loaded up front), measured in a fresh process.
@@ -56,13 +56,19 @@ def _steps(r, dt=1e-3) -> int:
 
 def batches(repeat: int) -> dict:
     X, G = random_set(4000, seed=1)
+    # the paper controller's hard set: the same starts with |α0| ≤ 1 rad and |α̇0| ≤ 3 rad/s
+    # (about 12 % of them fall)
+    Xh = X.copy()
+    rng = np.random.default_rng(2)
+    Xh[:, 3] = rng.uniform(-1.0, 1.0, len(X))
+    Xh[:, 4] = rng.uniform(-3.0, 3.0, len(X))
     cases = {
-        "posture_nominal": dict(controller="posture", goal=G, realism=None),
-        "posture_realism": dict(controller="posture", goal=G, realism=mipctl.Realism()),
-        "paper_hard_set": dict(controller="paper", goal=None, realism=None),
+        "posture_nominal": (X, dict(controller="posture", goal=G, realism=None)),
+        "posture_realism": (X, dict(controller="posture", goal=G, realism=mipctl.Realism())),
+        "paper_hard_set": (Xh, dict(controller="paper", goal=None, realism=None)),
     }
     out = {}
-    for name, kw in cases.items():
+    for name, (X, kw) in cases.items():
         mipctl.simulate_batch(X[:200], duration=0.2, **{**kw, "goal": None if kw["goal"] is None else kw["goal"][:200]})
         t, _ = best_time(lambda: mipctl.simulate_batch(X, duration=5.0, **kw), repeat)
         r = mipctl.simulate_batch(X, duration=5.0, **kw)

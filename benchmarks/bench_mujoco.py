@@ -6,7 +6,7 @@ high-friction contact) — timed three ways, next to the mipctl compiled loop.
 
 1. raw engine: ``mj_step`` with a constant torque, ``nstep`` at a time (no Python per step);
 2. engine + Python controller: the paper's controller sampled every 1 ms (2 engine steps per
-   sample, ZOH), ``simulate_mujoco(..., control_period=1e-3)``, 20 s;
+   sample, ZOH), ``simulate(..., model=MujocoPlant(), control_period=1e-3)``, 20 s;
 3. the ODE equivalent in mipctl: ``simulate(..., control_period=1e-3)`` compiled, dt = 1 ms.
 
 If ``mipctl.mujoco`` cannot be imported, a minimal 2-wheel MJCF built here is timed

@@ -5,6 +5,8 @@
     python benchmarks/bench_plan.py posture          # posture controller, default and other gains
     python benchmarks/bench_plan.py others           # lqr, pathak, paper on the named scenarios
     python benchmarks/bench_plan.py all
+    python benchmarks/bench_plan.py track-shard --n-track 1000 --case nominal --shard 0/2   # (and 1/2, realism)
+    python benchmarks/bench_plan.py track-merge --n-track 1000   # the shards -> track.random_full
     python benchmarks/bench_plan.py tables           # Markdown tables of docs/planning.md from the JSON
 
 Writes (merges into) ``benchmarks/results/bench_plan.json``; ``docs/planning.md`` quotes it.
@@ -210,6 +212,59 @@ def part_track(n_track: int) -> dict:
     return out
 
 
+SHARDS = RESULTS / "bench_plan_shards"
+
+
+def part_track_shard(n: int, case: str, shard: str) -> dict:
+    """Plan-and-track on rows k, k+M, ... of ``random_set(n, seed=0)`` (``shard`` = "k/M"), with
+    the same run ids (hence the same noise and plant draws) as one batch of all n rows; written to
+    ``bench_plan_shards/`` so that M processes can share the planning (one plan per row)."""
+    k, m = (int(v) for v in shard.split("/"))
+    Xr, Gr = random_set(n, seed=0)
+    idx = np.arange(k, n, m)
+    t0 = time.perf_counter()
+    r = simulate_batch(Xr[idx], controller=PlanTracker(), goal=Gr[idx], duration=25.0,
+                       realism=REALISTIC if case == "realism" else None, run_ids=idx)
+    ok = r.success(20.0)
+    rec = {"n": n, "case": case, "shard": shard, "rows": idx.tolist(), "success": ok.tolist(),
+           "t_settle": [_fin(v) for v in r.t_settle_pose], "peak_tau": r.peak_torque.tolist(),
+           "peak_alpha": r.peak_alpha.tolist(), "status": [str(s) for s in r.status],
+           "wall_s": time.perf_counter() - t0}
+    SHARDS.mkdir(parents=True, exist_ok=True)
+    (SHARDS / f"{case}_{n}_{k}of{m}.json").write_text(json.dumps(rec) + "\n")
+    print(f"  shard {shard} {case}: {int(ok.sum())}/{len(idx)} in {rec['wall_s']:.0f} s", flush=True)
+    return rec
+
+
+def part_track_merge(n: int) -> dict:
+    """The shards of :func:`part_track_shard` as ``track.random_full`` (every row exactly once)."""
+    data = _load()
+    track = data.get("track", {})
+    full = {}
+    for case in ("nominal", "realism"):
+        recs = [json.loads(f.read_text()) for f in sorted(SHARDS.glob(f"{case}_{n}_*.json"))]
+        rows = [i for rc in recs for i in rc["rows"]]
+        if sorted(rows) != list(range(n)):
+            raise SystemExit(f"{case}: the shards hold {len(rows)} rows, not each of the {n} once")
+        ok = np.array([s for rc in recs for s in rc["success"]])
+        ts = np.array([np.nan if v is None else v for rc in recs for v in rc["t_settle"]])
+        fin = np.isfinite(ts)
+        full[case] = {"n": n, "success_rate": float(ok.mean()), "n_success": int(ok.sum()),
+                      "failures": sorted(int(i) for rc in recs for i, s in zip(rc["rows"], rc["success"]) if not s),
+                      "t_settle_median": float(np.median(ts[fin])) if fin.any() else None,
+                      "t_settle_max": float(ts[fin].max()) if fin.any() else None,
+                      "peak_tau_max": float(max(v for rc in recs for v in rc["peak_tau"])),
+                      "peak_alpha_max": float(max(v for rc in recs for v in rc["peak_alpha"])),
+                      "fell": int(sum(s != "ok" for rc in recs for s in rc["status"])),
+                      "wall_s_sum": float(sum(rc["wall_s"] for rc in recs)), "shards": len(recs)}
+        print(f"  random {case}: {100 * ok.mean():.1f} % ({int(ok.sum())}/{n})", flush=True)
+    track["random_full"] = full
+    track["random_full_command"] = (f"python benchmarks/bench_plan.py track-shard --n-track {n} --case CASE "
+                                    f"--shard K/M (each K, both cases), then track-merge --n-track {n}")
+    _save("track", track)
+    return full
+
+
 def part_posture(n_posture: int, sets: list[str]) -> dict:
     ts = _t_star()
     names, X, G = _named()
@@ -325,7 +380,10 @@ def tables() -> dict[str, str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("part", choices=["planner", "track", "posture", "others", "all", "tables"])
+    ap.add_argument("part", choices=["planner", "track", "track-shard", "track-merge", "posture", "others", "all",
+                                     "tables"])
+    ap.add_argument("--case", choices=["nominal", "realism"], default="nominal", help="track-shard: the case")
+    ap.add_argument("--shard", default="0/1", help="track-shard: rows K, K+M, ... of the random set (K/M)")
     ap.add_argument("--n-random", type=int, default=20, help="random start/goal pairs planned (default 20)")
     ap.add_argument("--n-track", type=int, default=50, help="random runs of plan-and-track (default 50)")
     ap.add_argument("--n-posture", type=int, default=200, help="random runs per posture gain set (default 200)")
@@ -339,6 +397,10 @@ def main(argv=None) -> int:
         part_planner(args.n_random)
     if args.part in ("track", "all"):
         part_track(args.n_track)
+    if args.part == "track-shard":
+        part_track_shard(args.n_track, args.case, args.shard)
+    if args.part == "track-merge":
+        part_track_merge(args.n_track)
     if args.part in ("posture", "all"):
         part_posture(args.n_posture, [s.strip() for s in args.sets.split(";") if s.strip()])
     if args.part in ("others", "all"):
