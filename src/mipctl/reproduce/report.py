@@ -262,7 +262,7 @@ def build_report(data: dict[str, Any]) -> str:
         a(text.rstrip() + "\n")
     else:
         a(f"**The transcription notes are missing** (looked for `{TRANSCRIPTION_NAME}`): the "
-          "corrections made to the paper's equations are documented in the code (`mipctl/_kernels.py`, "
+          "corrections made to the paper's equations are documented in the code (`mipctl/_kernels/`, "
           "`mipctl/models.py`, `mipctl/transforms.py`) but not in that file.\n")
 
     # ---------------------------------------------------------------- runs
