@@ -79,7 +79,7 @@ def main(argv=None) -> int:
                        "final_pos_err": float(r.final_pos_err[j]),
                        "final_ang_err_deg": float(np.degrees(r.final_ang_err[j])),
                        "peak_tau": float(r.peak_torque[j]), "peak_alpha": float(r.peak_alpha[j]),
-                       "peak_v": float(np.max(np.abs(S[:, 5]))), "peak_theta_dot": float(np.max(np.abs(S[:, 6]))),
+                       "peak_v": float(np.nanmax(np.abs(S[:, 5]))), "peak_theta_dot": float(np.nanmax(np.abs(S[:, 6]))),
                        "status": str(r.status[j])}
         st = np.array(ctrl.solve_times)
         out["runs"][label] = {

@@ -166,7 +166,7 @@ def _named_runs(ctrl_factory, names, X, G, ts, label_realism) -> tuple[dict, dic
                        "final_pos_err": float(r.final_pos_err[j]),
                        "final_ang_err_deg": float(np.degrees(r.final_ang_err[j])),
                        "peak_tau": float(r.peak_torque[j]), "peak_alpha": float(r.peak_alpha[j]),
-                       "peak_v": float(np.max(np.abs(S[:, 5]))), "peak_theta_dot": float(np.max(np.abs(S[:, 6]))),
+                       "peak_v": float(np.nanmax(np.abs(S[:, 5]))), "peak_theta_dot": float(np.nanmax(np.abs(S[:, 6]))),
                        "status": str(r.status[j]), "t_within_m": within}
         out[label] = {"wall_s": time.perf_counter() - t0, "scenarios": rows,
                       "max_ratio": max((v["ratio"] if v["ratio"] is not None else math.inf) for v in rows.values()),
@@ -205,6 +205,10 @@ def part_track(n_track: int) -> dict:
     named["plan_failures"] = [n for n, e in zip(names, ctrls["nominal"].plan_errors) if e]
     out = {"command": f"python benchmarks/bench_plan.py track --n-track {n_track}",
            "options": ctrls["nominal"].describe()["options"], "named": named}
+    old = _load().get("track", {})
+    for key in ("random_full", "random_full_command"):   # the sharded 1000-run set (track-merge)
+        if key in old:
+            out[key] = old[key]
     if n_track:
         print(f"plan and track (random {n_track})", flush=True)
         out["random"] = _random_runs(PlanTracker, n_track)
@@ -350,8 +354,8 @@ def tables() -> dict[str, str]:
             L.append("")
         out["ratios"] = "\n".join(L).rstrip()
     rand = []
-    if tr and "random" in tr:
-        rand.append(("plan and track", tr["random"]))
+    if tr and ("random_full" in tr or "random" in tr):
+        rand.append(("plan and track", tr.get("random_full", tr.get("random"))))
     for key, rec in data.get("posture", {}).get("sets", {}).items():
         if "random" in rec:
             rand.append((f"posture: {key}", rec["random"]))
