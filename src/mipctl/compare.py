@@ -367,6 +367,27 @@ def render_markdown(out: str | Path = "docs") -> Path:
     return out / "comparison.md"
 
 
+def _cell_metrics(m: dict[str, Any]) -> str:
+    mark = "✓" if m["success"] else "✗"
+    return (f"{mark} {_fmt(m['t_settle'], '.1f')} · {m['final_pos_err']:.1e} · {m['final_ang_err_deg']:.2g} · "
+            f"{m['peak_tau']:.2f} · {m['peak_alpha']:.2f} · {m['tv_tau']:.3g}"
+            + ("" if m["status"] == "ok" else f" ({m['status']})"))
+
+
+def _cell_ratio(m: dict[str, Any]) -> str:
+    r = m.get("t_over_t_star")
+    return ("never" if r is None else f"{r:.2f}") + ("" if m["success"] else " ✗")
+
+
+def _scenario_cells(res: dict[str, Any], label: str, names: Sequence[str], cell: Callable[[dict], str]):
+    """(controller, one cell per scenario) of every controller that ran case ``label``."""
+    for c, e in res["controllers"].items():
+        if "skipped" in e or label not in e["runs"]:
+            continue
+        sc = e["runs"][label]["scenarios"]
+        yield c, [cell(sc[n]) if n in sc else "not run" for n in names]
+
+
 def _markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
     L: list[str] = []
     cmd = res["command"]
@@ -424,19 +445,7 @@ def _markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
         L.append(f"### {label}\n")
         L.append("| controller | " + " | ".join(names) + " |")
         L.append("|---|" + "---|" * len(names))
-        for c, e in res["controllers"].items():
-            if "skipped" in e or label not in e["runs"]:
-                continue
-            cells = []
-            for n in names:
-                m = e["runs"][label]["scenarios"].get(n)
-                if m is None:
-                    cells.append("not run")
-                    continue
-                mark = "✓" if m["success"] else "✗"
-                cells.append(f"{mark} {_fmt(m['t_settle'], '.1f')} · {m['final_pos_err']:.1e} · "
-                             f"{m['final_ang_err_deg']:.2g} · {m['peak_tau']:.2f} · {m['peak_alpha']:.2f} · "
-                             f"{m['tv_tau']:.3g}" + ("" if m["status"] == "ok" else f" ({m['status']})"))
+        for c, cells in _scenario_cells(res, label, names, _cell_metrics):
             L.append(f"| {c} | " + " | ".join(cells) + " |")
         L.append("")
     ts = res.get("t_star", {})
@@ -453,17 +462,7 @@ def _markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
         L.append("|---|" + "---|" * len(names))
         L.append("| T* [s] | " + " | ".join(_fmt(ts["seconds"].get(n), ".3f", "no plan") for n in names) + " |")
         for label in ("nominal", "realism"):
-            for c, e in res["controllers"].items():
-                if "skipped" in e or label not in e["runs"]:
-                    continue
-                cells = []
-                for n in names:
-                    m = e["runs"][label]["scenarios"].get(n)
-                    if m is None:
-                        cells.append("not run")
-                        continue
-                    r = m.get("t_over_t_star")
-                    cells.append(("never" if r is None else f"{r:.2f}") + ("" if m["success"] else " ✗"))
+            for c, cells in _scenario_cells(res, label, names, _cell_ratio):
                 L.append(f"| {c}, {label} | " + " | ".join(cells) + " |")
         L.append("")
     elif "skipped" in ts:
