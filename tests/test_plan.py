@@ -175,8 +175,47 @@ def test_cli_plan_writes_files_and_rejects_bad_input(tmp_path, capsys):
     assert "status=Solve_Succeeded" in capsys.readouterr().out
     back = Plan.load(out)
     assert back.N == 8 and back.consistency_error() < 1e-4 and png.stat().st_size > 10_000
+    assert main(["plan", "--x0", "0,1,0,0,0,0,0", "--intervals", "24", "--substeps", "3", "--motor",
+                 "--battery-voltage", "6", "--out", str(out)]) == 0
+    back = Plan.load(out)                              # the motor line travels with the plan
+    assert back.bounds.motor_slope > 0 and back.bound_violation() <= 1e-9
     for argv, needle in ((["--x0", "0,0,0,0.5,0,0,0"], "alpha_limit"), (["--out", "p.txt"], "--out"),
-                         (["--intervals", "2"], "--intervals"), (["--goal", "1"], "--goal")):
+                         (["--intervals", "2"], "--intervals"), (["--goal", "1"], "--goal"),
+                         (["--battery-voltage", "6"], "--battery-voltage"),
+                         (["--motor", "--battery-voltage", "-1"], "--battery-voltage")):
         assert main(["plan", *argv]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and needle in err[0]
+
+
+def test_motor_voltage_limit_binds_and_is_met_by_a_duty_within_one(params):
+    # the plan with the DC motors' voltage line: every planned torque, at every RK4 point of its
+    # interval, is one a duty cycle |d| <= 1 makes — the motor kernel's inverse (duty_for_torques,
+    # clipped to [-1, 1]) and then its forward model (motor_torques) give the torque back
+    from mipctl._kernels.motors import duty_for_torques, motor_torques, wheel_speeds
+    from mipctl.actuators import DCMotor
+
+    x0, goal = (0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    free = min_time(x0, goal, N=24, substeps=3)
+    weak = DCMotor(battery_voltage=6.0)
+    plan = min_time(x0, goal, N=24, substeps=3, motor=weak)
+    assert plan.success and plan.bound_violation() <= 1e-9
+    assert plan.T > 1.05 * free.T                      # a 6 V battery makes the manoeuvre slower
+    P, M = params.as_array(), weak.as_array()
+    f = mipctl.FullModel(params).derivative
+    duty, made = [], []
+    for k in range(plan.N):
+        s = plan.states[k]
+        for _ in range(3):
+            w_r, w_l = wheel_speeds(s[4], s[5], s[6], P)
+            d = duty_for_torques(plan.torques[k, 0], plan.torques[k, 1], w_r, w_l, 6.0, M)
+            duty += list(d)
+            made.append(np.array(motor_torques(d[0], d[1], w_r, w_l, 6.0, M)) - plan.torques[k])
+            s = rk4_step(f, s, plan.torques[k], plan.h / 3)
+    assert np.max(np.abs(made)) < 1e-6                 # every planned torque is made
+    assert np.max(np.abs(duty)) > 0.99                 # and the voltage limit is reached
+    # a battery of 10 kV and no current limit: the torque bounds alone, the same T
+    strong = min_time(x0, goal, N=24, substeps=3, motor=DCMotor(battery_voltage=1e4, current_limit=1e6))
+    assert strong.T == pytest.approx(free.T, rel=1e-6)
+    with pytest.raises(PlanError, match="motor"):
+        min_time(x0, goal, N=8, motor="yes")

@@ -27,6 +27,11 @@ def add_parser(sub):
     p.add_argument("--v-max", type=positive("--v-max"), default=1.5, help="|v| bound [m/s] (default 1.5)")
     p.add_argument("--omega-max", type=positive("--omega-max"), default=3.0,
                    help="|theta_dot| bound [rad/s] (default 3)")
+    p.add_argument("--motor", action="store_true",
+                   help="also bound the torque by the DC motors' voltage and current limits (the robot's default "
+                        "motor, docs/robot.md; default: off, torque bounds only)")
+    p.add_argument("--battery-voltage", type=positive("--battery-voltage"), default=None,
+                   help="battery voltage [V] of --motor (default: the motor's, 14.8 V)")
     p.add_argument("--intervals", type=integer(4), default=60,
                    help="number of intervals N of the grid h = T/N (default 60)")
     p.add_argument("--substeps", type=integer(1), default=6,
@@ -52,9 +57,16 @@ def run(args) -> int:
     if args.plot:
         check_out_file(args.plot, "--plot", PLOT_SUFFIXES)
     params = load_params(args.params)
+    motor = None
+    if args.battery_voltage is not None and not args.motor:
+        raise UsageError("--battery-voltage: only with --motor")
+    if args.motor:
+        from ..actuators import DCMotor
+
+        motor = DCMotor() if args.battery_voltage is None else DCMotor(battery_voltage=args.battery_voltage)
     try:
         plan = min_time(x0, goal, args.torque_limit, args.alpha_limit, args.v_max, args.omega_max,
-                        params=params, N=args.intervals, substeps=args.substeps, starts=args.starts,
+                        motor=motor, params=params, N=args.intervals, substeps=args.substeps, starts=args.starts,
                         wrap=not args.no_wrap, raise_on_failure=False)
     except ValueError as exc:
         raise UsageError(str(exc)) from None

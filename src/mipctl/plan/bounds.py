@@ -34,6 +34,11 @@ class Bounds:
     omega_max : |θ̇| ≤ omega_max [rad/s]
     alpha_dot_max : |α̇| ≤ alpha_dot_max [rad/s] (default ∞: not a bound of the task; a
         tracker may ask for it to get a plan without fast tilt flips)
+    motor_stall, motor_slope : the DC motors' voltage limit, per wheel
+        ``|τ + motor_slope · ω| ≤ motor_stall`` with ω the wheel's speed relative to the chassis
+        (:func:`mipctl._kernels.motors.wheel_speeds`): the torque a full duty cycle makes falls
+        with speed by the back-EMF (default ∞ and 0: no motor).  :meth:`with_motor` sets them,
+        and the current limit, from a :class:`mipctl.actuators.DCMotor`.
 
     Defaults: the comparison's success bounds (1.5 N m, 0.35 rad) and the posture
     controller's cruise limits (1.5 m/s, 3 rad/s).
@@ -49,6 +54,8 @@ class Bounds:
     v_max: float = 1.5
     omega_max: float = 3.0
     alpha_dot_max: float = math.inf
+    motor_stall: float = math.inf
+    motor_slope: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -57,8 +64,11 @@ class Bounds:
                 fval = float(val)
             except (TypeError, ValueError):
                 raise PlanError(f"{f.name} = {val!r}: must be a number") from None
-            if f.name == "alpha_dot_max" and fval == math.inf:
+            if f.name in ("alpha_dot_max", "motor_stall") and fval == math.inf:
                 pass
+            elif f.name == "motor_slope":
+                if not (math.isfinite(fval) and fval >= 0):
+                    raise PlanError(f"{f.name} = {val!r}: must be a finite number >= 0")
             elif not (math.isfinite(fval) and fval > 0):
                 raise PlanError(f"{f.name} = {val!r}: must be a finite number > 0")
             object.__setattr__(self, f.name, fval)
@@ -66,9 +76,34 @@ class Bounds:
             raise PlanError(f"alpha_limit = {self.alpha_limit!r}: must be in (0, pi/2)")
 
     def scaled(self, torque: float = 1.0, alpha: float = 1.0) -> "Bounds":
-        """These bounds with the torque and tilt limits multiplied by the given factors."""
+        """These bounds with the torque limits (and the motors' line) and the tilt limit
+        multiplied by the given factors."""
         return Bounds(self.torque_limit * torque, self.alpha_limit * alpha, self.v_max, self.omega_max,
-                      self.alpha_dot_max)
+                      self.alpha_dot_max, self.motor_stall * torque, self.motor_slope)
+
+    def with_motor(self, motor) -> "Bounds":
+        """These bounds with the voltage and current limits of ``motor`` (a
+        :class:`mipctl.actuators.DCMotor` at its battery voltage), read off the motor kernel
+        :func:`mipctl._kernels.motors.motor_torques` at full duty: the torque line
+        ``τ(ω) = stall − slope · ω`` and the current limit as a torque limit.
+
+        >>> from mipctl.actuators import DCMotor
+        >>> b = Bounds().with_motor(DCMotor())
+        >>> b.motor_stall > b.torque_limit, b.motor_slope > 0
+        (True, True)
+        """
+        from .._kernels.motors import M_IMAX, motor_torques
+
+        M = np.array(motor.as_array(), dtype=float)
+        V = float(motor.battery_voltage)
+        i_max = M[M_IMAX]
+        M[M_IMAX] = math.inf                         # the voltage line alone
+        stall = float(motor_torques(1.0, 1.0, 0.0, 0.0, V, M)[0])
+        slope = stall - float(motor_torques(1.0, 1.0, 1.0, 1.0, V, M)[0])
+        M[M_IMAX] = i_max
+        at_limit = float(motor_torques(1.0, 1.0, -1e9, -1e9, V, M)[0])   # the current limit as torque
+        return Bounds(min(self.torque_limit, at_limit), self.alpha_limit, self.v_max, self.omega_max,
+                      self.alpha_dot_max, stall, slope)
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)

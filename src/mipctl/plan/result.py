@@ -13,6 +13,7 @@ import numpy as np
 from ..integrators import rk4_step
 from ..models import STATE_NAMES, TORQUE_NAMES, FullModel
 from ..params import Params
+from .._kernels import motors as KM
 from .bounds import Bounds, PlanError
 
 __all__ = ["Plan", "PLAN_COLUMNS"]
@@ -75,11 +76,19 @@ class Plan:
         return float(np.max(np.abs(self.reintegrate() - self.states[1:])))
 
     def bound_violation(self) -> float:
-        """Largest excess of |τ|, |α|, |α̇|, |v|, |θ̇| over its bound at the nodes (≤ 0: respected;
-        the tilt is checked after the relaxed start of ``alpha_ramp`` intervals, if any)."""
+        """Largest excess of |τ|, |α|, |α̇|, |v|, |θ̇| and of the motors' voltage line
+        |τ + slope·ω| over its bound at the nodes (≤ 0: respected; the tilt is checked after the
+        relaxed start of ``alpha_ramp`` intervals, if any; the motor line at both ends of each
+        interval, under the interval's torque)."""
         b = self.bounds
         k0 = int(self.meta.get("alpha_ramp", 0))
-        return float(max(np.max(np.abs(self.torques)) - b.torque_limit,
+        motor = -np.inf
+        if np.isfinite(b.motor_stall):
+            P = self.params.as_array()
+            for S in (self.states[:-1], self.states[1:]):
+                w = np.column_stack(KM.wheel_speeds(S[:, 4], S[:, 5], S[:, 6], P))
+                motor = max(motor, float(np.max(np.abs(self.torques + b.motor_slope * w))) - b.motor_stall)
+        return float(max(motor, np.max(np.abs(self.torques)) - b.torque_limit,
                          np.max(np.abs(self.states[k0:, 3])) - b.alpha_limit,
                          np.max(np.abs(self.states[:, 4])) - b.alpha_dot_max,
                          np.max(np.abs(self.states[:, 5])) - b.v_max,

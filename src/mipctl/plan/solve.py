@@ -27,7 +27,7 @@ def _positive_int(val, name: str, least: int) -> int:
 
 def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: float = 0.35,
              v_max: float = 1.5, omega_max: float = 3.0, *, alpha_dot_max: float = math.inf,
-             params: Params | None = None,
+             motor=None, params: Params | None = None,
              N: int = 60, substeps: int = 6, wrap: bool = True, warm_start="posture", starts: int = 1,
              alpha_ramp: int = 0,
              reg: float = 1e-4, reg_omega: float = 0.0, max_iter: int = 1000, max_wall_time: float = 60.0,
@@ -45,6 +45,9 @@ def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: f
     torque_limit, alpha_limit, v_max, omega_max : |τ_r|, |τ_l| ≤ torque_limit [N m],
         |α| ≤ alpha_limit [rad], |v| ≤ v_max [m/s], |θ̇| ≤ omega_max [rad/s]
     alpha_dot_max : optional |α̇| bound [rad/s] (not one of the task's bounds; default none)
+    motor : a :class:`mipctl.actuators.DCMotor`: the motors' voltage limit at its battery
+        voltage (the torque a full duty makes falls with wheel speed, :meth:`Bounds.with_motor`)
+        and its current limit, on top of ``torque_limit`` (default None: torque bounds only)
     params : physical parameters (Table 2 by default)
     N, substeps : intervals and RK4 steps per interval
     wrap : plan to the representative of θ_d modulo 2π nearest to x0's heading (default);
@@ -80,6 +83,12 @@ def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: f
     (True, 0.55, True)
     """
     bounds = Bounds(torque_limit, alpha_limit, v_max, omega_max, alpha_dot_max)
+    if motor is not None:
+        from ..actuators import DCMotor
+
+        if not isinstance(motor, DCMotor):
+            raise PlanError(f"motor {motor!r}: must be a mipctl.actuators.DCMotor or None")
+        bounds = bounds.with_motor(motor)
     params = params if params is not None else Params.paper()
     if not isinstance(params, Params):
         raise PlanError(f"params {params!r}: must be a mipctl.Params")

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._kernels import motors as KM
 from ..params import Params
 from .bounds import Bounds
 
@@ -65,7 +66,7 @@ class Transcription:
         self.params, self.N, self.substeps = params, N, substeps
         F = symbolic_rk4(symbolic_model(params, extra=1.0), substeps, inner=True)
         w = ca.SX.sym("w", 1 + 7 * (N + 1) + 2 * N)
-        p = ca.SX.sym("p", 4)                       # (ε, 1/τ_max², ε_ω, 1/ω_max²)
+        p = ca.SX.sym("p", 5)                       # (ε, 1/τ_max², ε_ω, 1/ω_max², motor slope)
         T = w[0]
         X = ca.reshape(w[1:1 + 7 * (N + 1)], 7, N + 1)
         U = ca.reshape(w[1 + 7 * (N + 1):], 2, N)
@@ -75,7 +76,18 @@ class Transcription:
         path = mids[[3, 4, 5, 6], :]                # α, α̇, v, θ̇ at the intermediate RK4 points
         cost = T + p[0] * h * p[1] * ca.sumsqr(U) + p[2] * h * p[3] * ca.sumsqr(X[6, :N])
         self.n_path = int(path.numel())
-        nlp = {"x": w, "p": p, "f": cost, "g": ca.vertcat(ca.reshape(defects, -1, 1), ca.reshape(path, -1, 1))}
+        # the motors' voltage line τ + slope·ω within ±stall (Bounds.motor_*) at every RK4 point of
+        # each interval, the interval's torque held: its start, its inner points and its end
+        P = params.as_array()
+        motor = []
+        for k in range(N):
+            pts = [X[:, k]] + [mids[:, k * (substeps - 1) + i] for i in range(substeps - 1)] + [ends[:, k]]
+            for s in pts:
+                w_r, w_l = KM.wheel_speeds(s[4], s[5], s[6], P)
+                motor += [U[0, k] + p[4] * w_r, U[1, k] + p[4] * w_l]
+        self.n_motor = len(motor)
+        nlp = {"x": w, "p": p, "f": cost,
+               "g": ca.vertcat(ca.reshape(defects, -1, 1), ca.reshape(path, -1, 1), *motor)}
         self._defects = ca.Function("defects", [w], [defects])
         self._nlp = nlp
         self._solvers: dict[tuple, object] = {}
@@ -122,9 +134,11 @@ class Transcription:
         w0 = np.concatenate([[np.clip(T0, 2 * T_MIN, T_MAX / 2)], X0.ravel(), U0.ravel()])
         solver = self.solver(max_iter, max_wall_time, tol, verbose)
         t0 = time.perf_counter()
-        lbg = np.concatenate([np.zeros(7 * N), -box])
-        ubg = np.concatenate([np.zeros(7 * N), box])
-        sol = solver(x0=w0, p=[reg, 1.0 / tl ** 2, reg_omega, 1.0 / bounds.omega_max ** 2], lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        stall = np.full(self.n_motor, bounds.motor_stall)
+        lbg = np.concatenate([np.zeros(7 * N), -box, -stall])
+        ubg = np.concatenate([np.zeros(7 * N), box, stall])
+        sol = solver(x0=w0, p=[reg, 1.0 / tl ** 2, reg_omega, 1.0 / bounds.omega_max ** 2, bounds.motor_slope],
+                     lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         wall = time.perf_counter() - t0
         stats = solver.stats()
         w = np.asarray(sol["x"]).ravel()
