@@ -92,16 +92,14 @@ class Bounds:
         >>> b.motor_stall > b.torque_limit, b.motor_slope > 0
         (True, True)
         """
-        from .._kernels.motors import M_IMAX, motor_torques
+        from .._kernels.motors import M_IMAX, motor_torques, torques_from_currents
 
         M = np.array(motor.as_array(), dtype=float)
         V = float(motor.battery_voltage)
-        i_max = M[M_IMAX]
+        at_limit = float(torques_from_currents(M[M_IMAX], M[M_IMAX], M)[0])   # the current limit as torque
         M[M_IMAX] = math.inf                         # the voltage line alone
         stall = float(motor_torques(1.0, 1.0, 0.0, 0.0, V, M)[0])
         slope = stall - float(motor_torques(1.0, 1.0, 1.0, 1.0, V, M)[0])
-        M[M_IMAX] = i_max
-        at_limit = float(motor_torques(1.0, 1.0, -1e9, -1e9, V, M)[0])   # the current limit as torque
         return Bounds(min(self.torque_limit, at_limit), self.alpha_limit, self.v_max, self.omega_max,
                       self.alpha_dot_max, stall, slope)
 

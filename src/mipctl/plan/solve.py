@@ -124,7 +124,7 @@ def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: f
     else:
         raise PlanError(f"warm_start {warm_start!r}: must be 'posture' or a Plan")
     t_all = time.perf_counter()
-    nlp = transcription(params, N, substeps)
+    nlp = transcription(params, N, substeps, motor=bool(np.isfinite(bounds.motor_stall)))
     best, tried = None, []
     for source, make in guesses:
         t_start = time.perf_counter()

@@ -36,7 +36,7 @@ import numpy as np
 
 from .._kernels import motors as KM
 from ..params import Params
-from .bounds import Bounds
+from .bounds import Bounds, PlanError
 
 __all__ = ["Transcription", "transcription", "SolveOutput"]
 
@@ -57,13 +57,14 @@ class SolveOutput:
 
 
 class Transcription:
-    """The cached NLP for one (params, N, substeps); :meth:`solve` runs IPOPT."""
+    """The cached NLP for one (params, N, substeps, motor); :meth:`solve` runs IPOPT.  With
+    ``motor`` the NLP has the rows of the motors' voltage line (:class:`Bounds` ``motor_*``)."""
 
-    def __init__(self, params: Params, N: int, substeps: int) -> None:
+    def __init__(self, params: Params, N: int, substeps: int, motor: bool = False) -> None:
         from ..symbolic import require_casadi, symbolic_model, symbolic_rk4
 
         ca = require_casadi()
-        self.params, self.N, self.substeps = params, N, substeps
+        self.params, self.N, self.substeps, self.motor = params, N, substeps, motor
         F = symbolic_rk4(symbolic_model(params, extra=1.0), substeps, inner=True)
         w = ca.SX.sym("w", 1 + 7 * (N + 1) + 2 * N)
         p = ca.SX.sym("p", 5)                       # (ε, 1/τ_max², ε_ω, 1/ω_max², motor slope)
@@ -80,7 +81,7 @@ class Transcription:
         # each interval, the interval's torque held: its start, its inner points and its end
         P = params.as_array()
         motor = []
-        for k in range(N):
+        for k in range(N if self.motor else 0):
             pts = [X[:, k]] + [mids[:, k * (substeps - 1) + i] for i in range(substeps - 1)] + [ends[:, k]]
             for s in pts:
                 w_r, w_l = KM.wheel_speeds(s[4], s[5], s[6], P)
@@ -134,6 +135,8 @@ class Transcription:
         w0 = np.concatenate([[np.clip(T0, 2 * T_MIN, T_MAX / 2)], X0.ravel(), U0.ravel()])
         solver = self.solver(max_iter, max_wall_time, tol, verbose)
         t0 = time.perf_counter()
+        if self.motor != bool(np.isfinite(bounds.motor_stall)):
+            raise PlanError("a plan with a motor line needs transcription(..., motor=True), one without it motor=False")
         stall = np.full(self.n_motor, bounds.motor_stall)
         lbg = np.concatenate([np.zeros(7 * N), -box, -stall])
         ubg = np.concatenate([np.zeros(7 * N), box, stall])
@@ -152,10 +155,11 @@ class Transcription:
 
 
 @functools.lru_cache(maxsize=16)
-def _cached(params: Params, N: int, substeps: int) -> Transcription:
-    return Transcription(params, N, substeps)
+def _cached(params: Params, N: int, substeps: int, motor: bool) -> Transcription:
+    return Transcription(params, N, substeps, motor)
 
 
-def transcription(params: Params, N: int, substeps: int) -> Transcription:
-    """The NLP for these settings, built on first use and then reused."""
-    return _cached(params, int(N), int(substeps))
+def transcription(params: Params, N: int, substeps: int, motor: bool = False) -> Transcription:
+    """The NLP for these settings (``motor``: with the motors' voltage line), built on first use
+    and then reused."""
+    return _cached(params, int(N), int(substeps), bool(motor))
