@@ -11,7 +11,7 @@ from dataclasses import fields, is_dataclass
 from pathlib import Path
 
 from . import UsageError
-from ..params import Params
+from ..params import PAPER_X0, Params
 
 __all__ = ["floats", "positive", "integer", "load_params", "add_gain_options", "gains_from_args", "CONTROLLERS",
            "GAINS", "check_controller_options", "check_out_file", "check_out_dir", "check_memory",
@@ -21,6 +21,9 @@ __all__ = ["floats", "positive", "integer", "load_params", "add_gain_options", "
 CONTROLLERS = ("paper", "posture", "lqr", "pathak", "nmpc", "plan")
 GAINS = ("k1", "k2", "k3", "k4", "k5", "k6")
 
+
+#: the paper's x(0) as an option's default (``--x0``)
+PAPER_X0_TEXT = ",".join(f"{v:g}" for v in PAPER_X0)
 
 #: the figure formats Matplotlib writes (``--plot``)
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".eps", ".ps")

@@ -4,11 +4,8 @@ from __future__ import annotations
 
 import sys
 
-from ..params import PAPER_X0 as _X0
 from . import UsageError
-from .common import PLOT_SUFFIXES, check_out_file, floats, integer, load_params, positive
-
-PAPER_X0 = ",".join(f"{v:g}" for v in _X0)
+from .common import PAPER_X0_TEXT, PLOT_SUFFIXES, check_out_file, floats, integer, load_params, positive
 
 
 def add_parser(sub):
@@ -18,7 +15,7 @@ def add_parser(sub):
                     "torque, tilt, speed and yaw-rate bounds (multiple shooting, free final time, "
                     "warm-started from a posture-controller run). State order: "
                     "x,y,theta,alpha,alpha_dot,v,theta_dot. See docs/planning.md.")
-    p.add_argument("--x0", default=PAPER_X0, help=f"start state, 7 numbers (default: the paper's {PAPER_X0})")
+    p.add_argument("--x0", default=PAPER_X0_TEXT, help=f"start state, 7 numbers (default: the paper's {PAPER_X0_TEXT})")
     p.add_argument("--goal", default="0,0,0", help="goal pose x,y,theta (default 0,0,0)")
     p.add_argument("--torque-limit", type=positive("--torque-limit"), default=1.5,
                    help="|tau_r|, |tau_l| bound [N m] (default 1.5)")

@@ -5,10 +5,9 @@ from __future__ import annotations
 import sys
 
 from . import UsageError
-from .common import (CONTROLLERS, PLOT_SUFFIXES, add_gain_options, available_memory, check_controller_options,
-                     check_memory, check_out_file, check_steps, floats, gains_from_args, integer, load_params, positive)
+from .common import (CONTROLLERS, PAPER_X0_TEXT, PLOT_SUFFIXES, add_gain_options, available_memory,
+                     check_controller_options, check_memory, check_out_file, check_steps, floats, gains_from_args, integer, load_params, positive)
 
-PAPER_X0 = "1,-5,0.3,-0.25,0.25,0.25,0.25"
 MODELS = ("full", "paper", "mujoco")
 #: bytes kept per recorded sample: t, states, torques, u, z (float64) and the copies made
 #: while the result is assembled and written
@@ -29,7 +28,7 @@ def add_parser(sub):
     p.add_argument("--stage", default=None, choices=["homing", "toward", "integrated"],
                    help="paper controller stage: homing (17), toward (24), integrated (28); --controller paper "
                         "only (default: integrated)")
-    p.add_argument("--x0", default=PAPER_X0, help="initial state, 7 numbers (default: the paper's x(0))")
+    p.add_argument("--x0", default=PAPER_X0_TEXT, help="initial state, 7 numbers (default: the paper's x(0))")
     p.add_argument("--goal", default="0,0,0", help="goal pose x,y,theta")
     p.add_argument("--duration", type=positive("--duration"), default=20.0,
                    help="seconds, a whole multiple of --dt")
