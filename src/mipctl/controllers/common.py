@@ -46,16 +46,32 @@ def make_gains(cls, what: str, gains=None, **overrides: Any):
         raise ControllerError(str(exc)) from None
 
 
+#: gains solved so far (the Riccati solve costs milliseconds; controllers are built per run)
+_LQR_CACHE: dict[tuple, np.ndarray] = {}
+_LQR_CACHE_MAX = 256
+
+
 def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
     """Continuous-time LQR gain ``K`` (u = −K x): ``control.lqr`` (python-control) when
-    installed, else SciPy's algebraic Riccati solver.
+    installed, else SciPy's algebraic Riccati solver.  Solved once per distinct (A, B, Q, R)
+    in a process (a fresh copy is returned each time).
 
     >>> K = lqr_gain(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), np.eye(2), np.eye(1))
     >>> np.round(K, 6).tolist()          # the double integrator: K = (1, √3)
     [[1.0, 1.732051]]
     """
-    A, B = np.atleast_2d(A), np.atleast_2d(B)
-    Q, R = np.atleast_2d(Q), np.atleast_2d(R)
+    A, B, Q, R = (np.atleast_2d(np.asarray(m, dtype=float)) for m in (A, B, Q, R))
+    key = tuple((m.shape, m.tobytes()) for m in (A, B, Q, R))
+    K = _LQR_CACHE.get(key)
+    if K is None:
+        K = _solve_lqr(A, B, Q, R)
+        if len(_LQR_CACHE) >= _LQR_CACHE_MAX:
+            _LQR_CACHE.clear()
+        _LQR_CACHE[key] = K
+    return K.copy()
+
+
+def _solve_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
     try:
         import control
     except ImportError:  # pragma: no cover - python-control is installed with the tests
