@@ -423,6 +423,31 @@ def _ax7(s, c, k):
             s[6] + c * k[6])
 
 
+def _deriv(y, tr, tl, P, extra, fric, fv, fc, fs):
+    """The plant's derivative at ``y`` under (tr, tl), with or without wheel friction."""
+    if fric:
+        return derivative_friction(y[0], y[1], y[2], y[3], y[4], y[5], y[6], tr, tl, P, extra, fv, fc, fs)
+    return derivative(y[0], y[1], y[2], y[3], y[4], y[5], y[6], tr, tl, P, extra)
+
+
+def _stage(t, s, c, kk, a, ka, C, Z, cont, tr, tl, P, RV, extra, fric, fv, fc, fs, limit):
+    """A later RK4 stage of one row: the stage state s + c·kk, the law evaluated there in the
+    continuous-time loop (else the held torque), its derivative; returns (k, k of the robot's
+    auxiliary states, Z)."""
+    y = _ax7(s, c, kk)
+    if ROBOT:
+        kr = _rderiv(y, _ax4(a, c, ka), tr, tl, P, RV, extra, fv, fc, fs)
+        return _kx7(kr), _kx4(kr), Z
+    cr = tr
+    cl = tl
+    if cont:
+        out = LAW(t, y[0], y[1], y[2], y[3], y[4], y[5], y[6], C, Z)
+        Z = out[2:]
+        cr = saturate(out[0], limit)
+        cl = saturate(out[1], limit)
+    return _deriv(y, cr, cl, P, extra, fric, fv, fc, fs), ka, Z
+
+
 def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """Trajectory ``jj`` alone, every quantity in registers: the latency-bound single run.
     The same operations as :func:`run_block` (and :func:`mipctl.engine.numpy_loop.run_rows`)."""
@@ -451,16 +476,14 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
     sample = 0
     to_rec = 0
     alive = True
-    kk = s
-    acc = s
+    a = (0.0, 0.0, 0.0, 0.0)   # the robot's auxiliary states (unused in the other builds)
+    ka = a
     if ROBOT:
         # the robot: auxiliary states (wheel angles from α(0): zero counts), sensor state,
         # pipeline state from the initial state and counts, duty of the previous step
         imu_hold = ICFG[I_IMU_HOLD]
         enc_hold = ICFG[I_ENC_HOLD]
         a = (s[3], s[3], 0.0, 0.0)
-        ka = a
-        acca = a
         ss = sensors_start(a[0], a[1], s[3], key, np.uint64(0), RV[RV_ST:RV_ST + 22])
         ZP = np.zeros(NPZ)
         _pipe_start(s, ss, C, RV, ZP)
@@ -486,106 +509,88 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
                 to_enc = enc_hold
             to_imu -= 1
             to_enc -= 1
-        go = True
-        # stage 0 is the control sample (when due); stages 1..3 the later RK4 stages, where
-        # the continuous-time loop evaluates the law again (one call site of the law)
-        for stg in range(4):
-            c = 0.0 if stg == 0 else (dt if stg == 3 else h)
-            y = s if stg == 0 else _ax7(s, c, kk)
-            if ROBOT:
-                ya = a if stg == 0 else _ax4(a, c, ka)
-                cr = tr
-                cl = tl
-                if stg == 0 and due:   # the on-board pipeline (zero duty until its first step)
-                    cr = 0.0
-                    cl = 0.0
-                    if step > 0:
-                        cr, cl, est = _pipe(ss, C, RV, ZP)
+        # ---- stage 0 of RK4 is the control sample (when due)
+        cr = tr
+        cl = tl
+        if ROBOT:
+            if due:   # the on-board pipeline (zero duty until its first step)
+                cr = 0.0
+                cl = 0.0
+                if step > 0:
+                    cr, cl, est = _pipe(ss, C, RV, ZP)
+        elif due:
+            seen = s
+            if noise:
+                n7 = state_noise(key, np.uint64(sample))
+                seen = (s[0] + std[0] * n7[0], s[1] + std[1] * n7[1], s[2] + std[2] * n7[2],
+                        s[3] + std[3] * n7[3], s[4] + std[4] * n7[4], s[5] + std[5] * n7[5],
+                        s[6] + std[6] * n7[6])
+            if step == 0:
+                Z = LAW_INIT(t, seen[0], seen[1], seen[2], seen[3], seen[4], seen[5], seen[6], C)
+            out = LAW(t, seen[0], seen[1], seen[2], seen[3], seen[4], seen[5], seen[6], C, Z)
+            Z = out[2:]
+            cr = saturate(out[0], limit)
+            cl = saturate(out[1], limit)
+        if due and nd > 0:
+            slot = (sample % cap) * 2
+            ring[slot] = cr
+            ring[slot + 1] = cl
+        elif due:
+            tr = cr
+            tl = cl
+        if due:
+            sample += 1
+        if nd > 0:
+            if step >= nd:
+                slot = (((step - nd) // hold) % cap) * 2
+                tr = ring[slot]
+                tl = ring[slot + 1]
             else:
-                if (stg == 0 and due) or (stg > 0 and cont):
-                    seen = y
-                    if stg == 0 and noise:
-                        n7 = state_noise(key, np.uint64(sample))
-                        seen = (y[0] + std[0] * n7[0], y[1] + std[1] * n7[1], y[2] + std[2] * n7[2],
-                                y[3] + std[3] * n7[3], y[4] + std[4] * n7[4], y[5] + std[5] * n7[5],
-                                y[6] + std[6] * n7[6])
-                    if step == 0 and stg == 0:
-                        Z = LAW_INIT(t, seen[0], seen[1], seen[2], seen[3], seen[4], seen[5], seen[6], C)
-                    out = LAW(t + c, seen[0], seen[1], seen[2], seen[3], seen[4], seen[5], seen[6], C, Z)
-                    Z = out[2:]
-                    cr = saturate(out[0], limit)
-                    cl = saturate(out[1], limit)
-                else:
-                    cr = tr
-                    cl = tl
-            if stg == 0:
-                if due and nd > 0:
-                    slot = (sample % cap) * 2
-                    ring[slot] = cr
-                    ring[slot + 1] = cl
-                elif due:
-                    tr = cr
-                    tl = cl
-                if due:
-                    sample += 1
-                if nd > 0:
-                    if step >= nd:
-                        slot = (((step - nd) // hold) % cap) * 2
-                        tr = ring[slot]
-                        tl = ring[slot + 1]
-                    else:
-                        tr = 0.0
-                        tl = 0.0
-                cr = tr
-                cl = tl
-                qr = tr
-                ql = tl
-                if ROBOT:   # the motor torques at the step start (and the stage-0 derivative)
-                    kr = _rderiv(y, ya, tr, tl, P, RV, extra, fv, fc, fs)
-                    qr = kr[11]
-                    ql = kr[12]
-                if record and to_rec == 0:
-                    r = step // rec_every
-                    for i in range(7):
-                        TRAJ[jj, r, i] = s[i]
-                    TTRQ[jj, r, 0] = qr
-                    TTRQ[jj, r, 1] = ql
-                    if ROBOT:
-                        for i in range(7):
-                            TEST[jj, r, i] = est[i]
-                    to_rec = rec_every
-                to_rec -= 1
-                fstep = float(step)
-                res = status_step(s, qr, ql, (gx, gy, gth), alive, step == 0, step == n_steps, cfg, fstep, m)
-                go = res[0]
-                d2 = res[1]
-                m = res[2]
-                for k in range(ntol):
-                    rk = tolerance_step(d2, TOL2[k], alive, fstep, re[k], la[k])
-                    re[k] = rk[0]
-                    la[k] = rk[1]
-                alive = go
-                if not go:
-                    break
+                tr = 0.0
+                tl = 0.0
+        qr = tr
+        ql = tl
+        if ROBOT:   # the motor torques at the step start (and the stage-0 derivative)
+            kr = _rderiv(s, a, tr, tl, P, RV, extra, fv, fc, fs)
+            qr = kr[11]
+            ql = kr[12]
+        # ---- record, status, metrics of the state at the step start
+        if record and to_rec == 0:
+            r = step // rec_every
+            for i in range(7):
+                TRAJ[jj, r, i] = s[i]
+            TTRQ[jj, r, 0] = qr
+            TTRQ[jj, r, 1] = ql
             if ROBOT:
-                if stg > 0:
-                    kr = _rderiv(y, ya, cr, cl, P, RV, extra, fv, fc, fs)
-                kk = _kx7(kr)
-                ka = _kx4(kr)
-                acc = kk if stg == 0 else _ax7(acc, 1.0 if stg == 3 else 2.0, kk)
-                acca = ka if stg == 0 else _ax4(acca, 1.0 if stg == 3 else 2.0, ka)
-            else:
-                if fric:
-                    kk = derivative_friction(y[0], y[1], y[2], y[3], y[4], y[5], y[6], cr, cl, P, extra, fv, fc,
-                                             fs)
-                else:
-                    kk = derivative(y[0], y[1], y[2], y[3], y[4], y[5], y[6], cr, cl, P, extra)
-                acc = kk if stg == 0 else _ax7(acc, 1.0 if stg == 3 else 2.0, kk)
+                for i in range(7):
+                    TEST[jj, r, i] = est[i]
+            to_rec = rec_every
+        to_rec -= 1
+        fstep = float(step)
+        res = status_step(s, qr, ql, (gx, gy, gth), alive, step == 0, step == n_steps, cfg, fstep, m)
+        go = res[0]
+        d2 = res[1]
+        m = res[2]
+        for k in range(ntol):
+            rk = tolerance_step(d2, TOL2[k], alive, fstep, re[k], la[k])
+            re[k] = rk[0]
+            la[k] = rk[1]
+        alive = go
         if not go:
             break
-        s = _ax7(s, w, acc)
+        # ---- RK4, its four stages written out (straight-line code LLVM schedules as one)
         if ROBOT:
-            a = _ax4(a, w, acca)
+            k1 = _kx7(kr)
+            ka1 = _kx4(kr)
+        else:
+            k1 = _deriv(s, tr, tl, P, extra, fric, fv, fc, fs)
+            ka1 = ka
+        k2, ka2, Z = _stage(t + h, s, h, k1, a, ka1, C, Z, cont, tr, tl, P, RV, extra, fric, fv, fc, fs, limit)
+        k3, ka3, Z = _stage(t + h, s, h, k2, a, ka2, C, Z, cont, tr, tl, P, RV, extra, fric, fv, fc, fs, limit)
+        k4, ka4, Z = _stage(t + dt, s, dt, k3, a, ka3, C, Z, cont, tr, tl, P, RV, extra, fric, fv, fc, fs, limit)
+        s = _ax7(s, w, _ax7(_ax7(_ax7(k1, 2.0, k2), 2.0, k3), 1.0, k4))
+        if ROBOT:
+            a = _ax4(a, w, _ax4(_ax4(_ax4(ka1, 2.0, ka2), 2.0, ka3), 1.0, ka4))
             dpr = tr
             dpl = tl
     for i in range(7):

@@ -76,7 +76,7 @@ _LOOP_HELPERS = ("_ld7", "_st7", "_ldZ", "_stZ", "ldC", "_ldP", "_col7", "_col10
                  "_ld4", "_st4", "_ldSS", "_stSS", "_ax4", "_kx7", "_kx4")
 _LOOP_SHARED = ("noise_pass", "deriv_pass", "deriv_friction_pass", "axpy_pass", "update_pass", "status_pass",
                 "tolerance_pass")
-_LOOP_PER_LAW = ("init_pass", "law_pass", "run_block", "run_row", "run_rows", "run_serial")
+_LOOP_PER_LAW = ("init_pass", "law_pass", "_deriv", "_stage", "run_block", "run_row", "run_rows", "run_serial")
 #: the robot chain's parts of the loop, compiled in the robot builds only
 _LOOP_ROBOT = ("_rderiv", "_sense", "_pipe_start", "_pipe", "robot_start_pass", "robot_sense_pass", "robot_pipe_pass",
                "robot_deriv_pass", "axpy_aux_pass", "update_aux_pass")
