@@ -263,7 +263,7 @@ def test_cli_export(tmp_path, capsys):
     assert ", 1.0, 2.0, 0.5, " in src and "/* laws.posture_controller */" in src   # the goal in C
     capsys.readouterr()
     assert main(["export", "c", "--controller", "paper", "--stage", "homing", "--out", str(tmp_path / "p")]) == 0
-    assert "/* dynamics.paper_law */" in (tmp_path / "p" / "mip_pipeline.c").read_text()
+    assert "/* dynamics.paper_law_z */" in (tmp_path / "p" / "mip_pipeline.c").read_text()
     capsys.readouterr()
     for argv, msg in [
         (["export", "c", "--controller", "nmpc", "--out", str(out)], "--controller: 'nmpc' is not one of"),

@@ -137,7 +137,12 @@ def paper_law(x, y, th, al, ald, v, thd, K, stage):
     2 = integrated controller (28) (= (17a) with the stopping law (27)).
     """
     z1, z2, z3, z4, z5, z6, z7 = to_z(x, y, th, al, ald, v, thd)
-    u1 = -K[0] * (z1 - theta_ref(x, y)) - K[1] * z4
+    return paper_law_z(z1, z2, z4, z5, z6, z7, theta_ref(x, y), K, stage)
+
+
+def paper_law_z(z1, z2, z4, z5, z6, z7, th_ref, K, stage):
+    """:func:`paper_law` on the z-coordinates (4) it uses and θ_ref (16): (17), (24), (28)."""
+    u1 = -K[0] * (z1 - th_ref) - K[1] * z4
     u2 = -K[2] * z6 - K[3] * z7
     u2 = np.where(stage >= 1, u2 - K[4] * np.sign(z2), u2)
     u2 = np.where(stage >= 2, u2 - K[5] * np.sign(z5), u2)

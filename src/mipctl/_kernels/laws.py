@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import paper_law, pfl_torques, to_goal_frame
+from .dynamics import paper_law_z, pfl_torques, theta_ref, to_goal_frame
 
 #: size of every law's internal state Z
 NZ = 12
@@ -52,6 +52,18 @@ def distance_to_go(x, y, th):
     return 0.0 - (x * np.cos(th) + y * np.sin(th))
 
 
+def bearing_trig(x, y, th, e):
+    """(cos γ, sin γ) of the bearing γ of :func:`polar_goal_coordinates` (``e`` its distance),
+    from the heading's cosine and sine instead of trigonometric functions of γ:
+    cos γ = d / e (:func:`distance_to_go`), sin γ = (x sinθ − y cosθ) / e; at the goal itself
+    (e = 0, ψ = 0) γ = −θ."""
+    c = np.cos(th)
+    s = np.sin(th)
+    pos = e > 0.0
+    ie = 1.0 / np.where(pos, e, 1.0)
+    return np.where(pos, distance_to_go(x, y, th) * ie, c), np.where(pos, (x * s - y * c) * ie, 0.0 - s)
+
+
 def _zeros12(t):
     z = 0.0 * t
     return z, z, z, z, z, z, z, z, z, z, z, z
@@ -72,7 +84,10 @@ def paper_controller(t, x, y, th, al, ald, v, thd, C, Z):
     of (5) (``extra`` = 0, as published in (29)) or of the complete model (``extra`` = 1)."""
     xr, yr, thr = to_goal_frame(x, y, th, C[PA_GOAL], C[PA_GOAL + 1], C[PA_GOAL + 2])
     K = (C[PA_K], C[PA_K + 1], C[PA_K + 2], C[PA_K + 3], C[PA_K + 4], C[PA_K + 5])
-    u1, u2 = paper_law(xr, yr, thr, al, ald, v, thd, K, C[PA_STAGE])
+    # z2 of (4) in the goal frame = the offset from the goal along the heading, computed from the
+    # world heading (rotation invariance): cos θ and sin θ are those of the model's ẋ, ẏ
+    z2 = (x - C[PA_GOAL]) * np.cos(th) + (y - C[PA_GOAL + 1]) * np.sin(th)
+    u1, u2 = paper_law_z(thr, z2, thd, v, al, ald, theta_ref(xr, yr), K, C[PA_STAGE])
     P = (C[0], C[1], C[2], C[3], C[4], C[5], C[6], C[7], C[8], C[9])
     tr, tl = pfl_torques(al, ald, v, thd, u1, u2, P, C[PA_EXTRA])
     return (tr, tl, Z[0], Z[1], Z[2], Z[3], Z[4], Z[5], Z[6], Z[7], Z[8], Z[9], Z[10], Z[11])
@@ -113,12 +128,12 @@ def posture_references(x, y, th, C):
     kappa = C[PO_KAPPA]
     eps = C[PO_EPS]
     e, gam, dlt = polar_goal_coordinates(xr, yr, thr)
-    cg = np.cos(gam)
+    cg, sg = bearing_trig(xr, yr, thr, e)
     d = distance_to_go(xr, yr, thr)
     v0 = speed_profile(d, k_rho, C[PO_AMAX], C[PO_VMAX])
     big = np.abs(d) > 1e-9
     gamma1 = np.where(big, v0 / np.where(big, d, 1.0), k_rho)
-    cs = gamma1 * cg * np.sin(gam)
+    cs = gamma1 * cg * sg
     om = _aicardi(k_gamma, h, gam, dlt, cs, gamma1, cg)
     e2 = e * e
     w = np.where(eps > 0.0, e2 / np.where(eps > 0.0, e2 + eps * eps, 1.0), 1.0)
