@@ -51,7 +51,9 @@ def test_state_beyond_a_bound_stays_feasible():
     pytest.importorskip("casadi")
     from mipctl.controllers.nmpc import NMPCController
 
-    c = NMPCController(warm_start="none", N=8, n_short=4)
+    # cold (no warm start) from beyond two bounds: IPOPT needs 60-100 iterations here depending on
+    # the machine's floating-point paths (the slacks make it feasible, not fast)
+    c = NMPCController(warm_start="none", N=8, n_short=4, max_iter=200)
     c.solve(np.array([0.5, 0.0, 0.0, 0.3, 0.0, 1.55, 0.0]), None)   # |α| > 0.28, v > 1.5
     assert c.last_ok and sum(c.statuses.values()) == 1
     with pytest.raises(ValueError, match="warm_start"):
