@@ -144,14 +144,19 @@ class DirLock:
         self.fh.close()
 
 
-def check_out(out: Path) -> None:
-    """Before the lock: the directory exists (created if missing) and is a directory."""
-    if out.exists() and not out.is_dir():
-        raise SweepError(f"--out {str(out)!r}: exists and is not a directory")
+def check_out(out: str | Path, option: str = "--out") -> Path:
+    """An output directory before anything is written to it (for a sweep: before the lock): it
+    exists (created, with its parents, if missing) and is a directory.  A :class:`SweepError`
+    names ``option`` and the path as given.  The one rule for output directories: the CLI's
+    :func:`mipctl.commands.common.check_out_dir` calls it too."""
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise SweepError(f"{option} {str(out)!r}: exists and is not a directory")
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        p.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise SweepError(f"--out {str(out)!r}: cannot create directory ({exc.strerror})") from None
+        raise SweepError(f"{option} {str(out)!r}: cannot create directory ({exc.strerror})") from None
+    return p
 
 
 def prepare_out(out: Path, cfg, chunk_size: int, n: int, n_chunks: int,
