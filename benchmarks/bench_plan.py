@@ -32,7 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, machine  # noqa: E402
 
 from mipctl import simulate_batch  # noqa: E402
-from mipctl.compare import random_set, scenarios  # noqa: E402
+from mipctl.compare import T_STAR_BOUNDS, random_set, scenarios  # noqa: E402
 from mipctl.controllers.posture import PostureController  # noqa: E402
 from mipctl.controllers.track import PlanTracker  # noqa: E402
 from mipctl.integrators import rk4_step  # noqa: E402
@@ -41,7 +41,8 @@ from mipctl.plan import min_time  # noqa: E402
 from mipctl.realism import REALISTIC  # noqa: E402
 
 OUT = RESULTS / "bench_plan.json"
-BOUNDS = {"torque_limit": 1.5, "alpha_limit": 0.35, "v_max": 1.5, "omega_max": 3.0}
+#: the bounds of T* and of the planner runs: the comparison's (success rule + cruise limits)
+BOUNDS = dict(T_STAR_BOUNDS)
 #: posture gain sets explored (defaults first); see docs/planning.md
 POSTURE_SETS = {
     "defaults": {},

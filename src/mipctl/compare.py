@@ -25,6 +25,7 @@ from .controllers import get_controller
 from .engine import BatchResult
 from .actuators import DCMotor
 from .params import PAPER_X0, Params
+from .plan import Bounds
 from .progress import Progress
 from .realism import REALISTIC, Realism
 
@@ -64,8 +65,9 @@ CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc")
 #: the controllers that run the named scenarios only (each row solves or plans on its own)
 NAMED_ONLY = ("nmpc", "plan")
 #: the bounds of T* (:func:`mipctl.plan.t_star`): the success rule's torque and tilt limits and the
-#: posture controller's cruise limits
-T_STAR_BOUNDS = {"torque_limit": LIMIT_TAU, "alpha_limit": LIMIT_ALPHA, "v_max": 1.5, "omega_max": 3.0}
+#: posture controller's cruise limits (the defaults of :class:`mipctl.plan.Bounds`)
+T_STAR_BOUNDS = {k: v for k, v in Bounds(torque_limit=LIMIT_TAU, alpha_limit=LIMIT_ALPHA).to_dict().items()
+                 if k in ("torque_limit", "alpha_limit", "v_max", "omega_max")}
 #: the controllers that also run as the robot's on-board software (label "robot")
 ROBOT_CONTROLLERS = ("posture", "lqr", "pathak", "paper")
 #: the robot as built (``docs/robot.md``): the third case of the comparison
