@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from mipctl import FullModel, Params
 from mipctl._kernels import estimators as KE
-from mipctl.actuators import DCMotor
-from mipctl.estimators import CFTuning, ComplementaryFilter, EKFTuning, EstimatorError, ExtendedKalmanFilter
+from mipctl.estimators import (CFTuning, ComplementaryFilter, EKFTuning, EstimatorError, ExtendedKalmanFilter,
+                               ekf_consistency)
 from mipctl.sensors import DEG, IMU, Sensors
 
 from _robot_data import record
@@ -93,60 +92,16 @@ def test_kalman_kernels_are_consistent_on_a_linear_system():
 
 def test_ekf_is_consistent_on_its_own_model_near_upright():
     """Truth = the EKF's discrete model with the noise it assumes (no quantisation), driven by a
-    stabilising LQR on the true state: the NEES of the 9-state error within chi-square bounds.
+    stabilising LQR on the true state (:func:`mipctl.estimators.ekf_consistency`, 200 runs of
+    300 samples): the NEES of the 9-state error within chi-square bounds.
 
     Near-linear: small amplitudes and hardly any turning.  (With the yaw rate random-walking
     to 0.5 rad/s and an initial yaw-rate error of 0.1 rad/s the NEES is 5 % high: the products
     θ̇ sin α in the gyro's x axis make α and b_x slightly overconfident — docs/robot.md.)"""
-    from scipy.linalg import solve_continuous_are
-
-    rng = np.random.default_rng(2)
-    p = Params.paper()
-    P, motor = p.as_array(), DCMotor()
-    M = motor.as_array()
-    sens = Sensors(imu=IMU(position=(0.02, 0.0, 0.15)))
-    S = sens.as_array()
-    # (no friction in the model: its tanh at rest is no near-linear case)
-    ekf = ExtendedKalmanFilter(p, sens, motor, EKFTuning(r_accel=1e-3, q_bias=1e-8, q_alpha=0.5, q_v=0.02,
-                                                          q_theta=1e-4, s0_theta_dot=1e-3, friction_viscous=0.0,
-                                                          friction_coulomb=0.0))
-    E = ekf.vectors["E"]
-    T = E[KE.E_T]
-    A, B = FullModel(p).linearize()
-    idx = [3, 4, 5]                                  # (α, α̇, v)
-    Al, Bl = A[np.ix_(idx, idx)], B[idx][:, :1] * 2  # both wheels the same torque
-    Xr = solve_continuous_are(Al, Bl, np.diag([10.0, 1.0, 1.0]), np.array([[10.0]]))
-    Kl = (Bl.T @ Xr / 10.0)[0]
-    Mr = 200
-    q = np.array([0.0, E[KE.E_Q_AL], E[KE.E_Q_V], E[KE.E_Q_TH], E[KE.E_Q_PHI], E[KE.E_Q_PHI],
-                  E[KE.E_Q_B], E[KE.E_Q_B], E[KE.E_Q_B]]) * T
-    r = np.array([E[KE.E_R_G]] * 3 + [E[KE.E_R_A]] * 3 + [E[KE.E_R_E]] * 2)
-    s0 = E[KE.E_S0_AL:KE.E_S0_B + 1][[0, 1, 2, 3, 4, 4, 5, 5, 5]]
-    xi = s0[:, None] * rng.normal(size=(9, Mr))      # truth; the filter starts at 0
-    ekf.reset(np.zeros((Mr, 7)), np.zeros((Mr, 2)))
-    Z = ekf.Z
-    nees = []
-    for _ in range(300):
-        tau = -(Kl @ xi[[0, 1, 2]])
-        w_r, w_l = KE.wheel_speeds(xi[1], xi[2], xi[3], P)
-        duty = motor.duty_for(np.stack([tau, tau], -1), np.stack([w_r, w_l], -1)).T    # (2, runs)
-        out = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
-        f = np.array([xi[1], out[0], out[1], out[2], out[3], out[4], 0 * xi[6], 0 * xi[7], 0 * xi[8]])
-        xi = xi + T * f + np.sqrt(q)[:, None] * rng.normal(size=(9, Mr))
-        h = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
-        y = np.concatenate([h[5:8] + xi[6:9], h[8:11], [xi[4] - xi[0], xi[5] - xi[0]]])
-        y = y + np.sqrt(r)[:, None] * rng.normal(size=(8, Mr))
-        e_r, e_l = y[6] / (2 * math.pi / 360.0), y[7] / (2 * math.pi / 360.0)   # as "counts"
-        Z = Z.copy()
-        Z[KE.Z_DR], Z[KE.Z_DL] = duty[0], duty[1]
-        res = KE.ekf_step(Z, *y[:6], e_r, e_l, 14.8, P, M, S, E)
-        Z = np.stack(np.broadcast_arrays(*res[0]))
-        e = xi - Z[:9]
-        Pm = Z[KE.Z_P:KE.Z_P + 81].reshape(9, 9, Mr).transpose(2, 0, 1)
-        nees.append(np.einsum("mi,mij,mj->m", e.T, np.linalg.inv(Pm), e.T))
-    nees = np.array(nees)[50:]                         # after the start-up transient
-    assert np.max(np.abs(xi[0])) < 0.1                 # stayed near upright: a near-linear case
-    _check_chi2(nees, 9)
+    run = ekf_consistency(q_theta=1e-4, s0_theta_dot=1e-3, steps=300, runs=200, seed=2)
+    assert run.nees.shape == (300, 200)
+    assert np.max(np.abs(run.truth[-1, 0])) < 0.1     # stayed near upright: a near-linear case
+    _check_chi2(run.nees[50:], 9)                     # after the start-up transient
 
 
 def test_complementary_filter_steady_state_with_and_without_gyro_offset():

@@ -9,18 +9,13 @@ quantities; this prints the values.  Run: ``python docs/scripts/robot_checks.py`
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
-from scipy.linalg import solve_continuous_are
 
 import mipctl
-from mipctl import FullModel, Params
+from mipctl import Params
 from mipctl._kernels import accelerations
-from mipctl._kernels import estimators as KE
-from mipctl.actuators import DCMotor
-from mipctl.estimators import EKFTuning, ExtendedKalmanFilter
+from mipctl.estimators import ekf_consistency
 from mipctl.mujoco import MujocoPlant
 from mipctl.sensors import IMU, Sensors
 
@@ -76,48 +71,9 @@ def fd_check() -> None:
 
 
 def nees(q_theta: float, s0_theta_dot: float, steps: int = 300, runs: int = 200) -> tuple[float, np.ndarray]:
-    rng = np.random.default_rng(2)
-    p = Params.paper()
-    P, motor = p.as_array(), DCMotor()
-    M = motor.as_array()
-    sens = Sensors(imu=IMU(position=(0.02, 0.0, 0.15)))
-    S = sens.as_array()
-    ekf = ExtendedKalmanFilter(p, sens, motor, EKFTuning(r_accel=1e-3, q_bias=1e-8, q_alpha=0.5, q_v=0.02,
-                                                          q_theta=q_theta, s0_theta_dot=s0_theta_dot,
-                                                          friction_viscous=0.0, friction_coulomb=0.0))
-    E = ekf.vectors["E"]
-    T = E[KE.E_T]
-    A, B = FullModel(p).linearize()
-    idx = [3, 4, 5]
-    Al, Bl = A[np.ix_(idx, idx)], B[idx][:, :1] * 2
-    Kl = (Bl.T @ solve_continuous_are(Al, Bl, np.diag([10.0, 1.0, 1.0]), np.array([[10.0]])) / 10.0)[0]
-    q = np.array([0.0, E[KE.E_Q_AL], E[KE.E_Q_V], E[KE.E_Q_TH], E[KE.E_Q_PHI], E[KE.E_Q_PHI],
-                  E[KE.E_Q_B], E[KE.E_Q_B], E[KE.E_Q_B]]) * T
-    r = np.array([E[KE.E_R_G]] * 3 + [E[KE.E_R_A]] * 3 + [E[KE.E_R_E]] * 2)
-    s0 = E[KE.E_S0_AL:KE.E_S0_B + 1][[0, 1, 2, 3, 4, 4, 5, 5, 5]]
-    xi = s0[:, None] * rng.normal(size=(9, runs))
-    ekf.reset(np.zeros((runs, 7)), np.zeros((runs, 2)))
-    Z = ekf.Z
-    out, comp = [], []
-    for _ in range(steps):
-        tau = -(Kl @ xi[[0, 1, 2]])
-        w = np.stack(KE.wheel_speeds(xi[1], xi[2], xi[3], P), -1)
-        duty = motor.duty_for(np.stack([tau, tau], -1), w).T
-        f = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
-        xi = xi + T * np.array([xi[1], *f[:5], 0 * xi[6], 0 * xi[7], 0 * xi[8]]) + np.sqrt(q)[:, None] * rng.normal(
-            size=(9, runs))
-        h = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
-        y = np.concatenate([h[5:8] + xi[6:9], h[8:11], [xi[4] - xi[0], xi[5] - xi[0]]])
-        y = y + np.sqrt(r)[:, None] * rng.normal(size=(8, runs))
-        Z = Z.copy()
-        Z[KE.Z_DR], Z[KE.Z_DL] = duty[0], duty[1]
-        res = KE.ekf_step(Z, *y[:6], y[6] * 360 / (2 * math.pi), y[7] * 360 / (2 * math.pi), 14.8, P, M, S, E)
-        Z = np.stack(np.broadcast_arrays(*res[0]))
-        e = xi - Z[:9]
-        Pm = Z[KE.Z_P:KE.Z_P + 81].reshape(9, 9, runs).transpose(2, 0, 1)
-        out.append(np.einsum("mi,mij,mj->m", e.T, np.linalg.inv(Pm), e.T))
-        comp.append(e**2 / np.array([Pm[:, k, k] for k in range(9)]))
-    return float(np.mean(out[50:])), np.array(comp)[50:].mean(axis=(0, 2))
+    """Mean NEES and per-state ratio after the first 50 samples (the runs of the test)."""
+    r = ekf_consistency(q_theta, s0_theta_dot, steps=steps, runs=runs)
+    return float(np.mean(r.nees[50:])), r.ratios[50:].mean(axis=(0, 2))
 
 
 def qemu_check() -> None:

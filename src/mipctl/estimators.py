@@ -19,10 +19,10 @@ import numpy as np
 from ._kernels import estimators as KE
 from .actuators import DCMotor
 from .params import Params, ParamsError
-from .sensors import Sensors
+from .sensors import IMU, Sensors
 
 __all__ = ["Estimator", "EKFTuning", "CFTuning", "ExtendedKalmanFilter", "ComplementaryFilter", "EstimatorError",
-           "get_estimator", "ESTIMATORS", "READING_NAMES", "ESTIMATE_NAMES"]
+           "get_estimator", "ESTIMATORS", "READING_NAMES", "ESTIMATE_NAMES", "EKFConsistency", "ekf_consistency"]
 
 READING_NAMES = ("gx", "gy", "gz", "ax", "ay", "az", "cnt_r", "cnt_l")
 ESTIMATE_NAMES = ("x", "y", "theta", "alpha", "alpha_dot", "v", "theta_dot")
@@ -348,3 +348,84 @@ class Estimator:
         from dataclasses import asdict
 
         return {"kind": self.kind, "tuning": asdict(self.tuning)}
+
+
+# ------------------------------------------------------------------ consistency on its own model
+@dataclass(frozen=True)
+class EKFConsistency:
+    """What :func:`ekf_consistency` saw, at every step of every run.
+
+    nees : (steps, runs) normalised estimation error squared of ξ (9 degrees of freedom)
+    ratios : (steps, 9, runs) each component's squared error over its variance
+    truth : (steps, 9, runs) the true ξ = (α, α̇, v, θ̇, φ_r, φ_l, b_x, b_y, b_z)
+    """
+
+    nees: np.ndarray
+    ratios: np.ndarray
+    truth: np.ndarray
+
+
+def ekf_consistency(q_theta: float = 1e-4, s0_theta_dot: float = 1e-3, steps: int = 300, runs: int = 200,
+                    seed: int = 2) -> EKFConsistency:
+    """Monte-Carlo runs of the EKF on its own model (``docs/robot.md``): the truth is the
+    filter's discrete model with the noise it assumes (no quantisation), driven by a stabilising
+    LQR on the true state (α, α̇, v; both wheels the same torque); the filter starts at 0 and the
+    truth at a draw from its initial covariance.
+
+    Table 2 parameters, the default motor, the IMU at (0.02, 0, 0.15) m; the tuning r_accel = 1e-3,
+    q_bias = 1e-8, q_alpha = 0.5, q_v = 0.02 and no friction in the model (its tanh at rest is no
+    near-linear case), with ``q_theta`` (the yaw rate's random walk) and ``s0_theta_dot`` (its
+    initial error) as given: the defaults are the near-linear case of the tests.
+
+    >>> r = ekf_consistency(steps=3, runs=4)
+    >>> r.nees.shape, r.ratios.shape, r.truth.shape
+    ((3, 4), (3, 9, 4), (3, 9, 4))
+    """
+    from scipy.linalg import solve_continuous_are
+
+    from .models import FullModel
+
+    rng = np.random.default_rng(seed)
+    p = Params.paper()
+    P, motor = p.as_array(), DCMotor()
+    M = motor.as_array()
+    sens = Sensors(imu=IMU(position=(0.02, 0.0, 0.15)))
+    S = sens.as_array()
+    ekf = ExtendedKalmanFilter(p, sens, motor, EKFTuning(r_accel=1e-3, q_bias=1e-8, q_alpha=0.5, q_v=0.02,
+                                                          q_theta=q_theta, s0_theta_dot=s0_theta_dot,
+                                                          friction_viscous=0.0, friction_coulomb=0.0))
+    E = ekf.vectors["E"]
+    T = E[KE.E_T]
+    A, B = FullModel(p).linearize()
+    idx = [3, 4, 5]                                  # (α, α̇, v)
+    Al, Bl = A[np.ix_(idx, idx)], B[idx][:, :1] * 2  # both wheels the same torque
+    Kl = (Bl.T @ solve_continuous_are(Al, Bl, np.diag([10.0, 1.0, 1.0]), np.array([[10.0]])) / 10.0)[0]
+    q = np.array([0.0, E[KE.E_Q_AL], E[KE.E_Q_V], E[KE.E_Q_TH], E[KE.E_Q_PHI], E[KE.E_Q_PHI],
+                  E[KE.E_Q_B], E[KE.E_Q_B], E[KE.E_Q_B]]) * T
+    r = np.array([E[KE.E_R_G]] * 3 + [E[KE.E_R_A]] * 3 + [E[KE.E_R_E]] * 2)
+    s0 = E[KE.E_S0_AL:KE.E_S0_B + 1][[0, 1, 2, 3, 4, 4, 5, 5, 5]]
+    xi = s0[:, None] * rng.normal(size=(9, runs))    # truth; the filter starts at 0
+    ekf.reset(np.zeros((runs, 7)), np.zeros((runs, 2)))
+    Z = ekf.Z
+    nees, ratios, truth = [], [], []
+    for _ in range(steps):
+        tau = -(Kl @ xi[[0, 1, 2]])
+        w = np.stack(KE.wheel_speeds(xi[1], xi[2], xi[3], P), -1)
+        duty = motor.duty_for(np.stack([tau, tau], -1), w).T    # (2, runs)
+        f = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
+        xi = xi + T * np.array([xi[1], *f[:5], 0 * xi[6], 0 * xi[7], 0 * xi[8]]) + np.sqrt(q)[:, None] * rng.normal(
+            size=(9, runs))
+        h = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
+        y = np.concatenate([h[5:8] + xi[6:9], h[8:11], [xi[4] - xi[0], xi[5] - xi[0]]])
+        y = y + np.sqrt(r)[:, None] * rng.normal(size=(8, runs))
+        e_r, e_l = y[6] / (2 * math.pi / 360.0), y[7] / (2 * math.pi / 360.0)   # as "counts"
+        Z = Z.copy()
+        Z[KE.Z_DR], Z[KE.Z_DL] = duty[0], duty[1]
+        res = KE.ekf_step(Z, *y[:6], e_r, e_l, 14.8, P, M, S, E)
+        Z = np.stack(np.broadcast_arrays(*res[0]))
+        e = xi - Z[:9]
+        Pm = Z[KE.Z_P:KE.Z_P + 81].reshape(9, 9, runs).transpose(2, 0, 1)
+        nees.append(np.einsum("mi,mij,mj->m", e.T, np.linalg.inv(Pm), e.T))
+        ratios.append(e**2 / np.array([Pm[:, k, k] for k in range(9)]))
+        truth.append(xi)
+    return EKFConsistency(np.array(nees), np.array(ratios), np.array(truth))
