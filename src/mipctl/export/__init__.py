@@ -11,7 +11,8 @@ CLI: ``mipctl export c --controller paper --estimator ekf --out DIR [--precision
 """
 
 from .cexport import WARNING_FLAGS, CPipeline, ExportError, compile_shared, export_c, load_c
-from .ctrans import KernelSyntaxError, Translator, translate
+from .ctrans import Translator, translate
+from .ctrans.source import KernelSyntaxError
 from .pipeline import LAWS, OUTPUTS, READINGS, Pipeline, PipelineOutput
 
 __all__ = ["Pipeline", "PipelineOutput", "export_c", "load_c", "CPipeline", "ExportError", "compile_shared",
