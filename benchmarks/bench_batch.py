@@ -24,7 +24,7 @@ from _common import best_time, write
 
 from mipctl import PAPER_X0, PaperController
 from mipctl.batch import simulate_batch
-from mipctl.engine import block as B
+from mipctl.engine import layout as B
 from mipctl.engine.loop import run_spec
 from mipctl.engine.spec import build
 

@@ -55,6 +55,10 @@ from .. import _kernels
 from .._kernels import laws as _laws_py
 from . import block as _block_py
 from . import fastmath as _fm
+from . import layout as _layout_py
+from . import passes as _passes_py
+from . import robot_passes as _robot_py
+from . import row as _row_py
 
 __all__ = ["variant", "law_loop", "prepare", "VARIANTS", "FAST_FLAGS", "SOURCE_TAG", "KERNEL_MODULES",
            "threads"]
@@ -67,18 +71,23 @@ KERNEL_MODULES = ("dynamics", "motors", "laws", "realism", "metrics", "task", "s
                   "robot")
 
 _KDIR = Path(_kernels.__file__).parent
-_SOURCES = [*(_KDIR / f"{m}.py" for m in KERNEL_MODULES), Path(_block_py.__file__), Path(_fm.__file__),
-            Path(__file__)]
+#: the loop's modules (their functions call each other by global name, rebound per build)
+_LOOP_MODULES = (_layout_py, _passes_py, _robot_py, _row_py, _block_py)
+#: the loop's functions by name (each defined in one of _LOOP_MODULES)
+_LOOP_FUNCS = {k: fn for m in _LOOP_MODULES for k, fn in vars(m).items()
+               if isinstance(fn, types.FunctionType) and fn.__module__ == m.__name__}
+_SOURCES = [*(_KDIR / f"{m}.py" for m in KERNEL_MODULES), *(Path(m.__file__) for m in _LOOP_MODULES),
+            Path(_fm.__file__), Path(__file__)]
 #: hash of every source the compiled code is built from (part of every compiled name)
 SOURCE_TAG = hashlib.sha256(b"".join(p.read_bytes() for p in _SOURCES)).hexdigest()[:12]
 
-_LOOP_HELPERS = ("_ld7", "_st7", "_ldZ", "_stZ", "ldC", "_ldP", "_col7", "_col10", "_col32", "_ax7", "_icfg", "_cfg",
-                 "_ld4", "_st4", "_ldSS", "_stSS", "_ax4", "_kx7", "_kx4")
+_LOOP_HELPERS = ("ld7", "st7", "ldZ", "stZ", "ldC", "ldP", "col7", "col10", "col32", "ax7", "unpack_icfg",
+                 "unpack_cfg", "ld4", "st4", "ldSS", "stSS", "ax4", "kx7", "kx4")
 _LOOP_SHARED = ("noise_pass", "deriv_pass", "deriv_friction_pass", "axpy_pass", "update_pass", "status_pass",
                 "tolerance_pass")
-_LOOP_PER_LAW = ("init_pass", "law_pass", "_deriv", "_stage", "run_block", "run_row", "run_rows", "run_serial")
+_LOOP_PER_LAW = ("init_pass", "law_pass", "deriv", "row_stage", "run_block", "run_row", "run_rows", "run_serial")
 #: the robot chain's parts of the loop, compiled in the robot builds only
-_LOOP_ROBOT = ("_rderiv", "_sense", "_pipe_start", "_pipe", "robot_start_pass", "robot_sense_pass", "robot_pipe_pass",
+_LOOP_ROBOT = ("rderiv", "sense", "pipe_start", "pipe", "robot_start_pass", "robot_sense_pass", "robot_pipe_pass",
                "robot_deriv_pass", "axpy_aux_pass", "update_aux_pass")
 _ROBOT_KERNELS = ("robot_derivative", "sensors_start", "imu_read", "encoders_read")
 #: the robot builds: estimator -> (pipeline init, pipeline step, pipeline state size)
@@ -145,15 +154,15 @@ def _build(name: str) -> Variant:
         kernels[mname] = mod
     v = Variant(name=name, tag=tag, opts=opts, np=np_like, kernels=kernels, compiled=compiled, loops={})
     # the loop's shared passes (law-independent), compiled once per build
-    globs = {k: val for k, val in vars(_block_py).items()}
+    globs = {k: val for m in _LOOP_MODULES for k, val in vars(m).items()}
     globs["np"] = np_like
     globs["prange"] = prange
     for k in _KERNEL_NAMES:
         globs[k] = compiled[k]
     for fname in _LOOP_HELPERS:
-        globs[fname] = njit(**opts)(_renamed(getattr(_block_py, fname), globs, tag))
+        globs[fname] = njit(**opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
     for fname in _LOOP_SHARED:
-        globs[fname] = njit(**opts)(_renamed(getattr(_block_py, fname), globs, tag))
+        globs[fname] = njit(**opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
     v.loop_globals = globs
     return v
 
@@ -198,10 +207,10 @@ def law_loop(law: str, name: str = "fast") -> types.SimpleNamespace:
             for k in _ROBOT_KERNELS:
                 globs[k] = v.compiled[k]
             for fname in _LOOP_ROBOT:
-                globs[fname] = njit(**v.opts)(_renamed(getattr(_block_py, fname), globs, tag))
+                globs[fname] = njit(**v.opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
         for fname in _LOOP_PER_LAW:
-            globs[fname] = njit(**v.opts)(_renamed(getattr(_block_py, fname), globs, tag))
-        par = njit(parallel=True, **v.opts)(_renamed(_block_py.run_parallel, globs, tag + "_par"))
+            globs[fname] = njit(**v.opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
+        par = njit(parallel=True, **v.opts)(_renamed(_LOOP_FUNCS["run_parallel"], globs, tag + "_par"))
         loop = types.SimpleNamespace(law=law, variant=name, rows=globs["run_rows"], serial=globs["run_serial"],
                                      parallel=par, ready=set())
         v.loops[law] = loop
@@ -251,7 +260,7 @@ def _compile_lock(name: str):
 
 def _tiny_call(loop, which: str) -> None:
     """Run both kernels on a two-step problem, which compiles them or loads them from cache."""
-    from . import block as B
+    from . import layout as B
 
     n = 2
     X = np.zeros((7, n))

@@ -19,7 +19,7 @@ import numpy as np
 from .._kernels import metrics as KM
 from ..params import Params
 from ..realism import Realism
-from . import block as B
+from . import layout as B
 from . import numpy_loop
 from .results import STATUS_NAMES, BatchResult, Result
 from .robot import robot_vector

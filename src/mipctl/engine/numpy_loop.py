@@ -48,7 +48,7 @@ from .._kernels import metrics as KM
 from .._kernels import realism as KR
 from .._kernels import robot as KRB
 from ..integrators import rk4_step
-from . import block as B
+from . import layout as B
 from . import libm
 
 __all__ = ["run_rows", "run_stepped", "Outputs", "controller_of", "plant_derivative", "ControllerOutputError"]

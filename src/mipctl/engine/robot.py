@@ -26,7 +26,7 @@ from .._kernels import estimators as KE
 from .._kernels import onboard as KO
 from .._kernels import robot as KRB
 from .._kernels.sensors import NS as KRB_NS
-from .block import NRV, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_ST, RV_VBAT
+from .layout import NRV, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_ST, RV_VBAT
 
 __all__ = ["RobotChain", "LAW_IDS", "robot_vector", "is_external_pipeline", "NRV",
            "RV_PB", "RV_MB", "RV_SB", "RV_EB", "RV_MT", "RV_ST", "RV_VBAT", "RV_LAW", "RV_IND"]

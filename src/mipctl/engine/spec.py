@@ -25,7 +25,7 @@ from ..controllers import Controller, ControllerError, get_controller
 from ..models import STATE_NAMES, Model, get_model, model_names
 from ..params import Params
 from ..realism import FrictionPlant, Realism, RealismError
-from . import block as B
+from . import layout as B
 from . import robot as RB
 
 __all__ = ["SimulationError", "LoopSpec", "build", "check_state", "check_states", "run_length",

@@ -15,7 +15,7 @@ import numpy as np
 from ..controllers import HeldTorque
 from ..params import Params
 from ..realism import Realism
-from . import block as B
+from . import layout as B
 from . import numpy_loop
 from .spec import SimulationError, build
 

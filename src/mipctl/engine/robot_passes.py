@@ -1,0 +1,112 @@
+"""The robot chain's parts of the compiled loop (sensors, on-board pipeline, motors and the
+auxiliary plant states φ_r, φ_l, i_r, i_l): per-row helpers and block passes, compiled in the
+robot builds only (:mod:`mipctl.engine.compiled`)."""
+
+from __future__ import annotations
+
+import numpy as np  # rebound per build
+
+from .layout import (
+    BLOCK, M_GO, NE, NPZ, PIPE_INIT, PIPE_STEP, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_ST, RV_VBAT, ax4,
+    ax7, encoders_read, imu_read, kx4, kx7, ld4, ld7, ldC, ldP, ldSS, robot_derivative, sensors_start, st4,
+    st7, stSS)
+
+
+def rderiv(y, a, dr, dl, P, RV, extra, fv, fc, fs):
+    """The robot's plant derivative (13 numbers: 7 + 4 auxiliary + motor torques)."""
+    return robot_derivative(y[0], y[1], y[2], y[3], y[4], y[5], y[6], a[0], a[1], a[2], a[3], dr, dl, RV[RV_VBAT], P,
+                            RV[RV_MT:RV_MT + 7], extra, fv, fc, fs, RV[RV_IND])
+
+
+def sense(s, a, ss, dr, dl, P, RV, extra, fv, fc, fs, key, imu, enc, m):
+    """The sensor state after this step's sensor samples (IMU sample number ``m``)."""
+    if imu:
+        kd = rderiv(s, a, dr, dl, P, RV, extra, fv, fc, fs)
+        ss = imu_read(ss, s[3], s[4], s[5], s[6], kd[4], kd[5], kd[6], key, np.uint64(2 * m + 1),
+                      np.uint64(2 * m + 2), RV[RV_ST:RV_ST + 22], P[7])
+    if enc:
+        ss = encoders_read(ss, a[0], a[1], s[3], RV[RV_ST:RV_ST + 22])
+    return ss
+
+
+def pipe_start(s, ss, C, RV, ZP):
+    """ZP = the pipeline state at the start (from the state and the counts)."""
+    z = PIPE_INIT(s[0], s[1], s[2], s[3], s[4], s[5], s[6], ss[12], ss[13], RV[RV_PB:RV_PB + 10],
+                  RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], C, RV[RV_LAW])
+    for i in range(NPZ):
+        ZP[i] = z[i]
+
+
+def pipe(ss, C, RV, ZP):
+    """One sample of the on-board pipeline (ZP updated): (duty_r, duty_l, estimate (7))."""
+    out = PIPE_STEP(ZP, ss[6], ss[7], ss[8], ss[9], ss[10], ss[11], ss[12], ss[13], RV[RV_VBAT],
+                    RV[RV_PB:RV_PB + 10], RV[RV_MB:RV_MB + 7], RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], C,
+                    RV[RV_LAW])
+    zn = out[0]
+    for i in range(NPZ):
+        ZP[i] = zn[i]
+    return out[1], out[2], (out[5], out[6], out[7], out[8], out[9], out[10], out[11])
+
+
+def robot_start_pass(S, A, SSB, ZPB, ESTB, QC, KB, RV, nb):
+    """Auxiliary states, sensor state, pipeline state and estimate of each trajectory at the start."""
+    for j in range(nb):
+        s = ld7(S, j)
+        a = (s[3], s[3], 0.0, 0.0)
+        st4(A, j, a)
+        ss = sensors_start(a[0], a[1], s[3], KB[j], np.uint64(0), RV[RV_ST:RV_ST + 22])
+        stSS(SSB, j, ss)
+        pipe_start(s, ss, ldC(QC, j), RV, ZPB[j])
+        st7(ESTB, j, s)
+
+
+def robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, imu, enc, m, nb):
+    """This step's sensor samples."""
+    B = BLOCK
+    for j in range(nb):
+        ss = sense(ld7(S, j), ld4(A, j), ldSS(SSB, j), DPR[j], DPR[B + j], ldP(QP, j), RV, extra, fv, fc, fs,
+                    KB[j], imu, enc, m)
+        stSS(SSB, j, ss)
+
+
+def robot_pipe_pass(SSB, QC, RV, ZPB, CMD, ESTB, nb):
+    """The on-board pipeline of each trajectory: duty cycles to CMD, estimates to ESTB."""
+    B = BLOCK
+    for j in range(nb):
+        dr, dl, est = pipe(ldSS(SSB, j), ldC(QC, j), RV, ZPB[j])
+        CMD[j] = dr
+        CMD[B + j] = dl
+        st7(ESTB, j, est)
+
+
+def robot_deriv_pass(Y, YA, DUTY, QP, RV, extra, fv, fc, fs, KK, KA, AC, ACA, TQ, wk, first, nb):
+    """The robot's RK4 stage: KK, KA = f(Y, YA, DUTY); AC, ACA accumulate; TQ = motor torques."""
+    B = BLOCK
+    for j in range(nb):
+        k = rderiv(ld7(Y, j), ld4(YA, j), DUTY[j], DUTY[B + j], ldP(QP, j), RV, extra, fv, fc, fs)
+        k7 = kx7(k)
+        k4 = kx4(k)
+        st7(KK, j, k7)
+        st4(KA, j, k4)
+        TQ[j] = k[11]
+        TQ[B + j] = k[12]
+        if first:
+            st7(AC, j, k7)
+            st4(ACA, j, k4)
+        else:
+            st7(AC, j, ax7(ld7(AC, j), wk, k7))
+            st4(ACA, j, ax4(ld4(ACA, j), wk, k4))
+
+
+def axpy_aux_pass(YA, A, c, KA, nb):
+    """YA = A + c · KA."""
+    for j in range(nb):
+        st4(YA, j, ax4(ld4(A, j), c, ld4(KA, j)))
+
+
+def update_aux_pass(A, ACA, w, M, nb):
+    """A = A + w · ACA for the trajectories still running."""
+    B = BLOCK
+    for j in range(nb):
+        if M[M_GO * B + j] > 0.5:
+            st4(A, j, ax4(ld4(A, j), w, ld4(ACA, j)))
