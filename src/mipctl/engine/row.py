@@ -175,9 +175,23 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
         else:
             k1 = deriv(s, tr, tl, P, extra, fric, fv, fc, fs)
             ka1 = ka
-        k2, ka2, Z = row_stage(t + h, s, h, k1, a, ka1, C, Z, cont, tr, tl, P, RV, extra, fric, fv, fc, fs, limit)
-        k3, ka3, Z = row_stage(t + h, s, h, k2, a, ka2, C, Z, cont, tr, tl, P, RV, extra, fric, fv, fc, fs, limit)
-        k4, ka4, Z = row_stage(t + dt, s, dt, k3, a, ka3, C, Z, cont, tr, tl, P, RV, extra, fric, fv, fc, fs, limit)
+        # the stages once with the law and once without (the branch on ``cont`` outside them), so
+        # that within a stage the law's code dominates the model's and LLVM computes what they
+        # share (sin α, cos α, ...) once
+        if cont:
+            k2, ka2, Z = row_stage(t + h, s, h, k1, a, ka1, C, Z, True, tr, tl, P, RV, extra, fric, fv, fc, fs,
+                                   limit)
+            k3, ka3, Z = row_stage(t + h, s, h, k2, a, ka2, C, Z, True, tr, tl, P, RV, extra, fric, fv, fc, fs,
+                                   limit)
+            k4, ka4, Z = row_stage(t + dt, s, dt, k3, a, ka3, C, Z, True, tr, tl, P, RV, extra, fric, fv, fc, fs,
+                                   limit)
+        else:
+            k2, ka2, Z = row_stage(t + h, s, h, k1, a, ka1, C, Z, False, tr, tl, P, RV, extra, fric, fv, fc, fs,
+                                   limit)
+            k3, ka3, Z = row_stage(t + h, s, h, k2, a, ka2, C, Z, False, tr, tl, P, RV, extra, fric, fv, fc, fs,
+                                   limit)
+            k4, ka4, Z = row_stage(t + dt, s, dt, k3, a, ka3, C, Z, False, tr, tl, P, RV, extra, fric, fv, fc, fs,
+                                   limit)
         s = ax7(s, w, ax7(ax7(ax7(k1, 2.0, k2), 2.0, k3), 1.0, k4))
         if ROBOT:
             a = ax4(a, w, ax4(ax4(ax4(ka1, 2.0, ka2), 2.0, ka3), 1.0, ka4))
