@@ -40,8 +40,8 @@ from .layout import (
     BLOCK, I_ENC_HOLD, I_IMU_HOLD, M_A, M_GO, NC, NM, NOUT, NPZ, NZ, O_LAST_POSE, O_REACH_POSE, ROBOT, unpack_cfg,
     unpack_icfg)
 from .passes import (
-    axpy_pass, deriv_friction_pass, deriv_pass, init_pass, law_pass, noise_pass, status_pass, tolerance_pass,
-    update_pass)
+    axpy_pass, deriv_friction_pass, deriv_pass, init_pass, law_pass, noise_pass, stage_pass, status_pass,
+    tolerance_pass, update_pass)
 from .robot_passes import (
     axpy_aux_pass, robot_deriv_pass, robot_pipe_pass, robot_sense_pass, robot_start_pass, update_aux_pass)
 from .row import run_row
@@ -208,13 +208,13 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
         for stg in range(1, 4):
             c = dt if stg == 3 else h
             wk = 1.0 if stg == 3 else 2.0
+            if cont and not fric:   # one pass: what the law and the model share is computed once
+                stage_pass(t + c, S, c, QC, ZZ, QP, extra, limit, KK, AC, wk, B)
+                continue
             axpy_pass(Y, S, c, KK, B)
             if cont:
                 law_pass(t + c, Y, QC, ZZ, CMD, limit, B)
-                if fric:
-                    deriv_friction_pass(Y, CMD, QP, extra, fv, fc, fs, KK, AC, wk, False, B)
-                else:
-                    deriv_pass(Y, CMD, QP, extra, KK, AC, wk, False, B)
+                deriv_friction_pass(Y, CMD, QP, extra, fv, fc, fs, KK, AC, wk, False, B)
             elif fric:
                 deriv_friction_pass(Y, TAU, QP, extra, fv, fc, fs, KK, AC, wk, False, B)
             else:

@@ -22,9 +22,10 @@ NZ = 12
 NC = 32
 #: below this many rows a Stepper (an environment) runs them fused, one after the other
 ROWS_MAX = 8
-#: a batch goes to the threads only from this much work (rows × steps): waking the threads costs
-#: more than it saves on short calls, and much more when the machine is busy
-PARALLEL_MIN_WORK = 1_000_000
+#: a batch goes to the threads from this much work (rows × steps) and more than one block:
+#: 8192 row-steps are about 0.25 ms of serial work for the cheapest law (a held torque, the
+#: environments), several times what waking the threads costs on an idle machine
+PARALLEL_MIN_WORK = 8192
 
 # CFG (float) layout
 F_DT, F_LIMIT, F_EXTRA, F_FV, F_FC, F_FS, F_CONV_POS, F_CONV_TOL, F_POSE_POS, F_POSE_ANG, F_STD = range(11)

@@ -8,7 +8,7 @@ import numpy as np  # rebound per build
 from .layout import (
     BLOCK, F_CONV_POS, F_CONV_TOL, F_DT, F_POSE_ANG, F_POSE_POS, LAW, LAW_INIT, M_A, M_A0, M_D2, M_GO, M_PL, M_PR,
     O_CONV, O_INT_T2, O_LAST_POSE, O_PEAK_A, O_PEAK_T, O_REACH_POSE, O_STATUS, O_TE, O_TV_L, O_TV_R, derivative,
-    derivative_friction, ld7, ldC, ldP, ldZ, saturate, st7, stZ, state_noise, status_step, tolerance_step)
+    derivative_friction, ax7, ld7, ldC, ldP, ldZ, saturate, st7, stZ, state_noise, status_step, tolerance_step)
 
 
 def init_pass(t, IN, QC, ZZ, nb):
@@ -63,6 +63,20 @@ def deriv_friction_pass(Y, TAU, QP, extra, fv, fc, fs, KK, AC, wk, first, nb):
         a = ld7(AC, j)
         st7(AC, j, k if first else (a[0] + wk * k[0], a[1] + wk * k[1], a[2] + wk * k[2], a[3] + wk * k[3],
                                      a[4] + wk * k[4], a[5] + wk * k[5], a[6] + wk * k[6]))
+
+
+def stage_pass(t, S, c, QC, ZZ, QP, extra, limit, KK, AC, wk, nb):
+    """A later RK4 stage of the continuous-time loop in one pass (no friction): the stage state
+    S + c · KK, the law there (Z updated, torques saturated), KK = f(stage state, torques),
+    AC = AC + wk · KK."""
+    for j in range(nb):
+        y = ax7(ld7(S, j), c, ld7(KK, j))
+        out = LAW(t, y[0], y[1], y[2], y[3], y[4], y[5], y[6], ldC(QC, j), ldZ(ZZ, j))
+        stZ(ZZ, j, out)
+        k = derivative(y[0], y[1], y[2], y[3], y[4], y[5], y[6], saturate(out[0], limit), saturate(out[1], limit),
+                       ldP(QP, j), extra)
+        st7(KK, j, k)
+        st7(AC, j, ax7(ld7(AC, j), wk, k))
 
 
 def axpy_pass(Y, S, c, KK, nb):
