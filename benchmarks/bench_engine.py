@@ -4,8 +4,8 @@
 
 1. One 20 s run (complete model, dt = 1 ms, continuous-time loop, the controller at every
    RK4 stage) from the paper's x(0) through ``mipctl.simulate`` for each compiled controller
-   (paper, posture, lqr, pathak), side by side in this process: ns per RK4 step, and the
-   ratio to the paper controller's run.
+   (paper, posture, lqr, pathak), side by side in this process in interleaved rounds (the
+   best of at least 20 each): ns per RK4 step, and the ratio to the paper controller's run.
 2. ``mipctl.simulate_batch`` with the posture controller: 4000 random starts and goals
    (:func:`mipctl.compare.random_set`, seed 1: |x|, |y| ≤ 5 m, any heading, random goals),
    5 s each, nominal and with ``mipctl.Realism()``; the paper controller on a hard random
@@ -27,6 +27,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 
@@ -39,14 +40,22 @@ LAWS = ("paper", "posture", "lqr", "pathak")
 
 
 def single_runs(repeat: int) -> dict:
-    out = {}
+    """The four controllers' 20 s runs in interleaved rounds (each the best of at least 20):
+    a drift of the machine's speed reaches all four alike."""
     for law in LAWS:
         mipctl.simulate(mipctl.PAPER_X0, controller=law, duration=0.1)          # warm: compile or load
-        t, _ = best_time(lambda: mipctl.simulate(mipctl.PAPER_X0, controller=law, duration=20.0), repeat)
-        r = mipctl.simulate(mipctl.PAPER_X0, controller=law, duration=20.0)
-        out[law] = {"seconds": t, "ns_per_step": t / 20000 * 1e9, "status": r.status, "engine": r.meta["engine"]}
+        mipctl.simulate(mipctl.PAPER_X0, controller=law, duration=20.0)
+    best = dict.fromkeys(LAWS, float("inf"))
+    for _ in range(max(repeat, 20)):
+        for law in LAWS:
+            t = time.perf_counter()
+            mipctl.simulate(mipctl.PAPER_X0, controller=law, duration=20.0)
+            best[law] = min(best[law], time.perf_counter() - t)
+    out = {}
     for law in LAWS:
-        out[law]["ratio_to_paper"] = out[law]["seconds"] / out["paper"]["seconds"]
+        r = mipctl.simulate(mipctl.PAPER_X0, controller=law, duration=20.0)
+        out[law] = {"seconds": best[law], "ns_per_step": best[law] / 20000 * 1e9, "status": r.status,
+                    "engine": r.meta["engine"], "ratio_to_paper": best[law] / best["paper"]}
     return out
 
 
