@@ -85,7 +85,8 @@ _LOOP_HELPERS = ("ld7", "st7", "ldZ", "stZ", "ldC", "ldP", "col7", "col10", "col
                  "unpack_cfg", "ld4", "st4", "ldSS", "stSS", "ax4", "kx7", "kx4")
 _LOOP_SHARED = ("noise_pass", "deriv_pass", "deriv_friction_pass", "axpy_pass", "update_pass", "status_pass",
                 "tolerance_pass")
-_LOOP_PER_LAW = ("init_pass", "law_pass", "stage_pass", "deriv", "row_stage", "run_block", "run_row", "run_rows", "run_serial")
+_LOOP_PER_LAW = ("init_pass", "law_pass", "stage_pass", "deriv", "row_stage", "row_later_stages", "run_block",
+                 "run_row", "run_rows", "run_serial")
 #: the robot chain's parts of the loop, compiled in the robot builds only
 _LOOP_ROBOT = ("rderiv", "sense", "pipe_start", "pipe", "robot_start_pass", "robot_sense_pass", "robot_pipe_pass",
                "robot_deriv_pass", "axpy_aux_pass", "update_aux_pass")

@@ -20,22 +20,31 @@ def deriv(y, tr, tl, P, extra, fric, fv, fc, fs):
     return derivative(y[0], y[1], y[2], y[3], y[4], y[5], y[6], tr, tl, P, extra)
 
 
-def row_stage(t, s, c, kk, a, ka, C, Z, cont, tr, tl, P, RV, extra, fric, fv, fc, fs, limit):
-    """A later RK4 stage of one row: the stage state s + c·kk, the law evaluated there in the
-    continuous-time loop (else the held torque), its derivative; returns (k, k of the robot's
-    auxiliary states, Z)."""
+def row_stage(t, s, c, kk, a, ka, C, Z, law, tr, tl, P, RV, extra, fric, fv, fc, fs, limit):
+    """A later RK4 stage of one row: the stage state s + c·kk, the law evaluated there when
+    ``law`` (the continuous-time loop; else the held torque), its derivative; returns (k, k of
+    the robot's auxiliary states, Z)."""
     y = ax7(s, c, kk)
     if ROBOT:
         kr = rderiv(y, ax4(a, c, ka), tr, tl, P, RV, extra, fv, fc, fs)
         return kx7(kr), kx4(kr), Z
     cr = tr
     cl = tl
-    if cont:
+    if law:
         out = LAW(t, y[0], y[1], y[2], y[3], y[4], y[5], y[6], C, Z)
         Z = out[2:]
         cr = saturate(out[0], limit)
         cl = saturate(out[1], limit)
     return deriv(y, cr, cl, P, extra, fric, fv, fc, fs), ka, Z
+
+
+def row_later_stages(t, s, h, dt, k1, a, ka1, C, Z, law, tr, tl, P, RV, extra, fric, fv, fc, fs, limit):
+    """RK4 stages 2-4 of one row after stage 1's derivative ``k1``: the weighted sums
+    k1 + 2 k2 + 2 k3 + k4 of the plant and of the robot's auxiliary states, and Z."""
+    k2, ka2, Z = row_stage(t + h, s, h, k1, a, ka1, C, Z, law, tr, tl, P, RV, extra, fric, fv, fc, fs, limit)
+    k3, ka3, Z = row_stage(t + h, s, h, k2, a, ka2, C, Z, law, tr, tl, P, RV, extra, fric, fv, fc, fs, limit)
+    k4, ka4, Z = row_stage(t + dt, s, dt, k3, a, ka3, C, Z, law, tr, tl, P, RV, extra, fric, fv, fc, fs, limit)
+    return ax7(ax7(ax7(k1, 2.0, k2), 2.0, k3), 1.0, k4), ax4(ax4(ax4(ka1, 2.0, ka2), 2.0, ka3), 1.0, ka4), Z
 
 
 def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
@@ -175,26 +184,18 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
         else:
             k1 = deriv(s, tr, tl, P, extra, fric, fv, fc, fs)
             ka1 = ka
-        # the stages once with the law and once without (the branch on ``cont`` outside them), so
+        # stages 2-4 once with the law and once without (the branch on ``cont`` outside them), so
         # that within a stage the law's code dominates the model's and LLVM computes what they
         # share (sin α, cos α, ...) once
         if cont:
-            k2, ka2, Z = row_stage(t + h, s, h, k1, a, ka1, C, Z, True, tr, tl, P, RV, extra, fric, fv, fc, fs,
-                                   limit)
-            k3, ka3, Z = row_stage(t + h, s, h, k2, a, ka2, C, Z, True, tr, tl, P, RV, extra, fric, fv, fc, fs,
-                                   limit)
-            k4, ka4, Z = row_stage(t + dt, s, dt, k3, a, ka3, C, Z, True, tr, tl, P, RV, extra, fric, fv, fc, fs,
-                                   limit)
+            acc, acca, Z = row_later_stages(t, s, h, dt, k1, a, ka1, C, Z, True, tr, tl, P, RV, extra, fric, fv, fc,
+                                            fs, limit)
         else:
-            k2, ka2, Z = row_stage(t + h, s, h, k1, a, ka1, C, Z, False, tr, tl, P, RV, extra, fric, fv, fc, fs,
-                                   limit)
-            k3, ka3, Z = row_stage(t + h, s, h, k2, a, ka2, C, Z, False, tr, tl, P, RV, extra, fric, fv, fc, fs,
-                                   limit)
-            k4, ka4, Z = row_stage(t + dt, s, dt, k3, a, ka3, C, Z, False, tr, tl, P, RV, extra, fric, fv, fc, fs,
-                                   limit)
-        s = ax7(s, w, ax7(ax7(ax7(k1, 2.0, k2), 2.0, k3), 1.0, k4))
+            acc, acca, Z = row_later_stages(t, s, h, dt, k1, a, ka1, C, Z, False, tr, tl, P, RV, extra, fric, fv, fc,
+                                            fs, limit)
+        s = ax7(s, w, acc)
         if ROBOT:
-            a = ax4(a, w, ax4(ax4(ax4(ka1, 2.0, ka2), 2.0, ka3), 1.0, ka4))
+            a = ax4(a, w, acca)
             dpr = tr
             dpl = tl
     for i in range(7):
