@@ -23,6 +23,20 @@ def test_lqr_gain_stabilises_the_linearisation():
     np.testing.assert_allclose(K, B[idx].T @ X, rtol=1e-6)
 
 
+def test_lqr_gain_is_solved_once_and_handed_out_as_copies():
+    from mipctl.controllers.common import lqr_gain
+
+    A = np.array([[0.0, 1.0], [0.0, 0.0]])
+    B = np.array([[0.0], [1.0]])
+    K1 = lqr_gain(A, B, np.eye(2), np.eye(1))
+    K1[0, 0] = 99.0                                   # a caller's edit must not reach the cache
+    K2 = lqr_gain(A.copy(), B.copy(), np.eye(2), np.eye(1))
+    np.testing.assert_allclose(K2, [[1.0, np.sqrt(3.0)]], rtol=1e-9)    # double integrator, by hand
+    # another weight is another gain (the key is the matrices' values, not their identity)
+    K3 = lqr_gain(A, B, np.diag([4.0, 1.0]), np.eye(1))
+    np.testing.assert_allclose(K3, [[2.0, np.sqrt(5.0)]], rtol=1e-9)    # q = 4: k1 = 2, k2 = √(1 + 2 k1)
+
+
 def test_lqr_balances_and_moves():
     # balance: goal = the start pose, tilted start
     res = mipctl.simulate([0, 0, 0, 0.2, 0.3, 0, 0], controller="lqr", duration=4.0)
