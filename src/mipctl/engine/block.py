@@ -43,7 +43,8 @@ from .passes import (
     axpy_pass, deriv_friction_pass, deriv_pass, init_pass, law_pass, noise_pass, stage_pass, status_pass,
     tolerance_pass, update_pass)
 from .robot_passes import (
-    axpy_aux_pass, robot_deriv_pass, robot_pipe_pass, robot_sense_pass, robot_start_pass, update_aux_pass)
+    axpy_aux_pass, robot_deriv_pass, robot_pipe_pass, robot_sense_pass, robot_start_pass, sensor_clocks,
+    update_aux_pass)
 from .row import run_row
 
 
@@ -110,13 +111,7 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
         if ROBOT:   # ---- the sensors' samples of this step
             if to_imu == 0 or to_enc == 0:
                 robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, to_imu == 0, to_enc == 0, m_imu, B)
-            if to_imu == 0:
-                m_imu += 1
-                to_imu = imu_hold
-            if to_enc == 0:
-                to_enc = enc_hold
-            to_imu -= 1
-            to_enc -= 1
+            to_imu, to_enc, m_imu = sensor_clocks(to_imu, to_enc, m_imu, imu_hold, enc_hold)
         # ---- the control sample: the law on the state seen (with noise), saturated
         # (no array variable is reassigned in this loop: each reassignment costs atomic
         # reference-count updates)
@@ -210,15 +205,16 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
             wk = 1.0 if stg == 3 else 2.0
             if cont and not fric:   # one pass: what the law and the model share is computed once
                 stage_pass(t + c, S, c, QC, ZZ, QP, extra, limit, KK, AC, wk, B)
-                continue
-            axpy_pass(Y, S, c, KK, B)
-            if cont:
+            elif cont:              # the law at the stage state, then the model with friction
+                axpy_pass(Y, S, c, KK, B)
                 law_pass(t + c, Y, QC, ZZ, CMD, limit, B)
                 deriv_friction_pass(Y, CMD, QP, extra, fv, fc, fs, KK, AC, wk, False, B)
-            elif fric:
-                deriv_friction_pass(Y, TAU, QP, extra, fv, fc, fs, KK, AC, wk, False, B)
-            else:
-                deriv_pass(Y, TAU, QP, extra, KK, AC, wk, False, B)
+            else:                   # the held torque
+                axpy_pass(Y, S, c, KK, B)
+                if fric:
+                    deriv_friction_pass(Y, TAU, QP, extra, fv, fc, fs, KK, AC, wk, False, B)
+                else:
+                    deriv_pass(Y, TAU, QP, extra, KK, AC, wk, False, B)
         update_pass(S, AC, w, M, B)
     for j in range(nb):
         gj = g0 + j

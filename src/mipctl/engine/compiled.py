@@ -88,7 +88,7 @@ _LOOP_SHARED = ("noise_pass", "deriv_pass", "deriv_friction_pass", "axpy_pass", 
 _LOOP_PER_LAW = ("init_pass", "law_pass", "stage_pass", "deriv", "row_stage", "row_later_stages", "run_block",
                  "run_row", "run_rows", "run_serial")
 #: the robot chain's parts of the loop, compiled in the robot builds only
-_LOOP_ROBOT = ("rderiv", "sense", "pipe_start", "pipe", "robot_start_pass", "robot_sense_pass", "robot_pipe_pass",
+_LOOP_ROBOT = ("rderiv", "sense", "sensor_clocks", "pipe_start", "pipe", "robot_start_pass", "robot_sense_pass", "robot_pipe_pass",
                "robot_deriv_pass", "axpy_aux_pass", "update_aux_pass")
 _ROBOT_KERNELS = ("robot_derivative", "sensors_start", "imu_read", "encoders_read")
 #: the robot builds: estimator -> (pipeline init, pipeline step, pipeline state size)

@@ -48,6 +48,17 @@ def pipe(ss, C, RV, ZP):
     return out[1], out[2], (out[5], out[6], out[7], out[8], out[9], out[10], out[11])
 
 
+def sensor_clocks(to_imu, to_enc, m_imu, imu_hold, enc_hold):
+    """The sensors' step counters after this step's samples: (steps to the next IMU sample,
+    steps to the next encoder sample, number of IMU samples taken)."""
+    if to_imu == 0:
+        m_imu += 1
+        to_imu = imu_hold
+    if to_enc == 0:
+        to_enc = enc_hold
+    return to_imu - 1, to_enc - 1, m_imu
+
+
 def robot_start_pass(S, A, SSB, ZPB, ESTB, QC, KB, RV, nb):
     """Auxiliary states, sensor state, pipeline state and estimate of each trajectory at the start."""
     for j in range(nb):

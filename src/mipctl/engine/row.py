@@ -10,7 +10,7 @@ from .layout import (
     F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD, LAW, LAW_INIT, NPZ, O_LAST_POSE,
     O_REACH_POSE, ROBOT, RV_ST, ax4, ax7, col10, col32, col7, derivative, derivative_friction, kx4, kx7, saturate,
     sensors_start, state_noise, status_step, tolerance_step, unpack_cfg, unpack_icfg)
-from .robot_passes import pipe, pipe_start, rderiv, sense
+from .robot_passes import pipe, pipe_start, rderiv, sense, sensor_clocks
 
 
 def deriv(y, tr, tl, P, extra, fric, fv, fc, fs):
@@ -101,13 +101,7 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
         to_hold -= 1
         if ROBOT:   # the sensors' samples of this step (before the control sample)
             ss = sense(s, a, ss, dpr, dpl, P, RV, extra, fv, fc, fs, key, to_imu == 0, to_enc == 0, m_imu)
-            if to_imu == 0:
-                m_imu += 1
-                to_imu = imu_hold
-            if to_enc == 0:
-                to_enc = enc_hold
-            to_imu -= 1
-            to_enc -= 1
+            to_imu, to_enc, m_imu = sensor_clocks(to_imu, to_enc, m_imu, imu_hold, enc_hold)
         # ---- stage 0 of RK4 is the control sample (when due)
         cr = tr
         cl = tl
