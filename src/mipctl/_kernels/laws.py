@@ -52,16 +52,16 @@ def distance_to_go(x, y, th):
     return 0.0 - (x * np.cos(th) + y * np.sin(th))
 
 
-def bearing_trig(x, y, th, e):
-    """(cos γ, sin γ) of the bearing γ of :func:`polar_goal_coordinates` (``e`` its distance),
-    from the heading's cosine and sine instead of trigonometric functions of γ:
-    cos γ = d / e (:func:`distance_to_go`), sin γ = (x sinθ − y cosθ) / e; at the goal itself
-    (e = 0, ψ = 0) γ = −θ."""
+def bearing_trig(x, y, th, e, d):
+    """(cos γ, sin γ) of the bearing γ of :func:`polar_goal_coordinates` (``e`` its distance,
+    ``d`` the :func:`distance_to_go`), from the heading's cosine and sine instead of
+    trigonometric functions of γ: cos γ = d / e, sin γ = (x sinθ − y cosθ) / e; at the goal
+    itself (e = 0, ψ = 0) γ = −θ."""
     c = np.cos(th)
     s = np.sin(th)
     pos = e > 0.0
     ie = 1.0 / np.where(pos, e, 1.0)
-    return np.where(pos, distance_to_go(x, y, th) * ie, c), np.where(pos, (x * s - y * c) * ie, 0.0 - s)
+    return np.where(pos, d * ie, c), np.where(pos, (x * s - y * c) * ie, 0.0 - s)
 
 
 def _zeros12(t):
@@ -84,9 +84,9 @@ def paper_controller(t, x, y, th, al, ald, v, thd, C, Z):
     of (5) (``extra`` = 0, as published in (29)) or of the complete model (``extra`` = 1)."""
     xr, yr, thr = to_goal_frame(x, y, th, C[PA_GOAL], C[PA_GOAL + 1], C[PA_GOAL + 2])
     K = (C[PA_K], C[PA_K + 1], C[PA_K + 2], C[PA_K + 3], C[PA_K + 4], C[PA_K + 5])
-    # z2 of (4) in the goal frame = the offset from the goal along the heading, computed from the
-    # world heading (rotation invariance): cos θ and sin θ are those of the model's ẋ, ẏ
-    z2 = (x - C[PA_GOAL]) * np.cos(th) + (y - C[PA_GOAL + 1]) * np.sin(th)
+    # z2 of (4) in the goal frame = minus the distance to go, computed from the world heading
+    # (rotation invariance): cos θ and sin θ are then those of the model's ẋ, ẏ
+    z2 = 0.0 - distance_to_go(x - C[PA_GOAL], y - C[PA_GOAL + 1], th)
     u1, u2 = paper_law_z(thr, z2, thd, v, al, ald, theta_ref(xr, yr), K, C[PA_STAGE])
     P = (C[0], C[1], C[2], C[3], C[4], C[5], C[6], C[7], C[8], C[9])
     tr, tl = pfl_torques(al, ald, v, thd, u1, u2, P, C[PA_EXTRA])
@@ -128,8 +128,8 @@ def posture_references(x, y, th, C):
     kappa = C[PO_KAPPA]
     eps = C[PO_EPS]
     e, gam, dlt = polar_goal_coordinates(xr, yr, thr)
-    cg, sg = bearing_trig(xr, yr, thr, e)
     d = distance_to_go(xr, yr, thr)
+    cg, sg = bearing_trig(xr, yr, thr, e, d)
     v0 = speed_profile(d, k_rho, C[PO_AMAX], C[PO_VMAX])
     big = np.abs(d) > 1e-9
     gamma1 = np.where(big, v0 / np.where(big, d, 1.0), k_rho)
