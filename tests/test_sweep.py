@@ -187,6 +187,29 @@ def test_dask_cluster_equals_local(tmp_path):
         np.testing.assert_array_equal(a[k], b[k])
 
 
+def test_dask_two_clients_same_sweep_at_once(tmp_path):
+    """Two clients running the same sweep on one cluster do not share its scattered config:
+    with a content-hashed key, one client releasing it dropped the other's ("lost
+    dependencies")."""
+    distributed = pytest.importorskip("dask.distributed")
+    from concurrent.futures import ThreadPoolExecutor
+
+    cfg = parse_config(__import__("tomllib").loads(RANDOM.replace("n = 10", "n = 24")))
+    with distributed.LocalCluster(n_workers=2, processes=False, threads_per_worker=1,
+                                  dashboard_address=None) as cluster:
+        def one(i):
+            return run_sweep(cfg, tmp_path / f"d{i}", dask=cluster.scheduler_address, progress=False)
+
+        with ThreadPoolExecutor(4) as pool:
+            reps = list(pool.map(one, range(8)))
+    assert all(sorted(r.computed) == list(range(6)) for r in reps)
+    first = read_sweep(tmp_path / "d0")
+    for i in range(1, 8):
+        other = read_sweep(tmp_path / f"d{i}")
+        for k in first:
+            np.testing.assert_array_equal(first[k], other[k])
+
+
 def test_roa_maps(tmp_path):
     from mipctl.roa import grid_map, plot_roa, success_and_time
 

@@ -575,10 +575,11 @@ def _run_on_dask(dask, cfg, todo, chunk_size, threads, finish) -> None:
     else:
         client = dask
     try:
-        # scatter the config as one object: scattering the dict itself would make one future
-        # per top-level key, named after the key ("run", "params", ...), which clashes
-        # between clients of the same cluster
-        [data] = client.scatter([cfg.data], broadcast=True)
+        # scatter the config as one object (scattering the dict itself makes one future per
+        # top-level key, named after it), under a random key: a content-hashed key is shared
+        # by every client that scatters the same sweep, and one client's release of it can
+        # drop the data another client's chunks wait for ("lost dependencies")
+        [data] = client.scatter([cfg.data], broadcast=True, hash=False)
         futures = {client.submit(run_chunk, data, c, chunk_size, threads if threads else 1, pure=False): c
                    for c in todo}
         for fut in as_completed(futures):
