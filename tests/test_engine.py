@@ -60,6 +60,20 @@ def test_single_run_equals_batch_row(law):
             assert getattr(b, k)[i] == pytest.approx(r.metrics[k], abs=1e-9), k
 
 
+@pytest.mark.parametrize("law", ["paper", "posture"])
+def test_a_row_does_not_depend_on_its_batch(law):
+    """A row's numbers are the same bit for bit in a batch of 70 (two blocks) and in batches of
+    1, 3, 10 and 17 rows (blocks computing 16 or 32 lanes), under deterministic realism and
+    with the delay's ring buffer: a short block computes fewer lanes, on the same vector code."""
+    X, G = _set(70, seed=11)
+    kw = dict(controller=law, duration=1.0, realism=DETERMINISTIC, mode="trajectories", record_every=20)
+    full = simulate_batch(X, goal=G, run_ids=np.arange(70), **kw)
+    for idx in ([0], [5, 6, 7], list(range(60, 70)), list(range(30, 47))):
+        sub = simulate_batch(X[idx], goal=G[idx], run_ids=np.array(idx), **kw)
+        for k in ("final_states", "states", "torques", "peak_torque", "int_tau2", "tv_tau", "t_end"):
+            np.testing.assert_array_equal(getattr(sub, k), getattr(full, k)[idx], err_msg=f"{k} {idx[:2]}")
+
+
 def test_parallel_equals_serial_and_loads_both_kernels():
     X, G = _set(130, seed=8)
     a = simulate_batch(X, controller="paper", goal=G, duration=0.3, threads=1)

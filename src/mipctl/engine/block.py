@@ -37,8 +37,8 @@ from numba import prange
 
 from .._kernels.robot import NSS
 from .layout import (
-    BLOCK, I_ENC_HOLD, I_IMU_HOLD, M_A, M_GO, NC, NM, NOUT, NPZ, NZ, O_LAST_POSE, O_REACH_POSE, ROBOT, unpack_cfg,
-    unpack_icfg)
+    BLOCK, I_ENC_HOLD, I_IMU_HOLD, LANE_GROUP, M_A, M_GO, NC, NM, NOUT, NPZ, NZ, O_LAST_POSE, O_REACH_POSE, ROBOT,
+    unpack_cfg, unpack_icfg)
 from .passes import (
     axpy_pass, deriv_friction_pass, deriv_pass, init_pass, law_pass, noise_pass, stage_pass, status_pass,
     tolerance_pass, update_pass)
@@ -51,6 +51,10 @@ from .row import run_row
 def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """Trajectories g0 .. g0+nb-1: the closed loop of :mod:`mipctl.engine.numpy_loop`."""
     B = BLOCK
+    # the lanes computed: the block's rows rounded up to a multiple of LANE_GROUP (a whole
+    # number of the SIMD loops' iterations, so that every lane takes the same vector code
+    # whatever the block's size and a row's numbers do not depend on its neighbours)
+    L = min(B, (nb + LANE_GROUP - 1) // LANE_GROUP * LANE_GROUP)
     ntol = TOL2.shape[0]
     n_steps, hold, nd, cap, rec_every, record, do_conv, noise, fric = unpack_icfg(ICFG)
     dt, limit, extra, fv, fc, fs, std = unpack_cfg(CFG)
@@ -97,7 +101,7 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
         ESTB = np.zeros(7 * B)
         DPR = np.zeros(2 * B)
         TQ = np.zeros(2 * B)
-        robot_start_pass(S, A, SSB, ZPB, ESTB, QC, KB, RV, B)
+        robot_start_pass(S, A, SSB, ZPB, ESTB, QC, KB, RV, L)
         m_imu = 0
         to_imu = 0
         to_enc = 0
@@ -110,7 +114,7 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
         t = step * dt
         if ROBOT:   # ---- the sensors' samples of this step
             if to_imu == 0 or to_enc == 0:
-                robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, to_imu == 0, to_enc == 0, m_imu, B)
+                robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, to_imu == 0, to_enc == 0, m_imu, L)
             to_imu, to_enc, m_imu = sensor_clocks(to_imu, to_enc, m_imu, imu_hold, enc_hold)
         # ---- the control sample: the law on the state seen (with noise), saturated
         # (no array variable is reassigned in this loop: each reassignment costs atomic
@@ -119,22 +123,22 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
         if due:
             if ROBOT:   # the on-board pipeline (zero duty until its first step)
                 if step > 0:
-                    robot_pipe_pass(SSB, QC, RV, ZPB, CMD, ESTB, B)
+                    robot_pipe_pass(SSB, QC, RV, ZPB, CMD, ESTB, L)
                 else:
                     for j in range(2 * B):
                         CMD[j] = 0.0
             elif noise:
-                noise_pass(Y, S, KB, sample, std, B)
+                noise_pass(Y, S, KB, sample, std, L)
                 if step == 0:
-                    init_pass(t, Y, QC, ZZ, B)
-                law_pass(t, Y, QC, ZZ, CMD, limit, B)
+                    init_pass(t, Y, QC, ZZ, L)
+                law_pass(t, Y, QC, ZZ, CMD, limit, L)
             else:
                 if step == 0:
-                    init_pass(t, S, QC, ZZ, B)
-                law_pass(t, S, QC, ZZ, CMD, limit, B)
+                    init_pass(t, S, QC, ZZ, L)
+                law_pass(t, S, QC, ZZ, CMD, limit, L)
             if nd > 0:
                 slot = (sample % cap) * 2 * B
-                for j in range(B):
+                for j in range(L):
                     RING[slot + j] = CMD[j]
                     RING[slot + B + j] = CMD[B + j]
             else:
@@ -155,7 +159,7 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
                     TAU[j] = 0.0
                     TAU[B + j] = 0.0
         if ROBOT:   # stage 0 of RK4 under the duty applied: the motor torques at the step start
-            robot_deriv_pass(S, A, TAU, QP, RV, extra, fv, fc, fs, KK, KA, AC, ACA, TQ, 1.0, True, B)
+            robot_deriv_pass(S, A, TAU, QP, RV, extra, fv, fc, fs, KK, KA, AC, ACA, TQ, 1.0, True, L)
         # ---- record, status, metrics of the state at the step start
         if record and to_rec == 0:
             r = step // rec_every
@@ -174,10 +178,10 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
             to_rec = rec_every
         to_rec -= 1
         if ROBOT:
-            status_pass(S, TQ, G, CFG, do_conv, step, step == n_steps, M, OB, B)
+            status_pass(S, TQ, G, CFG, do_conv, step, step == n_steps, M, OB, L)
         else:
-            status_pass(S, TAU, G, CFG, do_conv, step, step == n_steps, M, OB, B)
-        tolerance_pass(TOL2, step, M, RE, LA, B)
+            status_pass(S, TAU, G, CFG, do_conv, step, step == n_steps, M, OB, L)
+        tolerance_pass(TOL2, step, M, RE, LA, L)
         running = False
         for j in range(nb):
             running = running or M[M_GO * B + j] > 0.5
@@ -187,35 +191,35 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
             for stg in range(1, 4):
                 c = dt if stg == 3 else h
                 wk = 1.0 if stg == 3 else 2.0
-                axpy_pass(Y, S, c, KK, B)
-                axpy_aux_pass(YA, A, c, KA, B)
-                robot_deriv_pass(Y, YA, TAU, QP, RV, extra, fv, fc, fs, KK, KA, AC, ACA, TQ, wk, False, B)
-            update_pass(S, AC, w, M, B)
-            update_aux_pass(A, ACA, w, M, B)
+                axpy_pass(Y, S, c, KK, L)
+                axpy_aux_pass(YA, A, c, KA, L)
+                robot_deriv_pass(Y, YA, TAU, QP, RV, extra, fv, fc, fs, KK, KA, AC, ACA, TQ, wk, False, L)
+            update_pass(S, AC, w, M, L)
+            update_aux_pass(A, ACA, w, M, L)
             for j in range(2 * B):
                 DPR[j] = TAU[j]
             continue
         # ---- RK4; in the continuous-time loop the law is evaluated at every stage
         if fric:
-            deriv_friction_pass(S, TAU, QP, extra, fv, fc, fs, KK, AC, 1.0, True, B)
+            deriv_friction_pass(S, TAU, QP, extra, fv, fc, fs, KK, AC, 1.0, True, L)
         else:
-            deriv_pass(S, TAU, QP, extra, KK, AC, 1.0, True, B)
+            deriv_pass(S, TAU, QP, extra, KK, AC, 1.0, True, L)
         for stg in range(1, 4):
             c = dt if stg == 3 else h
             wk = 1.0 if stg == 3 else 2.0
             if cont and not fric:   # one pass: what the law and the model share is computed once
-                stage_pass(t + c, S, c, QC, ZZ, QP, extra, limit, KK, AC, wk, B)
+                stage_pass(t + c, S, c, QC, ZZ, QP, extra, limit, KK, AC, wk, L)
             elif cont:              # the law at the stage state, then the model with friction
-                axpy_pass(Y, S, c, KK, B)
-                law_pass(t + c, Y, QC, ZZ, CMD, limit, B)
-                deriv_friction_pass(Y, CMD, QP, extra, fv, fc, fs, KK, AC, wk, False, B)
+                axpy_pass(Y, S, c, KK, L)
+                law_pass(t + c, Y, QC, ZZ, CMD, limit, L)
+                deriv_friction_pass(Y, CMD, QP, extra, fv, fc, fs, KK, AC, wk, False, L)
             else:                   # the held torque
-                axpy_pass(Y, S, c, KK, B)
+                axpy_pass(Y, S, c, KK, L)
                 if fric:
-                    deriv_friction_pass(Y, TAU, QP, extra, fv, fc, fs, KK, AC, wk, False, B)
+                    deriv_friction_pass(Y, TAU, QP, extra, fv, fc, fs, KK, AC, wk, False, L)
                 else:
-                    deriv_pass(Y, TAU, QP, extra, KK, AC, wk, False, B)
-        update_pass(S, AC, w, M, B)
+                    deriv_pass(Y, TAU, QP, extra, KK, AC, wk, False, L)
+        update_pass(S, AC, w, M, L)
     for j in range(nb):
         gj = g0 + j
         for i in range(7):
