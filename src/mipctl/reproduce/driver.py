@@ -142,7 +142,7 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
         if sim_tasks:
             bar.say(f"mipctl reproduce: compiled loop ready in {data['timing']['warmup_s']:.1f} s "
                     "(numba compiles it after any change of the kernels, else loads it from its cache)")
-        execute(sim_tasks + fig_tasks, jobs, submit_args, on_done)
+        execute(sim_tasks + fig_tasks, jobs, submit_args, on_done, name="mipctl reproduce")
 
         data["claims"] = evaluate_claims(data["runs"], idx)
         data["studies"] = studies(data["runs"], idx, specs)

@@ -1,28 +1,16 @@
-"""Running the plan: one task per simulation or figure, on a process pool or in-process.
-
-Pool workers die with the process that started them: each asks the kernel for SIGKILL when its
-parent dies (``prctl(PR_SET_PDEATHSIG)`` on Linux) and also watches its parent pid (any POSIX
-system), so a ``kill -9`` of ``mipctl reproduce`` leaves no orphaned worker.  SIGINT and SIGTERM
-of the parent shut the pool down and terminate its workers before the exception propagates.
-"""
+"""Running the plan: one task per simulation or figure, on the process pool of
+:mod:`mipctl.taskpool` or in-process."""
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import os
-import signal
-import sys
-import threading
 import time
 import warnings
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from .. import metrics as M
 from ..controllers import PaperController, PaperGains
+from ..taskpool import Task, execute, terminate_on_signals, worker_init
 from .plan import PAPER_X0, RULES, RunSpec
 from .store import write_run
 
@@ -74,150 +62,3 @@ def warm_up() -> None:
         simulate_spec(RunSpec("warmup", "warmup", "warmup", tuple(PAPER_X0), "paper", "integrated", 2e-3, 1e-3, 1))
     except Exception:  # the real runs will report any problem
         pass
-
-
-@dataclass
-class Task:
-    kind: str  # "sim" | "fig"
-    name: str
-    deps: frozenset = frozenset()
-    priority: float = 0.0
-    payload: Any = None
-
-
-def execute(tasks: list[Task], jobs: int, submit_args: Callable[[Task], tuple],
-             on_done: Callable[[Task, dict | None, BaseException | None], None]) -> None:
-    """Run ``tasks`` respecting ``deps``; at most ``jobs`` in flight; figures before runs.
-
-    A failing task is reported through ``on_done`` and the others go on; a task whose
-    dependency failed is reported as failed without being run.
-    """
-    todo = {t.name: t for t in tasks}
-    finished: set[str] = set()
-    failed: set[str] = set()
-
-    def finish(t: Task, out, exc) -> None:
-        on_done(t, out, exc)
-        (failed if exc is not None else finished).add(t.name)
-
-    def ready() -> list[Task]:
-        for t in [t for t in todo.values() if t.deps & failed]:
-            todo.pop(t.name)
-            finish(t, None, RuntimeError(f"needs {', '.join(sorted(t.deps & failed))}, which failed"))
-        r = [t for t in todo.values() if t.deps <= finished]
-        return sorted(r, key=lambda t: (t.kind != "fig", -t.priority))
-
-    def run_serial() -> None:
-        while todo:
-            r = ready()
-            if not r:
-                for t in list(todo.values()):  # unknown dependencies: cannot run
-                    todo.pop(t.name)
-                    finish(t, None, RuntimeError(f"unmet dependencies {sorted(t.deps - finished)}"))
-                return
-            t = r[0]
-            todo.pop(t.name)
-            fn, args = submit_args(t)
-            try:
-                out = fn(*args)
-            except Exception as exc:  # keep going: report the failure
-                finish(t, None, exc)
-            else:
-                finish(t, out, None)
-
-    if jobs <= 1:
-        run_serial()
-        return
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    in_flight: dict[Any, Task] = {}
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=worker_init, initargs=(os.getpid(),))
-    try:
-        while todo or in_flight:
-            for t in ready():
-                if len(in_flight) >= jobs:
-                    break
-                todo.pop(t.name)
-                fn, args = submit_args(t)
-                in_flight[pool.submit(fn, *args)] = t
-            if not in_flight:
-                break  # nothing runnable: handled by run_serial below
-            done, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
-            for fut in done:
-                t = in_flight.pop(fut)
-                try:
-                    out = fut.result()
-                except BrokenProcessPool:
-                    todo[t.name] = t
-                    raise
-                except Exception as exc:
-                    finish(t, None, exc)
-                else:
-                    finish(t, out, None)
-    except BrokenProcessPool:
-        print("mipctl reproduce: worker pool broke; running the rest in this process", file=sys.stderr)
-        for t in in_flight.values():
-            todo[t.name] = t
-        in_flight.clear()
-        _stop_pool(pool)
-    except BaseException:  # KeyboardInterrupt (SIGINT, SIGTERM), ...: no worker outlives us
-        _stop_pool(pool)
-        raise
-    else:
-        pool.shutdown(wait=True)
-    run_serial()
-
-
-def _stop_pool(pool: ProcessPoolExecutor) -> None:
-    pool.shutdown(wait=False, cancel_futures=True)
-    workers = mp.active_children()
-    for p in workers:
-        p.terminate()
-    for p in workers:
-        p.join(timeout=5)
-        if p.is_alive():
-            p.kill()
-
-
-# =============================================================================== worker lifetime
-_PR_SET_PDEATHSIG = 1
-
-
-def worker_init(parent: int) -> None:
-    """Pool initializer: die with the parent.  SIGKILL on the parent's death (Linux), a thread
-    that watches the parent pid (elsewhere, and for a parent that died before this ran), and
-    SIGINT left to the parent (which stops the pool)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-        except (OSError, AttributeError):  # pragma: no cover - no prctl: the watcher still works
-            pass
-    if os.getppid() != parent:
-        os._exit(1)
-
-    def watch() -> None:
-        while True:
-            time.sleep(1.0)
-            if os.getppid() != parent:
-                os._exit(1)
-    threading.Thread(target=watch, name="mipctl-parent-watch", daemon=True).start()
-
-
-class terminate_on_signals:
-    """Context manager: SIGTERM raises KeyboardInterrupt (as SIGINT does) in the main thread,
-    so that ``execute`` stops the pool; the previous handler is restored on exit."""
-
-    def __enter__(self):
-        self._old = None
-        if threading.current_thread() is threading.main_thread():
-            def handler(signum, frame):
-                raise KeyboardInterrupt(f"signal {signum}")
-            self._old = signal.signal(signal.SIGTERM, handler)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
