@@ -3,6 +3,7 @@ files, CLI errors."""
 
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -89,3 +90,43 @@ def test_random_set_prefix():
     b, gb = random_set(7, seed=0)
     np.testing.assert_array_equal(a[:7], b)
     np.testing.assert_array_equal(ga[:7], gb)
+
+
+def _fake_t_star(x0, goal, starts):
+    """A stand-in for T* (the solver is tested above): the straight-line distance at 1 m/s."""
+    return float(math.hypot(x0[0] - goal[0], x0[1] - goal[1])) or None
+
+
+def test_compare_on_a_pool_gives_the_same_numbers(tmp_path, monkeypatch):
+    """jobs = 2 runs the groups, T* and the compute-time measurements in worker processes;
+    every number but the wall times is the one the in-process run gives, and a worker's
+    warnings reach the caller."""
+    import mipctl.compare as C
+
+    monkeypatch.setattr(C, "t_star_of", _fake_t_star)
+    kw = dict(controllers=("lqr", "paper"), n_random=3, duration=2.0, by=1.0, figures=False, quick=True)
+    lines = []
+    one = compare(tmp_path / "one", progress=lines.append, **kw)
+    with pytest.warns(UserWarning, match="a worker's warning"):
+        monkeypatch.setattr(C, "compute_time", _warning_compute_time)
+        two = compare(tmp_path / "two", progress=lines.append, jobs=2, **kw)
+
+    def strip(d):
+        if isinstance(d, dict):
+            return {k: strip(v) for k, v in d.items()
+                    if k not in ("wall_s", "jobs", "command", "compute_time_per_step")}
+        return d
+
+    assert strip(one) == strip(two)
+    assert two["jobs"] == 2 and two["t_star"]["seconds"]["sideways 1 m"] == pytest.approx(1.0)
+    assert two["controllers"]["lqr"]["compute_time_per_step"]["pid"] != os.getpid()
+    assert sum("groups" in ln and "/6 groups" in ln for ln in lines) == 12
+    with pytest.raises(ValueError, match="jobs = 0"):
+        compare(tmp_path / "bad", jobs=0, **kw)
+
+
+def _warning_compute_time(name):
+    import warnings
+
+    warnings.warn("a worker's warning", UserWarning)
+    return {"mean_s": 1.0, "max_s": 1.0, "pid": os.getpid()}

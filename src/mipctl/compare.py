@@ -14,20 +14,22 @@ import json
 import math
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from ._kernels.metrics import LIMIT_ALPHA, LIMIT_TAU, TOL_ANG, TOL_POS
+from .actuators import DCMotor
 from .batch import simulate_batch
 from .controllers import get_controller
 from .engine import BatchResult
-from .actuators import DCMotor
 from .params import PAPER_X0, Params
 from .plan import Bounds
 from .progress import Progress
 from .realism import REALISTIC, Realism
+from .taskpool import Task, execute, terminate_on_signals
 
 __all__ = ["random_set", "scenarios", "compare", "render_markdown", "success_mask", "TOL_POS", "TOL_ANG",
            "LIMIT_TAU", "LIMIT_ALPHA", "CONTROLLERS"]
@@ -64,6 +66,10 @@ QUADRANT_RADIUS = 3.0
 CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc")
 #: the controllers that run the named scenarios only (each row solves or plans on its own)
 NAMED_ONLY = ("nmpc", "plan")
+#: rough wall seconds of the tasks of a full run (the order on a pool: the longest first)
+_COST = {("nmpc", "nominal"): 110.0, ("nmpc", "realism"): 110.0, ("plan", "nominal"): 27.0,
+         ("plan", "realism"): 27.0, ("posture", "robot"): 5.0, ("lqr", "robot"): 4.0, ("pathak", "robot"): 4.0,
+         ("paper", "robot"): 4.0, "tstar": 4.0}
 #: the bounds of T* (:func:`mipctl.plan.t_star`): the success rule's torque and tilt limits and the
 #: posture controller's cruise limits (the defaults of :class:`mipctl.plan.Bounds`)
 T_STAR_BOUNDS = {k: v for k, v in Bounds(torque_limit=LIMIT_TAU, alpha_limit=LIMIT_ALPHA).to_dict().items()
@@ -142,7 +148,7 @@ def _agg_metrics(r: BatchResult, idx: np.ndarray, by: float) -> dict[str, Any]:
 
 def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int | None = None,
             controllers: Sequence[str] = CONTROLLERS, duration: float = 25.0, by: float = 20.0,
-            progress: Callable[[str], None] | None = None, figures: bool = True) -> dict[str, Any]:
+            progress: Callable[[str], None] | None = None, figures: bool = True, jobs: int = 1) -> dict[str, Any]:
     """Run the comparison and write ``comparison.json``, ``comparison.md`` and figures to ``out``.
 
     Every controller runs the named scenarios and the random set (:func:`random_set`, seed 0;
@@ -153,8 +159,11 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     drives DC motors; it believes Table 2 with the rotor inertia on the wheel axle).  NMPC (if CasADi is
     installed) runs the named scenarios only (the first three with ``quick``): its rows are
     solved one after the other.  ``progress`` receives one line per finished group (default:
-    stderr).
+    stderr).  ``jobs``: worker processes for the groups, the T* solves and the compute-time
+    measurements (1: all in this process, in order); the numbers do not depend on it.
     """
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
+        raise ValueError(f"jobs = {jobs!r}: must be an integer >= 1")
     out = Path(out)
     n_random = n_random if n_random is not None else (20 if quick else 200)
     sc = scenarios()
@@ -173,7 +182,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
         "controllers": {},
     }
     traces: dict[Any, BatchResult] = {}
-    bar = Progress(sum(len(labels(c)) for c in controllers), "mipctl compare", "groups", enabled=False)
+    ran = []
     for name in controllers:
         if name in NAMED_ONLY:
             try:
@@ -183,35 +192,65 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
             except ImportError as exc:
                 say(f"mipctl compare: {name} skipped ({exc})")
                 results["controllers"][name] = {"skipped": str(exc)}
-                bar.total -= len(labels(name))
                 continue
-        entry: dict[str, Any] = {"switching": SWITCHING.get(name, "?"), "runs": {}}
+        ran.append(name)
+    tstar = _t_star_needed(sc, quick, say)
+    # every group, T* of every scenario and every controller's compute time is a task of its
+    # own: in this process in this order (jobs = 1) or on a pool, the longest first
+    cost = (lambda key: _COST.get(key, 1.0)) if jobs > 1 else (lambda key: 0.0)
+    tasks = []
+    for name in ran:
         subset = names[:3] if (name in NAMED_ONLY and quick) else names
         n_sc = len(subset)
         if name in NAMED_ONLY:
             X, G = X_sc[:n_sc], G_sc[:n_sc]
         else:
             X, G = np.vstack([X_sc, x_r]), np.vstack([G_sc, g_r])
-        cases = {"nominal": None, "realism": REALISTIC, "robot": ROBOT}
         for label in labels(name):
-            realism = cases[label]
-            believed = Params.paper() if label != "robot" else DCMotor().reflected_params(Params.paper())
-            ctrl = get_controller(name, params=believed, goal=(0.0, 0.0, 0.0))
-            r = simulate_batch(X, controller=ctrl, goal=G, duration=duration, realism=realism,
-                               mode="trajectories", record_every=20)
-            if name == "nmpc":
-                entry["real_time_factor_" + label] = ctrl.real_time_factor()
-            run = {"wall_s": r.wall_time, "engine": r.meta.get("engine"),
-                   "scenarios": {subset[i]: _row_metrics(r, i, by) for i in range(n_sc)}}
-            if name not in NAMED_ONLY:
-                run["random"] = _agg_metrics(r, np.arange(n_sc, len(X)), by)
+            tasks.append(Task("group", f"{name} / {label}", priority=cost((name, label)),
+                              payload=(_run_group, (name, label, X, G, subset, duration, by))))
+        tasks.append(Task("ctime", f"{name} / compute time", priority=0.0, payload=(compute_time, (name,))))
+    if "skipped" not in tstar:
+        for k, (x0, goal) in sc.items():
+            tasks.append(Task("tstar", f"T* {k}", priority=cost("tstar"),
+                              payload=(t_star_of, (x0, goal, tstar["starts"]))))
+    bar = Progress(sum(t.kind == "group" for t in tasks), "mipctl compare", "groups", enabled=False)
+    done: dict[str, Any] = {}
+    errors: list[tuple[str, BaseException]] = []
+
+    def on_done(t: Task, out, exc) -> None:
+        if exc is not None:
+            errors.append((t.name, exc))
+            return
+        out, caught = out
+        for category, message in caught:   # a worker's warnings, raised again here
+            warnings.warn(message, category, stacklevel=2)
+        done[t.name] = out
+        if t.kind == "group":
+            bar.done += 1
+            n_runs = len(t.payload[1][2])
+            say(bar.line(f"{t.name}: {n_runs} runs in {out[1].wall_time:.1f} s"))
+
+    t0 = time.perf_counter()
+    with terminate_on_signals():
+        execute(tasks, jobs, lambda t: (_task, t.payload), on_done, name="mipctl compare")
+    if errors:   # the first failure, as raised (the others ran to the end)
+        name, exc = errors[0]
+        exc.add_note(f"mipctl compare: in {name}")
+        raise exc
+    for name in ran:
+        entry: dict[str, Any] = {"switching": SWITCHING.get(name, "?"), "runs": {}}
+        for label in labels(name):
+            run, r, rtf = done[f"{name} / {label}"]
+            if rtf is not None:
+                entry["real_time_factor_" + label] = rtf
             entry["runs"][label] = run
             traces[(name, label)] = r
-            bar.done += 1
-            say(bar.line(f"{name} / {label}: {len(X)} runs in {r.wall_time:.1f} s"))
-        entry["compute_time_per_step"] = compute_time(name)
+        entry["compute_time_per_step"] = done[f"{name} / compute time"]
         results["controllers"][name] = entry
-    results["t_star"] = _t_star_column(results, sc, quick, say)
+    results["wall_s"] = time.perf_counter() - t0
+    results["jobs"] = jobs
+    results["t_star"] = _t_star_column(results, tstar, {k: done.get(f"T* {k}") for k in sc}, say)
     out.mkdir(parents=True, exist_ok=True)
     (out / "comparison.json").write_text(json.dumps(results, indent=1))
     figs = _figures(traces, names, out / "figures") if figures else []
@@ -223,9 +262,16 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     return results
 
 
-def _t_star_column(results: dict[str, Any], sc: dict, quick: bool, say) -> dict[str, Any]:
-    """T* of every named scenario (:func:`mipctl.plan.t_star`, :data:`T_STAR_BOUNDS`) and each run's
-    time to 1 cm/1° divided by it (``"t_over_t_star"`` in the scenario metrics; None: never)."""
+def _task(fn: Callable, args: tuple) -> tuple[Any, list[tuple[type, str]]]:
+    """``fn(*args)`` and the warnings it gave (a pool worker's would go to its stderr)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = fn(*args)
+    return out, [(w.category, str(w.message)) for w in caught]
+
+
+def _t_star_needed(sc: dict, quick: bool, say) -> dict[str, Any]:
+    """Whether T* can be solved here (CasADi installed) and with how many warm starts."""
     try:
         from .symbolic import require_casadi
 
@@ -233,17 +279,46 @@ def _t_star_column(results: dict[str, Any], sc: dict, quick: bool, say) -> dict[
     except ImportError as exc:
         say(f"mipctl compare: T* skipped ({exc})")
         return {"skipped": str(exc)}
+    return {"starts": 1 if quick else 3, "n": len(sc)}
+
+
+def t_star_of(x0, goal, starts: int) -> float | None:
+    """T* [s] of one scenario with :data:`T_STAR_BOUNDS` (:func:`mipctl.plan.t_star`)."""
     from .plan import t_star
 
-    starts = 1 if quick else 3
-    t0 = time.perf_counter()
-    ts = {k: t_star(x0, goal, **T_STAR_BOUNDS, starts=starts) for k, (x0, goal) in sc.items()}
+    return t_star(x0, goal, **T_STAR_BOUNDS, starts=starts)
+
+
+def _t_star_column(results: dict[str, Any], tstar: dict, ts: dict[str, float | None],
+                   say) -> dict[str, Any]:
+    """T* of every named scenario and each run's time to 1 cm/1° divided by it
+    (``"t_over_t_star"`` in the scenario metrics; None: never)."""
+    if "skipped" in tstar:
+        return tstar
     for e in results["controllers"].values():
         for run in e.get("runs", {}).values():
             for k, m in run["scenarios"].items():
                 m["t_over_t_star"] = (m["t_settle"] / ts[k] if m["t_settle"] is not None and ts.get(k) else None)
-    say(f"mipctl compare: T* of {len(ts)} scenarios in {time.perf_counter() - t0:.1f} s")
-    return {"bounds": dict(T_STAR_BOUNDS), "starts": starts, "seconds": ts}
+    say(f"mipctl compare: T* of {len(ts)} scenarios")
+    return {"bounds": dict(T_STAR_BOUNDS), "starts": tstar["starts"], "seconds": ts}
+
+
+def _run_group(name: str, label: str, X: np.ndarray, G: np.ndarray, subset: list[str], duration: float,
+               by: float) -> tuple[dict[str, Any], BatchResult, float | None]:
+    """One group (a controller in one case): its run entry, the batch (for the figures) and
+    NMPC's real-time factor (None for the others)."""
+    realism = {"nominal": None, "realism": REALISTIC, "robot": ROBOT}[label]
+    believed = Params.paper() if label != "robot" else DCMotor().reflected_params(Params.paper())
+    ctrl = get_controller(name, params=believed, goal=(0.0, 0.0, 0.0))
+    r = simulate_batch(X, controller=ctrl, goal=G, duration=duration, realism=realism,
+                       mode="trajectories", record_every=20)
+    rtf = ctrl.real_time_factor() if name == "nmpc" else None
+    n_sc = len(subset)
+    run = {"wall_s": r.wall_time, "engine": r.meta.get("engine"),
+           "scenarios": {subset[i]: _row_metrics(r, i, by) for i in range(n_sc)}}
+    if name not in NAMED_ONLY:
+        run["random"] = _agg_metrics(r, np.arange(n_sc, len(X)), by)
+    return run, r, rtf
 
 
 def _figures(traces, names, fig_dir: Path) -> list[str]:

@@ -24,6 +24,8 @@ def add_parser(sub):
                    help="comma-separated subset of posture,lqr,pathak,paper,nmpc (default: all)")
     p.add_argument("--duration", type=positive("--duration"), default=25.0,
                    help="seconds per run, > 20 (success is judged at 20 s)")
+    p.add_argument("--jobs", type=integer(1), default=2,
+                   help="worker processes for the groups and T* (1 = in this process; default 2)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
     return p
@@ -46,7 +48,7 @@ def run(args) -> int:
     with warnings.catch_warnings(record=True) as caught:  # one line for them, not matplotlib's raw text
         warnings.simplefilter("always")
         compare(args.out, quick=args.quick, n_random=args.n_random, controllers=ctrls,
-                duration=args.duration, figures=not args.no_figures, progress=say)
+                duration=args.duration, figures=not args.no_figures, progress=say, jobs=args.jobs)
     if caught:
         first = caught[0]
         print(f"mipctl compare: note: {len(caught)} library warning(s) while computing or drawing, "
