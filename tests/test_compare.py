@@ -97,19 +97,24 @@ def _fake_t_star(x0, goal, starts):
     return float(math.hypot(x0[0] - goal[0], x0[1] - goal[1])) or None
 
 
+def _pid_t_star(x0, goal, starts):
+    """The process's pid for T*, with a warning."""
+    import warnings
+
+    warnings.warn("a worker's warning", UserWarning)
+    return float(os.getpid())
+
+
 def test_compare_on_a_pool_gives_the_same_numbers(tmp_path, monkeypatch):
-    """jobs = 2 runs the groups, T* and the compute-time measurements in worker processes;
-    every number but the wall times is the one the in-process run gives, and a worker's
-    warnings reach the caller."""
+    """jobs = 2 runs the groups and T* in worker processes: every number but the wall and
+    compute times is the one the in-process run gives; a worker's warnings reach the caller."""
     import mipctl.compare as C
 
     monkeypatch.setattr(C, "t_star_of", _fake_t_star)
     kw = dict(controllers=("lqr", "paper"), n_random=3, duration=2.0, by=1.0, figures=False, quick=True)
     lines = []
     one = compare(tmp_path / "one", progress=lines.append, **kw)
-    with pytest.warns(UserWarning, match="a worker's warning"):
-        monkeypatch.setattr(C, "compute_time", _warning_compute_time)
-        two = compare(tmp_path / "two", progress=lines.append, jobs=2, **kw)
+    two = compare(tmp_path / "two", progress=lines.append, jobs=2, **kw)
 
     def strip(d):
         if isinstance(d, dict):
@@ -119,14 +124,11 @@ def test_compare_on_a_pool_gives_the_same_numbers(tmp_path, monkeypatch):
 
     assert strip(one) == strip(two)
     assert two["jobs"] == 2 and two["t_star"]["seconds"]["sideways 1 m"] == pytest.approx(1.0)
-    assert two["controllers"]["lqr"]["compute_time_per_step"]["pid"] != os.getpid()
-    assert sum("groups" in ln and "/6 groups" in ln for ln in lines) == 12
+    assert sum("/6 groups" in ln for ln in lines) == 12
+    monkeypatch.setattr(C, "t_star_of", _pid_t_star)
+    with pytest.warns(UserWarning, match="a worker's warning"):
+        three = compare(tmp_path / "three", jobs=2, **kw)
+    pids = set(three["t_star"]["seconds"].values())
+    assert pids and os.getpid() not in pids     # solved in the workers
     with pytest.raises(ValueError, match="jobs = 0"):
         compare(tmp_path / "bad", jobs=0, **kw)
-
-
-def _warning_compute_time(name):
-    import warnings
-
-    warnings.warn("a worker's warning", UserWarning)
-    return {"mean_s": 1.0, "max_s": 1.0, "pid": os.getpid()}

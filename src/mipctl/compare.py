@@ -159,8 +159,8 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     drives DC motors; it believes Table 2 with the rotor inertia on the wheel axle).  NMPC (if CasADi is
     installed) runs the named scenarios only (the first three with ``quick``): its rows are
     solved one after the other.  ``progress`` receives one line per finished group (default:
-    stderr).  ``jobs``: worker processes for the groups, the T* solves and the compute-time
-    measurements (1: all in this process, in order); the numbers do not depend on it.
+    stderr).  ``jobs``: worker processes for the groups and the T* solves (1: all in this
+    process, in order); the numbers do not depend on it.
     """
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
         raise ValueError(f"jobs = {jobs!r}: must be an integer >= 1")
@@ -195,8 +195,9 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
                 continue
         ran.append(name)
     tstar = _t_star_needed(sc, quick, say)
-    # every group, T* of every scenario and every controller's compute time is a task of its
-    # own: in this process in this order (jobs = 1) or on a pool, the longest first
+    # every group and T* of every scenario is a task of its own: in this process in this order
+    # (jobs = 1) or on a pool, the longest first; the compute times are measured afterwards,
+    # in this process alone (a busy core would inflate them)
     cost = (lambda key: _COST.get(key, 1.0)) if jobs > 1 else (lambda key: 0.0)
     tasks = []
     for name in ran:
@@ -209,7 +210,6 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
         for label in labels(name):
             tasks.append(Task("group", f"{name} / {label}", priority=cost((name, label)),
                               payload=(_run_group, (name, label, X, G, subset, duration, by))))
-        tasks.append(Task("ctime", f"{name} / compute time", priority=0.0, payload=(compute_time, (name,))))
     if "skipped" not in tstar:
         for k, (x0, goal) in sc.items():
             tasks.append(Task("tstar", f"T* {k}", priority=cost("tstar"),
@@ -246,7 +246,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
                 entry["real_time_factor_" + label] = rtf
             entry["runs"][label] = run
             traces[(name, label)] = r
-        entry["compute_time_per_step"] = done[f"{name} / compute time"]
+        entry["compute_time_per_step"] = compute_time(name)
         results["controllers"][name] = entry
     results["wall_s"] = time.perf_counter() - t0
     results["jobs"] = jobs
