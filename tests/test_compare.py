@@ -11,7 +11,7 @@ import pytest
 import mipctl
 from mipctl.cli import main
 from mipctl import BatchResult, HeldTorque, simulate_batch
-from mipctl.compare import compare, random_set, scenarios, success_mask
+from mipctl.compare import compare, random_set, render_markdown, scenarios, success_mask
 
 
 def test_random_set_is_seeded_and_in_range():
@@ -77,6 +77,9 @@ def test_compare_writes_table_json_and_figures(tmp_path):
     assert turn["t_over_t_star"] is None or turn["t_over_t_star"] == pytest.approx(turn["t_settle"] / ts["turn 180°"])
     assert "## Time against the physical limit T*" in md and "| T* [s] |" in md
     assert (tmp_path / "figures" / "comparison_t_star.png").stat().st_size > 1000
+    # rewritten from the JSON alone: the same text, figures in the same order
+    render_markdown(tmp_path)
+    assert (tmp_path / "comparison.md").read_text() == md
 
 
 def test_cli_errors(capsys):

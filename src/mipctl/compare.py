@@ -173,7 +173,8 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     x_r, g_r = random_set(n_random, seed=0)
     say = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
     results: dict[str, Any] = {
-        "command": f"mipctl compare --out {out}" + (" --quick" if quick else ""),
+        "command": (f"mipctl compare --out {out}" + (" --quick" if quick else "")
+                    + (f" --jobs {jobs}" if jobs != 2 else "")),
         "model": "full", "duration": duration, "success_by": by, "dt": 1e-3,
         "tolerance": {"pos_m": TOL_POS, "ang_deg": math.degrees(TOL_ANG)},
         "limits": {"tau_Nm": LIMIT_TAU, "alpha_rad": LIMIT_ALPHA},
@@ -439,7 +440,11 @@ def render_markdown(out: str | Path = "docs") -> Path:
     """Rewrite ``comparison.md`` from the ``comparison.json`` in ``out`` (no new runs)."""
     out = Path(out)
     res = json.loads((out / "comparison.json").read_text())
-    figs = sorted(f.name for f in (out / "figures").glob("comparison_*.png")) if (out / "figures").is_dir() else []
+    have = {f.name for f in (out / "figures").glob("comparison_*.png")} if (out / "figures").is_dir() else set()
+    # in the order compare writes them: the paths per case, the paper's x(0), T*, then any other
+    order = [f"comparison_paths_{c}.png" for c in ("nominal", "realism", "robot")]
+    order += ["comparison_paper_x0.png", "comparison_t_star.png"]
+    figs = [f for f in order if f in have] + sorted(have - set(order))
     (out / "comparison.md").write_text(_markdown(res, figs, out))
     return out / "comparison.md"
 
@@ -551,7 +556,9 @@ def _markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
             rtf = [e.get("real_time_factor_nominal"), e.get("real_time_factor_realism")]
             L.append(f"NMPC ran on the named scenarios only ({len(e['runs']['nominal']['scenarios'])} of "
                      f"them; its rows are solved one after the other); real-time factor (mean IPOPT solve time / Ts): "
-                     f"nominal {_fmt(rtf[0], '.3f')}, realism {_fmt(rtf[1], '.3f')}.\n")
+                     f"nominal {_fmt(rtf[0], '.3f')}, realism {_fmt(rtf[1], '.3f')}"
+                     + (f" (solved with {res.get('jobs', 1)} worker processes busy)" if res.get("jobs", 1) > 1 else "")
+                     + ".\n")
         elif c == "plan":
             L.append("Plan and track ran on the named scenarios only (each row plans on its first call; its "
                      "random-set results are in `docs/planning.md`).\n")
