@@ -11,9 +11,12 @@
    5 s each, nominal and with ``mipctl.Realism()``; the paper controller on a hard random
    set (the same starts with |α0| ≤ 1 rad, |α̇0| ≤ 3 rad/s: about 12 % fall).  RK4 steps per second counts the steps actually
    taken (runs that fall stop early), 2 threads.
-3. The first batch call of a process: a warm call with N = 10 and then N = 4000 is as fast
+3. Small batches: 1, 5, 17 and 64 posture runs of 5 s through ``simulate_batch``, the time
+   per run against one run through ``simulate`` (a short block computes its rows rounded up
+   to 16 lanes).
+4. The first batch call of a process: a warm call with N = 10 and then N = 4000 is as fast
    as the steady state (both kernels are loaded up front), measured in a fresh process.
-4. ``gym.make("mipctl/PointStabilize-v0")``: steps per second of one environment (random
+5. ``gym.make("mipctl/PointStabilize-v0")``: steps per second of one environment (random
    actions, resets included) and of the vector environment with 1024 copies.
 
 Each figure is the best of ``--repeat`` after a warm-up call of exactly the path timed; the
@@ -87,6 +90,21 @@ def batches(repeat: int) -> dict:
     return out
 
 
+def small_batches(repeat: int) -> dict:
+    """simulate_batch with a few posture rows (5 s each; a short block computes its rows
+    rounded up to 16 lanes, not all 64), against the single run through simulate."""
+    X, G = random_set(64, seed=1)
+    mipctl.simulate_batch(X[:2], controller="posture", goal=G[:2], duration=0.1)   # warm: serial kernel
+    mipctl.simulate(X[0], controller="posture", goal=G[0], duration=0.1)           # warm: the fused row
+    t1, _ = best_time(lambda: mipctl.simulate(X[0], controller="posture", goal=G[0], duration=5.0), repeat)
+    out = {"single_run_s": t1}
+    for n in (1, 5, 17, 64):
+        t, _ = best_time(lambda: mipctl.simulate_batch(X[:n], controller="posture", goal=G[:n], duration=5.0),
+                         repeat)
+        out[f"n{n}"] = {"seconds": t, "per_run_s": t / n, "per_run_over_single_run": t / n / t1}
+    return out
+
+
 _FIRST_CALL = r"""
 import time, numpy as np, mipctl
 from mipctl.compare import random_set
@@ -147,8 +165,10 @@ def main(argv=None) -> dict:
     out = {"command": "python benchmarks/bench_engine.py", "load_before": list(os.getloadavg())}
     out["single_20s"] = single_runs(a.repeat)
     print(json.dumps(out["single_20s"], indent=1), file=sys.stderr)
-    out["batch_4000x5s"] = batches(max(2, a.repeat // 2))
+    out["batch_4000x5s"] = batches(a.repeat)
     print(json.dumps(out["batch_4000x5s"], indent=1), file=sys.stderr)
+    out["small_batches"] = small_batches(a.repeat)
+    print(json.dumps(out["small_batches"], indent=1), file=sys.stderr)
     out["first_batch_call"] = first_call()
     print(json.dumps(out["first_batch_call"], indent=1), file=sys.stderr)
     out["gym"] = envs(a.repeat)
