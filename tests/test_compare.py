@@ -135,3 +135,32 @@ def test_compare_on_a_pool_gives_the_same_numbers(tmp_path, monkeypatch):
     assert pids and os.getpid() not in pids     # solved in the workers
     with pytest.raises(ValueError, match="jobs = 0"):
         compare(tmp_path / "bad", jobs=0, **kw)
+
+
+def test_a_failed_group_keeps_the_finished_ones(tmp_path, monkeypatch):
+    """One group raising: the others still run, the error is raised with a note, and the
+    finished groups and T* are written to comparison.partial.json (a complete run removes it)."""
+    import mipctl.compare as C
+
+    real = C._run_group
+
+    def failing(name, label, *args):
+        if (name, label) == ("paper", "robot"):
+            raise FloatingPointError("a broken group")
+        return real(name, label, *args)
+
+    monkeypatch.setattr(C, "t_star_of", _fake_t_star)
+    monkeypatch.setattr(C, "_run_group", failing)
+    kw = dict(controllers=("lqr", "paper"), n_random=2, duration=2.0, by=1.0, figures=False, quick=True)
+    with pytest.raises(FloatingPointError, match="a broken group") as err:
+        compare(tmp_path, **kw)
+    assert any("paper / robot" in n and "comparison.partial.json" in n for n in err.value.__notes__)
+    part = json.loads((tmp_path / "comparison.partial.json").read_text())
+    assert part["complete"] is False and set(part["failed"]) == {"paper / robot"}
+    assert set(part["groups"]) == {"lqr / nominal", "lqr / realism", "lqr / robot", "paper / nominal",
+                                   "paper / realism"}
+    assert part["groups"]["lqr / nominal"]["random"]["n"] == 2 and len(part["t_star_seconds"]) == 7
+    assert not (tmp_path / "comparison.json").exists()
+    monkeypatch.setattr(C, "_run_group", real)
+    compare(tmp_path, **kw)
+    assert (tmp_path / "comparison.json").exists() and not (tmp_path / "comparison.partial.json").exists()

@@ -66,6 +66,8 @@ QUADRANT_RADIUS = 3.0
 CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc")
 #: the controllers that run the named scenarios only (each row solves or plans on its own)
 NAMED_ONLY = ("nmpc", "plan")
+#: what a run that failed or was interrupted leaves in its output directory (the finished tasks)
+PARTIAL = "comparison.partial.json"
 #: rough wall seconds of the tasks of a full run (the order on a pool: the longest first)
 _COST = {("nmpc", "nominal"): 110.0, ("nmpc", "realism"): 110.0, ("plan", "nominal"): 27.0,
          ("plan", "realism"): 27.0, ("posture", "robot"): 5.0, ("lqr", "robot"): 4.0, ("pathak", "robot"): 4.0,
@@ -160,7 +162,9 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     installed) runs the named scenarios only (the first three with ``quick``): its rows are
     solved one after the other.  ``progress`` receives one line per finished group (default:
     stderr).  ``jobs``: worker processes for the groups and the T* solves (1: all in this
-    process, in order); the numbers do not depend on it.
+    process, in order); the numbers do not depend on it.  A task that fails does not stop the
+    others; its error is raised at the end, and what finished (or, interrupted, what had
+    finished) is written to :data:`PARTIAL` in ``out``.
     """
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
         raise ValueError(f"jobs = {jobs!r}: must be an integer >= 1")
@@ -233,11 +237,16 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
             say(bar.line(f"{t.name}: {n_runs} runs in {out[1].wall_time:.1f} s"))
 
     t0 = time.perf_counter()
-    with terminate_on_signals():
-        execute(tasks, jobs, lambda t: (_task, t.payload), on_done, name="mipctl compare")
-    if errors:   # the first failure, as raised (the others ran to the end)
+    try:
+        with terminate_on_signals():
+            execute(tasks, jobs, lambda t: (_task, t.payload), on_done, name="mipctl compare")
+    except BaseException:   # interrupted: keep what finished
+        _write_partial(out, results, tasks, done, errors, say, interrupted=True)
+        raise
+    if errors:   # the first failure, as raised (the others ran to the end and are kept)
+        path = _write_partial(out, results, tasks, done, errors, say)
         name, exc = errors[0]
-        exc.add_note(f"mipctl compare: in {name}")
+        exc.add_note(f"mipctl compare: in {name}; the finished tasks are in {path}")
         raise exc
     for name in ran:
         entry: dict[str, Any] = {"switching": SWITCHING.get(name, "?"), "runs": {}}
@@ -254,6 +263,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     results["t_star"] = _t_star_column(results, tstar, {k: done.get(f"T* {k}") for k in sc}, say)
     out.mkdir(parents=True, exist_ok=True)
     (out / "comparison.json").write_text(json.dumps(results, indent=1))
+    (out / PARTIAL).unlink(missing_ok=True)
     figs = _figures(traces, names, out / "figures") if figures else []
     if figures and "seconds" in results["t_star"]:
         figs.append(_t_star_figure(results, out / "figures"))
@@ -261,6 +271,32 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     say(f"mipctl compare: wrote {out / 'comparison.json'}, {out / 'comparison.md'}"
         + (f" and {len(figs)} figures" if figs else ""))
     return results
+
+
+def _write_partial(out: Path, results: dict[str, Any], tasks: list[Task], done: dict[str, Any],
+                   errors: list[tuple[str, BaseException]], say, interrupted: bool = False) -> Path:
+    """:data:`PARTIAL` in ``out``: the run entries of the groups and the T* of the scenarios
+    that finished, and what failed or did not run (a complete run removes the file)."""
+    part = {k: v for k, v in results.items() if k != "controllers"}
+    part["complete"] = False
+    part["interrupted"] = interrupted
+    part["groups"] = {}
+    part["t_star_seconds"] = {}
+    for t in tasks:
+        if t.name not in done:
+            continue
+        if t.kind == "group":
+            run, _, rtf = done[t.name]
+            part["groups"][t.name] = {**run, **({"real_time_factor": rtf} if rtf is not None else {})}
+        else:
+            part["t_star_seconds"][t.name.removeprefix("T* ")] = done[t.name]
+    part["failed"] = {name: f"{type(exc).__name__}: {exc}" for name, exc in errors}
+    part["not_run"] = [t.name for t in tasks if t.name not in done and t.name not in part["failed"]]
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / PARTIAL
+    path.write_text(json.dumps(part, indent=1))
+    say(f"mipctl compare: {len(part['groups'])} groups and {len(part['t_star_seconds'])} T* finished, kept in {path}")
+    return path
 
 
 def _task(fn: Callable, args: tuple) -> tuple[Any, list[tuple[type, str]]]:
