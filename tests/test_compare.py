@@ -164,3 +164,20 @@ def test_a_failed_group_keeps_the_finished_ones(tmp_path, monkeypatch):
     monkeypatch.setattr(C, "_run_group", real)
     compare(tmp_path, **kw)
     assert (tmp_path / "comparison.json").exists() and not (tmp_path / "comparison.partial.json").exists()
+
+
+def test_without_casadi_nmpc_and_t_star_are_skipped(tmp_path, monkeypatch):
+    import mipctl.symbolic as S
+
+    def missing():
+        raise ImportError("CasADi is not installed (here on purpose)")
+
+    monkeypatch.setattr(S, "require_casadi", missing)
+    lines = []
+    res = compare(tmp_path, controllers=("lqr", "nmpc"), n_random=2, duration=2.0, by=1.0, figures=False,
+                  quick=True, progress=lines.append)
+    assert res["controllers"]["nmpc"] == {"skipped": "CasADi is not installed (here on purpose)"}
+    assert res["t_star"] == {"skipped": "CasADi is not installed (here on purpose)"}
+    assert set(res["controllers"]["lqr"]["runs"]) == {"nominal", "realism", "robot"}
+    assert "mipctl compare: nmpc skipped (CasADi is not installed (here on purpose))" in lines
+    assert "| lqr |" in (tmp_path / "comparison.md").read_text()

@@ -189,17 +189,13 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     traces: dict[Any, BatchResult] = {}
     ran = []
     for name in controllers:
-        if name in NAMED_ONLY:
-            try:
-                from .symbolic import require_casadi
-
-                require_casadi()
-            except ImportError as exc:
-                say(f"mipctl compare: {name} skipped ({exc})")
-                results["controllers"][name] = {"skipped": str(exc)}
-                continue
+        missing = _casadi_missing() if name in NAMED_ONLY else None
+        if missing:
+            say(f"mipctl compare: {name} skipped ({missing})")
+            results["controllers"][name] = {"skipped": missing}
+            continue
         ran.append(name)
-    tstar = _t_star_needed(sc, quick, say)
+    tstar = _t_star_needed(quick, say)
     # every group and T* of every scenario is a task of its own: in this process in this order
     # (jobs = 1) or on a pool, the longest first; the compute times are measured afterwards,
     # in this process alone (a busy core would inflate them)
@@ -233,8 +229,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
         done[t.name] = out
         if t.kind == "group":
             bar.done += 1
-            n_runs = len(t.payload[1][2])
-            say(bar.line(f"{t.name}: {n_runs} runs in {out[1].wall_time:.1f} s"))
+            say(bar.line(f"{t.name}: {out[1].n} runs in {out[1].wall_time:.1f} s"))
 
     t0 = time.perf_counter()
     try:
@@ -307,16 +302,24 @@ def _task(fn: Callable, args: tuple) -> tuple[Any, list[tuple[type, str]]]:
     return out, [(w.category, str(w.message)) for w in caught]
 
 
-def _t_star_needed(sc: dict, quick: bool, say) -> dict[str, Any]:
-    """Whether T* can be solved here (CasADi installed) and with how many warm starts."""
+def _casadi_missing() -> str | None:
+    """Why CasADi (NMPC, plan and track, T*) cannot be used here, or None."""
     try:
         from .symbolic import require_casadi
 
         require_casadi()
     except ImportError as exc:
-        say(f"mipctl compare: T* skipped ({exc})")
-        return {"skipped": str(exc)}
-    return {"starts": 1 if quick else 3, "n": len(sc)}
+        return str(exc)
+    return None
+
+
+def _t_star_needed(quick: bool, say) -> dict[str, Any]:
+    """Whether T* can be solved here (CasADi installed) and with how many warm starts."""
+    missing = _casadi_missing()
+    if missing:
+        say(f"mipctl compare: T* skipped ({missing})")
+        return {"skipped": missing}
+    return {"starts": 1 if quick else 3}
 
 
 def t_star_of(x0, goal, starts: int) -> float | None:
