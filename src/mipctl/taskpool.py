@@ -30,7 +30,7 @@ class Task:
     """One unit of work: its ``name`` (unique), the names it waits for (``deps``), its
     ``priority`` (higher first: put the longest first) and anything the caller needs
     (``payload``)."""
-    kind: str  # what the task is ("fig" tasks run first: see execute)
+    kind: str  # what the task is (the caller's label)
     name: str
     deps: frozenset = frozenset()
     priority: float = 0.0
@@ -39,8 +39,8 @@ class Task:
 
 def execute(tasks: list[Task], jobs: int, submit_args: Callable[[Task], tuple],
             on_done: Callable[[Task, Any, BaseException | None], None], name: str = "mipctl") -> None:
-    """Run ``tasks`` respecting ``deps``; at most ``jobs`` in flight; tasks of kind ``"fig"``
-    first (``mipctl reproduce``: figures before runs), then the highest ``priority``.
+    """Run ``tasks`` respecting ``deps``; at most ``jobs`` in flight; of the tasks ready, the
+    highest ``priority`` first (ties in the order given).
     ``submit_args(task)`` gives ``(function, args)``; ``name`` prefixes the one line printed
     when the pool breaks (the rest then runs in this process).
 
@@ -60,7 +60,7 @@ def execute(tasks: list[Task], jobs: int, submit_args: Callable[[Task], tuple],
             todo.pop(t.name)
             finish(t, None, RuntimeError(f"needs {', '.join(sorted(t.deps & failed))}, which failed"))
         r = [t for t in todo.values() if t.deps <= finished]
-        return sorted(r, key=lambda t: (t.kind != "fig", -t.priority))
+        return sorted(r, key=lambda t: -t.priority)
 
     def run_serial() -> None:
         while todo:

@@ -10,6 +10,7 @@ atomic rename.  A killed rerun leaves the previous complete report as it was.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import shutil
 import sys
@@ -94,7 +95,8 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
             data["runs"][k].update(rec, reused=True)
             reused += 1
     sim_tasks = [Task("sim", k, frozenset(), s.cost, s) for k, s in specs.items() if "metrics" not in data["runs"][k]]
-    fig_tasks = [Task("fig", n, frozenset(FIGURES[n]["deps"](idx)) & {t.name for t in sim_tasks}, 0.0)
+    # a figure runs as soon as its runs are done, before any further run (the highest priority)
+    fig_tasks = [Task("fig", n, frozenset(FIGURES[n]["deps"](idx)) & {t.name for t in sim_tasks}, math.inf)
                  for n in names]
     bar = Progress(len(sim_tasks) + len(fig_tasks), "mipctl reproduce", "tasks", file=log, every=0.0,
                    enabled=progress)
