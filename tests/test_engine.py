@@ -3,6 +3,9 @@ realism), a single run = a row of a batch, the realism parts against hand-checke
 per-run randomness, statuses, and input validation."""
 
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -81,6 +84,32 @@ def test_parallel_equals_serial_and_loads_both_kernels():
     np.testing.assert_array_equal(a.final_states, b.final_states)
     loop = CP.law_loop("paper")
     assert {"serial", "parallel"} <= loop.ready   # a batch prepares both: no hidden compile later
+
+
+_FRESH_OR_CACHED = r"""
+import numpy as np, mipctl
+from mipctl.compare import random_set
+X, G = random_set(130, seed=3)
+a = mipctl.simulate_batch(X[:20], controller="paper", duration=0.5, threads=1).final_states
+b = mipctl.simulate_batch(X, controller="paper", duration=0.5, threads=2).final_states
+c = mipctl.simulate(X[7], controller="paper", duration=0.5).states
+print(a.tobytes().hex(), b.tobytes().hex(), c.tobytes().hex())
+"""
+
+
+def test_a_process_that_compiles_runs_the_code_a_process_that_loads_runs(tmp_path):
+    """The serial, threaded and fused kernels give the same numbers bit for bit in a process
+    that compiles them (an empty numba cache) and in one that loads them from that cache.
+    (Their drivers call the block and the row out of line through weak symbols; a process runs
+    the first copy it loaded, so both must load the callee first: without that, the two differ
+    in the last digits.)"""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    runs = [subprocess.run([sys.executable, "-c", _FRESH_OR_CACHED], env=env, capture_output=True, text=True,
+                           check=True) for _ in range(2)]
+    assert "compiling" in runs[0].stderr and "compiling" not in runs[1].stderr   # compiled, then loaded
+    fresh, cached = (r.stdout.split() for r in runs)
+    for what, x, y in zip(("serial", "threaded", "fused"), fresh, cached):
+        assert x == y, what
 
 
 def test_noise_depends_on_seed_and_run_id_only():

@@ -213,7 +213,7 @@ def law_loop(law: str, name: str = "fast") -> types.SimpleNamespace:
             globs[fname] = njit(**v.opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
         par = njit(parallel=True, **v.opts)(_renamed(_LOOP_FUNCS["run_parallel"], globs, tag + "_par"))
         loop = types.SimpleNamespace(law=law, variant=name, rows=globs["run_rows"], serial=globs["run_serial"],
-                                     parallel=par, ready=set())
+                                     parallel=par, block=globs["run_block"], row=globs["run_row"], ready=set())
         v.loops[law] = loop
         return loop
 
@@ -259,8 +259,16 @@ def _compile_lock(name: str):
             fh.close()
 
 
+#: what each driver calls out of line: the drivers' libraries hold weak copies of it, and the
+#: process runs the first copy loaded (not necessarily the same machine code: the copy inside a
+#: driver is optimised again with it).  A fresh process compiles the callee on its own first;
+#: loading it first from the cache too makes every process run the same code, bit for bit
+#: (``tests/test_engine.py``: a run in a fresh process equals one that loads the cache).
+_CALLEE = {"rows": "row", "serial": "block", "parallel": "block"}
+
+
 def _tiny_call(loop, which: str) -> None:
-    """Run both kernels on a two-step problem, which compiles them or loads them from cache."""
+    """Run a kernel on a two-step problem, which compiles it or loads it from cache."""
     from . import layout as B
 
     n = 2
@@ -286,7 +294,13 @@ def _tiny_call(loop, which: str) -> None:
     L = np.empty((1, n))
     T = np.empty((0, 0, 7))
     U = np.empty((0, 0, 2))
-    getattr(loop, which)(X, QC, QP, G, keys, tol2, cfg, icfg, rv, F, O, R, L, T, U, T.copy())
+    args = (X, QC, QP, G, keys, tol2, cfg, icfg, rv, F, O, R, L, T, U, T.copy())
+    if which == "block":
+        loop.block(0, n, *args)
+    elif which == "row":
+        loop.row(0, *args)
+    else:
+        getattr(loop, which)(*args)
 
 
 def prepare(law: str, name: str = "fast", kernels=("serial", "parallel"), quiet: bool = False) -> types.SimpleNamespace:
@@ -295,6 +309,7 @@ def prepare(law: str, name: str = "fast", kernels=("serial", "parallel"), quiet:
     than a second."""
     loop = law_loop(law, name)
     todo = [w for w in kernels if w not in loop.ready]
+    todo = [*dict.fromkeys(c for w in todo for c in (_CALLEE[w], w) if c not in loop.ready)]
     if not todo:
         return loop
     t0 = time.perf_counter()
