@@ -45,6 +45,27 @@ def test_goal_is_a_change_of_frame(params, rng):
     np.testing.assert_allclose(c_goal(0.0, s), c0(0.0, rel), atol=1e-12)
 
 
+@pytest.mark.parametrize("name", ["paper", "posture", "lqr", "pathak"])
+def test_goal_rows_are_the_controllers_of_those_goals(name, params, rng):
+    """A batch's parameter rows (one goal each) are the parameter vectors of controllers built
+    for those goals, the goal at ``goal_index``; a goal heading shifted by 2π gives the same
+    torques (not for the paper's law: its z1 = θ is not wrapped, as published)."""
+    from mipctl.controllers import get_controller
+
+    G = np.column_stack([rng.uniform(-3, 3, 6), rng.uniform(-3, 3, 6), rng.uniform(-4, 4, 6)])
+    ctrl = get_controller(name, params=params)
+    rows = ctrl.law_rows(G)
+    s = random_states(rng, 1)[0]
+    for g, row in zip(G, rows):
+        own = get_controller(name, params=params, goal=g)
+        np.testing.assert_array_equal(row, own.law_params())
+        i = own.goal_index
+        np.testing.assert_array_equal(row[i:i + 3], g)
+        if name != "paper":
+            turned = get_controller(name, params=params, goal=(g[0], g[1], g[2] + 2 * np.pi))
+            np.testing.assert_allclose(turned(0.0, s), own(0.0, s), rtol=0, atol=1e-9)
+
+
 def test_table3_defaults_and_validation():
     g = PaperGains()
     assert g.as_array().tolist() == [1, 1, 1, 1, 0.001, 0.001]
