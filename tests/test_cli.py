@@ -196,6 +196,24 @@ def test_plot_title_names_the_set_up(tmp_path, monkeypatch):
     assert "paper" in t and "toward" in t and "1, 2, 0.5" in t and "paper model" in t and "2 N m" in t
 
 
+@pytest.mark.parametrize("argv, needle", [
+    (["simulate", "--out", ""], "--out ''"),
+    (["simulate", "--params", " "], "--params ' '"),
+    (["simulate", "--plot", ""], "--plot ''"),
+    (["compare", "--out", ""], "--out ''"),
+    (["reproduce", "--out", ""], "--out ''"),
+    (["sweep", ""], "config ''"),
+    (["sweep", "benchmarks/sweep_roa.toml", "--roa", ""], "--roa ''"),
+    (["plan", "--out", ""], "--out ''"),
+    (["export", "c", "--out", ""], "--out ''"),
+    (["animate", "run.npz", "--out", ""], "--out ''"),
+])
+def test_an_empty_value_is_refused_not_taken_for_the_default(capsys, argv, needle):
+    """``--out "$UNSET"`` must not mean the default (or the current directory) silently."""
+    rc, _, err = _main(capsys, *argv)
+    assert rc == 2 and _one_line(err) == f"mipctl: error: {needle}: must not be empty"
+
+
 def test_compare_checks_out_first_and_defaults_to_compare_out(capsys, monkeypatch):
     import mipctl.compare
     from mipctl.cli import build_parser
@@ -203,6 +221,10 @@ def test_compare_checks_out_first_and_defaults_to_compare_out(capsys, monkeypatc
     monkeypatch.setattr(mipctl.compare, "compare", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran")))
     rc, _, err = _main(capsys, "compare", "--out", "/proc/nope")
     assert rc == 2 and "--out '/proc/nope'" in _one_line(err)
+    for value, needle in (("", "--controllers '': must not be empty"), (" , ", "--controllers ' , ': name at least one"),
+                          ("posture,pid", "--controllers: 'pid' is not one of posture,")):
+        rc, _, err = _main(capsys, "compare", "--controllers", value)
+        assert rc == 2 and needle in _one_line(err)
     assert build_parser().parse_args(["compare"]).out == "compare_out"
 
 

@@ -43,7 +43,16 @@ class _Parser(argparse.ArgumentParser):
 
     def parse_known_args(self, args=None, namespace=None):
         args = list(sys.argv[1:] if args is None else args)
-        return super().parse_known_args(self._join_negative_values(args), namespace)
+        ns, extras = super().parse_known_args(self._join_negative_values(args), namespace)
+        # an empty value (``--out "$UNSET"``) would otherwise mean the default or the current
+        # directory without a word
+        for action in self._actions:
+            value = getattr(ns, action.dest, None)
+            if isinstance(value, str) and not value.strip() and value != action.default:
+                longs = [o for o in action.option_strings if o.startswith("--")] or action.option_strings
+                name = longs[0] if longs else action.dest
+                self.error(f"{name} {value!r}: must not be empty")
+        return ns, extras
 
     def _join_negative_values(self, args: list[str]) -> list[str]:
         """``--x0 -1,2,...`` → ``--x0=-1,2,...`` for every option that takes one value: argparse

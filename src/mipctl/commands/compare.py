@@ -35,12 +35,13 @@ def run(args) -> int:
     from ..compare import CONTROLLERS, compare
 
     ctrls = CONTROLLERS
-    if args.controllers:
-        ctrls = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
+    if args.controllers is not None:
+        ctrls = tuple(dict.fromkeys(c.strip() for c in args.controllers.split(",") if c.strip()))
         bad = [c for c in ctrls if c not in CONTROLLERS]
-        if bad or not ctrls:
-            raise UsageError(f"--controllers: {bad[0] if bad else args.controllers!r} is not one of "
-                             f"{','.join(CONTROLLERS)}")
+        if bad:
+            raise UsageError(f"--controllers: {bad[0]!r} is not one of {','.join(CONTROLLERS)}")
+        if not ctrls:
+            raise UsageError(f"--controllers {args.controllers!r}: name at least one of {','.join(CONTROLLERS)}")
     if not args.duration > 20.0:
         raise UsageError(f"--duration {args.duration:g}: must be > 20 (success is judged at 20 s)")
     check_out_dir(args.out, "--out")
