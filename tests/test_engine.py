@@ -4,6 +4,7 @@ per-run randomness, statuses, and input validation."""
 
 import math
 import os
+import re
 import subprocess
 import sys
 
@@ -215,6 +216,18 @@ def test_bad_input(kw, msg):
         return
     with pytest.raises(SimulationError, match=msg):
         simulate(PAPER_X0, **{"duration": 0.1, **kw})
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(mode="metrics", record_every=5), "record_every = 5: only with mode='trajectories'"),
+    (dict(record_every=5), "record_every = 5: only with mode='trajectories'"),   # metrics is the default
+    (dict(run_ids=[0, -1, 2]), "run_ids: must be integers >= 0, got -1"),
+    (dict(run_ids=[0, 1]), "run_ids: must be 3 integers"),
+])
+def test_bad_batch_input(kw, msg):
+    with pytest.raises(SimulationError, match=re.escape(msg)):
+        simulate_batch(np.zeros((3, 7)), duration=0.1, **kw)
+    simulate_batch(np.zeros((3, 7)), duration=0.1, mode="trajectories", record_every=5)   # the valid use
 
 
 @pytest.mark.parametrize("kw, msg", [

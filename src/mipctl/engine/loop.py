@@ -103,6 +103,9 @@ class ClosedLoop:
             if mode not in ("metrics", "trajectories"):
                 raise SimulationError(f"mode = {mode!r}: must be 'metrics' or 'trajectories'")
             record = mode == "trajectories"
+            if not record and record_every is not None:
+                raise SimulationError(f"record_every = {record_every!r}: only with mode='trajectories' "
+                                      "(mode='metrics' records no samples)")
         if isinstance(fastmath, str) and fastmath not in ("fast", "poly", "exact"):
             raise SimulationError(f"fastmath = {fastmath!r}: must be True, False, 'fast', 'poly' or 'exact'")
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))

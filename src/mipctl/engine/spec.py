@@ -287,6 +287,8 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
     ids = np.arange(n, dtype=np.int64) if run_ids is None else np.asarray(run_ids, dtype=np.int64).reshape(-1)
     if ids.shape != (n,):
         raise SimulationError(f"run_ids: must be {n} integers, got {ids.shape}")
+    if run_ids is not None and (ids < 0).any():
+        raise SimulationError(f"run_ids: must be integers >= 0, got {int(ids[ids < 0][0])}")
     goals_given = goal is not None
     G = _rows((0.0, 0.0, 0.0) if goal is None else goal, n, 3, "goal")
     # ---- plant
