@@ -1,6 +1,7 @@
 """The Gymnasium environment mipctl/PointStabilize-v0 and its vectorised twin."""
 
 import math
+import re
 import subprocess
 import sys
 import warnings
@@ -164,3 +165,35 @@ def test_vector_env_with_realism_equals_single_envs():
     venv.close()
     sync.close()
     ideal.close()
+
+
+@pytest.mark.parametrize("action, needle", [
+    (np.zeros(3), "action: must have shape (2,)"),
+    ([np.nan, 0.0], "action: must be finite"),
+    ([0.0, np.inf], "action: must be finite"),
+    ("ab", "action 'ab': must be numbers"),
+])
+def test_a_bad_action_is_refused_not_taken_for_a_fall(action, needle):
+    env = PointStabilizeEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=re.escape(needle)):
+        env.step(action)
+    # the episode goes on: the refused action changed nothing
+    obs, reward, terminated, truncated, info = env.step(np.zeros(2))
+    assert np.all(np.isfinite(info["state"])) and not terminated
+    venv = PointStabilizeVectorEnv(num_envs=3)
+    venv.reset(seed=0)
+    bad = np.zeros((3, 2))
+    bad[1, 0] = np.nan
+    with pytest.raises(ValueError, match="action of robot 1: must be finite"):
+        venv.step(bad)
+    with pytest.raises(ValueError, match=re.escape("action: must have shape (3, 2)")):
+        venv.step(np.zeros((2, 2)))
+
+
+@pytest.mark.parametrize("make", [lambda: PointStabilizeEnv(), lambda: PointStabilizeVectorEnv(num_envs=2)])
+def test_an_unknown_reset_option_is_refused(make):
+    env = make()
+    with pytest.raises(ValueError, match="options\\['stat'\\]: not an option of reset"):
+        env.reset(seed=0, options={"stat": np.zeros(7)})
+    env.reset(seed=0, options={"goal": (1.0, 0.0, 0.0)})   # the known ones work

@@ -137,6 +137,37 @@ def _check_config(goal, start_radius, dt, substeps, max_episode_seconds, torque_
     return g, max(steps, 1), {k: float(v) for k, v in w.items()}
 
 
+def _actions(action, n: int | None) -> np.ndarray:
+    """Normalised actions (τ_r, τ_l) / torque_limit as floats of shape (2,) (``n`` None) or
+    (n, 2), clipped to [−1, 1].  A wrong size or a non-finite entry is refused: a NaN would
+    reach the plant and end the episode as if the robot had fallen."""
+    shape = (2,) if n is None else (n, 2)
+    try:
+        a = np.asarray(action, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"action {action!r}: must be numbers (tau_r, tau_l) / torque_limit") from None
+    if a.size != math.prod(shape):
+        raise ValueError(f"action: must have shape {shape} ((tau_r, tau_l) / torque_limit), got {a.shape}")
+    a = a.reshape(shape)
+    bad = ~np.isfinite(a)
+    if bad.any():
+        where = "" if n is None else f" of robot {int(np.nonzero(bad.any(axis=1))[0][0])}"
+        raise ValueError(f"action{where}: must be finite, got {a if n is None else a[bad.any(axis=1)][0]}")
+    return np.clip(a, -1.0, 1.0)
+
+
+def _options(options) -> dict[str, Any]:
+    """``reset``'s options: a dict with the keys ``state`` and ``goal`` (either may be left out)."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ValueError(f"options {options!r}: must be a dict with the keys 'state' and/or 'goal'")
+    unknown = sorted(str(k) for k in options if k not in ("state", "goal"))
+    if unknown:
+        raise ValueError(f"options[{unknown[0]!r}]: not an option of reset (they are 'state' and 'goal')")
+    return options
+
+
 class _Chain:
     """The realism chain of an environment of ``n`` robots, around the engine's :class:`Stepper`:
     the action delayed by whole steps, the torque limited, the plant with wheel friction and
@@ -224,7 +255,8 @@ class PointStabilizeEnv(gym.Env):
 
     ``Box(-1, 1, (2,), float32)``: the motor torques in units of ``torque_limit``
     (default 1.5 N m), ``(τ_r, τ_l) = torque_limit · action`` (a normalised box, as
-    Gymnasium's checker recommends); actions outside the box are clipped.
+    Gymnasium's checker recommends); actions outside the box are clipped; a non-finite action
+    or one of another size is refused (``ValueError``).
     :meth:`action_from_torque` converts torques [N m] to an action.
 
     | Num | Action                                        | Min | Max |
@@ -370,7 +402,7 @@ class PointStabilizeEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        options = options or {}
+        options = _options(options)
         self.goal = np.asarray(options.get("goal", self._default_goal), dtype=float)
         if self.goal.shape != (3,) or not np.all(np.isfinite(self.goal)):
             raise ValueError(f"options['goal'] = {options.get('goal')!r}: must be three finite numbers")
@@ -391,7 +423,7 @@ class PointStabilizeEnv(gym.Env):
     def step(self, action):
         if self.state is None:
             raise gym.error.ResetNeeded("call reset() before step()")
-        tau = self.torque_limit * np.clip(np.asarray(action, dtype=float).reshape(2), -1.0, 1.0)
+        tau = self.torque_limit * _actions(action, None)
         self.state = self._chain.step(self.state[None], tau[None])[0]
         self.steps += 1
         self.t = self.steps * self.dt
@@ -513,7 +545,7 @@ class PointStabilizeVectorEnv(VectorEnv):
         if seed is not None or not self._draws.rngs:
             self._draws = StartDraws([seeding.np_random(s)[0] for s in seeds])
             self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
-        options = options or {}
+        options = _options(options)
         e = self._proto
         goals = np.broadcast_to(np.asarray(options.get("goal", e._default_goal), dtype=float),
                                 (self.num_envs, 3)).copy()
@@ -539,7 +571,7 @@ class PointStabilizeVectorEnv(VectorEnv):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         e = self._proto
-        tau = e.torque_limit * np.clip(np.asarray(actions, dtype=float).reshape(self.num_envs, 2), -1.0, 1.0)
+        tau = e.torque_limit * _actions(actions, self.num_envs)
         self.states = self._chain.step(self.states, tau, active=~self._prev_done)
         self.steps += 1
         reward, terminated, dist, eth = e._task.reward_end(self.states, self.goals, tau)
