@@ -218,6 +218,20 @@ def test_bad_input(kw, msg):
         simulate(PAPER_X0, **{"duration": 0.1, **kw})
 
 
+@pytest.mark.parametrize("parts, msg", [
+    (("x", "paper", None), "model 'x': must be one of"),
+    (("full", "pid", None), "controller 'pid': must be one of"),
+    (("full", 3.0, None), "controller 3.0: must be a name"),
+    (("full", "paper", 3), "realism 3: must be a mipctl.Realism"),
+    (("full", "paper", "robust"), "realism 'robust'"),
+])
+def test_a_closed_loop_refuses_a_wrong_part_when_it_is_made(parts, msg):
+    with pytest.raises(SimulationError, match=re.escape(msg)):
+        ClosedLoop(*parts)
+    with pytest.raises(SimulationError, match=re.escape(msg)):   # and simulate the same way
+        simulate(PAPER_X0, model=parts[0], controller=parts[1], realism=parts[2], duration=0.1)
+
+
 @pytest.mark.parametrize("kw, msg", [
     (dict(mode="metrics", record_every=5), "record_every = 5: only with mode='trajectories'"),
     (dict(record_every=5), "record_every = 5: only with mode='trajectories'"),   # metrics is the default

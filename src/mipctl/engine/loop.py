@@ -23,7 +23,7 @@ from . import layout as B
 from . import numpy_loop
 from .results import STATUS_NAMES, BatchResult, Result
 from .robot import robot_vector
-from .spec import LoopSpec, SimulationError, build, check_state, check_states
+from .spec import LoopSpec, SimulationError, build, check_parts, check_state, check_states
 
 __all__ = ["ClosedLoop", "run_spec"]
 
@@ -46,6 +46,7 @@ class ClosedLoop:
 
     def __init__(self, plant="full", controller="paper", realism: Realism | None = None, *,
                  params: Params | None = None, controller_params: Params | None = None) -> None:
+        check_parts(plant, controller, realism, params, controller_params)   # a wrong part fails here
         self.plant = plant
         self.controller = controller
         self.realism = realism

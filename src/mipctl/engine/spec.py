@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .._kernels import metrics as KM
-from ..controllers import Controller, ControllerError, get_controller
+from ..controllers import Controller, ControllerError, controller_names, get_controller
 from ..models import STATE_NAMES, Model, get_model, model_names
 from ..params import Params
 from ..realism import FrictionPlant, Realism, RealismError
@@ -258,6 +258,36 @@ def _kernel_model(plant):
     return None
 
 
+def check_parts(plant, controller, realism, params=None, controller_params=None) -> Realism | None:
+    """The checks of a closed loop's parts that need no run (what :class:`ClosedLoop` checks
+    when it is made, and :func:`build` again): a plant or controller name that exists, a
+    realism (a preset name resolved), parameters of the right type.  Returns the realism."""
+    if isinstance(realism, str):
+        try:
+            realism = Realism.preset(realism)
+        except RealismError as exc:
+            raise SimulationError(str(exc)) from None
+    if realism is not None and not isinstance(realism, Realism):
+        raise SimulationError(f"realism {realism!r}: must be a mipctl.Realism, 'default', 'robot', 'ideal' or None")
+    if isinstance(plant, str):
+        _load_plant_package(plant)
+        if plant not in model_names():
+            names = ", ".join(sorted(set(model_names()) | set(PLANT_PACKAGES)))
+            raise SimulationError(f"model {plant!r}: must be one of {names}, or a plant object")
+    if isinstance(controller, str) and controller not in controller_names():
+        raise SimulationError(f"controller {controller!r}: must be one of {', '.join(controller_names())}")
+    if not (isinstance(controller, str) or callable(controller) or RB.is_external_pipeline(controller)
+            or (isinstance(controller, (list, tuple)) and controller
+                and all(isinstance(c, Controller) for c in controller))):
+        raise SimulationError(f"controller {controller!r}: must be a name, a Controller, a list of Controllers, a "
+                              "callable (t, state) -> torques or an on-board pipeline")
+    if params is not None and not isinstance(params, Params):
+        raise SimulationError(f"params {params!r}: must be a mipctl.Params")
+    if controller_params is not None and not isinstance(controller_params, Params):
+        raise SimulationError(f"controller_params {controller_params!r}: must be a mipctl.Params")
+    return realism
+
+
 def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration, dt, goal=None,
           control_period=None, params: Params | None = None, controller_params: Params | None = None,
           record: bool, record_every: int | None, tolerances=(0.05, 0.01),
@@ -266,23 +296,13 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
     """A validated :class:`LoopSpec` (raises :class:`SimulationError` naming the field)."""
     n = X.shape[0]
     duration, dt, n_steps = run_length(duration, dt)
-    if isinstance(realism, str):
-        try:
-            realism = Realism.preset(realism)
-        except RealismError as exc:
-            raise SimulationError(str(exc)) from None
-    if realism is not None and not isinstance(realism, Realism):
-        raise SimulationError(f"realism {realism!r}: must be a mipctl.Realism, 'default', 'robot', 'ideal' or None")
+    realism = check_parts(plant, controller, realism, params, controller_params)
     rl = realism if realism is not None else Realism.ideal()
     robot = rl.is_robot
     external = RB.is_external_pipeline(controller)
     if external and not robot:
         raise SimulationError("controller: an on-board pipeline reads the robot's sensors; use it with "
                               "realism='robot' (or a Realism with sensors, motors and estimator)")
-    if params is not None and not isinstance(params, Params):
-        raise SimulationError(f"params {params!r}: must be a mipctl.Params")
-    if controller_params is not None and not isinstance(controller_params, Params):
-        raise SimulationError(f"controller_params {controller_params!r}: must be a mipctl.Params")
     # ---- run ids, goals
     ids = np.arange(n, dtype=np.int64) if run_ids is None else np.asarray(run_ids, dtype=np.int64).reshape(-1)
     if ids.shape != (n,):
@@ -297,10 +317,6 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
     QP = plant_fn = stepped = None
     extra = 0.0
     if isinstance(plant, str):
-        _load_plant_package(plant)
-        if plant not in model_names():
-            names = ", ".join(sorted(set(model_names()) | set(PLANT_PACKAGES)))
-            raise SimulationError(f"model {plant!r}: must be one of {names}, or a plant object")
         try:
             plant_obj = get_model(plant, params)
         except ValueError as exc:
