@@ -42,6 +42,11 @@ class ClosedLoop:
     realism : a :class:`~mipctl.Realism` (None: the ideal loop)
     params : physical parameters of a plant given by name (Table 2 by default)
     controller_params : parameters a controller given by name is built on (default: ``params``)
+
+    Raises :class:`~mipctl.engine.spec.SimulationError` at once for a part that cannot be one
+    (an unknown plant or controller name, a realism that is not a :class:`~mipctl.Realism` or a
+    preset name); what depends on the run (states, goals, durations) is checked by
+    :meth:`response`.
     """
 
     def __init__(self, plant="full", controller="paper", realism: Realism | None = None, *,
