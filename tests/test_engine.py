@@ -91,9 +91,9 @@ _FRESH_OR_CACHED = r"""
 import numpy as np, mipctl
 from mipctl.compare import random_set
 X, G = random_set(130, seed=3)
-a = mipctl.simulate_batch(X[:20], controller="paper", duration=0.5, threads=1).final_states
-b = mipctl.simulate_batch(X, controller="paper", duration=0.5, threads=2).final_states
-c = mipctl.simulate(X[7], controller="paper", duration=0.5).states
+a = mipctl.simulate_batch(X[:20], controller="lqr", goal=G[:20], duration=0.5, threads=1).final_states
+b = mipctl.simulate_batch(X, controller="lqr", goal=G, duration=0.5, threads=2).final_states
+c = mipctl.simulate(X[7], controller="lqr", goal=G[7], duration=0.5).states
 print(a.tobytes().hex(), b.tobytes().hex(), c.tobytes().hex())
 """
 
@@ -103,7 +103,8 @@ def test_a_process_that_compiles_runs_the_code_a_process_that_loads_runs(tmp_pat
     that compiles them (an empty numba cache) and in one that loads them from that cache.
     (Their drivers call the block and the row out of line through weak symbols; a process runs
     the first copy it loaded, so both must load the callee first: without that, the two differ
-    in the last digits.)"""
+    in the last digits — for this law in the fused run; which law and kernel show it depends on
+    the code LLVM makes of each copy.)"""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
     runs = [subprocess.run([sys.executable, "-c", _FRESH_OR_CACHED], env=env, capture_output=True, text=True,
                            check=True) for _ in range(2)]
