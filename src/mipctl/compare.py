@@ -86,7 +86,7 @@ ROBOT = Realism.robot()
 
 def labels(name: str) -> tuple[str, ...]:
     """The cases a controller runs: nominal, realism, and robot for the on-board laws."""
-    return ("nominal", "realism", "robot") if name in ROBOT_CONTROLLERS else ("nominal", "realism")
+    return report.CASES if name in ROBOT_CONTROLLERS else report.CASES[:2]
 #: how each controller's law changes structure
 SWITCHING = {"posture": "no (one smooth law + observers)", "lqr": "yes (2 modes)",
              "pathak": "yes (2 modes)", "paper": "sign terms", "nmpc": "no",

@@ -10,7 +10,15 @@ from typing import Any, Callable, Sequence
 
 from ._kernels.metrics import LIMIT_ALPHA, LIMIT_TAU
 
-__all__ = ["figures", "t_star_figure", "markdown", "render_markdown"]
+__all__ = ["figures", "t_star_figure", "markdown", "render_markdown", "CASES", "FIGURE_FILES"]
+
+#: the cases of a comparison, in the order of its tables and figures
+CASES = ("nominal", "realism", "robot")
+_PATHS = "comparison_paths_{}.png"
+_PAPER_X0 = "comparison_paper_x0.png"
+_T_STAR = "comparison_t_star.png"
+#: every figure file compare writes, in the order it writes them (and comparison.md shows them)
+FIGURE_FILES = (*(_PATHS.format(c) for c in CASES), _PAPER_X0, _T_STAR)
 
 
 def _fmt(x, spec=".3g", none="—"):
@@ -28,7 +36,7 @@ def figures(traces, names, fig_dir: Path, order: Sequence[str]) -> list[str]:
     fig_dir.mkdir(parents=True, exist_ok=True)
     ctrls = sorted({k[0] for k in traces}, key=lambda c: order.index(c) if c in order else len(order))
     files = []
-    for label in ("nominal", "realism", "robot"):
+    for label in CASES:
         if not any(k[1] == label for k in traces):
             continue
         fig, axes = plt.subplots(2, 4, figsize=(16, 8))
@@ -53,7 +61,7 @@ def figures(traces, names, fig_dir: Path, order: Sequence[str]) -> list[str]:
             ax.axis("off")
         fig.suptitle(f"Paths in the goal frame (goal = ★), {label}")
         fig.tight_layout()
-        f = fig_dir / f"comparison_paths_{label}.png"
+        f = fig_dir / _PATHS.format(label)
         fig.savefig(f, dpi=90)
         plt.close(fig)
         files.append(f.name)
@@ -73,7 +81,7 @@ def figures(traces, names, fig_dir: Path, order: Sequence[str]) -> list[str]:
             ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
-    f = fig_dir / "comparison_paper_x0.png"
+    f = fig_dir / _PAPER_X0
     fig.savefig(f, dpi=90)
     plt.close(fig)
     files.append(f.name)
@@ -127,7 +135,7 @@ def t_star_figure(results: dict[str, Any], fig_dir: Path) -> str:
         ax.grid(alpha=0.3, axis="y")
     axes[0, 0].legend(fontsize=9, ncol=len(ctrls), loc="upper left")
     fig.tight_layout()
-    f = fig_dir / "comparison_t_star.png"
+    f = fig_dir / _T_STAR
     fig.savefig(f, dpi=90)
     plt.close(fig)
     return f.name
@@ -138,10 +146,8 @@ def render_markdown(out: str | Path = "docs") -> Path:
     out = Path(out)
     res = json.loads((out / "comparison.json").read_text())
     have = {f.name for f in (out / "figures").glob("comparison_*.png")} if (out / "figures").is_dir() else set()
-    # in the order compare writes them: the paths per case, the paper's x(0), T*, then any other
-    order = [f"comparison_paths_{c}.png" for c in ("nominal", "realism", "robot")]
-    order += ["comparison_paper_x0.png", "comparison_t_star.png"]
-    figs = [f for f in order if f in have] + sorted(have - set(order))
+    # in the order compare writes them, then any other
+    figs = [f for f in FIGURE_FILES if f in have] + sorted(have - set(FIGURE_FILES))
     (out / "comparison.md").write_text(markdown(res, figs, out))
     return out / "comparison.md"
 
@@ -218,7 +224,7 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
              "heading 0.  Cells: time to 1 cm/1° [s] (— never) · final position error [m] · final "
              "heading error [°] · peak |τ| [N m] · peak |α| [rad] · TV [N m].\n")
     names = list(res["scenarios"])
-    present = [lab for lab in ("nominal", "realism", "robot")
+    present = [lab for lab in CASES
                if any(lab in e.get("runs", {}) for e in res["controllers"].values())]
     for label in present:
         L.append(f"### {label}\n")
