@@ -4,7 +4,7 @@ from .base import Controller, ControllerError, ControllerLike, GoalFrame, HeldTo
 from .paper import STAGES, PaperController, PaperGains
 
 __all__ = ["Controller", "ControllerError", "ControllerLike", "GoalFrame", "HeldTorque", "PaperController", "PaperGains",
-           "STAGES", "get_controller", "register_controller", "controller_names"]
+           "STAGES", "get_controller", "register_controller", "controller_names", "check_controller_name"]
 
 _REGISTRY: dict[str, object] = {}
 #: modules of the built-in controllers that register themselves on import
@@ -29,12 +29,19 @@ def controller_names() -> list[str]:
     return ["paper", *sorted(_REGISTRY)]
 
 
-def get_controller(name: str, **options):
-    """Build a controller by name (``"paper"`` and every registered one)."""
+def check_controller_name(name: str) -> None:
+    """Raise :class:`ControllerError` unless :func:`get_controller` knows ``name``."""
     if name == "paper":
-        return PaperController(**options)
+        return
     if name not in _REGISTRY:
         _load_built_in()
     if name not in _REGISTRY:
         raise ControllerError(f"controller {name!r}: must be one of {', '.join(controller_names())}")
+
+
+def get_controller(name: str, **options):
+    """Build a controller by name (``"paper"`` and every registered one)."""
+    check_controller_name(name)
+    if name == "paper":
+        return PaperController(**options)
     return _REGISTRY[name](**options)

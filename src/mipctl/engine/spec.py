@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .._kernels import metrics as KM
-from ..controllers import Controller, ControllerError, controller_names, get_controller
+from ..controllers import Controller, ControllerError, check_controller_name, get_controller
 from ..models import STATE_NAMES, Model, get_model, model_names
 from ..params import Params
 from ..realism import FrictionPlant, Realism, RealismError
@@ -211,7 +211,8 @@ class _InGoalFrame:
 
 
 def _resolve_controller(controller, n, goals, goals_given, controller_params, plant_params):
-    """(law, C rows, python controller, goals of the metrics, description)."""
+    """(law, C rows, python controller, goals of the metrics, description) of a controller that
+    passed :func:`check_parts` (and is not an external on-board pipeline)."""
     if isinstance(controller, str):
         opts = {"params": controller_params or plant_params}
         uniform = bool(np.all(goals == goals[0]))
@@ -237,18 +238,16 @@ def _resolve_controller(controller, n, goals, goals_given, controller_params, pl
             return controller.law, controller.law_rows(goals), None, goals, controller.describe()
         G = np.broadcast_to(controller.goal, (n, 3)).copy()
         return controller.law, controller.law_rows(G), None, G, controller.describe()
-    if callable(controller):
-        own = getattr(controller, "goal", None)
-        desc = controller.describe() if hasattr(controller, "describe") else repr(controller)
-        if goals_given and own is not None and not np.allclose(goals, np.asarray(own, float)):
-            if np.allclose(np.asarray(own, float), 0.0):
-                return None, None, _InGoalFrame(controller, goals), goals, desc
-            raise SimulationError("goal: this controller has its own goal; build it with the goal, or pass a "
-                                  "controller name")
-        G = goals if goals_given or own is None else np.broadcast_to(np.asarray(own, float), (n, 3)).copy()
-        return None, None, controller, G, desc
-    raise SimulationError(f"controller {controller!r}: must be a name, a Controller, a list of Controllers or a "
-                          "callable (t, state) -> torques")
+    # a callable (check_parts lets nothing else through)
+    own = getattr(controller, "goal", None)
+    desc = controller.describe() if hasattr(controller, "describe") else repr(controller)
+    if goals_given and own is not None and not np.allclose(goals, np.asarray(own, float)):
+        if np.allclose(np.asarray(own, float), 0.0):
+            return None, None, _InGoalFrame(controller, goals), goals, desc
+        raise SimulationError("goal: this controller has its own goal; build it with the goal, or pass a "
+                              "controller name")
+    G = goals if goals_given or own is None else np.broadcast_to(np.asarray(own, float), (n, 3)).copy()
+    return None, None, controller, G, desc
 
 
 def _kernel_model(plant):
@@ -274,8 +273,11 @@ def check_parts(plant, controller, realism, params=None, controller_params=None)
         if plant not in model_names():
             names = ", ".join(sorted(set(model_names()) | set(PLANT_PACKAGES)))
             raise SimulationError(f"model {plant!r}: must be one of {names}, or a plant object")
-    if isinstance(controller, str) and controller not in controller_names():
-        raise SimulationError(f"controller {controller!r}: must be one of {', '.join(controller_names())}")
+    if isinstance(controller, str):
+        try:
+            check_controller_name(controller)
+        except ControllerError as exc:
+            raise SimulationError(str(exc)) from None
     if not (isinstance(controller, str) or callable(controller) or RB.is_external_pipeline(controller)
             or (isinstance(controller, (list, tuple)) and controller
                 and all(isinstance(c, Controller) for c in controller))):
