@@ -26,6 +26,7 @@ from .._kernels.realism import state_noise
 from ..engine.stepper import Stepper
 from ..params import Params
 from ..realism import Realism
+from .checks import DEFAULT_WEIGHTS, check_actions, check_config, check_options, check_realism
 from .starts import StartDraws, sample_starts, starts_from_uniform
 
 __all__ = ["PointStabilizeEnv", "PointStabilizeVectorEnv", "OBS_NAMES", "DEFAULT_WEIGHTS"]
@@ -33,8 +34,6 @@ __all__ = ["PointStabilizeEnv", "PointStabilizeVectorEnv", "OBS_NAMES", "DEFAULT
 #: observation components, in order
 OBS_NAMES = ("x_goal", "y_goal", "sin_heading_error", "cos_heading_error", "alpha", "alpha_dot", "v",
              "theta_dot")
-#: cost weights of the reward (see the docstring of PointStabilizeEnv)
-DEFAULT_WEIGHTS = {"distance": 0.5, "heading": 0.5, "tilt": 2.0, "effort": 0.1}
 
 
 # ---------------------------------------------------------------------------- shared kernels
@@ -88,86 +87,6 @@ class _Task:
         return float(r[0]), bool(r[1]), float(r[2]), float(r[3])
 
 
-def _check_realism(realism, dt: float) -> tuple[Realism | None, int]:
-    """(realism, action delay in environment steps); the environment's step is its sampling."""
-    if realism is None:
-        return None, 0
-    if realism == "robot" or (isinstance(realism, Realism) and realism.is_robot):
-        raise ValueError("realism 'robot': not in the environment (its action is the wheel torque and its "
-                         "observation the state; the robot chain's controller runs on board: mipctl.simulate)")
-    if not isinstance(realism, Realism):
-        raise ValueError(f"realism {realism!r}: must be a mipctl.Realism or None")
-    if realism.sampling is not None and abs(realism.sampling.period - dt) > 1e-12:
-        raise ValueError(f"realism.sampling.period = {realism.sampling.period!r}: the environment samples every "
-                         f"dt = {dt!r}; use sampling=None or period = dt")
-    nd = 0
-    if realism.delay is not None:
-        m = realism.delay.seconds / dt
-        nd = int(round(m))
-        if abs(m - nd) > 1e-9 * max(1.0, m):
-            raise ValueError(f"realism.delay.seconds = {realism.delay.seconds!r}: must be a whole multiple of dt = {dt!r}")
-    return realism, nd
-
-
-def _check_config(goal, start_radius, dt, substeps, max_episode_seconds, torque_limit, alpha_limit, arena,
-                  noise, weights):
-    g = np.asarray(goal, dtype=float)
-    if g.shape != (3,) or not np.all(np.isfinite(g)):
-        raise ValueError(f"goal {goal!r}: must be three finite numbers x_d, y_d, theta_d")
-    for name, val in (("start_radius", start_radius), ("dt", dt), ("max_episode_seconds", max_episode_seconds),
-                      ("torque_limit", torque_limit), ("alpha_limit", alpha_limit), ("arena", arena)):
-        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-            raise ValueError(f"{name} = {val!r}: must be a finite number > 0")
-    if not (isinstance(noise, (int, float)) and math.isfinite(noise) and noise >= 0):
-        raise ValueError(f"noise = {noise!r}: must be a finite number >= 0")
-    if not (isinstance(substeps, int) and substeps >= 1):
-        raise ValueError(f"substeps = {substeps!r}: must be an integer >= 1")
-    if alpha_limit >= math.pi / 2:
-        raise ValueError(f"alpha_limit = {alpha_limit!r}: must be < pi/2")
-    if start_radius >= arena:
-        raise ValueError(f"start_radius = {start_radius!r}: must be < arena = {arena!r}")
-    w = {**DEFAULT_WEIGHTS, **(weights or {})}
-    unknown = sorted(set(w) - set(DEFAULT_WEIGHTS))
-    if unknown:
-        raise ValueError(f"weights: unknown key {unknown[0]!r}, expected {sorted(DEFAULT_WEIGHTS)}")
-    for k, v in w.items():
-        if not (math.isfinite(float(v)) and float(v) >= 0):
-            raise ValueError(f"weights[{k!r}] = {v!r}: must be finite and >= 0")
-    steps = int(round(max_episode_seconds / dt))
-    return g, max(steps, 1), {k: float(v) for k, v in w.items()}
-
-
-def _actions(action, n: int | None) -> np.ndarray:
-    """Normalised actions (τ_r, τ_l) / torque_limit as floats of shape (2,) (``n`` None) or
-    (n, 2), clipped to [−1, 1].  A wrong size or a non-finite entry is refused: a NaN would
-    reach the plant and end the episode as if the robot had fallen."""
-    shape = (2,) if n is None else (n, 2)
-    try:
-        a = np.asarray(action, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"action {action!r}: must be numbers (tau_r, tau_l) / torque_limit") from None
-    if a.size != math.prod(shape):
-        raise ValueError(f"action: must have shape {shape} ((tau_r, tau_l) / torque_limit), got {a.shape}")
-    a = a.reshape(shape)
-    bad = ~np.isfinite(a)
-    if bad.any():
-        where = "" if n is None else f" of robot {int(np.nonzero(bad.any(axis=1))[0][0])}"
-        raise ValueError(f"action{where}: must be finite, got {a if n is None else a[bad.any(axis=1)][0]}")
-    return np.clip(a, -1.0, 1.0)
-
-
-def _options(options) -> dict[str, Any]:
-    """``reset``'s options: a dict with the keys ``state`` and ``goal`` (either may be left out)."""
-    if options is None:
-        return {}
-    if not isinstance(options, dict):
-        raise ValueError(f"options {options!r}: must be a dict with the keys 'state' and/or 'goal'")
-    unknown = sorted(str(k) for k in options if k not in ("state", "goal"))
-    if unknown:
-        raise ValueError(f"options[{unknown[0]!r}]: not an option of reset (they are 'state' and 'goal')")
-    return options
-
-
 class _Chain:
     """The realism chain of an environment of ``n`` robots, around the engine's :class:`Stepper`:
     the action delayed by whole steps, the torque limited, the plant with wheel friction and
@@ -178,7 +97,7 @@ class _Chain:
     episode from (run id, e)."""
 
     def __init__(self, realism, n: int, dt: float, h: float, substeps: int, model: str, params: Params) -> None:
-        self.realism, self.nd = _check_realism(realism, dt)
+        self.realism, self.nd = check_realism(realism, dt)
         rl = self.realism
         self.n = n
         self.params = params
@@ -365,7 +284,7 @@ class PointStabilizeEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: must be None or one of {self.metadata['render_modes']}")
         self.render_mode = render_mode
-        self.goal, self.max_episode_steps, self.weights = _check_config(
+        self.goal, self.max_episode_steps, self.weights = check_config(
             goal, start_radius, dt, substeps, max_episode_seconds, torque_limit, alpha_limit, arena, noise, weights)
         self._default_goal = self.goal.copy()
         self.params = params if params is not None else Params.paper()
@@ -402,7 +321,7 @@ class PointStabilizeEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        options = _options(options)
+        options = check_options(options)
         self.goal = np.asarray(options.get("goal", self._default_goal), dtype=float)
         if self.goal.shape != (3,) or not np.all(np.isfinite(self.goal)):
             raise ValueError(f"options['goal'] = {options.get('goal')!r}: must be three finite numbers")
@@ -423,7 +342,7 @@ class PointStabilizeEnv(gym.Env):
     def step(self, action):
         if self.state is None:
             raise gym.error.ResetNeeded("call reset() before step()")
-        tau = self.torque_limit * _actions(action, None)
+        tau = self.torque_limit * check_actions(action, None)
         self.state = self._chain.step(self.state[None], tau[None])[0]
         self.steps += 1
         self.t = self.steps * self.dt
@@ -545,7 +464,7 @@ class PointStabilizeVectorEnv(VectorEnv):
         if seed is not None or not self._draws.rngs:
             self._draws = StartDraws([seeding.np_random(s)[0] for s in seeds])
             self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
-        options = _options(options)
+        options = check_options(options)
         e = self._proto
         goals = np.broadcast_to(np.asarray(options.get("goal", e._default_goal), dtype=float),
                                 (self.num_envs, 3)).copy()
@@ -571,7 +490,7 @@ class PointStabilizeVectorEnv(VectorEnv):
         if not self._started:
             raise gym.error.ResetNeeded("call reset() before step()")
         e = self._proto
-        tau = e.torque_limit * _actions(actions, self.num_envs)
+        tau = e.torque_limit * check_actions(actions, self.num_envs)
         self.states = self._chain.step(self.states, tau, active=~self._prev_done)
         self.steps += 1
         reward, terminated, dist, eth = e._task.reward_end(self.states, self.goals, tau)
