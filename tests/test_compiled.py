@@ -154,6 +154,23 @@ def test_poly_trig_accuracy(rng):
     assert a[5] == pytest.approx(math.pi) and a[6] == pytest.approx(-math.pi / 2)
 
 
+def test_exp2_int_is_exact_over_the_exponent_range():
+    """2^k from the bits of k + 1.5·2⁵² equals the power of two for every whole k the double
+    format has (it scales tanh's expm1), in a loop that vectorises and on scalars."""
+    from numba import njit
+
+    @njit(error_model="numpy")
+    def ev(k):
+        out = np.empty_like(k)
+        for i in range(k.size):
+            out[i] = FM._exp2_int(k[i])
+        return out
+
+    k = np.arange(-1022.0, 1024.0)
+    np.testing.assert_array_equal(ev(k), np.ldexp(1.0, k.astype(int)))
+    np.testing.assert_array_equal(ev(k[::-7][:3]), [2.0 ** 1023, 2.0 ** 1016, 2.0 ** 1009])
+
+
 def test_poly_tanh_accuracy():
     from numba import njit
 

@@ -154,18 +154,27 @@ _E8, _E9, _E10, _E11 = 1.0 / 40320, 1.0 / 362880, 1.0 / 3628800, 1.0 / 39916800
 _E12, _E13, _E14 = 1.0 / 479001600, 1.0 / 6227020800, 1.0 / 87178291200
 
 
+#: 1.5·2⁵²: a whole number k with |k| < 2⁵¹ added to it lands in [2⁵², 2⁵³), where the ulp is 1,
+#: so the sum is exact and its bit pattern is that of 1.5·2⁵² plus k
+_ROUND_MAGIC = 6755399441055744.0
+_ROUND_MAGIC_BITS = 0x4338000000000000
+
+
 @intrinsic
 def _exp2_int(typingctx, k):
     """2^k for a whole number k in [−1022, 1023] given as a float: the exponent field set
-    directly (fptosi, add, shift, bitcast: four instructions that vectorise)."""
+    directly, with k read off the bits of k + 1.5·2⁵² (add, bitcast, integer add, shift,
+    bitcast: all of it vectorises with AVX2, which has no packed double → int64 conversion:
+    ``fptosi`` on a vector became four scalar conversions and the shuffles to gather them)."""
     if not isinstance(k, nbtypes.Float):
         return None
 
     def codegen(context, builder, signature, args):
         i64 = ir.IntType(64)
-        n = builder.fptosi(args[0], i64)
-        bits = builder.shl(builder.add(n, ir.Constant(i64, 1023)), ir.Constant(i64, 52))
-        return builder.bitcast(bits, ir.DoubleType())
+        f64 = ir.DoubleType()
+        shifted = builder.bitcast(builder.fadd(args[0], ir.Constant(f64, _ROUND_MAGIC)), i64)
+        biased = builder.add(shifted, ir.Constant(i64, 1023 - _ROUND_MAGIC_BITS))   # k + 1023
+        return builder.bitcast(builder.shl(biased, ir.Constant(i64, 52)), f64)
 
     return nbtypes.float64(k), codegen
 
