@@ -1,5 +1,7 @@
 """The paper's laws (16), (17), (24), (27), (28) and the goal frame."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -48,8 +50,10 @@ def test_goal_is_a_change_of_frame(params, rng):
 @pytest.mark.parametrize("name", ["paper", "posture", "lqr", "pathak"])
 def test_goal_rows_are_the_controllers_of_those_goals(name, params, rng):
     """A batch's parameter rows (one goal each) are the parameter vectors of controllers built
-    for those goals, the goal at ``goal_index``; a goal heading shifted by 2π gives the same
-    torques (not for the paper's law: its z1 = θ is not wrapped, as published)."""
+    for those goals, the goal and its heading's cos and sin at ``GOAL_SLOTS``; a goal heading
+    shifted by 2π gives the same torques (not for the paper's law: its z1 = θ is not wrapped, as
+    published)."""
+    from mipctl._kernels.laws import GOAL_SLOTS
     from mipctl.controllers import get_controller
 
     G = np.column_stack([rng.uniform(-3, 3, 6), rng.uniform(-3, 3, 6), rng.uniform(-4, 4, 6)])
@@ -59,8 +63,9 @@ def test_goal_rows_are_the_controllers_of_those_goals(name, params, rng):
     for g, row in zip(G, rows):
         own = get_controller(name, params=params, goal=g)
         np.testing.assert_array_equal(row, own.law_params())
-        i = own.goal_index
+        i, k = GOAL_SLOTS[name]
         np.testing.assert_array_equal(row[i:i + 3], g)
+        np.testing.assert_array_equal(row[k:k + 2], [math.cos(g[2]), math.sin(g[2])])
         if name != "paper":
             turned = get_controller(name, params=params, goal=(g[0], g[1], g[2] + 2 * np.pi))
             np.testing.assert_allclose(turned(0.0, s), own(0.0, s), rtol=0, atol=1e-9)

@@ -152,8 +152,12 @@ def paper_law_z(z1, z2, z4, z5, z6, z7, th_ref, K, stage):
 def to_goal_frame(x, y, th, xd, yd, thd_goal):
     """Pose relative to the goal (x_d, y_d, θ_d): the change of frame that lets the paper's
     origin-stabilising laws drive to any goal pose."""
-    c = np.cos(thd_goal)
-    s = np.sin(thd_goal)
+    return goal_frame(x, y, th, xd, yd, thd_goal, np.cos(thd_goal), np.sin(thd_goal))
+
+
+def goal_frame(x, y, th, xd, yd, thd_goal, c, s):
+    """:func:`to_goal_frame` with ``c``, ``s`` = cos θ_d, sin θ_d given (the control laws carry
+    them in their parameter vector: computed once per run, not at every evaluation)."""
     dx = x - xd
     dy = y - yd
     return c * dx + s * dy, -s * dx + c * dy, th - thd_goal

@@ -12,8 +12,11 @@ for the stateless laws.  ``init`` gives ``Z`` before the first call of a run; ``
 returns the torques and the next ``Z``.  Both work element-wise on scalars or on arrays of
 rows (``C[i]`` may then be a scalar or one value per row).
 
-The laws act in the goal frame (:func:`~mipctl._kernels.dynamics.to_goal_frame`): the goal
-``(x_d, y_d, θ_d)`` is part of ``C``.  Angles are wrapped by :func:`wrap_angle` (one
+The laws act in the goal frame (:func:`~mipctl._kernels.dynamics.goal_frame`): the goal
+``(x_d, y_d, θ_d)`` is part of ``C``, and so are cos θ_d and sin θ_d (:func:`goal_trig`, at the
+index of :data:`GOAL_SLOTS`), computed once per run by whoever fills ``C`` instead of at every
+evaluation: the controller classes on the NumPy path, the compiled loop with its own
+functions (:func:`mipctl.engine.passes.goal_trig_pass`).  Angles are wrapped by :func:`wrap_angle` (one
 definition for the whole package).  No Python ``if`` on a value, selects with ``np.where``,
 no division that can see 0/0 (the NumPy path raises on floating-point warnings in tests).
 """
@@ -22,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import paper_law_z, pfl_torques, theta_ref, to_goal_frame
+from .dynamics import goal_frame, paper_law_z, pfl_torques, theta_ref
 
 #: size of every law's internal state Z
 NZ = 12
@@ -64,14 +67,19 @@ def bearing_trig(x, y, th, e, d):
     return np.where(pos, d * ie, c), np.where(pos, (x * s - y * c) * ie, 0.0 - s)
 
 
+def goal_trig(th_d):
+    """(cos θ_d, sin θ_d) of the goal heading: the entries of ``C`` at ``GOAL_SLOTS[law][1]``."""
+    return np.cos(th_d), np.sin(th_d)
+
+
 def _zeros12(t):
     z = 0.0 * t
     return z, z, z, z, z, z, z, z, z, z, z, z
 
 
 # ============================================================================ paper (28)
-#: layout of the paper controller's C: P (10), gains k1..k6, stage, goal (3), extra
-PA_P, PA_K, PA_STAGE, PA_GOAL, PA_EXTRA, PA_N = 0, 10, 16, 17, 20, 21
+#: layout of the paper controller's C: P (10), gains k1..k6, stage, goal (3), extra, goal trig (2)
+PA_P, PA_K, PA_STAGE, PA_GOAL, PA_EXTRA, PA_TRIG, PA_N = 0, 10, 16, 17, 20, 21, 23
 
 
 def paper_init(t, x, y, th, al, ald, v, thd, C):
@@ -82,7 +90,7 @@ def paper_init(t, x, y, th, al, ald, v, thd, C):
 def paper_controller(t, x, y, th, al, ald, v, thd, C, Z):
     """The paper's laws (17)/(24)/(28) in the goal frame, applied through the exact inverse
     of (5) (``extra`` = 0, as published in (29)) or of the complete model (``extra`` = 1)."""
-    xr, yr, thr = to_goal_frame(x, y, th, C[PA_GOAL], C[PA_GOAL + 1], C[PA_GOAL + 2])
+    xr, yr, thr = goal_frame(x, y, th, C[PA_GOAL], C[PA_GOAL + 1], C[PA_GOAL + 2], C[PA_TRIG], C[PA_TRIG + 1])
     K = (C[PA_K], C[PA_K + 1], C[PA_K + 2], C[PA_K + 3], C[PA_K + 4], C[PA_K + 5])
     # z2 of (4) in the goal frame = minus the distance to go, computed from the world heading
     # (rotation invariance): cos θ and sin θ are then those of the model's ẋ, ẏ
@@ -96,8 +104,8 @@ def paper_controller(t, x, y, th, al, ald, v, thd, C, Z):
 # ============================================================================ posture
 #: layout of the posture controller's C (see :class:`mipctl.controllers.PostureGains`)
 (PO_GOAL, PO_VMAX, PO_AMAX, PO_VSAT, PO_KGAM, PO_H, PO_OMAX, PO_KAPPA, PO_EPS, PO_KTH, PO_KOM,
- PO_LDOB, PO_WMAX, PO_LPOSE, PO_KRHO, PO_KLQR, PO_N) = (10, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22,
-                                                      23, 24, 25, 26, 27, 31)
+ PO_LDOB, PO_WMAX, PO_LPOSE, PO_KRHO, PO_KLQR, PO_TRIG, PO_N) = (10, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22,
+                                                               23, 24, 25, 26, 27, 31, 33)
 
 
 def speed_profile(d, k_rho, a_max, v_max):
@@ -121,7 +129,7 @@ def _aicardi(k_gamma, h, gam, dlt, cs, gamma1, cg):
 def posture_references(x, y, th, C):
     """(v_d, ω_d) of the kinematic posture law (Aicardi et al. 1995, ``docs/posture.md``)
     for a pose in the world frame."""
-    xr, yr, thr = to_goal_frame(x, y, th, C[PO_GOAL], C[PO_GOAL + 1], C[PO_GOAL + 2])
+    xr, yr, thr = goal_frame(x, y, th, C[PO_GOAL], C[PO_GOAL + 1], C[PO_GOAL + 2], C[PO_TRIG], C[PO_TRIG + 1])
     k_rho = C[PO_KRHO]
     k_gamma = C[PO_KGAM]
     h = C[PO_H]
@@ -195,9 +203,9 @@ def posture_controller(t, x, y, th, al, ald, v, thd, C, Z):
 
 
 # ============================================================================ LQR baseline
-#: layout of the LQR controller's C: goal (3), K (2×4, row-major), outer-loop gains
-(LQ_GOAL, LQ_K, LQ_KV, LQ_VMAX, LQ_KW, LQ_WMAX, LQ_RIN, LQ_ROUT, LQ_VSTOP,
- LQ_N) = (0, 3, 11, 12, 13, 14, 15, 16, 17, 18)
+#: layout of the LQR controller's C: goal (3), K (2×4, row-major), outer-loop gains, goal trig (2)
+(LQ_GOAL, LQ_K, LQ_KV, LQ_VMAX, LQ_KW, LQ_WMAX, LQ_RIN, LQ_ROUT, LQ_VSTOP, LQ_TRIG,
+ LQ_N) = (0, 3, 11, 12, 13, 14, 15, 16, 17, 18, 20)
 
 
 def lqr_init(t, x, y, th, al, ald, v, thd, C):
@@ -208,7 +216,7 @@ def lqr_init(t, x, y, th, al, ald, v, thd, C):
 def lqr_controller(t, x, y, th, al, ald, v, thd, C, Z):
     """LQR about upright on (α, α̇, v − v_ref, θ̇ − ω_ref) with a switching go-to-goal outer
     loop (``mipctl.controllers.lqr``): the mode (Z[0]) latches with hysteresis."""
-    xr, yr, thr = to_goal_frame(x, y, th, C[LQ_GOAL], C[LQ_GOAL + 1], C[LQ_GOAL + 2])
+    xr, yr, thr = goal_frame(x, y, th, C[LQ_GOAL], C[LQ_GOAL + 1], C[LQ_GOAL + 2], C[LQ_TRIG], C[LQ_TRIG + 1])
     e, gam, dlt = polar_goal_coordinates(xr, yr, thr)
     final = np.where(Z[0] > 0.5, e < C[LQ_ROUT], (e < C[LQ_RIN]) & (np.abs(v) < C[LQ_VSTOP]))
     d = distance_to_go(xr, yr, thr)
@@ -229,9 +237,9 @@ def lqr_controller(t, x, y, th, al, ald, v, thd, C, Z):
 
 
 # ============================================================================ Pathak et al. (2005)
-#: layout of the Pathak controller's C: P (10), goal (3), gains
-(PK_GOAL, PK_K1, PK_K2, PK_K3, PK_K4, PK_KV, PK_AMAX, PK_KP, PK_VMAX, PK_RIN, PK_ROUT, PK_VSTOP,
- PK_N) = (10, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24)
+#: layout of the Pathak controller's C: P (10), goal (3), gains, goal trig (2)
+(PK_GOAL, PK_K1, PK_K2, PK_K3, PK_K4, PK_KV, PK_AMAX, PK_KP, PK_VMAX, PK_RIN, PK_ROUT, PK_VSTOP, PK_TRIG,
+ PK_N) = (10, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 26)
 
 
 def pathak_init(t, x, y, th, al, ald, v, thd, C):
@@ -243,7 +251,7 @@ def pathak_controller(t, x, y, th, al, ald, v, thd, C, Z):
     """The two-level PFL controller reconstructed from Pathak, Franch & Agrawal (2005)
     (``mipctl.controllers.pathak``): heading and pitch ("pedalling") loops on the paper's
     model (5), a drive / rotate-in-place position level latched with hysteresis (Z[0])."""
-    xr, yr, thr = to_goal_frame(x, y, th, C[PK_GOAL], C[PK_GOAL + 1], C[PK_GOAL + 2])
+    xr, yr, thr = goal_frame(x, y, th, C[PK_GOAL], C[PK_GOAL + 1], C[PK_GOAL + 2], C[PK_TRIG], C[PK_TRIG + 1])
     e = np.sqrt(xr * xr + yr * yr)
     rot = np.where(Z[0] > 0.5, e < C[PK_ROUT], (e < C[PK_RIN]) & (np.abs(v) < C[PK_VSTOP]))
     d = distance_to_go(xr, yr, thr)
@@ -278,6 +286,10 @@ def held_torque(t, x, y, th, al, ald, v, thd, C, Z):
     z = 0.0 * x
     return (C[0] + z, C[1] + z, Z[0], Z[1], Z[2], Z[3], Z[4], Z[5], Z[6], Z[7], Z[8], Z[9], Z[10], Z[11])
 
+
+#: law name -> (index of the goal (x_d, y_d, θ_d), index of (cos θ_d, sin θ_d)) in its C
+GOAL_SLOTS = {"paper": (PA_GOAL, PA_TRIG), "posture": (PO_GOAL, PO_TRIG), "lqr": (LQ_GOAL, LQ_TRIG),
+              "pathak": (PK_GOAL, PK_TRIG)}
 
 #: law name -> (law, init, length of C)
 LAWS = {

@@ -23,6 +23,15 @@ from .._kernels import to_goal_frame
 __all__ = ["Controller", "ControllerLike", "GoalFrame", "ControllerError", "HeldTorque"]
 
 
+def place_goal(C: np.ndarray, law: str, goal) -> None:
+    """Write the goal (x_d, y_d, θ_d) and its heading's cos and sin into the parameter
+    vector(s) ``C`` (..., len) of kernel law ``law`` (:data:`mipctl._kernels.laws.GOAL_SLOTS`)."""
+    gi, ti = KL.GOAL_SLOTS[law]
+    G = np.asarray(goal, dtype=float)
+    C[..., gi:gi + 3] = G
+    C[..., ti], C[..., ti + 1] = KL.goal_trig(G[..., 2])
+
+
 class ControllerError(ValueError):
     """Bad controller set-up (names the field and the rule)."""
 
@@ -62,9 +71,6 @@ class Controller:
     name: ClassVar[str] = "controller"
     #: kernel law (None: a Python-only controller)
     law: ClassVar[str | None] = None
-    #: index of the goal (x_d, y_d, θ_d) in the law's parameter vector
-    goal_index: ClassVar[int] = 0
-
     frame: GoalFrame
 
     def __call__(self, t: float, state: np.ndarray) -> np.ndarray:
@@ -86,7 +92,8 @@ class Controller:
             return C[None, :].copy()
         G = np.asarray(goals, dtype=float).reshape(-1, 3)
         rows = np.repeat(C[None, :], G.shape[0], axis=0)
-        rows[:, self.goal_index:self.goal_index + 3] = G
+        if self.law in KL.GOAL_SLOTS:
+            place_goal(rows, self.law, G)
         return rows
 
     def reset(self) -> None:
@@ -135,7 +142,6 @@ class HeldTorque(Controller):
 
     name = "held"
     law = "held"
-    goal_index = 0
 
     def __init__(self, torque=(0.0, 0.0)) -> None:
         tau = np.asarray(torque, dtype=float)

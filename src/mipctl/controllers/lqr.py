@@ -28,7 +28,7 @@ from .._kernels import laws as KL
 from ..models import FullModel
 from ..params import Params
 from . import register_controller
-from .base import Controller, ControllerError, GoalFrame
+from .base import Controller, ControllerError, GoalFrame, place_goal
 from .common import gains_dict, lqr_gain, make_gains
 
 __all__ = ["LQRController", "LQRGains", "upright_lqr"]
@@ -76,7 +76,6 @@ class LQRController(Controller):
 
     name = "lqr"
     law = "lqr"
-    goal_index = KL.LQ_GOAL
 
     def __init__(self, params: Params | None = None, goal=(0.0, 0.0, 0.0),
                  gains: "LQRGains | dict | None" = None, **kw: float) -> None:
@@ -91,7 +90,7 @@ class LQRController(Controller):
     def law_params(self) -> np.ndarray:
         g = self.gains
         C = np.zeros(KL.LQ_N)
-        C[KL.LQ_GOAL:KL.LQ_GOAL + 3] = self.goal
+        place_goal(C, self.law, self.goal)
         C[KL.LQ_K:KL.LQ_K + 8] = self.K.reshape(8)
         for idx, val in ((KL.LQ_KV, g.k_v), (KL.LQ_VMAX, g.v_max), (KL.LQ_KW, g.k_w), (KL.LQ_WMAX, g.w_max),
                          (KL.LQ_RIN, g.r_in), (KL.LQ_ROUT, g.r_out), (KL.LQ_VSTOP, g.v_stop)):

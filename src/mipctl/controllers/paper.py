@@ -12,7 +12,7 @@ import numpy as np
 from .._kernels import laws as KL
 from .._kernels import paper_law
 from ..params import Params
-from .base import Controller, ControllerError, GoalFrame
+from .base import Controller, ControllerError, GoalFrame, place_goal
 from .common import gains_dict, make_gains
 
 __all__ = ["PaperGains", "PaperController", "STAGES"]
@@ -76,7 +76,6 @@ class PaperController(Controller):
 
     name = "paper"
     law = "paper"
-    goal_index = KL.PA_GOAL
 
     def __init__(self, params: Params | None = None, gains: "PaperGains | dict[str, float] | None" = None,
                  stage: str = "integrated", goal=(0.0, 0.0, 0.0), pfl_model: str = "paper") -> None:
@@ -96,7 +95,7 @@ class PaperController(Controller):
         C[KL.PA_P:KL.PA_P + 10] = self.params.as_array()
         C[KL.PA_K:KL.PA_K + 6] = self.gains.as_array()
         C[KL.PA_STAGE] = STAGES[self.stage]
-        C[KL.PA_GOAL:KL.PA_GOAL + 3] = self.goal
+        place_goal(C, self.law, self.goal)
         C[KL.PA_EXTRA] = 0.0 if self.pfl_model == "paper" else 1.0
         return C
 

@@ -35,7 +35,7 @@ import numpy as np
 from .._kernels import laws as KL
 from ..params import Params
 from . import register_controller
-from .base import Controller, ControllerError, GoalFrame
+from .base import Controller, ControllerError, GoalFrame, place_goal
 from .common import gains_dict, make_gains
 
 __all__ = ["PathakController", "PathakGains"]
@@ -73,7 +73,6 @@ class PathakController(Controller):
 
     name = "pathak"
     law = "pathak"
-    goal_index = KL.PK_GOAL
 
     def __init__(self, params: Params | None = None, goal=(0.0, 0.0, 0.0),
                  gains: "PathakGains | dict | None" = None, **kw: float) -> None:
@@ -86,7 +85,7 @@ class PathakController(Controller):
         g = self.gains
         C = np.zeros(KL.PK_N)
         C[0:10] = self.params.as_array()
-        C[KL.PK_GOAL:KL.PK_GOAL + 3] = self.goal
+        place_goal(C, self.law, self.goal)
         for idx, val in ((KL.PK_K1, g.k1), (KL.PK_K2, g.k2), (KL.PK_K3, g.k3), (KL.PK_K4, g.k4),
                          (KL.PK_KV, g.k_v), (KL.PK_AMAX, g.alpha_max), (KL.PK_KP, g.k_p),
                          (KL.PK_VMAX, g.v_max), (KL.PK_RIN, g.r_in), (KL.PK_ROUT, g.r_out),

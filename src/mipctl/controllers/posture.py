@@ -51,7 +51,7 @@ from .._kernels.laws import distance_to_go, posture_references, speed_profile
 from ..models import FullModel
 from ..params import Params
 from . import register_controller
-from .base import Controller, ControllerError, GoalFrame
+from .base import Controller, ControllerError, GoalFrame, place_goal
 from .common import gains_dict, lqr_gain, make_gains
 
 __all__ = ["PostureController", "PostureGains", "pitch_velocity_model", "speed_profile"]
@@ -157,7 +157,6 @@ class PostureController(Controller):
 
     name = "posture"
     law = "posture"
-    goal_index = KL.PO_GOAL
 
     def __init__(self, params: Params | None = None, goal=(0.0, 0.0, 0.0),
                  gains: "PostureGains | dict[str, float] | None" = None, **gain_kw: float) -> None:
@@ -180,7 +179,7 @@ class PostureController(Controller):
         g = self.gains
         C = np.zeros(KL.PO_N)
         C[0:10] = self.params.as_array()
-        C[KL.PO_GOAL:KL.PO_GOAL + 3] = self.goal
+        place_goal(C, self.law, self.goal)
         for idx, val in ((KL.PO_VMAX, g.v_max), (KL.PO_AMAX, g.a_max), (KL.PO_VSAT, g.v_sat),
                          (KL.PO_KGAM, g.k_gamma), (KL.PO_H, g.h), (KL.PO_OMAX, g.omega_max),
                          (KL.PO_KAPPA, g.kappa), (KL.PO_EPS, g.eps), (KL.PO_KTH, g.k_theta),

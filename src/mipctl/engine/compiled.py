@@ -81,10 +81,10 @@ _SOURCES = [*(_KDIR / f"{m}.py" for m in KERNEL_MODULES), *(Path(m.__file__) for
 #: hash of every source the compiled code is built from (part of every compiled name)
 SOURCE_TAG = hashlib.sha256(b"".join(p.read_bytes() for p in _SOURCES)).hexdigest()[:12]
 
-_LOOP_HELPERS = ("ld7", "st7", "ldZ", "stZ", "ldC", "ldP", "col7", "col10", "col32", "ax7", "unpack_icfg",
+_LOOP_HELPERS = ("ld7", "st7", "ldZ", "stZ", "ldC", "ldP", "col7", "col10", "colC", "ax7", "unpack_icfg",
                  "unpack_cfg", "ld4", "st4", "ldSS", "stSS", "ax4", "kx7", "kx4")
-_LOOP_SHARED = ("noise_pass", "deriv_pass", "deriv_friction_pass", "axpy_pass", "update_pass", "status_pass",
-                "tolerance_pass")
+_LOOP_SHARED = ("goal_trig_pass", "noise_pass", "deriv_pass", "deriv_friction_pass", "axpy_pass", "update_pass",
+                "status_pass", "tolerance_pass")
 _LOOP_PER_LAW = ("init_pass", "law_pass", "stage_pass", "deriv", "row_stage", "row_later_stages", "run_block",
                  "run_row", "run_rows", "run_serial")
 #: the robot chain's parts of the loop, compiled in the robot builds only
@@ -93,7 +93,8 @@ _LOOP_ROBOT = ("rderiv", "sense", "sensor_clocks", "pipe_start", "pipe", "robot_
 _ROBOT_KERNELS = ("robot_derivative", "sensors_start", "imu_read", "encoders_read")
 #: the robot builds: estimator -> (pipeline init, pipeline step, pipeline state size)
 ROBOT_BUILDS = {"ekf": ("init_ekf", "step_ekf", "NP_EKF"), "cf": ("init_cf", "step_cf", "NP_CF")}
-_KERNEL_NAMES = ("derivative", "derivative_friction", "saturate", "state_noise", "status_step", "tolerance_step")
+_KERNEL_NAMES = ("derivative", "derivative_friction", "saturate", "state_noise", "status_step", "tolerance_step",
+                 "goal_trig")
 
 _lock = threading.RLock()
 
@@ -213,7 +214,8 @@ def law_loop(law: str, name: str = "fast") -> types.SimpleNamespace:
             globs[fname] = njit(**v.opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
         par = njit(parallel=True, **v.opts)(_renamed(_LOOP_FUNCS["run_parallel"], globs, tag + "_par"))
         loop = types.SimpleNamespace(law=law, variant=name, rows=globs["run_rows"], serial=globs["run_serial"],
-                                     parallel=par, block=globs["run_block"], row=globs["run_row"], ready=set())
+                                     parallel=par, block=globs["run_block"], row=globs["run_row"],
+                                     trig=globs["goal_trig_pass"], ready=set())
         v.loops[law] = loop
         return loop
 
@@ -295,6 +297,7 @@ def _tiny_call(loop, which: str) -> None:
     T = np.empty((0, 0, 7))
     U = np.empty((0, 0, 2))
     args = (X, QC, QP, G, keys, tol2, cfg, icfg, rv, F, O, R, L, T, U, T.copy())
+    loop.trig(np.zeros((B.NC, 1)), 2, 3)   # (the same function in every law's loop: cheap, loaded with each)
     if which == "block":
         loop.block(0, n, *args)
     elif which == "row":

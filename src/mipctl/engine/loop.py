@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from .._kernels import metrics as KM
+from .._kernels.laws import GOAL_SLOTS
 from ..params import Params
 from ..realism import Realism
 from . import layout as B
@@ -210,7 +211,11 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
         TTRQ = np.empty((0, 0, 2))
     TEST = np.full(TRAJ.shape, np.nan) if rb is not None and spec.record else np.empty((0, 0, 7))
     # C-contiguous and writeable (a read-only array would be another signature: another compile)
-    args = (_c(spec.X.T), _c(spec.C.T), _c(spec.QP.T), _c(spec.G.T), _c(spec.keys), _c(spec.tol2), cfg, icfg, RV,
+    QC = np.array(spec.C.T, order="C")   # a copy: the loop writes the goal heading's cos and sin into it
+    if spec.law in GOAL_SLOTS:
+        gi, ti = GOAL_SLOTS[spec.law]
+        loop.trig(QC, gi + 2, ti)
+    args = (_c(spec.X.T), QC, _c(spec.QP.T), _c(spec.G.T), _c(spec.keys), _c(spec.tol2), cfg, icfg, RV,
             F, O, RE, LA, TRAJ, TTRQ, TEST)
     if kernel == "parallel":
         with CP.threads(threads):

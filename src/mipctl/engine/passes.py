@@ -8,7 +8,18 @@ import numpy as np  # rebound per build
 from .layout import (
     BLOCK, F_CONV_POS, F_CONV_TOL, F_DT, F_POSE_ANG, F_POSE_POS, LAW, LAW_INIT, M_A, M_A0, M_D2, M_GO, M_PL, M_PR,
     O_CONV, O_INT_T2, O_LAST_POSE, O_PEAK_A, O_PEAK_T, O_REACH_POSE, O_STATUS, O_TE, O_TV_L, O_TV_R, derivative,
-    derivative_friction, ax7, ld7, ldC, ldP, ldZ, saturate, st7, stZ, state_noise, status_step, tolerance_step)
+    derivative_friction, ax7, goal_trig, ld7, ldC, ldP, ldZ, saturate, st7, stZ, state_noise, status_step,
+    tolerance_step)
+
+
+def goal_trig_pass(QC, th_row, trig_row):
+    """cos θ_d and sin θ_d of every trajectory's goal into its parameter vector (``QC`` (NC, N);
+    the rows of :data:`mipctl._kernels.laws.GOAL_SLOTS`) with the build's own functions: the
+    numbers the laws would compute from θ_d at every evaluation, computed once per run."""
+    for j in range(QC.shape[1]):
+        c, s = goal_trig(QC[th_row, j])
+        QC[trig_row, j] = c
+        QC[trig_row + 1, j] = s
 
 
 def init_pass(t, IN, QC, ZZ, nb):
