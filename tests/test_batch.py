@@ -228,3 +228,53 @@ def test_paper_controller_instance_compiles(X):
     ref = simulate_batch(X[:8], controller=PaperController(stage="toward", gains={"k5": 0.02}, pfl_model="full"),
                          duration=0.5)
     np.testing.assert_allclose(other.final_states, ref.final_states, rtol=0, atol=1e-12)
+
+
+def _same_batch(a, b):
+    for k in ("final_states", "status_code", "t_end", "t_reach", "t_settle", "t_reach_pose", "peak_alpha",
+              "peak_torque", "int_tau2", "tv_tau", "states", "torques"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k), err_msg=k)
+
+
+def test_progress_runs_a_long_batch_in_chunks_with_the_same_numbers(monkeypatch, capsys):
+    """With ``progress`` a compiled batch runs in chunks of rows and prints a line after each
+    (the last at 100 %); its numbers are those of the batch run in one call, bit for bit
+    (noise, mismatch and recorded samples included: each chunk gets its rows' inputs)."""
+    from mipctl.engine import loop as L
+
+    rng = np.random.default_rng(3)
+    X = _states(rng, 300)
+    X[:, 3] = rng.uniform(-0.3, 0.3, 300)
+    G = np.column_stack([rng.uniform(-1, 1, 300), rng.uniform(-1, 1, 300), rng.uniform(-3, 3, 300)])
+    kw = dict(controller="posture", goal=G, duration=0.2, realism=Realism(), mode="trajectories", record_every=7)
+    whole = simulate_batch(X, progress=False, **kw)
+    assert capsys.readouterr().err == ""
+    monkeypatch.setattr(L, "CHUNK_WORK", 1000)            # 2 threads x 2 blocks = 256 rows a chunk
+    assert L.chunk_rows(300, 200, 2) == 256
+    parts = simulate_batch(X, progress=True, threads=2, **kw)
+    lines = capsys.readouterr().err.splitlines()
+    assert [ln.split(" (")[0] for ln in lines] == ["mipctl batch: 256/300 runs", "mipctl batch: 300/300 runs"]
+    assert lines[-1].startswith("mipctl batch: 300/300 runs (100 %)")
+    _same_batch(parts, whole)
+    assert parts.status.tolist() == whole.status.tolist()
+    # by default (None) a batch that is not going to take long says nothing
+    quiet = simulate_batch(X, threads=2, **kw)
+    assert capsys.readouterr().err == ""
+    _same_batch(quiet, whole)
+
+
+def test_progress_of_the_numpy_path_and_its_errors(capsys):
+    """The NumPy path (a Python controller) reports its steps; ``progress`` applies to batches
+    only and is True, False or None."""
+    ctrl = PaperController()
+    X = np.tile(np.asarray(PAPER_X0, float), (3, 1))
+    r = simulate_batch(X, controller=lambda t, s: ctrl(t, s), duration=0.05, progress=True)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines and lines[-1].startswith("mipctl batch: 51/51 steps of 3 runs (100 %)")
+    assert r.meta["engine"] == "numpy" and r.status.tolist() == ["ok"] * 3
+    with pytest.raises(SimulationError, match="progress = 'yes': must be True, False or None"):
+        simulate_batch(X, duration=0.05, progress="yes")
+    from mipctl.engine import ClosedLoop
+
+    with pytest.raises(SimulationError, match="progress: only for batches"):
+        ClosedLoop().response(PAPER_X0, duration=0.05, progress=True)

@@ -57,6 +57,7 @@ def simulate_batch(
     fastmath: bool = True,
     threads: int | None = None,
     run_ids=None,
+    progress: bool | None = None,
     **removed: Any,
 ) -> BatchResult:
     """Simulate N closed-loop runs from the rows of ``X0`` (the loop of :func:`mipctl.simulate`).
@@ -82,6 +83,8 @@ def simulate_batch(
     compiled, fastmath, threads : the compiled loop (default when possible), its fast-math
         build, its cores (default all; 1 = serial)
     run_ids : ids of the rows (default 0..N−1): they seed each row's noise and mismatch
+    progress : progress lines on stderr: True from the start, False never, None (default)
+        once the batch is going to take more than 15 s
 
     Returns
     -------
@@ -118,4 +121,4 @@ def simulate_batch(
     return loop.response(X, duration, dt, goal=goal, control_period=control_period, mode=mode,
                          record_every=record_every, tolerances=tolerances, pose_tolerance=pose_tolerance,
                          stop_at_convergence=stop_at_convergence, convergence_tol=convergence_tol,
-                         compiled=compiled, fastmath=fastmath, threads=threads, run_ids=run_ids)
+                         compiled=compiled, fastmath=fastmath, threads=threads, run_ids=run_ids, progress=progress)

@@ -347,7 +347,7 @@ def _run_group(name: str, label: str, X: np.ndarray, G: np.ndarray, subset: list
     believed = Params.paper() if label != "robot" else DCMotor().reflected_params(Params.paper())
     ctrl = get_controller(name, params=believed, goal=(0.0, 0.0, 0.0))
     r = simulate_batch(X, controller=ctrl, goal=G, duration=duration, realism=realism,
-                       mode="trajectories", record_every=20)
+                       mode="trajectories", record_every=20, progress=False)   # (compare reports its groups)
     rtf = ctrl.real_time_factor() if name == "nmpc" else None
     n_sc = len(subset)
     run = {"wall_s": r.wall_time, "engine": r.meta.get("engine"),

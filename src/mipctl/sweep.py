@@ -480,7 +480,7 @@ def run_chunk(cfg_data: dict[str, Any], chunk: int, chunk_size: int, threads: in
     cols = expand(cfg, chunk * chunk_size, (chunk + 1) * chunk_size)
     args = _batch_inputs(cfg, cols)
     X0 = args.pop("X0")
-    res = simulate_batch(X0, threads=threads, **args)
+    res = simulate_batch(X0, threads=threads, progress=False, **args)   # (the sweep reports its chunks)
     out = dict(cols)
     out.update(res.columns())
     return out

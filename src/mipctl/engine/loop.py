@@ -19,6 +19,7 @@ import numpy as np
 from .._kernels import metrics as KM
 from .._kernels.laws import GOAL_SLOTS
 from ..params import Params
+from ..progress import Progress
 from ..realism import Realism
 from . import layout as B
 from . import numpy_loop
@@ -67,7 +68,7 @@ class ClosedLoop:
                  tolerances=(0.05, 0.01), pose_tolerance=(KM.TOL_POS, KM.TOL_ANG),
                  stop_at_convergence: bool = False, convergence_tol: float = 1e-3, compiled: bool | None = None,
                  fastmath: bool = True, threads: int | None = None, run_ids=None, rtol: float = 1e-10,
-                 atol: float = 1e-12) -> Result | BatchResult:
+                 atol: float = 1e-12, progress: bool | None = None) -> Result | BatchResult:
         """Simulate from one state (7,) → :class:`Result`, or from N states (N, 7) →
         :class:`BatchResult`.
 
@@ -94,14 +95,21 @@ class ClosedLoop:
         threads : cores for a compiled batch (default all; 1 = the serial kernel)
         run_ids : the runs' ids (default 0..N−1): they seed each run's noise and mismatch
         rtol, atol : tolerances of ``method="adaptive"``
+        progress : batches only: progress lines on stderr (:class:`BatchProgress`): True from
+            the start, False never, None (default) once a batch is going to take more than
+            :data:`BatchProgress.LONG` seconds
         """
         single = np.ndim(X0) == 1 or (np.ndim(X0) == 0)
         X = check_state(X0)[None, :] if single else check_states(X0)
         if method not in ("rk4", "adaptive"):
             raise SimulationError(f"method = {method!r}: must be 'rk4' or 'adaptive'")
+        if progress is not None and not isinstance(progress, (bool, np.bool_)):
+            raise SimulationError(f"progress = {progress!r}: must be True, False or None")
         if single:
             if mode is not None:
                 raise SimulationError("mode: only for batches (X0 of shape (N, 7))")
+            if progress is not None:
+                raise SimulationError("progress: only for batches (X0 of shape (N, 7))")
             record = True
         else:
             if method == "adaptive":
@@ -130,7 +138,8 @@ class ClosedLoop:
             if compiled:
                 raise SimulationError("compiled = True: not with method = 'adaptive'")
             return run_adaptive(spec, rtol, atol)
-        out, engine, wall = run_spec(spec, compiled, fastmath, threads, fused=single)
+        out, engine, wall = run_spec(spec, compiled, fastmath, threads, fused=single,
+                                     progress=False if single else progress)
         spec.meta.update(method="rk4", engine=engine)
         if single:
             return _result(spec, out, wall)
@@ -138,10 +147,12 @@ class ClosedLoop:
 
 
 def run_spec(spec: LoopSpec, compiled: bool | None = None, fastmath: bool = True, threads: int | None = None,
-             fused: bool = False):
+             fused: bool = False, progress: bool | None = False):
     """(outputs, engine name, wall time) of the loop ``spec`` on the compiled or NumPy path;
     ``fused``: the compiled single-trajectory loop (latency) instead of SIMD blocks
-    (throughput; a row's numbers then do not depend on the batch it is in)."""
+    (throughput; a row's numbers then do not depend on the batch it is in); ``progress``: as
+    :class:`BatchProgress` (the compiled batch then runs in chunks of rows, the NumPy path
+    reports its steps)."""
     why = spec.compilable
     if compiled and why is not None:
         raise SimulationError(f"compiled = True: not possible here, {why}")
@@ -149,21 +160,25 @@ def run_spec(spec: LoopSpec, compiled: bool | None = None, fastmath: bool = True
     t0 = time.perf_counter()
     if use:
         variant = fastmath if isinstance(fastmath, str) else ("fast" if fastmath else "poly")
-        out = _run_compiled(spec, variant, threads, fused)
+        out = _run_compiled(spec, variant, threads, fused, progress)
         engine = f"compiled-{variant}"
     else:
         if spec.controller is not None and hasattr(spec.controller, "reset"):
             spec.controller.reset()
+        report = None
+        if progress is not False:
+            report = BatchProgress(spec.n_steps + 1, f"steps of {spec.n} runs", progress).to
         if spec.stepped is not None:
-            out = numpy_loop.run_stepped(spec, spec.stepped)
+            out = numpy_loop.run_stepped(spec, spec.stepped, report)
             engine = "numpy-stepped"
         else:
-            out = numpy_loop.run_rows(spec)
+            out = numpy_loop.run_rows(spec, report)
             engine = "numpy"
     return out, engine, time.perf_counter() - t0
 
 
-def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool) -> numpy_loop.Outputs:
+def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool,
+                  progress: bool | None = False) -> numpy_loop.Outputs:
     from . import compiled as CP
 
     n = spec.n
@@ -215,17 +230,79 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
     if spec.law in GOAL_SLOTS:
         gi, ti = GOAL_SLOTS[spec.law]
         loop.trig(QC, gi + 2, ti)
-    args = (_c(spec.X.T), QC, _c(spec.QP.T), _c(spec.G.T), _c(spec.keys), _c(spec.tol2), cfg, icfg, RV,
-            F, O, RE, LA, TRAJ, TTRQ, TEST)
-    if kernel == "parallel":
-        with CP.threads(threads):
-            loop.parallel(*args)
+    rows_in = (_c(spec.X.T), QC, _c(spec.QP.T), _c(spec.G.T))
+    keys = _c(spec.keys)
+    common = (_c(spec.tol2), cfg, icfg, RV)
+    chunk = n if fused or progress is False else chunk_rows(n, spec.n_steps, threads)
+    if chunk >= n:
+        _call(loop, kernel, threads, (*rows_in, keys, *common, F, O, RE, LA, TRAJ, TTRQ, TEST))
     else:
-        getattr(loop, kernel)(*args)
+        # chunks of rows (a row's numbers do not depend on the rows it runs with), a progress
+        # line after each
+        report = BatchProgress(n, "runs", progress)
+        for a in range(0, n, chunk):
+            b = min(n, a + chunk)
+            out = tuple(np.empty((A.shape[0], b - a)) for A in (F, O, RE, LA))
+            rec = tuple(A[a:b] if A.shape[0] else A for A in (TRAJ, TTRQ, TEST))
+            small = b - a <= B.BLOCK or (b - a) * spec.n_steps < B.PARALLEL_MIN_WORK
+            _call(loop, "serial" if (small or threads == 1) else "parallel", threads,
+                  (*(_c(A[:, a:b]) for A in rows_in), _c(keys[a:b]), *common, *out, *rec))
+            for A, part in zip((F, O, RE, LA), out):
+                A[:, a:b] = part
+            report.to(b)
     if spec.record and not fused:
         _nan_tails(TRAJ, TTRQ, O[B.O_TE], spec.record_every)
     return numpy_loop.Outputs(F.T.copy(), O, RE, LA, TRAJ if spec.record else None, TTRQ if spec.record else None,
                               TEST if rb is not None and spec.record else None)
+
+
+def _call(loop, kernel: str, threads: int | None, args: tuple) -> None:
+    """Run compiled ``kernel`` ("rows", "serial", "parallel") of ``loop`` on ``args``."""
+    if kernel == "parallel":
+        from .compiled import threads as on_threads
+
+        with on_threads(threads):
+            loop.parallel(*args)
+    else:
+        getattr(loop, kernel)(*args)
+
+
+#: rows × steps of one chunk of a compiled batch that reports progress (a few seconds of the
+#: posture law on two cores)
+CHUNK_WORK = 40_000_000
+
+
+def chunk_rows(n: int, n_steps: int, threads: int | None) -> int:
+    """Rows of one chunk of a batch of ``n`` runs of ``n_steps``: about :data:`CHUNK_WORK` of
+    work, whole blocks, and at least two blocks for each thread."""
+    import numba
+
+    nt = numba.get_num_threads() if threads is None else max(1, int(threads))
+    per = -(-CHUNK_WORK // max(n_steps, 1))
+    return max(2 * nt * B.BLOCK, -(-per // B.BLOCK) * B.BLOCK)
+
+
+class BatchProgress:
+    """Progress lines of a long batch on stderr (:class:`mipctl.progress.Progress`, prefix
+    ``mipctl batch``): with ``progress=True`` from the start; with ``None`` only once the batch
+    is going to take :data:`LONG` seconds or more (elapsed + ETA); with False none."""
+
+    #: seconds from which a batch run with ``progress=None`` reports
+    LONG = 15.0
+
+    def __init__(self, total: int, unit: str, progress: bool | None) -> None:
+        self.p = Progress(total, "mipctl batch", unit, enabled=progress is True)
+        self.auto = progress is None
+
+    def to(self, done: int) -> None:
+        """``done`` items of the total are finished."""
+        p = self.p
+        if done <= p.done:
+            return
+        if self.auto and not p.enabled:
+            elapsed = time.perf_counter() - p.t0
+            p.enabled = elapsed * p.total / done >= self.LONG
+        p.update(done - p.done)
 
 
 def _nan_tails(traj: np.ndarray, ttrq: np.ndarray, te: np.ndarray, record_every: int) -> None:

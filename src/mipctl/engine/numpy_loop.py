@@ -190,13 +190,14 @@ def plant_derivative(spec, y, tau):
     return np.stack(np.broadcast_arrays(*k), axis=-1)
 
 
-def run_rows(spec) -> Outputs:
-    """The closed loop of ``spec`` (:class:`mipctl.engine.spec.LoopSpec`) on all rows at once."""
+def run_rows(spec, report=None) -> Outputs:
+    """The closed loop of ``spec`` (:class:`mipctl.engine.spec.LoopSpec`) on all rows at once;
+    ``report(k)``, if given, is told after each step how many of the n_steps + 1 are done."""
     with np.errstate(all="ignore"):  # rows that stopped are still evaluated; their values are unused
-        return _run(spec, advance=None)
+        return _run(spec, advance=None, report=report)
 
 
-def run_stepped(spec, plant) -> Outputs:
+def run_stepped(spec, plant, report=None) -> Outputs:
     """The closed loop on a stepped plant (``reset(state)``, ``step(torque, dt)``,
     ``state()``, ``diverged``; one row): the plant replaces the RK4 step; the controller is
     sampled and held over each ``dt`` (``hold = 0`` samples it every step)."""
@@ -210,10 +211,10 @@ def run_stepped(spec, plant) -> Outputs:
         return s
 
     with np.errstate(all="ignore"):
-        return _run(spec, advance=advance)
+        return _run(spec, advance=advance, report=report)
 
 
-def _run(spec, advance) -> Outputs:
+def _run(spec, advance, report=None) -> Outputs:
     n = spec.X.shape[0]
     S = spec.X.copy()
     rb = spec.robot
@@ -254,6 +255,8 @@ def _run(spec, advance) -> Outputs:
         m_imu = 0
         g = spec.QP[:, 7]
     for step in range(spec.n_steps + 1):
+        if report is not None and step:
+            report(step)
         t = step * dt
         fstep = float(step)
         if rb is not None:   # ---- the sensors' samples (before the control sample)
@@ -319,4 +322,6 @@ def _run(spec, advance) -> Outputs:
             continue
         command = (lambda tt, y: KR.saturate(ctrl(tt, y, False), limit)) if cont else None
         S = np.where(alive[:, None], rk4_step(lambda y, u: plant_derivative(spec, y, u), S, tau, dt, command, t), S)
+    if report is not None:
+        report(spec.n_steps + 1)
     return Outputs(S, O, reach, last, traj, ttrq, test)
