@@ -188,3 +188,37 @@ def test_poly_tanh_accuracy():
     assert np.max(np.abs(got[nz] - want[nz]) / np.abs(want[nz])) <= 3 * np.finfo(float).eps
     special = ev(np.array([np.nan, np.inf, -np.inf, 0.0]))
     assert np.isnan(special[0]) and special[1] == 1.0 and special[2] == -1.0 and special[3] == 0.0
+
+
+def test_task_passes_equal_the_numpy_task_kernels():
+    """The vector environment's compiled observation and reward passes (one row after the
+    other through the compiled task kernels) against the task kernels on NumPy arrays: the
+    observation to float32 rounding, the reward to 1e-12, the end flag exactly; rows that are
+    not finite, fallen or outside the arena included."""
+    from mipctl._kernels import task as KT
+
+    rng = np.random.default_rng(11)
+    n = 200
+    S = np.column_stack([rng.uniform(-6, 6, n), rng.uniform(-6, 6, n), rng.uniform(-9, 9, n),
+                         rng.uniform(-1.6, 1.6, n), rng.uniform(-60, 60, n), rng.uniform(-12, 12, n),
+                         rng.uniform(-60, 60, n)])
+    S[0, 3] = np.nan
+    S[1, 5] = np.inf
+    G = np.column_stack([rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(-4, 4, n)])
+    tau = rng.uniform(-2, 2, (n, 2))
+    W = np.array([1.0, 0.5, 2.0, 0.1, 1.5, 0.6, 4.0])
+    obs = np.empty((n, 8), dtype=np.float32)
+    C.shared_pass("observation_pass")(S, G, 4.0, obs)
+    want = np.stack(KT.observation(*S.T, *G.T, 4.0), axis=-1)
+    np.testing.assert_allclose(obs, want.astype(np.float32), rtol=2e-7, atol=1e-7)
+    out = (np.empty(n), np.empty(n, dtype=bool), np.empty(n), np.empty(n))
+    C.shared_pass("reward_pass")(S, G, tau, W, *out)
+    with np.errstate(invalid="ignore"):
+        r, term, dist, eth = KT.reward_end(*S.T, *G.T, tau[:, 0], tau[:, 1], W)
+    np.testing.assert_array_equal(out[1], term)
+    assert term[:2].all() and 0 < term.sum() < n          # both kinds of rows are there
+    np.testing.assert_allclose(out[0], r, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(out[2], dist, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(out[3], eth, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="must be one of"):
+        C.shared_pass("run_block")

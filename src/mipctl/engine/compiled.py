@@ -60,7 +60,7 @@ from . import passes as _passes_py
 from . import robot_passes as _robot_py
 from . import row as _row_py
 
-__all__ = ["variant", "law_loop", "prepare", "VARIANTS", "FAST_FLAGS", "SOURCE_TAG", "KERNEL_MODULES",
+__all__ = ["variant", "law_loop", "shared_pass", "prepare", "VARIANTS", "FAST_FLAGS", "SOURCE_TAG", "KERNEL_MODULES",
            "threads"]
 
 #: fast-math flags of the "fast" build
@@ -84,7 +84,7 @@ SOURCE_TAG = hashlib.sha256(b"".join(p.read_bytes() for p in _SOURCES)).hexdiges
 _LOOP_HELPERS = ("ld7", "st7", "ldZ", "stZ", "ldC", "ldP", "col7", "col10", "colC", "ax7", "unpack_icfg",
                  "unpack_cfg", "ld4", "st4", "ldSS", "stSS", "ax4", "kx7", "kx4")
 _LOOP_SHARED = ("goal_trig_pass", "noise_pass", "deriv_pass", "deriv_friction_pass", "axpy_pass", "update_pass",
-                "status_pass", "tolerance_pass")
+                "status_pass", "tolerance_pass", "observation_pass", "reward_pass")
 _LOOP_PER_LAW = ("init_pass", "law_pass", "stage_pass", "deriv", "row_stage", "row_later_stages", "run_block",
                  "run_row", "run_rows", "run_serial")
 #: the robot chain's parts of the loop, compiled in the robot builds only
@@ -94,7 +94,7 @@ _ROBOT_KERNELS = ("robot_derivative", "sensors_start", "imu_read", "encoders_rea
 #: the robot builds: estimator -> (pipeline init, pipeline step, pipeline state size)
 ROBOT_BUILDS = {"ekf": ("init_ekf", "step_ekf", "NP_EKF"), "cf": ("init_cf", "step_cf", "NP_CF")}
 _KERNEL_NAMES = ("derivative", "derivative_friction", "saturate", "state_noise", "status_step", "tolerance_step",
-                 "goal_trig")
+                 "goal_trig", "observation", "reward_end")
 
 _lock = threading.RLock()
 
@@ -178,6 +178,15 @@ def variant(name: str = "fast") -> Variant:
         if name not in _built:
             _built[name] = _build(name)
         return _built[name]
+
+
+def shared_pass(fname: str, name: str = "fast"):
+    """The law-independent pass ``fname`` of the loop (one of ``_LOOP_SHARED``, e.g.
+    ``"observation_pass"``) in build ``name``: compiled on its first call or loaded from
+    numba's cache."""
+    if fname not in _LOOP_SHARED:
+        raise ValueError(f"pass {fname!r}: must be one of {_LOOP_SHARED}")
+    return variant(name).loop_globals[fname]
 
 
 def law_loop(law: str, name: str = "fast") -> types.SimpleNamespace:

@@ -55,6 +55,7 @@ NE = RV_MT - RV_EB
 # bound per build (placeholders so that the plain module imports)
 LAW = LAW_INIT = None
 derivative = derivative_friction = saturate = state_noise = status_step = tolerance_step = goal_trig = None
+observation = reward_end = None
 ROBOT = False
 NPZ = 1
 PIPE_INIT = PIPE_STEP = robot_derivative = sensors_start = imu_read = encoders_read = None

@@ -8,8 +8,8 @@ import numpy as np  # rebound per build
 from .layout import (
     BLOCK, F_CONV_POS, F_CONV_TOL, F_DT, F_POSE_ANG, F_POSE_POS, LAW, LAW_INIT, M_A, M_A0, M_D2, M_GO, M_PL, M_PR,
     O_CONV, O_INT_T2, O_LAST_POSE, O_PEAK_A, O_PEAK_T, O_REACH_POSE, O_STATUS, O_TE, O_TV_L, O_TV_R, derivative,
-    derivative_friction, ax7, goal_trig, ld7, ldC, ldP, ldZ, saturate, st7, stZ, state_noise, status_step,
-    tolerance_step)
+    derivative_friction, ax7, goal_trig, ld7, ldC, ldP, ldZ, observation, reward_end, saturate, st7, stZ,
+    state_noise, status_step, tolerance_step)
 
 
 def goal_trig_pass(QC, th_row, trig_row):
@@ -155,3 +155,26 @@ def tolerance_pass(TOL2, step, M, REACH, LAST, nb):
             r = tolerance_step(M[M_D2 * B + j], tk, M[M_A0 * B + j] > 0.5, fstep, REACH[k * B + j], LAST[k * B + j])
             REACH[k * B + j] = r[0]
             LAST[k * B + j] = r[1]
+
+
+def observation_pass(S, G, arena, OUT):
+    """The task's observation (:func:`mipctl._kernels.task.observation`) of every row of the
+    states ``S`` (N, 7) toward the goals ``G`` (N, 3), into ``OUT`` (N, 8) (float32: rounded as
+    NumPy's ``astype`` rounds)."""
+    for j in range(S.shape[0]):
+        o = observation(S[j, 0], S[j, 1], S[j, 2], S[j, 3], S[j, 4], S[j, 5], S[j, 6], G[j, 0], G[j, 1], G[j, 2],
+                        arena)
+        for i in range(8):
+            OUT[j, i] = o[i]
+
+
+def reward_pass(S, G, TAU, W, R, TERM, DIST, ETH):
+    """The task's reward and end (:func:`mipctl._kernels.task.reward_end`) of every row after
+    the torques ``TAU`` (N, 2): into ``R``, ``TERM`` (bool), ``DIST``, ``ETH`` (N,)."""
+    for j in range(S.shape[0]):
+        r = reward_end(S[j, 0], S[j, 1], S[j, 2], S[j, 3], S[j, 4], S[j, 5], S[j, 6], G[j, 0], G[j, 1], G[j, 2],
+                       TAU[j, 0], TAU[j, 1], W)
+        R[j] = r[0]
+        TERM[j] = r[1]
+        DIST[j] = r[2]
+        ETH[j] = r[3]

@@ -42,6 +42,11 @@ def obs_bounds(arena: float) -> np.ndarray:
     return np.array([arena, arena, 1.0, 1.0, math.pi / 2, 50.0, 10.0, 50.0], dtype=np.float32)
 
 
+def _rows(a: np.ndarray) -> np.ndarray:
+    """``a`` as C-contiguous float64 (the compiled passes' one signature)."""
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
 class _Task:
     """Observation and reward of the task (the kernels of :mod:`mipctl._kernels.task`): on arrays
     of robots (NumPy), or on one robot through their compiled copies (a few microseconds)."""
@@ -52,20 +57,41 @@ class _Task:
         self.W = np.array([weights["distance"], weights["heading"], weights["tilt"], weights["effort"],
                            torque_limit, alpha_limit, arena], dtype=float)
         self._Wt = tuple(float(w) for w in self.W)
-        self._obs1 = self._rew1 = None
+        self._obs1 = self._rew1 = self._obs_n = self._rew_n = None
+        self.compiled = compiled
         if compiled:
             from ..engine.compiled import variant
 
             v = variant("fast").compiled
             self._obs1, self._rew1 = v["observation"], v["reward_end"]
 
+    def prepare_rows(self) -> None:
+        """Load (or compile) the compiled passes over arrays of robots now, not at the first step."""
+        if not self.compiled or self._obs_n is not None:
+            return
+        from ..engine.compiled import shared_pass
+
+        self._obs_n, self._rew_n = shared_pass("observation_pass"), shared_pass("reward_pass")
+        one = np.zeros((1, 7))
+        self.observe(one, np.zeros((1, 3)))
+        self.reward_end(one, np.zeros((1, 3)), np.zeros((1, 2)))
+
     def observe(self, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """(N, 8) float32 observations of states (N, 7) toward goals (N, 3)."""
+        if self._obs_n is not None:
+            out = np.empty((states.shape[0], 8), dtype=np.float32)
+            self._obs_n(_rows(states), _rows(goals), self.arena, out)
+            return out
         o = KT.observation(*(states[:, i] for i in range(7)), goals[:, 0], goals[:, 1], goals[:, 2], self.arena)
         return np.stack(o, axis=-1).astype(np.float32)
 
     def reward_end(self, states: np.ndarray, goals: np.ndarray, tau: np.ndarray):
         """(reward, terminated, distance, heading error), each (N,)."""
+        if self._rew_n is not None:
+            n = states.shape[0]
+            out = (np.empty(n), np.empty(n, dtype=bool), np.empty(n), np.empty(n))
+            self._rew_n(_rows(states), _rows(goals), _rows(tau), self.W, *out)
+            return out
         r = KT.reward_end(*(states[:, i] for i in range(7)), goals[:, 0], goals[:, 1], goals[:, 2],
                           tau[:, 0], tau[:, 1], self.W)
         return np.asarray(r[0], float), np.asarray(r[1], bool), np.asarray(r[2], float), np.asarray(r[3], float)
@@ -434,6 +460,7 @@ class PointStabilizeVectorEnv(VectorEnv):
         self.metadata = {**self.metadata, "render_fps": e.metadata["render_fps"]}
         self._kwargs = kwargs
         self._chain = _Chain(e.realism, num_envs, e.dt, e.h, e.substeps, e.model, e.params)
+        e._task.prepare_rows()
         self.states = np.zeros((num_envs, 7))
         self.goals = np.tile(e.goal, (num_envs, 1))
         self.steps = np.zeros(num_envs, dtype=np.int64)
