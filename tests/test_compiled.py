@@ -154,33 +154,34 @@ def test_poly_trig_accuracy(rng):
     assert a[5] == pytest.approx(math.pi) and a[6] == pytest.approx(-math.pi / 2)
 
 
-def test_exp2_int_is_exact_over_the_exponent_range():
-    """2^k from the bits of k + 1.5·2⁵² equals the power of two for every whole k the double
-    format has (it scales tanh's expm1), in a loop that vectorises and on scalars."""
-    from numba import njit
-
-    @njit(error_model="numpy")
-    def ev(k):
-        out = np.empty_like(k)
-        for i in range(k.size):
-            out[i] = FM._exp2_int(k[i])
-        return out
-
-    k = np.arange(-1022.0, 1024.0)
-    np.testing.assert_array_equal(ev(k), np.ldexp(1.0, k.astype(int)))
-    np.testing.assert_array_equal(ev(k[::-7][:3]), [2.0 ** 1023, 2.0 ** 1016, 2.0 ** 1009])
-
-
-def test_poly_tanh_accuracy():
+def _elementwise(fn):
+    """A compiled loop applying the compiled one-argument function ``fn`` to each element
+    (the loop vectorises, as the engine's passes do)."""
     from numba import njit
 
     @njit(error_model="numpy")
     def ev(x):
         out = np.empty_like(x)
         for i in range(x.size):
-            out[i] = FM.poly_tanh(x[i])
+            out[i] = fn(x[i])
         return out
 
+    return ev
+
+
+def test_exp2_int_is_exact_over_the_exponent_range():
+    """2^k from the bits of k + 1.5·2⁵² equals the power of two for every whole k the double
+    format has (it scales tanh's expm1), in a vectorised loop and called on one number."""
+    from numba import njit
+
+    k = np.arange(-1022.0, 1024.0)
+    np.testing.assert_array_equal(_elementwise(FM._exp2_int)(k), np.ldexp(1.0, k.astype(int)))
+    one = njit(lambda v: FM._exp2_int(v))
+    assert (one(-3.0), one(0.0), one(1023.0), one(-1022.0)) == (0.125, 1.0, 2.0 ** 1023, 2.0 ** -1022)
+
+
+def test_poly_tanh_accuracy():
+    ev = _elementwise(FM.poly_tanh)
     x = np.concatenate([np.linspace(-30, 30, 100001), np.geomspace(1e-300, 3, 20001), -np.geomspace(1e-12, 3, 2001)])
     got, want = ev(x), np.tanh(x)
     assert np.max(np.abs(got - want)) <= 4e-16
