@@ -250,7 +250,7 @@ def test_progress_runs_a_long_batch_in_chunks_with_the_same_numbers(monkeypatch,
     whole = simulate_batch(X, progress=False, **kw)
     assert capsys.readouterr().err == ""
     monkeypatch.setattr(L, "CHUNK_WORK", 1000)            # 2 threads x 2 blocks = 256 rows a chunk
-    assert L.chunk_rows(300, 200, 2) == 256
+    assert L.chunk_rows(200, 2) == 256
     parts = simulate_batch(X, progress=True, threads=2, **kw)
     lines = capsys.readouterr().err.splitlines()
     assert [ln.split(" (")[0] for ln in lines] == ["mipctl batch: 256/300 runs", "mipctl batch: 300/300 runs"]

@@ -16,8 +16,8 @@ The laws act in the goal frame (:func:`~mipctl._kernels.dynamics.goal_frame`): t
 ``(x_d, y_d, θ_d)`` is part of ``C``, and so are cos θ_d and sin θ_d (:func:`goal_trig`, at the
 index of :data:`GOAL_SLOTS`), computed once per run by whoever fills ``C`` instead of at every
 evaluation: the controller classes on the NumPy path, the compiled loop with its own
-functions (:func:`mipctl.engine.passes.goal_trig_pass`).  Angles are wrapped by :func:`wrap_angle` (one
-definition for the whole package).  No Python ``if`` on a value, selects with ``np.where``,
+functions (:func:`mipctl.engine.passes.goal_trig_pass`).  Angles are wrapped by
+:func:`wrap_angle` (one definition for the whole package).  No Python ``if`` on a value, selects with ``np.where``,
 no division that can see 0/0 (the NumPy path raises on floating-point warnings in tests).
 """
 

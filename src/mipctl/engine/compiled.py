@@ -60,8 +60,8 @@ from . import passes as _passes_py
 from . import robot_passes as _robot_py
 from . import row as _row_py
 
-__all__ = ["variant", "law_loop", "shared_pass", "prepare", "VARIANTS", "FAST_FLAGS", "SOURCE_TAG", "KERNEL_MODULES",
-           "threads"]
+__all__ = ["variant", "law_loop", "shared_pass", "prepare", "VARIANTS", "FAST_FLAGS", "SOURCE_TAG",
+           "KERNEL_MODULES", "threads"]
 
 #: fast-math flags of the "fast" build
 FAST_FLAGS = frozenset({"nsz", "arcp", "contract", "afn"})

@@ -233,7 +233,7 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
     rows_in = (_c(spec.X.T), QC, _c(spec.QP.T), _c(spec.G.T))
     keys = _c(spec.keys)
     common = (_c(spec.tol2), cfg, icfg, RV)
-    chunk = n if fused or progress is False else chunk_rows(n, spec.n_steps, threads)
+    chunk = n if fused or progress is False else chunk_rows(spec.n_steps, threads)
     if chunk >= n:
         _call(loop, kernel, threads, (*rows_in, keys, *common, F, O, RE, LA, TRAJ, TTRQ, TEST))
     else:
@@ -272,9 +272,9 @@ def _call(loop, kernel: str, threads: int | None, args: tuple) -> None:
 CHUNK_WORK = 40_000_000
 
 
-def chunk_rows(n: int, n_steps: int, threads: int | None) -> int:
-    """Rows of one chunk of a batch of ``n`` runs of ``n_steps``: about :data:`CHUNK_WORK` of
-    work, whole blocks, and at least two blocks for each thread."""
+def chunk_rows(n_steps: int, threads: int | None) -> int:
+    """Rows of one chunk of a batch of runs of ``n_steps``: about :data:`CHUNK_WORK` of work,
+    whole blocks, and at least two blocks for each thread."""
     import numba
 
     nt = numba.get_num_threads() if threads is None else max(1, int(threads))

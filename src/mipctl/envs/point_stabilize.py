@@ -48,8 +48,9 @@ def _rows(a: np.ndarray) -> np.ndarray:
 
 
 class _Task:
-    """Observation and reward of the task (the kernels of :mod:`mipctl._kernels.task`): on arrays
-    of robots (NumPy), or on one robot through their compiled copies (a few microseconds)."""
+    """Observation and reward of the task (the kernels of :mod:`mipctl._kernels.task`): on one
+    robot through their compiled copies (a few microseconds), on arrays of robots through the
+    compiled passes once :meth:`prepare_rows` has run (the vector environment), else with NumPy."""
 
     def __init__(self, arena: float, torque_limit: float, alpha_limit: float, weights: dict[str, float],
                  compiled: bool = True) -> None:
