@@ -5,6 +5,7 @@ The bottom layer of mipctl: everything else takes a :class:`Params`.
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, fields, replace
@@ -138,11 +139,9 @@ class Params:
 
     @classmethod
     def paper(cls) -> "Params":
-        """Table 2 of the paper (taken there from its ref. [25])."""
-        return cls(
-            M_b=3.9, M_w=0.375, R=0.1025, c_z=0.1, b=0.162, g=9.8,
-            I_x=0.02, I_y=0.015, I_z=0.01, I_wd=0.002, I_wa=0.001,
-        )
+        """Table 2 of the paper (taken there from its ref. [25]); one shared instance (frozen),
+        made and checked once."""
+        return _table2(cls)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Params":
@@ -209,3 +208,9 @@ class Params:
         """
         return np.array([self.b1, self.b2, self.b3, self.b4, self.b5,
                          self.R, self.b, self.g, self.M_b, self.c_z], dtype=float)
+
+
+@functools.cache
+def _table2(cls: type) -> Params:
+    return cls(M_b=3.9, M_w=0.375, R=0.1025, c_z=0.1, b=0.162, g=9.8, I_x=0.02, I_y=0.015, I_z=0.01, I_wd=0.002,
+               I_wa=0.001)
