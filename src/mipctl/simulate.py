@@ -92,10 +92,10 @@ def simulate(
     >>> r = simulate([1, -5, 0.3, -0.25, 0.25, 0.25, 0.25], duration=1.0)
     >>> r.status, r.states.shape
     ('ok', (1001, 7))
-    >>> simulate([0] * 7, duration=1.0, stage="homing")
+    >>> simulate([0] * 7, duration=1.0, stage="homing")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    mipctl.engine.spec.SimulationError: stage: not a keyword of simulate any more; build the controller: controller=PaperController(stage=...)
+    mipctl.engine.spec.SimulationError: stage: not a keyword of simulate any more; build the controller: ...
     """
     removed_keyword(removed, "simulate")
     if isinstance(model, (list, tuple)):

@@ -3,8 +3,9 @@
 from .base import Controller, ControllerError, ControllerLike, GoalFrame, HeldTorque
 from .paper import STAGES, PaperController, PaperGains
 
-__all__ = ["Controller", "ControllerError", "ControllerLike", "GoalFrame", "HeldTorque", "PaperController", "PaperGains",
-           "STAGES", "get_controller", "register_controller", "controller_names", "check_controller_name"]
+__all__ = ["Controller", "ControllerError", "ControllerLike", "GoalFrame", "HeldTorque", "PaperController",
+           "PaperGains", "STAGES", "get_controller", "register_controller", "controller_names",
+           "check_controller_name"]
 
 _REGISTRY: dict[str, object] = {}
 #: modules of the built-in controllers that register themselves on import

@@ -5,8 +5,9 @@ Every kernel module of :mod:`mipctl._kernels` is executed again as a private mod
 kernel that imports a sibling's function gets the sibling's compiled copy.  Inlining is left
 to LLVM, with its threshold raised (:data:`LLVM_INLINE_THRESHOLD`) so that a whole control
 law and the model end up in the loop over trajectories, where they vectorise: numba's own
-inlining gives the same machine code but costs five to seven times the compile time.  The loop (:mod:`mipctl.engine.block`) is compiled the same way, once per
-control law, with ``LAW`` bound to that law's kernel, and once per estimator for the robot as
+inlining gives the same machine code but costs five to seven times the compile time.  The
+loop (:mod:`mipctl.engine.block`) is compiled the same way, once per control law, with
+``LAW`` bound to that law's kernel, and once per estimator for the robot as
 built (``"robot-ekf"``, ``"robot-cf"``: ``ROBOT`` true and the on-board pipeline's kernels
 bound; numba prunes the robot's branches from every other build).  No formula and no loop
 exists twice.
@@ -88,8 +89,8 @@ _LOOP_SHARED = ("goal_trig_pass", "noise_pass", "deriv_pass", "deriv_friction_pa
 _LOOP_PER_LAW = ("init_pass", "law_pass", "stage_pass", "deriv", "row_stage", "row_later_stages", "run_block",
                  "run_row", "run_rows", "run_serial")
 #: the robot chain's parts of the loop, compiled in the robot builds only
-_LOOP_ROBOT = ("rderiv", "sense", "sensor_clocks", "pipe_start", "pipe", "robot_start_pass", "robot_sense_pass", "robot_pipe_pass",
-               "robot_deriv_pass", "axpy_aux_pass", "update_aux_pass")
+_LOOP_ROBOT = ("rderiv", "sense", "sensor_clocks", "pipe_start", "pipe", "robot_start_pass", "robot_sense_pass",
+               "robot_pipe_pass", "robot_deriv_pass", "axpy_aux_pass", "update_aux_pass")
 _ROBOT_KERNELS = ("robot_derivative", "sensors_start", "imu_read", "encoders_read")
 #: the robot builds: estimator -> (pipeline init, pipeline step, pipeline state size)
 ROBOT_BUILDS = {"ekf": ("init_ekf", "step_ekf", "NP_EKF"), "cf": ("init_cf", "step_cf", "NP_CF")}
