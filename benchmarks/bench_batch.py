@@ -66,7 +66,8 @@ def main(argv=None) -> dict:
             assert np.all(res.status == "ok")
             t, ts = best_time(lambda: simulate_batch(X, duration=dur, dt=dt, threads=threads, fastmath=fm), a.repeat)
             out["results"].append({"engine": "simulate_batch", "fastmath": fm, "threads": threads, "s": t,
-                                   "steps_per_s": steps_of(res) / t, "ns_per_step_per_core": t * threads / steps_of(res) * 1e9})
+                                   "steps_per_s": steps_of(res) / t,
+                                   "ns_per_step_per_core": t * threads / steps_of(res) * 1e9})
             if fm and threads == 2:
                 ref = res
     try:

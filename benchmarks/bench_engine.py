@@ -9,8 +9,8 @@
 2. ``mipctl.simulate_batch`` with the posture controller: 4000 random starts and goals
    (:func:`mipctl.compare.random_set`, seed 1: |x|, |y| ≤ 5 m, any heading, random goals),
    5 s each, nominal and with ``mipctl.Realism()``; the paper controller on a hard random
-   set (the same starts with |α0| ≤ 1 rad, |α̇0| ≤ 3 rad/s: about 12 % fall).  RK4 steps per second counts the steps actually
-   taken (runs that fall stop early), 2 threads.
+   set (the same starts with |α0| ≤ 1 rad, |α̇0| ≤ 3 rad/s: about 12 % fall).  RK4 steps per
+   second counts the steps actually taken (runs that fall stop early), 2 threads.
 3. Small batches: 1, 5, 17 and 64 posture runs of 5 s through ``simulate_batch``, the time
    per run against one run through ``simulate`` (a short block computes its rows rounded up
    to 16 lanes).

@@ -88,7 +88,8 @@ def main(argv=None) -> int:
             "solve_max_s": float(st.max()), "real_time_factor": ctrl.real_time_factor(),
             "statuses": ctrl.statuses, "planning_s": planner.times}
         print(f"{label}: {int(ok.sum())}/7 succeed, RTF {ctrl.real_time_factor():.3f} "
-              f"(mean solve {1e3 * st.mean():.1f} ms, max {1e3 * st.max():.0f} ms), statuses {ctrl.statuses}", flush=True)
+              f"(mean solve {1e3 * st.mean():.1f} ms, max {1e3 * st.max():.0f} ms), statuses {ctrl.statuses}",
+              flush=True)
         for n, v in rows.items():
             print(f"  {n:13s} {'ok ' if v['success'] else 'NO '} t={v['t_settle']} ratio={v['ratio']}", flush=True)
     out["options"] = ctrl.describe()["options"]

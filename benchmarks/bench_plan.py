@@ -350,8 +350,10 @@ def tables() -> dict[str, str]:
                 sc = runs[label]["scenarios"]
                 cells = [(_r(sc[n]["ratio"]) + ("" if sc[n]["success"] else " ✗")) for n in names]
                 ratios = [sc[n]["ratio"] if sc[n]["ratio"] is not None else math.inf for n in names]
-                L.append(f"| {name} | " + " | ".join(cells) + f" | {_r(max(ratios) if max(ratios) < math.inf else None)} | "
-                         f"{max(sc[n]['peak_v'] for n in names):.2f} | {max(sc[n]['peak_theta_dot'] for n in names):.2f} |")
+                L.append(f"| {name} | " + " | ".join(cells)
+                         + f" | {_r(max(ratios) if max(ratios) < math.inf else None)} | "
+                         f"{max(sc[n]['peak_v'] for n in names):.2f} | "
+                         f"{max(sc[n]['peak_theta_dot'] for n in names):.2f} |")
             L.append("")
         out["ratios"] = "\n".join(L).rstrip()
     rand = []
@@ -377,7 +379,8 @@ def tables() -> dict[str, str]:
             for label, r in nm[key]["runs"].items():
                 plan_s = f"{min(r['planning_s']):.1f}–{max(r['planning_s']):.1f}" if r["planning_s"] else "—"
                 L.append(f"| {key.split('_')[-1]} | {label} | {r['n_success']}/7 | {r['real_time_factor']:.3f} | "
-                         f"{1e3 * r['solve_mean_s']:.1f} / {1e3 * r['solve_p95_s']:.0f} / {1e3 * r['solve_max_s']:.0f} | "
+                         f"{1e3 * r['solve_mean_s']:.1f} / {1e3 * r['solve_p95_s']:.0f} / "
+                         f"{1e3 * r['solve_max_s']:.0f} | "
                          f"{plan_s} |")
         out["nmpc"] = "\n".join(L)
     return out

@@ -144,7 +144,8 @@ def exported_c() -> dict:
                          "max_abs_diff_states_vs_python": float(np.abs(rc.states - rp.states).max()),
                          "max_abs_diff_estimates_vs_python": float(np.abs(rc.estimates - rp.estimates).max()),
                          "max_abs_diff_torques_vs_python": float(np.abs(rc.torques - rp.torques).max()),
-                         "t_within_2cm_2deg_25s": float(b.t_settle_pose[0]), "final_pos_err_m": float(b.final_pos_err[0]),
+                         "t_within_2cm_2deg_25s": float(b.t_settle_pose[0]),
+                         "final_pos_err_m": float(b.final_pos_err[0]),
                          "peak_alpha": float(b.peak_alpha[0])}
             print(prec, out[prec], file=sys.stderr)
         # the same without the wheel radius / track mismatch: the task itself

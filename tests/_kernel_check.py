@@ -15,7 +15,8 @@ import numpy as np
 from mipctl.engine.compiled import variant
 
 
-def compiled_kernels(modules=("dynamics", "sensors", "motors", "laws", "realism", "estimators", "onboard")) -> dict[str, types.ModuleType]:
+def compiled_kernels(modules=("dynamics", "sensors", "motors", "laws", "realism", "estimators",
+                              "onboard")) -> dict[str, types.ModuleType]:
     """The engine's exact build of the kernel modules ``modules`` (compiled on first call)."""
     kernels = variant("exact").kernels
     return {m: kernels[m] for m in modules}

@@ -221,7 +221,8 @@ def test_compare_checks_out_first_and_defaults_to_compare_out(capsys, monkeypatc
     monkeypatch.setattr(mipctl.compare, "compare", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran")))
     rc, _, err = _main(capsys, "compare", "--out", "/proc/nope")
     assert rc == 2 and "--out '/proc/nope'" in _one_line(err)
-    for value, needle in (("", "--controllers '': must not be empty"), (" , ", "--controllers ' , ': name at least one"),
+    for value, needle in (("", "--controllers '': must not be empty"),
+                          (" , ", "--controllers ' , ': name at least one"),
                           ("posture,pid", "--controllers: 'pid' is not one of posture,")):
         rc, _, err = _main(capsys, "compare", "--controllers", value)
         assert rc == 2 and needle in _one_line(err)

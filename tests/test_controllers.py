@@ -88,7 +88,7 @@ def test_homing_aligns_with_line_to_target(params):
     """(17) drives z3 = x sinθ − y cosθ to zero: the robot faces along the line to the target."""
     from mipctl import simulate
 
-    r = simulate([3.0, 2.0, -1.0, 0.05, 0.0, 0.0, 0.0], model="paper", controller=PaperController(params, stage="homing"),
-                 duration=25.0, params=params)
+    r = simulate([3.0, 2.0, -1.0, 0.05, 0.0, 0.0, 0.0], model="paper",
+                 controller=PaperController(params, stage="homing"), duration=25.0, params=params)
     assert r.status == "ok"
     assert abs(r.z[0, 2]) > 1.0 and abs(r.z[-1, 2]) < 1e-3

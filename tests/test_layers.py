@@ -81,7 +81,8 @@ def test_the_scan_sees_the_package():
 
 def test_nothing_inside_imports_the_package_root():
     bad = [(m, n) for m, t, n, _ in IMPORTS
-           if m != "mipctl" and t == "mipctl" and (n is None or not (SRC / n).exists() and not (SRC / f"{n}.py").exists())]
+           if m != "mipctl" and t == "mipctl"
+           and (n is None or not (SRC / n).exists() and not (SRC / f"{n}.py").exists())]
     assert not bad
 
 

@@ -107,7 +107,8 @@ def test_summarize_on_a_synthetic_result():
     tau = np.column_stack([np.sin(t), -0.5 * np.ones_like(t)])
     res = SimpleNamespace(t=t, states=s, torques=tau, status="ok", t_end=40.0,
                           meta={"controller": {"goal": [0.0, 0.0, 0.0],
-                                               "gains": {"k1": 1, "k2": 1, "k3": 1, "k4": 1, "k5": 0.001, "k6": 0.001}}})
+                                               "gains": {"k1": 1, "k2": 1, "k3": 1, "k4": 1,
+                                                         "k5": 0.001, "k6": 0.001}}})
     m = M.summarize(res)
     assert m["t_first_5cm"] == pytest.approx(9.91)
     assert m["t_stay_5cm"] == pytest.approx(9.91)

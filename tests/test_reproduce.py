@@ -144,7 +144,8 @@ def test_report_tables_come_from_metrics(quick):
     for c in data["claims"]:
         assert c["models"]["paper"]["verdict"] in R.VERDICTS
         assert c["models"]["full"]["verdict"] in R.VERDICTS
-        row = f"| {c['id']} | {c['claim']} | {c['source']} | {c['models']['paper']['verdict']} | {c['models']['full']['verdict']} |"
+        row = (f"| {c['id']} | {c['claim']} | {c['source']} | {c['models']['paper']['verdict']} | "
+               f"{c['models']['full']['verdict']} |")
         assert row in md
         assert c["models"]["full"]["why"] in md
     # the claims are re-derived identically from the saved metrics

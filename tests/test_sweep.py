@@ -286,7 +286,8 @@ def test_sweep_noise_is_per_run_not_per_chunk(tmp_path):
         run_sweep(cfg, tmp_path / f"cs{cs}", progress=False)
         rows[cs] = read_sweep(tmp_path / f"cs{cs}")
     np.testing.assert_array_equal(rows[2]["final_x"], rows[6]["final_x"])
-    cfg8 = parse_config(tomllib.loads(text.replace("noise_seed = 7", "noise_seed = 8").replace("chunk_size = 3", "chunk_size = 2")))
+    cfg8 = parse_config(tomllib.loads(text.replace("noise_seed = 7", "noise_seed = 8")
+                                      .replace("chunk_size = 3", "chunk_size = 2")))
     run_sweep(cfg8, tmp_path / "s8", progress=False)
     other = read_sweep(tmp_path / "s8")
     for k in range(0, 6, 2):                        # chunk k/2 of seed 8 against every chunk of seed 7

@@ -201,7 +201,8 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
     L.append(f"## Random set ({res['n_random']} runs: |x0|, |y0| ≤ 5 m, θ0 anywhere, |α0| ≤ 0.25, "
              "|α̇0|, |v0|, |θ̇0| ≤ 0.5, random goals in the same box)\n")
     L.append("| controller | switching | case | success | t 1 cm/1° median / max [s] | final pos err median [m] | "
-             "final ang err median [°] | peak abs τ [N m] | ∫τ² dt median [N² m² s] | peak abs α [rad] | TV median [N m] | fell | compute/step [ms] |")
+             "final ang err median [°] | peak abs τ [N m] | ∫τ² dt median [N² m² s] | peak abs α [rad] | "
+             "TV median [N m] | fell | compute/step [ms] |")
     L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for c, e in res["controllers"].items():
         if "skipped" in e:
@@ -214,7 +215,8 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
                      f"{_fmt(a['t_settle_median'], '.2f')} / {_fmt(a['t_settle_max'], '.2f')} | "
                      f"{_fmt(a['final_pos_err_median'], '.2e')} | {_fmt(a['final_ang_err_deg_median'], '.2g')} | "
                      f"{a['peak_tau_max']:.2f} | {_fmt(a['int_tau2_median'], '.3g')} | {a['peak_alpha_max']:.3f} | "
-                     f"{_fmt(a['tv_tau_median'], '.3g')} | {a['fell']} | {1e3 * e['compute_time_per_step']['mean_s']:.3f} |")
+                     f"{_fmt(a['tv_tau_median'], '.3g')} | {a['fell']} | "
+                     f"{1e3 * e['compute_time_per_step']['mean_s']:.3f} |")
     L.append("")
     # scenario table
     L.append("## Named scenarios\n")

@@ -41,7 +41,8 @@ def plot_panel(ax, results: Sequence, key: str, labels: Sequence[str] | None = N
         if key == "xy":
             ax.plot(r.states[:, 0], r.states[:, 1], label=lab)
             ax.plot(r.states[0, 0], r.states[0, 1], "o", color="k", ms=4, label="start of the window shown")
-            goal = (r.meta.get("controller") or {}).get("goal", [0, 0, 0]) if isinstance(r.meta.get("controller"), dict) else [0, 0, 0]
+            goal = ((r.meta.get("controller") or {}).get("goal", [0, 0, 0])
+                    if isinstance(r.meta.get("controller"), dict) else [0, 0, 0])
             ax.plot(goal[0], goal[1], "*", color="r", ms=9, label="goal")
             ax.set_xlabel("x [m]")
             ax.axis("equal")

@@ -53,7 +53,8 @@ from .params import Params, ParamsError
 from .sensors import IMU, Encoders, Sensors
 
 __all__ = ["Realism", "RealismError", "Sampler", "Delay", "SensorNoise", "Saturation", "WheelFriction",
-           "ParamMismatch", "Sensors", "Motors", "Estimator", "FrictionPlant", "perturb_params", "run_keys", "wheel_speeds", "DEFAULT_NOISE_STD",
+           "ParamMismatch", "Sensors", "Motors", "Estimator", "FrictionPlant", "perturb_params", "run_keys",
+           "wheel_speeds", "DEFAULT_NOISE_STD",
            "REALISTIC", "PERTURBED", "ROBOT_MISMATCH", "ROBOT_PARTS"]
 
 #: default sensor noise std per state (x, y, θ, α, α̇, v, θ̇): 1 mm, 1 mm, 0.1°, 0.06°,
@@ -383,7 +384,8 @@ class Realism:
     def replace(self, **changes: Any) -> "Realism":
         unknown = sorted(set(changes) - {f.name for f in fields(self)})
         if unknown:
-            raise RealismError(f"realism part {unknown[0]!r}: expected one of {', '.join(f.name for f in fields(self))}")
+            raise RealismError(f"realism part {unknown[0]!r}: "
+                               f"expected one of {', '.join(f.name for f in fields(self))}")
         return dataclasses.replace(self, **changes)
 
     @property

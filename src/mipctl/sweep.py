@@ -470,7 +470,8 @@ def _batch_inputs(cfg: SweepConfig, cols: dict[str, np.ndarray]) -> dict[str, An
     return {"X0": X0, **kw}
 
 
-def run_chunk(cfg_data: dict[str, Any], chunk: int, chunk_size: int, threads: int | None = None) -> dict[str, np.ndarray]:
+def run_chunk(cfg_data: dict[str, Any], chunk: int, chunk_size: int,
+              threads: int | None = None) -> dict[str, np.ndarray]:
     """Simulate chunk ``chunk`` of a sweep: its input columns + the result columns.
 
     A plain function of plain data, so that it can run on a Dask worker."""
@@ -534,8 +535,9 @@ def _run_todo(cfg, out, todo, chunk_size, n, n_chunks, dask, threads, progress, 
     t0 = time.perf_counter()
     done: list[int] = []
     # the first chunk of a session may compile the batch loop (numba, cached afterwards): say so
-    slow = threading.Timer(COMPILE_NOTE_AFTER, bar.say, ("mipctl sweep: the first chunk is slow: numba compiles the batch loop "
-                                          "on first use (cached afterwards) ...",))
+    slow = threading.Timer(COMPILE_NOTE_AFTER, bar.say,
+                           ("mipctl sweep: the first chunk is slow: numba compiles the batch loop "
+                            "on first use (cached afterwards) ...",))
     slow.daemon = True
     if progress and todo:
         bar.say(bar.line(f"{len(todo)} of {n_chunks} chunks to run"))

@@ -221,7 +221,8 @@ def read_sweep(out: str | os.PathLike, verify: bool = True) -> dict[str, np.ndar
         try:
             t = pq.read_table(f)
         except Exception as exc:  # noqa: BLE001 - pyarrow raises several types for damaged files
-            raise SweepError(f"{f}: unreadable chunk file ({type(exc).__name__}); rerun the sweep to recompute it") from None
+            raise SweepError(f"{f}: unreadable chunk file ({type(exc).__name__}); "
+                             "rerun the sweep to recompute it") from None
         if verify:
             kv = t.schema.metadata or {}
             chunk = f.stem.split("-")[-1].lstrip("0") or "0"

@@ -45,7 +45,8 @@ def run(args) -> int:
     try:
         result = Result.load(src)
     except Exception as exc:  # noqa: BLE001 - a damaged file fails anywhere in zipfile, zlib, numpy, json
-        raise UsageError(f"run {args.run!r}: cannot read ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
+        raise UsageError(f"run {args.run!r}: cannot read "
+                         f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") from None
     if len(result.t) == 0:
         raise UsageError(f"run {args.run!r}: has no samples")
     n = frame_count(float(result.t[0]), float(result.t[-1]), args.speed, args.fps)

@@ -26,7 +26,8 @@ def add_parser(sub):
                    help="TOML file of the parameters the robot believes (default: Table 2 with the motors' rotor "
                         "inertia on the wheel axle, as the robot preset of the simulator believes)")
     p.add_argument("--prefix", default="mip_", help="prefix of every C name (default mip_)")
-    p.add_argument("--check", action="store_true", help="compile the result with gcc and the warning flags (default: off)")
+    p.add_argument("--check", action="store_true",
+                   help="compile the result with gcc and the warning flags (default: off)")
     add_gain_options(p)
     return p
 

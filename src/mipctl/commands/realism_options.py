@@ -33,7 +33,8 @@ def add_realism_options(p) -> None:
                    metavar="PROFILE",
                    help=f"the benchmark's realism profile, i.e. {_profile_text()} (sampled control, sensor "
                         "noise, torque limit, wheel friction, plant-parameter mismatch), with --realism alone or "
-                        "--realism default; --realism robot: the robot as built (IMU and encoders, the on-board estimator and controller at "
+                        "--realism default; --realism robot: the robot as built (IMU and encoders, the on-board "
+                        "estimator and controller at "
                         "200 Hz, DC motors, wheel friction, ±20 %% mass and inertia, ±0.5 %% wheel radius and "
                         "track; docs/robot.md); the single options below override parts (default: none)")
     p.add_argument("--estimator", default=None, choices=("ekf", "cf"),

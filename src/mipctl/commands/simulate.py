@@ -6,7 +6,8 @@ import sys
 
 from . import UsageError
 from .common import (CONTROLLERS, PAPER_X0_TEXT, PLOT_SUFFIXES, add_gain_options, available_memory,
-                     check_controller_options, check_memory, check_out_file, check_steps, floats, gains_from_args, integer, load_params, positive)
+                     check_controller_options, check_memory, check_out_file, check_steps, floats, gains_from_args,
+                     integer, load_params, positive)
 
 MODELS = ("full", "paper", "mujoco")
 #: bytes kept per recorded sample: t, states, torques, u, z (float64) and the copies made

@@ -23,7 +23,8 @@ def add_parser(sub):
     p.add_argument("--threads", type=integer(1), default=None,
                    help="cores per chunk (default: all locally, 1 per task on Dask)")
     p.add_argument("--roa", "--plot", dest="roa", default=None, metavar="PNG",
-                   help="draw the region-of-attraction maps (success / time to target) to this file (default: not drawn)")
+                   help="draw the region-of-attraction maps (success / time to target) to this file "
+                        "(default: not drawn)")
     p.add_argument("--tolerance", type=positive("--tolerance"), default=None,
                    help="position tolerance of the maps (default: the first of [run] tolerances)")
     p.add_argument("--success", default="settled", choices=["settled", "ok"],

@@ -11,9 +11,9 @@ with inputs (τ_r, τ_l)::
 Outer loop (a textbook go-to-goal law, in the goal frame; it switches): far from the goal,
 ``v_ref = sat(k_v · d)`` with ``d`` the distance to go along the heading and
 ``ω_ref = sat(k_w · γ)`` with ``γ`` the bearing of the goal folded into (−π/2, π/2] (so the
-robot turns its axis toward the goal and drives to it, forward or backward); within ``r_in`` of the goal it switches to holding the position along the
-heading and turning to the goal heading, ``ω_ref = −sat(k_w · θ̃)`` (once slower than
-``v_stop``), and back beyond ``r_out``
+robot turns its axis toward the goal and drives to it, forward or backward); within ``r_in``
+of the goal it switches to holding the position along the heading and turning to the goal
+heading, ``ω_ref = −sat(k_w · θ̃)`` (once slower than ``v_stop``), and back beyond ``r_out``
 (hysteresis; the mode is internal state, cleared by :meth:`reset`).
 """
 

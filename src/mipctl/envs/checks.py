@@ -34,7 +34,8 @@ def check_realism(realism, dt: float) -> tuple[Realism | None, int]:
         m = realism.delay.seconds / dt
         nd = int(round(m))
         if abs(m - nd) > 1e-9 * max(1.0, m):
-            raise ValueError(f"realism.delay.seconds = {realism.delay.seconds!r}: must be a whole multiple of dt = {dt!r}")
+            raise ValueError(f"realism.delay.seconds = {realism.delay.seconds!r}: "
+                             f"must be a whole multiple of dt = {dt!r}")
     return realism, nd
 
 

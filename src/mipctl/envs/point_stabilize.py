@@ -296,7 +296,7 @@ class PointStabilizeEnv(gym.Env):
     ## Version History
 
     * v0: initial version.
-    """
+    """  # noqa: E501 - Markdown table rows cannot be wrapped
 
     #: "human" (a Matplotlib window) is offered only where a display exists
     metadata = {"render_modes": (["human", "rgb_array"] if _has_display() else ["rgb_array"]), "render_fps": 50}

@@ -121,7 +121,8 @@ def _run(cmd: list[str], cwd: Path | None = None, timeout: float = 300.0) -> str
 
 def _need_cross() -> None:
     if not have_cross_compiler():
-        raise ExportError(f"{CROSS_CC}: not on PATH (Debian: apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)")
+        raise ExportError(f"{CROSS_CC}: not on PATH "
+                          "(Debian: apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)")
 
 
 def _size(path: Path) -> dict[str, int]:

@@ -70,6 +70,8 @@ def mjcf(params: Params | None = None, **settings: Any) -> str:
     # chassis drawn as a box from the axle up to twice the COM height
     h = max(2.0 * p.c_z, 0.05)
     box = f'size="{_f(0.04)} {_f(0.8 * b)} {_f(h / 2)}" pos="0 0 {_f(h / 2)}"'
+    nose = (f'<geom name="nose" type="box" size="0.03 0.01 0.01" pos="0.07 0 {_f(h)}" contype="0" conaffinity="0" '
+            'rgba="1 0.2 0.2 1"/>')
 
     def wheel(name: str, side: float) -> str:
         if s["wheel_geom"] == "sphere":
@@ -108,7 +110,7 @@ def mjcf(params: Params | None = None, **settings: Any) -> str:
       <inertial pos="0 0 {_f(p.c_z)}" mass="{_f(p.M_b)}" diaginertia="{_f(p.I_x)} {_f(p.I_y)} {_f(p.I_z)}"/>
       <geom name="body" type="box" {box} contype="0" conaffinity="0" rgba="0.2 0.4 0.8 1"/>
       <geom name="com" type="sphere" size="0.015" pos="0 0 {_f(p.c_z)}" contype="0" conaffinity="0" rgba="1 0.2 0.2 1"/>
-      <geom name="nose" type="box" size="0.03 0.01 0.01" pos="0.07 0 {_f(h)}" contype="0" conaffinity="0" rgba="1 0.2 0.2 1"/>
+      {nose}
       {imu_site}
       {wheel("wheel_r", -1.0)}
       {wheel("wheel_l", 1.0)}

@@ -13,10 +13,10 @@ shared RK4 step on CasADi symbols); ``X_0 = x0`` and ``X_N = goal at rest`` (bou
 ``|U| ≤ τ_max``, ``|α| ≤ α_max``, ``|v| ≤ v_max``, ``|θ̇| ≤ ω_max`` (variable bounds, so every
 node respects them), and the same state bounds at the ``substeps − 1`` intermediate RK4
 points of every interval: a minimum-time plan rides its bounds, and with the tilt bounded at
-the nodes only it would swing through α = ±0.41 rad between them.  Cost ``T + ε·h·Σ|U_k|²/τ_max²``: the small energy term (ε = 1e-4 s by
-default) makes the optimum unique on singular arcs and moves T by less than ε·2T (the plan
-p* minimises T + εE with E ≤ 2T, so T(p*) ≤ T(p₀) + εE(p₀) ≤ (1 + 2ε) T(p₀) for the
-minimum-time plan p₀).
+the nodes only it would swing through α = ±0.41 rad between them.  Cost
+``T + ε·h·Σ|U_k|²/τ_max²``: the small energy term (ε = 1e-4 s by default) makes the optimum
+unique on singular arcs and moves T by less than ε·2T (the plan p* minimises T + εE with
+E ≤ 2T, so T(p*) ≤ T(p₀) + εE(p₀) ≤ (1 + 2ε) T(p₀) for the minimum-time plan p₀).
 
 An optional yaw-rate term ``ε_ω·h·Σθ̇_k²/ω_max²`` (off for T*) lets a tracker ask for plans
 that do not spin: the minimum-time plans yaw back and forth at ±ω_max while tilted, because
@@ -129,7 +129,8 @@ class Transcription:
         X0 = np.array(X0, dtype=float, copy=True)
         X0[0], X0[N] = x0, xf
         # the guess inside the box (IPOPT would move it there anyway)
-        X0 = np.clip(X0, np.where(np.isfinite(lbX), 0.98 * lbX, -np.inf), np.where(np.isfinite(ubX), 0.98 * ubX, np.inf))
+        X0 = np.clip(X0, np.where(np.isfinite(lbX), 0.98 * lbX, -np.inf),
+                     np.where(np.isfinite(ubX), 0.98 * ubX, np.inf))
         X0[0], X0[N] = x0, xf
         U0 = np.clip(U0, -0.98 * tl, 0.98 * tl)
         w0 = np.concatenate([[np.clip(T0, 2 * T_MIN, T_MAX / 2)], X0.ravel(), U0.ravel()])

@@ -39,7 +39,7 @@ def t_star(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: flo
 
     >>> t_star((0, 0, 0, 0, 0, 0, 0), (0, 0, 1.0), N=20, starts=1) == t_star([0, 0, 0, 0, 0, 0, 0], [0, 0, 1.0], N=20, starts=1)
     True
-    """
+    """  # noqa: E501 - a doctest line, kept as it is
     key = lambda a: tuple(round(float(v), 12) for v in np.asarray(a, dtype=float).ravel())  # noqa: E731
     mk = None
     if motor is not None:

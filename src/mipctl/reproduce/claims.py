@@ -107,7 +107,8 @@ def _judge(cid: str, model: str, runs, idx, R) -> dict[str, Any]:
                        f"{fmt(mq['align_distance'], ' m')} away")
                 if mq["t_first_5cm"] is not None:
                     txt += f", passes within {fmt(mq['min_distance'], ' m')} of it at {fmt_t(mq['t_min_distance'])}"
-                txt += (f", ends {'moving away from' if (mq['final_radial_speed'] or 0) > 0 else 'moving toward'} it at "
+                txt += (", ends "
+                        f"{'moving away from' if (mq['final_radial_speed'] or 0) > 0 else 'moving toward'} it at "
                         f"{fmt(abs(mq['final_radial_speed'] or 0.0), ' m/s')}")
                 parts.append(txt)
             numbers = {q: {k: ms[q][k] for k in ("t_align", "align_facing_target", "align_distance", "min_distance",
@@ -174,7 +175,8 @@ def _judge(cid: str, model: str, runs, idx, R) -> dict[str, Any]:
         verdict = _v(z2 < R["close"] and z5 < R["stop_speed"], z2 < R["near"] and z5 < R["speed_loose"])
         why = (f"last {round(100 * R['fraction'])} %: |z2| ≤ {fmt(z2, ' m')}, |z5| ≤ {fmt(z5, ' m/s')}; "
                f"V = (z1² + z2² + z5²)/2 of (33) goes from {fmt(m['lyapunov_V0'])} to {fmt(m['lyapunov_Vend'])}.")
-        numbers = {"residual_z2_amplitude": z2, "residual_z5_max": z5, "V0": m["lyapunov_V0"], "Vend": m["lyapunov_Vend"]}
+        numbers = {"residual_z2_amplitude": z2, "residual_z5_max": z5, "V0": m["lyapunov_V0"],
+                   "Vend": m["lyapunov_Vend"]}
     elif cid == "C8":
         reached = m["t_first_5cm"] is not None
         after = m["relay_switches_after_5cm"]

@@ -109,7 +109,8 @@ def _quadrant_fig(out_dir: Path, ctx: dict[str, Any], group: str, q: str) -> lis
             a.set_xlabel("t [s]")
     _fig_legend(fig, ax, ncol=5)
     if group == "homing":
-        num, title = HOMING_FIG[q], f"Fig. {HOMING_FIG[q]}: Response of homing control (17), MIP in quadrant {QUADRANT_NAME[q]}"
+        num, title = HOMING_FIG[q], (f"Fig. {HOMING_FIG[q]}: Response of homing control (17), MIP in quadrant "
+                                     f"{QUADRANT_NAME[q]}")
     else:
         num, title = TOWARD_FIG[q], (f"Fig. {TOWARD_FIG[q]}: Response for moving toward the target (24), MIP in "
                                      f"quadrant {QUADRANT_NAME[q]}")
@@ -244,8 +245,10 @@ def _fig13(out_dir: Path, ctx: dict[str, Any]) -> list[str]:
         ax.fill_between([0, X], -Y, 0, color="tab:green", alpha=0.12, lw=0)
         ax.fill_between([0, X], 0, Y, color="tab:red", alpha=0.10, lw=0)
         ax.fill_between([-X, 0], -Y, 0, color="tab:red", alpha=0.10, lw=0)
-        for (px, py, txt) in ((-0.5, 0.85, "II: stable reach\nz2 z5 < 0"), (0.5, -0.85, "IV: stable reach\nz2 z5 < 0"),
-                              (0.5, 0.85, "I: repulsive reach\n(pedal)"), (-0.5, -0.85, "III: repulsive reach\n(pedal)")):
+        for (px, py, txt) in ((-0.5, 0.85, "II: stable reach\nz2 z5 < 0"),
+                              (0.5, -0.85, "IV: stable reach\nz2 z5 < 0"),
+                              (0.5, 0.85, "I: repulsive reach\n(pedal)"),
+                              (-0.5, -0.85, "III: repulsive reach\n(pedal)")):
             ax.text(px * X, py * Y, txt, ha="center", va="center", fontsize=7, color="0.3")
         ax.set_xlim(-X, X)
         ax.set_ylim(-Y, Y)
@@ -254,7 +257,8 @@ def _fig13(out_dir: Path, ctx: dict[str, Any]) -> list[str]:
         ax.set_xlabel("z2 = x cosθ + y sinθ [m]")
         ax.set_ylabel("z5 = v [m/s]")
         ax.grid(True, alpha=0.3)
-        ax.set_title("whole run" if not zoom else f"last {round(100 * RULES['fraction'])} % of the run (residual motion)",
+        ax.set_title("whole run" if not zoom
+                     else f"last {round(100 * RULES['fraction'])} % of the run (residual motion)",
                      fontsize=9)
     fig.legend(loc="lower center", ncol=2, fontsize=8)
     fig.suptitle("Fig. 13: Stable reach and repulsive reach region in the z2–z5 plane, with the integrated run (28) "
@@ -385,7 +389,8 @@ def _sens_k(out_dir: Path, ctx: dict[str, Any]) -> list[str]:
         a.grid(True, which="both", alpha=0.3)
         a.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), frameon=False)
     fig.suptitle("Sensitivity to k5 = k6 (integrated controller (28), paper's x(0)); horizon T = clip("
-                 f"{ctx['config']['sweep_scale']:g}/k5, {ctx['config']['sweep_min']:g}, {ctx['config']['sweep_max']:g}) s",
+                 f"{ctx['config']['sweep_scale']:g}/k5, {ctx['config']['sweep_min']:g}, "
+                 f"{ctx['config']['sweep_max']:g}) s",
                  fontsize=12)
     fig.tight_layout()
     return _save(fig, out_dir, "sens_k5k6")
@@ -438,11 +443,11 @@ def _figure_table() -> dict[str, dict[str, Any]]:
         return lambda idx: {idx[group][q][m] for q in qs for m in MODELS}
 
     figs["fig02_homing_geometry"] = {"draw": _fig02, "deps": deps_q("homing", ("q1", "q3")), "number": 2,
-                                     "caption": "Homing of MIP toward the target (geometry of (14)-(16), drawn from the "
-                                                "homing runs in quadrants III and I)."}
+                                     "caption": "Homing of MIP toward the target (geometry of (14)-(16), drawn "
+                                                "from the homing runs in quadrants III and I)."}
     figs["fig03_homing_trajectory"] = {"draw": _fig03, "deps": deps_q("homing", ("q3",)), "number": 3,
-                                       "caption": "The trajectory followed by the MIP when it aligns with the line z3 = 0 "
-                                                  "(homing run, quadrant III; heading arrows every second)."}
+                                       "caption": "The trajectory followed by the MIP when it aligns with the line "
+                                                  "z3 = 0 (homing run, quadrant III; heading arrows every second)."}
     for q in QUADRANTS:
         figs[f"fig{HOMING_FIG[q]:02d}_homing_{q}"] = {
             "draw": (lambda g, qq: (lambda o, c: _quadrant_fig(o, c, g, qq)))("homing", q),
@@ -459,19 +464,21 @@ def _figure_table() -> dict[str, dict[str, Any]]:
                                      "of the integrated run (28)."}
     for num, key, ylabel, caption in PANELS:
         figs[f"fig{num:02d}_{key}"] = {"draw": _panel_fig(num, key, ylabel, caption), "deps": integ, "number": num,
-                                       "caption": f"{caption} (integrated controller (28), Table 3 gains, paper's x(0))."}
+                                       "caption": f"{caption} (integrated controller (28), Table 3 gains, "
+                                                  "paper's x(0))."}
     figs["anim_integrated"] = {"draw": _anim_integrated, "deps": integ, "number": None,
                                "caption": "Animation of the integrated run (28) on the complete model: top view "
                                           "(path, footprint, goal) and side view (tilt), the whole run sped up."}
-    figs["sens_k5k6"] = {"draw": _sens_k, "deps": lambda idx: {idx["sweep"][t][m] for t in idx["sweep"] for m in MODELS},
+    figs["sens_k5k6"] = {"draw": _sens_k,
+                         "deps": lambda idx: {idx["sweep"][t][m] for t in idx["sweep"] for m in MODELS},
                          "number": None, "needs_studies": True,
                          "caption": "Sensitivity (a): k5 = k6 over four decades — time to come within 5 cm against the "
                                     "residual oscillation amplitude, and both against k5."}
     figs["sens_sampling"] = {"draw": _sens_sampling,
                              "deps": lambda idx: {v[m] for v in idx["sampling"].values() for m in MODELS},
                              "number": None,
-                             "caption": "Sensitivity (b): control sampled and held at 1 kHz, 200 Hz and 100 Hz against the "
-                                        "continuous-time loop."}
+                             "caption": "Sensitivity (b): control sampled and held at 1 kHz, 200 Hz and 100 Hz "
+                                        "against the continuous-time loop."}
     return figs
 
 

@@ -12,7 +12,8 @@ from .text import fmt, fmt_t
 __all__ = ["studies", "findings", "SENS_METRICS", "RES_METRICS", "NOT_ROBUST"]
 
 SENS_METRICS = ("t_align", "t_first_5cm", "t_stay_5cm", "t_first_1cm", "t_stay_1cm", "min_distance",
-                "max_distance", "max_distance_after_5cm", "settled_amplitude", "settled_speed_max", "final_position_error", "final_heading_error", "peak_alpha", "peak_tau_r",
+                "max_distance", "max_distance_after_5cm", "settled_amplitude", "settled_speed_max",
+                "final_position_error", "final_heading_error", "peak_alpha", "peak_tau_r",
                 "peak_tau_l", "tv_tau_r", "tv_tau_l")
 RES_METRICS = ("amplitude", "speed_max", "speed_rms", "alpha_max")
 
@@ -79,7 +80,8 @@ def findings(data: dict[str, Any]) -> dict[str, Any]:
         say(f"Integrated controller (28), {MODEL_LABEL[model]}: from {fmt(m['initial_distance'], ' m')} away the robot "
             f"first goes out to {fmt(m['max_distance'], ' m')}, comes within 5 cm at {fmt_t(m['t_first_5cm'])} "
             f"and then keeps oscillating along its line through the target (amplitude {fmt(res['amplitude'], ' m')}, "
-            f"speed up to {fmt(res['speed_max'], ' m/s')}, {m['relay_switches_after_5cm'] if m['relay_switches_after_5cm'] is not None else '—'} "
+            f"speed up to {fmt(res['speed_max'], ' m/s')}, "
+            f"{m['relay_switches_after_5cm'] if m['relay_switches_after_5cm'] is not None else '—'} "
             f"switches of the sign terms after reaching 5 cm); it ends with heading {fmt(m['final_heading'], ' rad')} "
             f"instead of θ_d = 0.")
     for group, what in (("homing", "homing (17)"), ("toward", "moving toward the target (24)")):
@@ -97,16 +99,22 @@ def findings(data: dict[str, Any]) -> dict[str, Any]:
             t5 = [t for t in out[key]["t_first_5cm"] if t is not None]
             facing = sum(1 for m in ms if m["align_facing_target"])
             if group == "homing":
-                say(f"Homing (17), {MODEL_LABEL[model]}: aligned with the line through the target in {len(ta)} of 4 quadrants, "
-                    f"after {fmt(out[key]['t_align_min'], ' s')} to {fmt(out[key]['t_align_max'], ' s')}, facing the target in "
-                    f"{facing} of them; it passes within 5 cm of the target in {len(t5)} of 4 and ends rolling along the line "
+                say(f"Homing (17), {MODEL_LABEL[model]}: aligned with the line through the target in {len(ta)} "
+                    "of 4 quadrants, "
+                    f"after {fmt(out[key]['t_align_min'], ' s')} to {fmt(out[key]['t_align_max'], ' s')}, "
+                    "facing the target in "
+                    f"{facing} of them; it passes within 5 cm of the target in {len(t5)} of 4 "
+                    "and ends rolling along the line "
                     f"at {fmt(min(out[key]['final_speed']), ' m/s')} to {fmt(max(out[key]['final_speed']), ' m/s')}.")
             else:
                 after = [m["max_distance_after_5cm"] for m in ms if m["max_distance_after_5cm"] is not None]
                 d0 = max(m["initial_distance"] for m in ms)
-                say(f"Moving toward the target (24), {MODEL_LABEL[model]}: passes within 5 cm of the target in {len(t5)} of 4 "
-                    f"quadrants (first after {fmt(min(t5) if t5 else None, ' s')} to {fmt(max(t5) if t5 else None, ' s')}) but does "
-                    f"not stop there: after that it goes out again to as far as {fmt(max(after) if after else None, ' m')} "
+                say(f"Moving toward the target (24), {MODEL_LABEL[model]}: passes within 5 cm of the target "
+                    f"in {len(t5)} of 4 "
+                    f"quadrants (first after {fmt(min(t5) if t5 else None, ' s')} "
+                    f"to {fmt(max(t5) if t5 else None, ' s')}) but does "
+                    "not stop there: after that it goes out again to as far as "
+                    f"{fmt(max(after) if after else None, ' m')} "
                     f"(start {fmt(d0, ' m')}) within the run.")
     rows = st.get("k5k6", [])
     for model in MODELS:
@@ -118,18 +126,23 @@ def findings(data: dict[str, Any]) -> dict[str, Any]:
         ratio = [r["settled_amplitude"] / r["k5"] for r in ok]
         bad = [r["k5"] for r in rs if r["status"] != "ok" or r["t_first_5cm"] is None]
         fastest = min((r for r in rs if r["t_stay_5cm"] is not None), key=lambda r: r["t_stay_5cm"], default=None)
-        out[f"k5k6_{model}"] = {"k_stays_within_5cm": stay, "amplitude_over_k_median": float(np.median(ratio)) if ratio else None,
+        out[f"k5k6_{model}"] = {"k_stays_within_5cm": stay,
+                                "amplitude_over_k_median": float(np.median(ratio)) if ratio else None,
                                 "amplitude_over_k_min": min(ratio) if ratio else None,
                                 "amplitude_over_k_max": max(ratio) if ratio else None,
                                 "k_not_within_5cm_or_failed": bad,
                                 "fastest_settling_k": fastest["k5"] if fastest else None,
                                 "fastest_settling_time": fastest["t_stay_5cm"] if fastest else None}
         f = out[f"k5k6_{model}"]
-        say(f"k5 = k6 sweep, {MODEL_LABEL[model]}: the residual oscillation grows in proportion to k5 (settled amplitude after first "
-            f"coming within 5 cm / k5 ≈ {fmt(f['amplitude_over_k_median'], ' m')}, median over the runs with k5 ≤ 0.1 that get "
-            f"there; range {fmt(min(ratio) if ratio else None, ' m')} to {fmt(max(ratio) if ratio else None, ' m')}) while the time to reach "
+        say(f"k5 = k6 sweep, {MODEL_LABEL[model]}: the residual oscillation grows in proportion to k5 "
+            "(settled amplitude after first "
+            f"coming within 5 cm / k5 ≈ {fmt(f['amplitude_over_k_median'], ' m')}, "
+            "median over the runs with k5 ≤ 0.1 that get "
+            f"there; range {fmt(min(ratio) if ratio else None, ' m')} "
+            f"to {fmt(max(ratio) if ratio else None, ' m')}) while the time to reach "
             f"the target falls; the robot stays within 5 cm only for k5 ∈ {{{', '.join(f'{k:g}' for k in stay)}}} "
-            f"(fastest: k5 = {fmt(f['fastest_settling_k'])} at {fmt_t(f['fastest_settling_time'])}); no approach within 5 cm "
+            f"(fastest: k5 = {fmt(f['fastest_settling_k'])} at {fmt_t(f['fastest_settling_time'])}); "
+            "no approach within 5 cm "
             f"(or a fall) for k5 ∈ {{{', '.join(f'{k:g}' for k in bad)}}}.")
     for model in MODELS:
         rs = [r for r in st.get("sampling", []) if r["model"] == model]
@@ -150,7 +163,8 @@ def findings(data: dict[str, Any]) -> dict[str, Any]:
             worst = {"max_relative": r["relative"], "metric": r["metric"], "run": r["run"], "model": r["model"]}
     out["dt"] = worst
     if worst["max_relative"] is not None:
-        say(f"Halving dt changes no robust metric by more than {fmt(worst['max_relative'])} (relative; {worst['metric']}, "
+        say(f"Halving dt changes no robust metric by more than {fmt(worst['max_relative'])} "
+            f"(relative; {worst['metric']}, "
             f"{worst['run']}, {worst['model']}): the numbers are converged in dt.")
     return out
 
