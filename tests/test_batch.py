@@ -265,6 +265,37 @@ def test_progress_runs_a_long_batch_in_chunks_with_the_same_numbers(monkeypatch,
     _same_batch(quiet, whole)
 
 
+def test_ctrl_c_between_chunks_keeps_the_finished_runs(monkeypatch, capsys):
+    """Ctrl-C during a chunked batch raises BatchInterrupted, a KeyboardInterrupt whose
+    ``partial`` holds the runs of the chunks finished before it: the batch's first rows, equal to
+    those of the whole batch run to the end (samples, metrics, status)."""
+    import mipctl
+    from mipctl.engine import loop as L
+
+    rng = np.random.default_rng(5)
+    X = _states(rng, 300)
+    X[:, 3] = rng.uniform(-0.3, 0.3, 300)
+    kw = dict(controller="posture", goal=(1.0, 0.5, 0.3), duration=0.2, mode="trajectories", record_every=5)
+    whole = simulate_batch(X, progress=False, **kw)
+    monkeypatch.setattr(L, "CHUNK_WORK", 1000)   # chunks of 256 rows on 2 threads
+    real_to = L.BatchProgress.to
+
+    def ctrl_c_after_first_chunk(self, done):
+        real_to(self, done)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(L.BatchProgress, "to", ctrl_c_after_first_chunk)
+    with pytest.raises(mipctl.BatchInterrupted, match="interrupted after 256 of 300 runs") as info:
+        simulate_batch(X, progress=True, threads=2, **kw)
+    assert isinstance(info.value, KeyboardInterrupt)
+    part = info.value.partial
+    assert part.n == 256 and info.value.total == 300 and part.meta["interrupted"]
+    for k in ("final_states", "status_code", "t_end", "t_settle", "peak_torque", "tv_tau", "states", "torques",
+              "goals"):
+        np.testing.assert_array_equal(getattr(part, k), getattr(whole, k)[:256], err_msg=k)
+    capsys.readouterr()
+
+
 def test_progress_of_the_numpy_path_and_its_errors(capsys):
     """The NumPy path (a Python controller) reports its steps; ``progress`` applies to batches
     only and is True, False or None."""

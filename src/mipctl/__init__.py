@@ -11,7 +11,7 @@ from .controllers import HeldTorque, PaperController, PaperGains, get_controller
 from .controllers.lqr import LQRController
 from .controllers.pathak import PathakController
 from .controllers.posture import PostureController
-from .engine import BatchResult, ClosedLoop, Result, SimulationError
+from .engine import BatchInterrupted, BatchResult, ClosedLoop, Result, SimulationError
 from .models import STATE_NAMES, TORQUE_NAMES, FullModel, Model, PaperModel, get_model
 from .params import PAPER_X0, Params, ParamsError
 from .realism import (REALISTIC, Delay, FrictionPlant, ParamMismatch, Realism, Sampler, Saturation,
@@ -26,7 +26,7 @@ __all__ = [
     "TORQUE_NAMES", "to_z", "from_z", "inputs_from_torques", "torques_from_inputs",
     "PaperController", "PaperGains", "PostureController", "LQRController", "PathakController", "HeldTorque",
     "get_controller",
-    "ClosedLoop", "simulate", "simulate_batch", "Result", "BatchResult", "SimulationError",
+    "ClosedLoop", "simulate", "simulate_batch", "Result", "BatchResult", "BatchInterrupted", "SimulationError",
     "Realism", "Sampler", "Delay", "SensorNoise", "Saturation", "WheelFriction", "ParamMismatch", "REALISTIC",
     "FrictionPlant", "perturb_params",
 ]

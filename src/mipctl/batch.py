@@ -26,13 +26,13 @@ import numpy as np
 
 from ._kernels import metrics as KM
 from .controllers import get_controller
-from .engine import BatchResult, ClosedLoop, SimulationError, check_states
+from .engine import BatchInterrupted, BatchResult, ClosedLoop, SimulationError, check_states
 from .models import get_model
 from .params import Params
 from .realism import Realism
 from .simulate import removed_keyword
 
-__all__ = ["simulate_batch", "BatchResult", "check_states"]
+__all__ = ["simulate_batch", "BatchResult", "BatchInterrupted", "check_states"]
 
 
 def simulate_batch(
@@ -84,7 +84,9 @@ def simulate_batch(
         build, its cores (default all; 1 = serial)
     run_ids : ids of the rows (default 0..N−1): they seed each row's noise and mismatch
     progress : progress lines on stderr: True from the start, False never, None (default)
-        once the batch is going to take more than 15 s
+        once the batch is going to take more than 15 s; such a batch runs in chunks of rows,
+        and Ctrl-C raises :class:`BatchInterrupted` (a ``KeyboardInterrupt``) after the
+        current chunk, the runs finished before it in its ``partial`` (a :class:`BatchResult`)
 
     Returns
     -------

@@ -12,8 +12,8 @@ Gymnasium environment, the reproduction) runs on it.
 """
 
 from .loop import ClosedLoop, run_spec
-from .results import CSV_COLUMNS, STATUS_NAMES, BatchResult, Result, ResultFileError
+from .results import CSV_COLUMNS, STATUS_NAMES, BatchInterrupted, BatchResult, Result, ResultFileError
 from .spec import SimulationError, check_state, check_states, run_length
 
-__all__ = ["ClosedLoop", "run_spec", "Result", "BatchResult", "ResultFileError", "SimulationError",
+__all__ = ["ClosedLoop", "run_spec", "Result", "BatchResult", "BatchInterrupted", "ResultFileError", "SimulationError",
            "check_state", "check_states", "run_length", "CSV_COLUMNS", "STATUS_NAMES"]

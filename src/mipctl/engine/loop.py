@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import copy
 import time
 
 import numpy as np
@@ -23,7 +24,7 @@ from ..progress import Progress
 from ..realism import Realism
 from . import layout as B
 from . import numpy_loop
-from .results import STATUS_NAMES, BatchResult, Result
+from .results import STATUS_NAMES, BatchInterrupted, BatchResult, Result
 from .robot import robot_vector
 from .spec import LoopSpec, SimulationError, build, check_parts, check_state, check_states
 
@@ -97,7 +98,9 @@ class ClosedLoop:
         rtol, atol : tolerances of ``method="adaptive"``
         progress : batches only: progress lines on stderr (:class:`BatchProgress`): True from
             the start, False never, None (default) once a batch is going to take more than
-            :data:`BatchProgress.LONG` seconds
+            :data:`BatchProgress.LONG` seconds. A batch that reports runs in chunks of rows;
+            Ctrl-C then raises :class:`~mipctl.engine.results.BatchInterrupted` after the
+            current chunk, with the runs finished before it in its ``partial``
         """
         single = np.ndim(X0) == 1 or (np.ndim(X0) == 0)
         X = check_state(X0)[None, :] if single else check_states(X0)
@@ -138,8 +141,15 @@ class ClosedLoop:
             if compiled:
                 raise SimulationError("compiled = True: not with method = 'adaptive'")
             return run_adaptive(spec, rtol, atol)
-        out, engine, wall = run_spec(spec, compiled, fastmath, threads, fused=single,
-                                     progress=False if single else progress)
+        try:
+            out, engine, wall = run_spec(spec, compiled, fastmath, threads, fused=single,
+                                         progress=False if single else progress)
+        except _Partial as stop:
+            part = copy.copy(spec)
+            part.G = spec.G[:stop.rows]
+            built = fastmath if isinstance(fastmath, str) else ("fast" if fastmath else "poly")
+            part.meta = {**spec.meta, "method": "rk4", "engine": f"compiled-{built}", "interrupted": True}
+            raise BatchInterrupted(_batch_result(part, stop.outputs, float("nan")), spec.n) from None
         spec.meta.update(method="rk4", engine=engine)
         if single:
             return _result(spec, out, wall)
@@ -240,20 +250,44 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
         # chunks of rows (a row's numbers do not depend on the rows it runs with), a progress
         # line after each
         report = BatchProgress(n, "runs", progress)
-        for a in range(0, n, chunk):
-            b = min(n, a + chunk)
-            out = tuple(np.empty((A.shape[0], b - a)) for A in (F, O, RE, LA))
-            rec = tuple(A[a:b] if A.shape[0] else A for A in (TRAJ, TTRQ, TEST))
-            small = b - a <= B.BLOCK or (b - a) * spec.n_steps < B.PARALLEL_MIN_WORK
-            _call(loop, "serial" if (small or threads == 1) else "parallel", threads,
-                  (*(_c(A[:, a:b]) for A in rows_in), _c(keys[a:b]), *common, *out, *rec))
-            for A, part in zip((F, O, RE, LA), out):
-                A[:, a:b] = part
-            report.to(b)
+        done = 0
+        try:
+            for a in range(0, n, chunk):
+                b = min(n, a + chunk)
+                out = tuple(np.empty((A.shape[0], b - a)) for A in (F, O, RE, LA))
+                rec = tuple(A[a:b] if A.shape[0] else A for A in (TRAJ, TTRQ, TEST))
+                small = b - a <= B.BLOCK or (b - a) * spec.n_steps < B.PARALLEL_MIN_WORK
+                _call(loop, "serial" if (small or threads == 1) else "parallel", threads,
+                      (*(_c(A[:, a:b]) for A in rows_in), _c(keys[a:b]), *common, *out, *rec))
+                for A, part in zip((F, O, RE, LA), out):
+                    A[:, a:b] = part
+                done = b
+                report.to(b)
+        except KeyboardInterrupt:
+            if done == 0 or done == n:
+                raise
+            # Ctrl-C (seen between two chunks: numba does not stop inside one): keep what finished
+            k = done
+            if spec.record:
+                _nan_tails(TRAJ[:k], TTRQ[:k], O[B.O_TE, :k], spec.record_every)
+            part = numpy_loop.Outputs(F[:, :k].T.copy(), O[:, :k], RE[:, :k], LA[:, :k],
+                                      TRAJ[:k] if spec.record else None, TTRQ[:k] if spec.record else None,
+                                      TEST[:k] if rb is not None and spec.record else None)
+            raise _Partial(part, k) from None
     if spec.record and not fused:
         _nan_tails(TRAJ, TTRQ, O[B.O_TE], spec.record_every)
     return numpy_loop.Outputs(F.T.copy(), O, RE, LA, TRAJ if spec.record else None, TTRQ if spec.record else None,
                               TEST if rb is not None and spec.record else None)
+
+
+class _Partial(Exception):
+    """Raised through :func:`run_spec` when a chunked batch is interrupted: the outputs of its
+    first ``rows`` rows."""
+
+    def __init__(self, outputs, rows: int) -> None:
+        super().__init__(rows)
+        self.outputs = outputs
+        self.rows = rows
 
 
 def _call(loop, kernel: str, threads: int | None, args: tuple) -> None:

@@ -18,7 +18,7 @@ from ..models import STATE_NAMES, TORQUE_NAMES
 from ..params import Params, ParamsError
 from ..transforms import to_z
 
-__all__ = ["Result", "BatchResult", "ResultFileError", "CSV_COLUMNS", "STATUS_NAMES"]
+__all__ = ["Result", "BatchResult", "BatchInterrupted", "ResultFileError", "CSV_COLUMNS", "STATUS_NAMES"]
 
 CSV_COLUMNS = ("t",) + STATE_NAMES + TORQUE_NAMES + ("u1", "u2")
 #: status code -> name
@@ -318,3 +318,14 @@ class BatchResult:
             x = v[i].item() if hasattr(v[i], "item") else v[i]
             out[k] = None if isinstance(x, float) and not math.isfinite(x) else x
         return out
+
+
+class BatchInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a batch that ran in chunks (``progress``): the runs finished before it are
+    kept in :attr:`partial`, a :class:`BatchResult` of the batch's first ``partial.n`` rows.
+    A ``KeyboardInterrupt``, so that code which stops on Ctrl-C still does."""
+
+    def __init__(self, partial: BatchResult, total: int) -> None:
+        super().__init__(f"interrupted after {partial.n} of {total} runs (their results: .partial)")
+        self.partial = partial
+        self.total = total
