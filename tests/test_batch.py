@@ -1,6 +1,8 @@
 """simulate_batch: rows equal the single-run path; compiled and NumPy engines agree."""
 
 
+import signal
+
 import numpy as np
 import pytest
 
@@ -279,20 +281,34 @@ def test_ctrl_c_between_chunks_keeps_the_finished_runs(monkeypatch, capsys):
     whole = simulate_batch(X, progress=False, **kw)
     monkeypatch.setattr(L, "CHUNK_WORK", 1000)   # chunks of 256 rows on 2 threads
     real_to = L.BatchProgress.to
+    handler = signal.getsignal(signal.SIGINT)
+    assert simulate_batch(X, progress=True, threads=2, **kw).n == 300
+    assert signal.getsignal(signal.SIGINT) is handler     # the batch's own Ctrl-C handler is gone
 
     def ctrl_c_after_first_chunk(self, done):
         real_to(self, done)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(L.BatchProgress, "to", ctrl_c_after_first_chunk)
-    with pytest.raises(mipctl.BatchInterrupted, match="interrupted after 256 of 300 runs") as info:
-        simulate_batch(X, progress=True, threads=2, **kw)
-    assert isinstance(info.value, KeyboardInterrupt)
-    part = info.value.partial
-    assert part.n == 256 and info.value.total == 300 and part.meta["interrupted"]
-    for k in ("final_states", "status_code", "t_end", "t_settle", "peak_torque", "tv_tau", "states", "torques",
-              "goals"):
-        np.testing.assert_array_equal(getattr(part, k), getattr(whole, k)[:256], err_msg=k)
+    class Pressed:            # Ctrl-C noted by the batch's own handler during the first chunk
+        pressed = True
+
+        def restore(self):
+            pass
+
+    for how in ("raised", "noted"):
+        with monkeypatch.context() as m:
+            if how == "raised":   # a KeyboardInterrupt raised between two chunks
+                m.setattr(L.BatchProgress, "to", ctrl_c_after_first_chunk)
+            else:
+                m.setattr(L, "_CtrlC", Pressed)
+            with pytest.raises(mipctl.BatchInterrupted, match="interrupted after 256 of 300 runs") as info:
+                simulate_batch(X, progress=True, threads=2, **kw)
+        assert isinstance(info.value, KeyboardInterrupt)
+        part = info.value.partial
+        assert part.n == 256 and info.value.total == 300 and part.meta["interrupted"]
+        for k in ("final_states", "status_code", "t_end", "t_settle", "peak_torque", "tv_tau", "states", "torques",
+                  "goals"):
+            np.testing.assert_array_equal(getattr(part, k), getattr(whole, k)[:256], err_msg=k)
     capsys.readouterr()
 
 

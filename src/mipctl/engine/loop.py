@@ -251,6 +251,7 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
         # line after each
         report = BatchProgress(n, "runs", progress)
         done = 0
+        stop = _CtrlC()
         try:
             for a in range(0, n, chunk):
                 b = min(n, a + chunk)
@@ -263,10 +264,12 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
                     A[:, a:b] = part
                 done = b
                 report.to(b)
+                if stop.pressed and b < n:
+                    raise KeyboardInterrupt
         except KeyboardInterrupt:
             if done == 0 or done == n:
                 raise
-            # Ctrl-C (seen between two chunks: numba does not stop inside one): keep what finished
+            # Ctrl-C (acted on between two chunks: numba does not stop inside one): keep what finished
             k = done
             if spec.record:
                 _nan_tails(TRAJ[:k], TTRQ[:k], O[B.O_TE, :k], spec.record_every)
@@ -274,10 +277,37 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
                                       TRAJ[:k] if spec.record else None, TTRQ[:k] if spec.record else None,
                                       TEST[:k] if rb is not None and spec.record else None)
             raise _Partial(part, k) from None
+        finally:
+            stop.restore()
     if spec.record and not fused:
         _nan_tails(TRAJ, TTRQ, O[B.O_TE], spec.record_every)
     return numpy_loop.Outputs(F.T.copy(), O, RE, LA, TRAJ if spec.record else None, TTRQ if spec.record else None,
                               TEST if rb is not None and spec.record else None)
+
+
+class _CtrlC:
+    """Ctrl-C noted, not raised, while a chunked batch runs (in the main thread, where Python's
+    own handler is in place): the batch stops after the chunk it is in, with that chunk kept."""
+
+    def __init__(self) -> None:
+        import signal
+        import threading
+
+        self.pressed = False
+        self._prev = None
+        if (threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+            self._prev = signal.signal(signal.SIGINT, self._note)
+
+    def _note(self, signum, frame) -> None:
+        self.pressed = True
+
+    def restore(self) -> None:
+        if self._prev is not None:
+            import signal
+
+            signal.signal(signal.SIGINT, self._prev)
+            self._prev = None
 
 
 class _Partial(Exception):
