@@ -264,10 +264,10 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
                     A[:, a:b] = part
                 done = b
                 report.to(b)
-                if stop.pressed and b < n:
+                if stop.pressed:   # (also after the last chunk: the caller asked to stop)
                     raise KeyboardInterrupt
         except KeyboardInterrupt:
-            if done == 0 or done == n:
+            if done == 0:
                 raise
             # Ctrl-C (acted on between two chunks: numba does not stop inside one): keep what finished
             k = done
