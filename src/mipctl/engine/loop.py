@@ -13,6 +13,8 @@
 from __future__ import annotations
 
 import copy
+import signal
+import threading
 import time
 
 import numpy as np
@@ -147,8 +149,7 @@ class ClosedLoop:
         except _Partial as stop:
             part = copy.copy(spec)
             part.G = spec.G[:stop.rows]
-            built = fastmath if isinstance(fastmath, str) else ("fast" if fastmath else "poly")
-            part.meta = {**spec.meta, "method": "rk4", "engine": f"compiled-{built}", "interrupted": True}
+            part.meta = {**spec.meta, "method": "rk4", "engine": stop.engine, "interrupted": True}
             raise BatchInterrupted(_batch_result(part, stop.outputs, float("nan")), spec.n) from None
         spec.meta.update(method="rk4", engine=engine)
         if single:
@@ -192,8 +193,7 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
     from . import compiled as CP
 
     n = spec.n
-    small = n <= B.BLOCK or n * spec.n_steps < B.PARALLEL_MIN_WORK
-    kernel = "rows" if fused else ("serial" if (small or threads == 1) else "parallel")
+    kernel = "rows" if fused else _block_kernel(n, spec.n_steps, threads)
     # a batch loads both the serial and the threaded kernel: a later call of either size pays no compile
     build = spec.law if spec.robot is None else f"robot-{spec.robot.estimator}"
     loop = CP.prepare(build, variant, ("rows",) if kernel == "rows" else ("serial", "parallel"))
@@ -257,8 +257,7 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
                 b = min(n, a + chunk)
                 out = tuple(np.empty((A.shape[0], b - a)) for A in (F, O, RE, LA))
                 rec = tuple(A[a:b] if A.shape[0] else A for A in (TRAJ, TTRQ, TEST))
-                small = b - a <= B.BLOCK or (b - a) * spec.n_steps < B.PARALLEL_MIN_WORK
-                _call(loop, "serial" if (small or threads == 1) else "parallel", threads,
+                _call(loop, _block_kernel(b - a, spec.n_steps, threads), threads,
                       (*(_c(A[:, a:b]) for A in rows_in), _c(keys[a:b]), *common, *out, *rec))
                 for A, part in zip((F, O, RE, LA), out):
                     A[:, a:b] = part
@@ -270,19 +269,26 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
             if done == 0:
                 raise
             # Ctrl-C (acted on between two chunks: numba does not stop inside one): keep what finished
-            k = done
-            if spec.record:
-                _nan_tails(TRAJ[:k], TTRQ[:k], O[B.O_TE, :k], spec.record_every)
-            part = numpy_loop.Outputs(F[:, :k].T.copy(), O[:, :k], RE[:, :k], LA[:, :k],
-                                      TRAJ[:k] if spec.record else None, TTRQ[:k] if spec.record else None,
-                                      TEST[:k] if rb is not None and spec.record else None)
-            raise _Partial(part, k) from None
+            raise _Partial(_outputs(spec, done, fused, F, O, RE, LA, TRAJ, TTRQ, TEST),
+                           done, f"compiled-{variant}") from None
         finally:
             stop.restore()
+    return _outputs(spec, n, fused, F, O, RE, LA, TRAJ, TTRQ, TEST)
+
+
+def _block_kernel(rows: int, n_steps: int, threads: int | None) -> str:
+    """The block kernel for ``rows`` runs of ``n_steps``: threads only for enough work."""
+    small = rows <= B.BLOCK or rows * n_steps < B.PARALLEL_MIN_WORK
+    return "serial" if (small or threads == 1) else "parallel"
+
+
+def _outputs(spec: LoopSpec, k: int, fused: bool, F, O, RE, LA, TRAJ, TTRQ, TEST) -> numpy_loop.Outputs:
+    """The outputs of the first ``k`` rows of the compiled loop's arrays (all of them: ``k = n``)."""
     if spec.record and not fused:
-        _nan_tails(TRAJ, TTRQ, O[B.O_TE], spec.record_every)
-    return numpy_loop.Outputs(F.T.copy(), O, RE, LA, TRAJ if spec.record else None, TTRQ if spec.record else None,
-                              TEST if rb is not None and spec.record else None)
+        _nan_tails(TRAJ[:k], TTRQ[:k], O[B.O_TE, :k], spec.record_every)
+    rec = spec.record
+    return numpy_loop.Outputs(F[:, :k].T.copy(), O[:, :k], RE[:, :k], LA[:, :k], TRAJ[:k] if rec else None,
+                              TTRQ[:k] if rec else None, TEST[:k] if spec.robot is not None and rec else None)
 
 
 class _CtrlC:
@@ -290,9 +296,6 @@ class _CtrlC:
     own handler is in place): the batch stops after the chunk it is in, with that chunk kept."""
 
     def __init__(self) -> None:
-        import signal
-        import threading
-
         self.pressed = False
         self._prev = None
         if (threading.current_thread() is threading.main_thread()
@@ -304,8 +307,6 @@ class _CtrlC:
 
     def restore(self) -> None:
         if self._prev is not None:
-            import signal
-
             signal.signal(signal.SIGINT, self._prev)
             self._prev = None
 
@@ -314,10 +315,11 @@ class _Partial(Exception):
     """Raised through :func:`run_spec` when a chunked batch is interrupted: the outputs of its
     first ``rows`` rows."""
 
-    def __init__(self, outputs, rows: int) -> None:
+    def __init__(self, outputs, rows: int, engine: str) -> None:
         super().__init__(rows)
         self.outputs = outputs
         self.rows = rows
+        self.engine = engine
 
 
 def _call(loop, kernel: str, threads: int | None, args: tuple) -> None:
