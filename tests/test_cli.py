@@ -167,6 +167,7 @@ def test_tracebacks_are_gone_in_a_real_process():
 def test_animate_huge_fps_refused(tmp_path, capsys):
     run = tmp_path / "r.npz"
     assert main(["simulate", "--duration", "0.2", "--out", str(run)]) == 0
+    capsys.readouterr()   # (a first compile of the loop says so on stderr)
     rc, _, err = _main(capsys, "animate", str(run), "--out", str(tmp_path / "a.gif"), "--fps", "1e9")
     assert rc == 2 and "--fps 1e+09" in _one_line(err)
     rc, _, err = _main(capsys, "animate", str(run), "--out", str(tmp_path / "a.gif"), "--fps", "1e9",

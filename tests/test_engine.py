@@ -87,6 +87,23 @@ def test_parallel_equals_serial_and_loads_both_kernels():
     assert {"serial", "parallel"} <= loop.ready   # a batch prepares both: no hidden compile later
 
 
+def test_the_robot_builds_share_no_loop_function_with_the_nominal_ones():
+    """The nominal loops compile with an 8-lane vectoriser (``CP.NOMINAL_VECTORISER``), the
+    robot builds with LLVM's own choice: so that a pass's machine code does not depend on which
+    build a process compiled first, the robot builds hold copies of their own of the loop's
+    functions, and share with the nominal ones only the kernels (no loops over lanes)."""
+    from numba.core.registry import CPUDispatcher
+
+    nominal = CP.law_loop("posture").block.py_func.__globals__
+    robot = CP.law_loop("robot-ekf").block.py_func.__globals__
+    both = [k for k, f in nominal.items() if isinstance(f, CPUDispatcher) and robot.get(k) is f]
+    assert both, "the kernels are shared"
+    for k in both:
+        assert nominal[k].py_func.__module__.startswith("mipctl._kernels."), k
+    for k in ("deriv_pass", "axpy_pass", "goal_trig_pass", "ld7", "stSS"):
+        assert isinstance(robot[k], CPUDispatcher) and robot[k] is not nominal[k], k
+
+
 _FRESH_OR_CACHED = r"""
 import numpy as np, mipctl
 from mipctl.compare import random_set

@@ -108,6 +108,34 @@ except Exception:  # pragma: no cover - the option was set already in this proce
     pass
 
 
+#: LLVM's loop vectoriser while the nominal loops compile: 8 lanes of double, which AVX2 runs
+#: as two registers per operation, i.e. two independent 4-lane chains side by side.  A control
+#: law's stage is a long dependent chain (about 1,000 instructions per 4-lane iteration, a
+#: reorder window of 256), so interleaving two of them keeps the cores busy: the posture batch
+#: runs about 20 % faster (``docs/performance.md``), with the same numbers as LLVM's own choice
+#: of 4 lanes up to the order of FMA contraction.  Interleave 1: 8 lanes an iteration, a
+#: divisor of :data:`~mipctl.engine.layout.LANE_GROUP`.  The robot builds (their estimator's
+#: 9 × 9 loops, their sensor chain) keep LLVM's own choice (:data:`_AUTO_VECTORISER`).
+NOMINAL_VECTORISER = ("-force-vector-width=8", "-force-vector-interleave=1")
+_AUTO_VECTORISER = ("-force-vector-width=0", "-force-vector-interleave=0")
+
+
+@contextlib.contextmanager
+def _vectoriser(law: str):
+    """LLVM's vectoriser options for compiling the loop of ``law`` (process-wide options, set
+    under :data:`_lock`, so that no other kernel of mipctl compiles meanwhile)."""
+    nominal = not law.startswith("robot-")
+    if nominal:
+        for opt in NOMINAL_VECTORISER:
+            _llvm.set_option("", opt)
+    try:
+        yield
+    finally:
+        if nominal:
+            for opt in _AUTO_VECTORISER:
+                _llvm.set_option("", opt)
+
+
 def _renamed(fn: types.FunctionType, globs: dict, tag: str) -> types.FunctionType:
     """A copy of ``fn`` with globals ``globs`` and a qualified name carrying ``tag``."""
     new = types.FunctionType(fn.__code__, globs, fn.__name__, fn.__defaults__, fn.__closure__)
@@ -218,6 +246,10 @@ def law_loop(law: str, name: str = "fast") -> types.SimpleNamespace:
             globs["PIPE_STEP"] = v.compiled[fs]
             for k in _ROBOT_KERNELS:
                 globs[k] = v.compiled[k]
+            # copies of their own of the loop's shared functions: compiled with the robot
+            # builds' vectoriser, whichever build a process compiles first
+            for fname in (*_LOOP_HELPERS, *_LOOP_SHARED):
+                globs[fname] = njit(**v.opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
             for fname in _LOOP_ROBOT:
                 globs[fname] = njit(**v.opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
         for fname in _LOOP_PER_LAW:
@@ -340,7 +372,7 @@ def prepare(law: str, name: str = "fast", kernels=("serial", "parallel"), quiet:
     timer.daemon = True
     timer.start()
     try:
-        with _lock:
+        with _lock, _vectoriser(law):
             for which in todo:
                 # one process compiles, the others wait and then load its cache entry
                 with _compile_lock(f"{law}_{which}_{loop.variant}_{SOURCE_TAG}"):

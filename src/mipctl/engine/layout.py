@@ -18,9 +18,10 @@ from .._kernels.robot import NSS
 
 BLOCK = 64
 #: a short block computes its rows rounded up to a multiple of this many lanes: whole
-#: iterations of the SIMD loops, whose lanes all take the same code (on AVX2 the loops run 4
-#: lanes an iteration; tests/test_engine.py fails with 1 and passes with 4 there), so that a
-#: row's numbers do not depend on the batch it is in; 16 leaves room for wider machines
+#: iterations of the SIMD loops, whose lanes all take the same code (the nominal loops run 8
+#: lanes an iteration, :data:`mipctl.engine.compiled.NOMINAL_VECTORISER`; tests/test_engine.py
+#: fails with 1 and passes with 8 there), so that a row's numbers do not depend on the batch it
+#: is in; 16 leaves room for wider machines
 LANE_GROUP = 16
 NZ = 12
 #: length of every law's parameter vector in the compiled loop (shorter ones are zero-padded)
