@@ -5,7 +5,8 @@
 1. One 20 s run (complete model, dt = 1 ms, continuous-time loop, the controller at every
    RK4 stage) from the paper's x(0) through ``mipctl.simulate`` for each compiled controller
    (paper, posture, lqr, pathak), side by side in this process in interleaved rounds (the
-   best of at least 20 each): ns per RK4 step, and the ratio to the paper controller's run.
+   best of at least 20 each): ns per RK4 step, and the ratio to the paper controller's run;
+   and the open loop (zero torque held, no law: the model, RK4 and the loop alone).
 2. ``mipctl.simulate_batch`` with the posture controller: 4000 random starts and goals
    (:func:`mipctl.compare.random_set`, seed 1: |x|, |y| ≤ 5 m, any heading, random goals),
    5 s each, nominal and with ``mipctl.Realism()``; the paper controller on a hard random
@@ -42,23 +43,31 @@ from mipctl.compare import random_set
 LAWS = ("paper", "posture", "lqr", "pathak")
 
 
+#: the reference run without a law: zero torque held from an upright state rolling at
+#: 0.1 m/s and turning at 0.1 rad/s (the model, RK4 and the loop's bookkeeping alone)
+OPEN_LOOP_X0 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.1])
+
+
 def single_runs(repeat: int) -> dict:
-    """The four controllers' 20 s runs in interleaved rounds (each the best of at least 20):
-    a drift of the machine's speed reaches all four alike."""
-    for law in LAWS:
-        mipctl.simulate(mipctl.PAPER_X0, controller=law, duration=0.1)          # warm: compile or load
-        mipctl.simulate(mipctl.PAPER_X0, controller=law, duration=20.0)
-    best = dict.fromkeys(LAWS, float("inf"))
+    """The four controllers' 20 s runs and the open loop in interleaved rounds (each the best
+    of at least 20): a drift of the machine's speed reaches all of them alike."""
+    runs = {law: (mipctl.PAPER_X0, law) for law in LAWS}
+    runs["open_loop"] = (OPEN_LOOP_X0, mipctl.HeldTorque((0.0, 0.0)))
+    for x0, ctrl in runs.values():
+        mipctl.simulate(x0, controller=ctrl, duration=0.1)          # warm: compile or load
+        mipctl.simulate(x0, controller=ctrl, duration=20.0)
+    best = dict.fromkeys(runs, float("inf"))
     for _ in range(max(repeat, 20)):
-        for law in LAWS:
+        for name, (x0, ctrl) in runs.items():
             t = time.perf_counter()
-            mipctl.simulate(mipctl.PAPER_X0, controller=law, duration=20.0)
-            best[law] = min(best[law], time.perf_counter() - t)
+            mipctl.simulate(x0, controller=ctrl, duration=20.0)
+            best[name] = min(best[name], time.perf_counter() - t)
     out = {}
-    for law in LAWS:
-        r = mipctl.simulate(mipctl.PAPER_X0, controller=law, duration=20.0)
-        out[law] = {"seconds": best[law], "ns_per_step": best[law] / 20000 * 1e9, "status": r.status,
-                    "engine": r.meta["engine"], "ratio_to_paper": best[law] / best["paper"]}
+    for name, (x0, ctrl) in runs.items():
+        r = mipctl.simulate(x0, controller=ctrl, duration=20.0)
+        assert len(r.t) == 20001, (name, r.status)   # every run takes its 20 000 steps
+        out[name] = {"seconds": best[name], "ns_per_step": best[name] / 20000 * 1e9, "status": r.status,
+                     "engine": r.meta["engine"], "ratio_to_paper": best[name] / best["paper"]}
     return out
 
 
