@@ -126,6 +126,8 @@ def test_a_process_that_compiles_runs_the_code_a_process_that_loads_runs(tmp_pat
     runs = [subprocess.run([sys.executable, "-c", _FRESH_OR_CACHED], env=env, capture_output=True, text=True,
                            check=True) for _ in range(2)]
     assert "compiling" in runs[0].stderr and "compiling" not in runs[1].stderr   # compiled, then loaded
+    # LLVM's remarks on the loops it leaves scalar at the forced width are not shown
+    assert "remark" not in runs[0].stderr, runs[0].stderr
     fresh, cached = (r.stdout.split() for r in runs)
     for what, x, y in zip(("serial", "threaded", "fused"), fresh, cached):
         assert x == y, what

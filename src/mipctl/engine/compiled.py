@@ -42,6 +42,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import importlib.util
+import os
 import sys
 import threading
 import time
@@ -124,16 +125,56 @@ _AUTO_VECTORISER = ("-force-vector-width=0", "-force-vector-interleave=0")
 def _vectoriser(law: str):
     """LLVM's vectoriser options for compiling the loop of ``law`` (process-wide options, set
     under :data:`_lock`, so that no other kernel of mipctl compiles meanwhile)."""
-    nominal = not law.startswith("robot-")
-    if nominal:
-        for opt in NOMINAL_VECTORISER:
+    if law.startswith("robot-"):
+        yield
+        return
+    for opt in NOMINAL_VECTORISER:
+        _llvm.set_option("", opt)
+    try:
+        with _llvm_remarks_dropped():
+            yield
+    finally:
+        for opt in _AUTO_VECTORISER:
             _llvm.set_option("", opt)
+
+
+@contextlib.contextmanager
+def _llvm_remarks_dropped():
+    """Standard error without LLVM's remarks: at a forced width LLVM prints one
+    (``remark: ... loop not vectorized: ...``) for every loop it leaves scalar, straight to
+    file descriptor 2.  Everything else written there meanwhile (the compile notice of
+    :func:`prepare`) is passed on as it comes."""
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        r, w = os.pipe()
+        os.dup2(w, 2)
+        os.close(w)
+    except (OSError, ValueError, AttributeError):  # pragma: no cover - no file descriptor 2
+        yield
+        return
+
+    def pump():
+        rest = b""
+        with os.fdopen(r, "rb", buffering=0) as pipe:
+            for chunk in iter(lambda: pipe.read(65536), b""):
+                *lines, rest = (rest + chunk).split(b"\n")
+                for line in lines:
+                    if not line.startswith(b"remark: "):
+                        os.write(saved, line + b"\n")
+        if rest and not rest.startswith(b"remark: "):
+            os.write(saved, rest)
+
+    thread = threading.Thread(target=pump, name="mipctl-stderr", daemon=True)
+    thread.start()
     try:
         yield
     finally:
-        if nominal:
-            for opt in _AUTO_VECTORISER:
-                _llvm.set_option("", opt)
+        with contextlib.suppress(Exception):
+            sys.stderr.flush()
+        os.dup2(saved, 2)      # the pipe's last writer closed: the pump drains it and ends
+        thread.join()
+        os.close(saved)
 
 
 def _renamed(fn: types.FunctionType, globs: dict, tag: str) -> types.FunctionType:

@@ -74,6 +74,7 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
     to_hold = 0
     sample = 0
     to_rec = 0
+    rec_row = 0
     alive = True
     a = (0.0, 0.0, 0.0, 0.0)   # the robot's auxiliary states (unused in the other builds)
     ka = a
@@ -149,7 +150,8 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
             ql = kr[12]
         # ---- record, status, metrics of the state at the step start
         if record and to_rec == 0:
-            r = step // rec_every
+            r = rec_row          # = step // rec_every, without an integer division a step
+            rec_row += 1
             for i in range(7):
                 TRAJ[jj, r, i] = s[i]
             TTRQ[jj, r, 0] = qr
