@@ -147,12 +147,19 @@ def _llvm_remarks_dropped():
     try:
         sys.stderr.flush()
         saved = os.dup(2)
-        r, w = os.pipe()
-        os.dup2(w, 2)
-        os.close(w)
     except (OSError, ValueError, AttributeError):  # pragma: no cover - no file descriptor 2
+        saved = None
+    if saved is None:  # pragma: no cover
         yield
         return
+    r, w = os.pipe()
+    os.dup2(w, 2)
+    os.close(w)
+
+    def forward(line: bytes) -> None:
+        if not line.startswith(b"remark: "):
+            with contextlib.suppress(OSError):   # a closed stderr: drop, keep draining the pipe
+                os.write(saved, line)
 
     def pump():
         rest = b""
@@ -160,10 +167,9 @@ def _llvm_remarks_dropped():
             for chunk in iter(lambda: pipe.read(65536), b""):
                 *lines, rest = (rest + chunk).split(b"\n")
                 for line in lines:
-                    if not line.startswith(b"remark: "):
-                        os.write(saved, line + b"\n")
-        if rest and not rest.startswith(b"remark: "):
-            os.write(saved, rest)
+                    forward(line + b"\n")
+        if rest:
+            forward(rest)
 
     thread = threading.Thread(target=pump, name="mipctl-stderr", daemon=True)
     thread.start()
