@@ -386,7 +386,7 @@ def _tiny_call(loop, which: str) -> None:
     T = np.empty((0, 0, 7))
     U = np.empty((0, 0, 2))
     args = (X, QC, QP, G, keys, tol2, cfg, icfg, rv, F, O, R, L, T, U, T.copy())
-    loop.trig(np.zeros((B.NC, 1)), 2, 3)   # (the same function in every law's loop: cheap, loaded with each)
+    loop.trig(np.zeros((B.NC, 1)), 2, 3)   # (one function for all nominal laws, one per robot build: cheap)
     if which == "block":
         loop.block(0, n, *args)
     elif which == "row":
