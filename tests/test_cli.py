@@ -320,3 +320,36 @@ def test_output_directories_are_git_ignored():
 
     lines = (Path(__file__).resolve().parents[1] / ".gitignore").read_text().splitlines()
     assert "/roa_out/" in lines and "/compare_out/" in lines and "/reproduce_out/" in lines
+
+
+def test_an_error_outside_the_family_is_a_bug_not_bad_input(capsys, monkeypatch):
+    """A ValueError that is not a MipctlError (a bug) is not answered as bad input: the
+    traceback, a line asking to report it, exit code 70."""
+    import mipctl.commands.simulate as cmd
+
+    def broken(args):
+        raise ValueError("an internal slip")
+
+    monkeypatch.setattr(cmd, "run", broken)
+    assert main(["simulate", "--duration", "1"]) == 70
+    err = capsys.readouterr().err
+    assert "Traceback (most recent call last)" in err and "ValueError: an internal slip" in err
+    assert "internal error" in err and "report" in err
+
+
+def test_sigterm_exits_143_and_ctrl_c_130():
+    """SIGTERM and SIGINT of a real process during a long run: 143 and 130, one line each."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    for sig, code in ((signal.SIGTERM, 143), (signal.SIGINT, 130)):
+        p = subprocess.Popen([sys.executable, "-c", "import sys; from mipctl.cli import main; sys.exit(main())",
+                              "simulate", "--method", "adaptive", "--duration", "3000", "--record-every", "1000"],
+                             stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+        time.sleep(4.0)
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=60)
+        assert p.returncode == code, err
+        assert "Traceback" not in err

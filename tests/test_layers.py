@@ -12,7 +12,8 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "mipctl"
 #: top-level module or package -> layer (parameters → models → controllers → realism → engine →
 #: simulation → analysis → CLI); an import may go to the same layer or below
 LAYER = {
-    "_version": 0, "params": 0, "_kernels": 0, "integrators": 0, "progress": 0, "sweep_store": 0, "taskpool": 0,
+    "_version": 0, "errors": 0, "params": 0, "_kernels": 0, "integrators": 0, "progress": 0, "sweep_store": 0,
+    "taskpool": 0,
     "derivation": 1, "models": 1, "transforms": 1, "sensors": 1, "actuators": 1, "symbolic": 1, "metrics": 1,
     "estimators": 2,
     "controllers": 3,
@@ -105,3 +106,44 @@ def test_imports_go_down_the_layers(lazy):
     if lazy:   # every exception is still needed (a stale one would hide a new import)
         used = {(m, _top(t, n)) for m, t, n, inner in IMPORTS if inner}
         assert UPWARD <= used
+
+
+def _package_modules():
+    """Every module of the package, imported (the optional extras are installed for the tests)."""
+    import importlib
+    import pkgutil
+
+    import mipctl
+
+    mods = [mipctl]
+    for info in pkgutil.walk_packages(mipctl.__path__, "mipctl."):
+        mods.append(importlib.import_module(info.name))
+    return mods
+
+
+def test_every_exception_of_the_package_is_one_family():
+    """Every exception class defined in mipctl derives from MipctlError, but the interrupts
+    (KeyboardInterrupts on purpose: `except Exception` must not swallow Ctrl-C); every one is
+    exported at the top level."""
+    import mipctl
+    from mipctl.errors import MipctlError
+
+    from mipctl.errors import MipctlWarning
+
+    found = {}
+    for mod in _package_modules():
+        for obj in vars(mod).values():
+            if isinstance(obj, type) and issubclass(obj, BaseException) and obj.__module__.startswith("mipctl"):
+                found[f"{obj.__module__}.{obj.__qualname__}"] = obj
+    assert len(found) >= 20, sorted(found)          # the scan sees the family
+    warnings = {k: c for k, c in found.items() if issubclass(c, Warning)}
+    assert all(issubclass(c, MipctlWarning) for c in warnings.values()), sorted(warnings)
+    outside = sorted(k for k, c in found.items() if k not in warnings and not issubclass(c, MipctlError)
+                     and not issubclass(c, KeyboardInterrupt))
+    assert not outside, outside
+    interrupts = sorted(c.__name__ for c in found.values() if issubclass(c, KeyboardInterrupt))
+    assert interrupts == ["BatchInterrupted", "Terminated", "_Partial"]
+    public = [c for k, c in found.items() if not c.__name__.startswith("_")]
+    missing = sorted({c.__name__ for c in public} - set(mipctl.__all__))
+    assert not missing, missing
+    assert all(getattr(mipctl, c.__name__) is c for c in public)

@@ -16,7 +16,7 @@ from mipctl._kernels import sensors as KS
 from mipctl.actuators import DCMotor
 from mipctl.compare import random_set
 from mipctl.engine import spec as SP
-from mipctl.estimators import Estimator
+from mipctl.estimators import Estimator, EstimatorError
 from mipctl.export import Pipeline
 from mipctl.realism import RealismError, WheelFriction
 from mipctl.sensors import IMU, Encoders, Sensors
@@ -268,7 +268,7 @@ def test_estimator_part_and_tuning():
     assert e.tuning.heading == "gyro" and e.vector(Sensors())[18] == 1.0
     with pytest.raises(ValueError, match="ekf.heading = 'compass'"):
         Estimator("ekf", {"heading": "compass"})
-    with pytest.raises(RealismError):
+    with pytest.raises(EstimatorError, match="estimator.kind = 3"):   # the part's own error, one family
         Realism.robot().replace(estimator=3)
 
 

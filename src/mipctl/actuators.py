@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from ._kernels import motors as KM
-from .params import Params, ParamsError
+from .params import Params
+from .errors import ActuatorError
 
 __all__ = ["DCMotor", "Motors", "ActuatorError", "RPM", "TAU_MAX"]
 
@@ -40,10 +41,6 @@ _ETA = _TAU_STALL / (_N * _KE * _I_STALL)               # k_t = k_e in SI units
 #: the paper's torque limit [N m]: the bridge's current limit is set to give it at stall
 TAU_MAX = 1.5
 _I_MAX = TAU_MAX / (_ETA * _N * _KE)                    # 6.01 A
-
-
-class ActuatorError(ParamsError):
-    """A motor or driver parameter that is not physical (names the field and the rule)."""
 
 
 @dataclass(frozen=True)
@@ -70,7 +67,7 @@ class DCMotor:
     >>> DCMotor(resistance=-1.0)
     Traceback (most recent call last):
     ...
-    mipctl.actuators.ActuatorError: motor.resistance = -1.0: must be > 0
+    mipctl.errors.ActuatorError: motor.resistance = -1.0: must be > 0
     """
 
     resistance: float = _R_A
@@ -177,7 +174,7 @@ class Motors:
     >>> Motors(motor=3)
     Traceback (most recent call last):
     ...
-    mipctl.actuators.ActuatorError: motors.motor = 3: must be a mipctl.actuators.DCMotor
+    mipctl.errors.ActuatorError: motors.motor = 3: must be a mipctl.actuators.DCMotor
     """
 
     motor: DCMotor = field(default_factory=DCMotor)

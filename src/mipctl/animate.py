@@ -20,15 +20,13 @@ from typing import Sequence
 import numpy as np
 
 from .params import Params
+from .errors import RenderUnavailable
+from .errors import AnimationError
 
 __all__ = ["Scene", "animate", "frame_times", "frame_count", "frame_bytes", "sample_run", "render_mujoco",
            "RenderUnavailable", "goal_of", "wheel_angles"]
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
-
-
-class RenderUnavailable(RuntimeError):
-    """The MuJoCo renderer could not start (no EGL/OpenGL context)."""
 
 
 def goal_of(result, default=(0.0, 0.0, 0.0)) -> np.ndarray:
@@ -74,9 +72,9 @@ def frame_count(t_start: float, t_end: float, speed: float = 1.0, fps: float = 2
     (21, 12, 10000000001)
     """
     if not (math.isfinite(speed) and speed > 0):
-        raise ValueError(f"speed = {speed!r}: must be a finite number > 0")
+        raise AnimationError(f"speed = {speed!r}: must be a finite number > 0")
     if not (math.isfinite(fps) and fps > 0):
-        raise ValueError(f"fps = {fps!r}: must be a finite number > 0")
+        raise AnimationError(f"fps = {fps!r}: must be a finite number > 0")
     step = speed / fps
     n = int(math.floor((t_end - t_start) / step + 1e-9)) + 1
     return n + (1 if t_start + step * (n - 1) < t_end - 1e-9 else 0)
@@ -108,7 +106,7 @@ def sample_run(result, times: np.ndarray) -> np.ndarray:
     ok = np.all(np.isfinite(s), axis=1)
     t, s = t[ok], s[ok]
     if len(t) == 0:
-        raise ValueError("run: has no finite state to draw")
+        raise AnimationError("run: has no finite state to draw")
     return np.column_stack([np.interp(times, t, s[:, i]) for i in range(7)])
 
 
@@ -264,7 +262,7 @@ class Scene:
 def _check_out(out) -> Path:
     out = Path(out)
     if out.suffix.lower() not in VIDEO_SUFFIXES:
-        raise ValueError(f"out {str(out)!r}: must end in .gif or .mp4")
+        raise AnimationError(f"out {str(out)!r}: must end in .gif or .mp4")
     if not out.parent.exists():
         raise FileNotFoundError(f"out {str(out)!r}: directory {str(out.parent)!r} does not exist")
     return out
@@ -307,13 +305,13 @@ def animate(result, out, speed: float = 1.0, fps: float = 25.0, *, goal=None, pa
     """
     out = _check_out(out)
     if size[0] % 2 or size[1] % 2:
-        raise ValueError(f"size = {size!r}: width and height must be even")
+        raise AnimationError(f"size = {size!r}: width and height must be even")
     t = np.asarray(result.t, dtype=float)
     if len(t) == 0:
-        raise ValueError("run: has no samples")
+        raise AnimationError("run: has no samples")
     n_frames = frame_count(float(t[0]), float(t[-1]), speed, fps)
     if max_frames is not None and n_frames > max_frames:
-        raise ValueError(f"animation: {n_frames} frames exceed max_frames = {max_frames}; "
+        raise AnimationError(f"animation: {n_frames} frames exceed max_frames = {max_frames}; "
                          f"raise --speed or lower --fps")
     times = frame_times(float(t[0]), float(t[-1]), speed, fps)
     params = params or params_of(result)
@@ -351,7 +349,7 @@ def render_mujoco(result, out, speed: float = 1.0, fps: float = 25.0, *, params:
     t = np.asarray(result.t, dtype=float)
     n_frames = frame_count(float(t[0]), float(t[-1]), speed, fps)
     if max_frames is not None and n_frames > max_frames:
-        raise ValueError(f"animation: {n_frames} frames exceed max_frames = {max_frames}")
+        raise AnimationError(f"animation: {n_frames} frames exceed max_frames = {max_frames}")
     times = frame_times(float(t[0]), float(t[-1]), speed, fps)
     params = params or params_of(result)
     try:

@@ -100,10 +100,7 @@ def simulate_batch(
     if isinstance(params, (list, tuple)):
         if not isinstance(model, str) or len(params) != n or not all(isinstance(p, Params) for p in params):
             raise SimulationError(f"params: a list must hold {n} Params (one per row) and the model a name")
-        try:
-            plant = [get_model(model, p) for p in params]
-        except ValueError as exc:
-            raise SimulationError(str(exc)) from None
+        plant = [get_model(model, p) for p in params]
     else:
         plant_params = params
     ctrl = controller
@@ -112,10 +109,7 @@ def simulate_batch(
         if not isinstance(controller, str) or len(controller_params) != n:
             raise SimulationError(f"controller_params: a list must hold {n} Params and the controller be a name")
         G = np.broadcast_to(np.asarray((0.0, 0.0, 0.0) if goal is None else goal, dtype=float), (n, 3))
-        try:
-            ctrl = [get_controller(controller, params=p, goal=tuple(G[i])) for i, p in enumerate(controller_params)]
-        except ValueError as exc:
-            raise SimulationError(str(exc)) from None
+        ctrl = [get_controller(controller, params=p, goal=tuple(G[i])) for i, p in enumerate(controller_params)]
         cparams = None
     elif controller_params is None and isinstance(params, (list, tuple)):
         cparams = Params.paper()

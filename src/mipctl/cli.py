@@ -2,17 +2,24 @@
 
 Each command lives in :mod:`mipctl.commands.<name>` with ``add_parser(subparsers)`` and
 ``run(args) -> int``.  Exit codes: 0 done, 1 the robot fell or the run diverged, 2 bad input
-(one line on stderr naming the option, no traceback).
+(a :class:`~mipctl.MipctlError` or an output that cannot be written: one line on stderr naming
+the option, no traceback), 130 Ctrl-C, 143 SIGTERM; anything else is a bug of mipctl: its
+traceback, a line asking to report it, and exit code 70.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import re
+import signal
 import sys
+import threading
+import traceback
 
 from .commands import UsageError
+from .errors import MipctlError, Terminated
 
 __all__ = ["main", "UsageError", "COMMANDS", "build_parser"]
 
@@ -81,7 +88,7 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="mipctl", description="Mobile inverted pendulum: models, controllers, simulation.",
                      epilog="Exit status: 0 done; 1 the robot fell or the run diverged; 2 bad input "
-                            "(one line on stderr naming the option).")
+                            "(one line on stderr naming the option); 130 Ctrl-C; 143 SIGTERM.")
     from ._version import __version__
 
     parser.add_argument("--version", action="version", version=f"mipctl {__version__}")
@@ -104,19 +111,58 @@ def _one_line(exc: BaseException) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``mipctl`` with ``argv``; the exit code (0 done, 1 the robot fell or diverged, 2 bad
+    input or an output that cannot be written, 70 a bug, 130 Ctrl-C, 143 SIGTERM)."""
     try:
-        args = build_parser().parse_args(argv)
-        return int(args._run(args) or 0)
-    except ValueError as exc:  # UsageError and the project's own error types
+        with _terminate_as_interrupt():
+            args = build_parser().parse_args(argv)
+            return int(args._run(args) or 0)
+    except MipctlError as exc:  # bad input, named: one line
         print(f"mipctl: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except OSError as exc:  # disk full, permissions, ...: after the checks made before the work
         where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         print(f"mipctl: error: {where}{exc.strerror or _one_line(exc)}", file=sys.stderr)
         return 2
+    except Terminated:
+        print("mipctl: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("mipctl: interrupted", file=sys.stderr)
         return 130
+    except Exception:  # anything else is a bug of mipctl: show it whole
+        traceback.print_exc()
+        print(f"mipctl: internal error (a bug in mipctl {_version()}): please report it with the command line "
+              "and the traceback above", file=sys.stderr)
+        return EXIT_BUG
+
+
+#: exit code of an internal error (sysexits' EX_SOFTWARE)
+EXIT_BUG = 70
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM raises :class:`~mipctl.errors.Terminated` while a command runs (main thread
+    only; the previous handler is restored after)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Terminated(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _version() -> str:
+    from ._version import __version__
+
+    return __version__
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -32,6 +32,7 @@ from .plan import Bounds
 from .progress import Progress
 from .realism import REALISTIC, Realism
 from .taskpool import Task, execute, terminate_on_signals
+from .errors import CompareError
 
 __all__ = ["random_set", "scenarios", "compare", "render_markdown", "success_mask", "TOL_POS", "TOL_ANG",
            "LIMIT_TAU", "LIMIT_ALPHA", "CONTROLLERS"]
@@ -163,7 +164,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     finished) is written to :data:`PARTIAL` in ``out``.
     """
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
-        raise ValueError(f"jobs = {jobs!r}: must be an integer >= 1")
+        raise CompareError(f"jobs = {jobs!r}: must be an integer >= 1")
     out = Path(out)
     n_random = n_random if n_random is not None else (20 if quick else 200)
     sc = scenarios()

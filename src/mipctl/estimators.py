@@ -18,18 +18,15 @@ import numpy as np
 
 from ._kernels import estimators as KE
 from .actuators import DCMotor
-from .params import Params, ParamsError
+from .params import Params
 from .sensors import IMU, Sensors
+from .errors import EstimatorError
 
 __all__ = ["Estimator", "EKFTuning", "CFTuning", "ExtendedKalmanFilter", "ComplementaryFilter", "EstimatorError",
            "get_estimator", "ESTIMATORS", "READING_NAMES", "ESTIMATE_NAMES", "EKFConsistency", "ekf_consistency"]
 
 READING_NAMES = ("gx", "gy", "gz", "ax", "ay", "az", "cnt_r", "cnt_l")
 ESTIMATE_NAMES = ("x", "y", "theta", "alpha", "alpha_dot", "v", "theta_dot")
-
-
-class EstimatorError(ParamsError):
-    """Estimator tuning that is not valid (names the field and the rule)."""
 
 
 def _validate(prefix: str, obj: Any, may_be_zero: tuple[str, ...] = (), skip: tuple[str, ...] = ()) -> None:
@@ -312,7 +309,7 @@ class Estimator:
     >>> Estimator("kalman")
     Traceback (most recent call last):
     ...
-    mipctl.estimators.EstimatorError: estimator.kind = 'kalman': must be one of 'cf', 'ekf'
+    mipctl.errors.EstimatorError: estimator.kind = 'kalman': must be one of 'cf', 'ekf'
     """
 
     kind: str = "ekf"

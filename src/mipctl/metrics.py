@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from . import _kernels as K
+from .errors import SimulationError
 
 __all__ = [
     "distance", "goal_frame_states", "first_entry_time", "settle_time", "wrap_angle",
@@ -149,7 +150,7 @@ def residual_window(t, fraction: float = 0.2) -> np.ndarray:
     """Boolean mask of the last ``fraction`` of the time span (at least one sample)."""
     t = np.asarray(t, dtype=float)
     if not 0.0 < fraction <= 1.0:
-        raise ValueError(f"fraction = {fraction!r}: must be in (0, 1]")
+        raise SimulationError(f"fraction = {fraction!r}: must be in (0, 1]")
     start = t[-1] - fraction * (t[-1] - t[0])
     mask = t >= start
     mask[-1] = True
@@ -223,7 +224,7 @@ def summarize(result, goal=None, gains=None, **thresholds) -> dict[str, Any]:
     opts = {**DEFAULTS, **thresholds}
     unknown = set(thresholds) - set(DEFAULTS)
     if unknown:
-        raise ValueError(f"unknown threshold {sorted(unknown)[0]!r}: expected one of {sorted(DEFAULTS)}")
+        raise SimulationError(f"unknown threshold {sorted(unknown)[0]!r}: expected one of {sorted(DEFAULTS)}")
     ctrl = (getattr(result, "meta", None) or {}).get("controller")
     ctrl = ctrl if isinstance(ctrl, dict) else {}
     goal = np.asarray(goal if goal is not None else ctrl.get("goal", (0.0, 0.0, 0.0)), dtype=float)

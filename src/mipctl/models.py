@@ -15,6 +15,7 @@ import numpy as np
 from . import _kernels as K
 from ._kernels.realism import derivative
 from .params import Params
+from .errors import ModelError
 
 __all__ = ["Model", "PaperModel", "FullModel", "STATE_NAMES", "TORQUE_NAMES", "get_model", "register_model",
            "ModelError", "state_derivative", "model_names"]
@@ -126,10 +127,6 @@ class FullModel(Model):
 
 
 _MODELS: dict[str, object] = {"paper": PaperModel, "full": FullModel}
-
-
-class ModelError(ValueError):
-    """A model name or object that cannot be used."""
 
 
 def register_model(name: str, factory) -> None:

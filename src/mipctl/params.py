@@ -13,15 +13,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from .errors import ParamsError
 
 __all__ = ["Params", "ParamsError", "PAPER_X0"]
 
 #: the paper's initial condition of Figs 14-25, in the state order (x, y, θ, α, α̇, v, θ̇)
 PAPER_X0 = (1.0, -5.0, 0.3, -0.25, 0.25, 0.25, 0.25)
-
-
-class ParamsError(ValueError):
-    """A parameter set that breaks a physical rule or a standing assumption of the paper."""
 
 
 def _shown(val: Any) -> str:
@@ -54,7 +51,7 @@ class Params:
     >>> Params.paper().replace(M_b=-1.0)
     Traceback (most recent call last):
     ...
-    mipctl.params.ParamsError: M_b = -1.0: must be finite and > 0
+    mipctl.errors.ParamsError: M_b = -1.0: must be finite and > 0
     """
 
     M_b: float
@@ -120,7 +117,7 @@ class Params:
         >>> Params.check_assumptions(0.05, 0.03, 4.8, 0.07, 0.39, 0.1)
         Traceback (most recent call last):
         ...
-        mipctl.params.ParamsError: T1(α) ≤ 0 at α=0.0: b2·b3 must exceed b5²
+        mipctl.errors.ParamsError: T1(α) ≤ 0 at α=0.0: b2·b3 must exceed b5²
         """
         checks = [
             ("T1", b2 * b3 - b5**2, 0.0, "b2·b3 must exceed b5²"),

@@ -51,6 +51,7 @@ from .estimators import Estimator
 from .models import Model, get_model
 from .params import Params, ParamsError
 from .sensors import IMU, Encoders, Sensors
+from .errors import RealismError
 
 __all__ = ["Realism", "RealismError", "Sampler", "Delay", "SensorNoise", "Saturation", "WheelFriction",
            "ParamMismatch", "Sensors", "Motors", "Estimator", "FrictionPlant", "perturb_params", "run_keys",
@@ -65,10 +66,6 @@ DEFAULT_NOISE_STD = (1e-3, 1e-3, 1.75e-3, 1e-3, 1e-2, 5e-3, 1e-2)
 PERTURBED = ("M_b", "M_w", "R", "c_z", "b", "I_x", "I_y", "I_z", "I_wd", "I_wa")
 #: SeedSequence streams of a run
 _STREAM_NOISE, _STREAM_MISMATCH, _STREAM_SENSORS = 0, 1, 2
-
-
-class RealismError(ValueError):
-    """A bad realism part (names the field and the rule)."""
 
 
 def _number(where: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -181,7 +178,7 @@ class ParamMismatch:
     >>> ParamMismatch({"g": 0.1})
     Traceback (most recent call last):
     ...
-    mipctl.realism.RealismError: mismatch.rel['g']: must be one of M_b, M_w, R, c_z, b, I_x, I_y, I_z, I_wd, I_wa
+    mipctl.errors.RealismError: mismatch.rel['g']: must be one of M_b, M_w, R, c_z, b, I_x, I_y, I_z, I_wd, I_wa
     """
 
     rel: Any = 0.2
@@ -298,7 +295,7 @@ class Realism:
     >>> Realism(delay=-1)
     Traceback (most recent call last):
     ...
-    mipctl.realism.RealismError: delay.seconds = -1: must be >= 0
+    mipctl.errors.RealismError: delay.seconds = -1: must be >= 0
     """
 
     sampling: Sampler | None = field(default_factory=Sampler)
@@ -314,12 +311,8 @@ class Realism:
 
     def __post_init__(self) -> None:
         for name in _PARTS:
-            try:
-                object.__setattr__(self, name, _coerce(name, getattr(self, name)))
-            except ParamsError as exc:   # the sensor, motor and estimator errors name their field
-                if isinstance(exc, RealismError):
-                    raise
-                raise RealismError(str(exc)) from None
+            # (the sensor, motor and estimator errors name their field)
+            object.__setattr__(self, name, _coerce(name, getattr(self, name)))
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise RealismError(f"seed = {self.seed!r}: must be an integer >= 0")
         object.__setattr__(self, "seed", int(self.seed))

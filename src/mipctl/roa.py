@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
+from .errors import SweepError
 
 __all__ = ["PAIRS", "success_and_time", "grid_map", "plot_roa", "roa_figure", "NO_TARGET"]
 
@@ -29,12 +30,12 @@ PAIRS = (("x0", "y0", ("x₀ [m]", "y₀ [m]")), ("alpha0", "alpha_dot0", ("α�
 def _tolerance_key(cols: Mapping[str, np.ndarray], tolerance: float | None) -> str:
     keys = [k for k in cols if k.startswith("t_settle_")]
     if not keys:
-        raise ValueError("sweep table has no t_settle_* column")
+        raise SweepError("sweep table has no t_settle_* column")
     if tolerance is None:
         return keys[0]
     key = f"t_settle_{tolerance:g}"
     if key not in cols:
-        raise ValueError(f"tolerance {tolerance:g}: not in the sweep (have {', '.join(k[9:] for k in keys)})")
+        raise SweepError(f"tolerance {tolerance:g}: not in the sweep (have {', '.join(k[9:] for k in keys)})")
     return key
 
 
@@ -49,7 +50,7 @@ def success_and_time(cols: Mapping[str, np.ndarray], tolerance: float | None = N
     if success == "settled":
         s = ok & np.isfinite(t)
         return s, np.where(s, t, np.nan)
-    raise ValueError(f"success = {success!r}: must be 'settled' or 'ok'")
+    raise SweepError(f"success = {success!r}: must be 'settled' or 'ok'")
 
 
 def grid_map(xs: np.ndarray, ys: np.ndarray, values: np.ndarray, how: str = "mean"):
@@ -108,7 +109,7 @@ def roa_figure(cols: Mapping[str, np.ndarray], *, tolerance: float | None = None
     use = [(a, b, lab) for a, b, lab in pairs
            if a in cols and b in cols and len(np.unique(cols[a])) > 1 and len(np.unique(cols[b])) > 1]
     if not use:
-        raise ValueError("no (x0, y0) or (alpha0, alpha_dot0) pair varies in this sweep")
+        raise SweepError("no (x0, y0) or (alpha0, alpha_dot0) pair varies in this sweep")
     key = _tolerance_key(cols, tolerance)
     t_end = np.asarray(cols.get("t_end", tt), float)
     tmax = float(np.nanmax(t_end)) if np.isfinite(t_end).any() else 1.0

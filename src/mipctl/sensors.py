@@ -23,16 +23,12 @@ from typing import Any
 import numpy as np
 
 from ._kernels import sensors as KS
-from .params import ParamsError
+from .errors import SensorError
 
 __all__ = ["IMU", "Encoders", "Sensors", "SensorError", "check_period", "wheel_angle_rates", "DEG"]
 
 DEG = math.pi / 180.0
 G0 = 9.80665  # standard gravity: the unit "g" of the datasheet
-
-
-class SensorError(ParamsError):
-    """A sensor parameter that is not physical (names the field and the rule)."""
 
 
 def check_period(name: str, period: float, dt: float) -> int:
@@ -43,7 +39,7 @@ def check_period(name: str, period: float, dt: float) -> int:
     >>> check_period("imu.period", 0.0025, 0.001)
     Traceback (most recent call last):
     ...
-    mipctl.sensors.SensorError: imu.period = 0.0025: must be a whole multiple of the simulation step dt = 0.001
+    mipctl.errors.SensorError: imu.period = 0.0025: must be a whole multiple of the simulation step dt = 0.001
     """
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
         raise SensorError(f"dt = {dt!r}: must be a finite number > 0")
@@ -107,7 +103,7 @@ class IMU:
     >>> IMU(gyro_lsb=0.0)
     Traceback (most recent call last):
     ...
-    mipctl.sensors.SensorError: imu.gyro_lsb = 0.0: must be > 0
+    mipctl.errors.SensorError: imu.gyro_lsb = 0.0: must be > 0
     """
 
     position: tuple[float, float, float] = (0.0, 0.0, 0.15)
@@ -162,7 +158,7 @@ class Encoders:
     >>> Encoders(cpr=0)
     Traceback (most recent call last):
     ...
-    mipctl.sensors.SensorError: encoders.cpr = 0: must be > 0
+    mipctl.errors.SensorError: encoders.cpr = 0: must be > 0
     """
 
     cpr: float = 360.0

@@ -31,6 +31,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .errors import SweepWarning
 from .models import STATE_NAMES
 from .params import Params
 from .sweep_store import (FORMAT, LOCK, MANIFEST, DirLock, SweepError, check_out, prepare_out, read_sweep,
@@ -53,10 +54,6 @@ _RUN_KEYS = {"model": str, "controller": str, "stage": str, "duration": float, "
              "controller_knows_params": bool, "noise_std": "noise", "delay": float,
              "friction": "friction", "noise_seed": int, "realism": str, "estimator": str}
 _SECTIONS = ("run", "sample", "initial", "gains", "params", "goal")
-
-
-class SweepWarning(UserWarning):
-    """A chunk file that failed its check on resume and is recomputed."""
 
 
 # ----------------------------------------------------------------------------- config

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+from .errors import SweepError
 
 __all__ = ["MANIFEST", "LOCK", "FORMAT", "SweepError", "table_checksum", "chunk_path", "write_chunk",
            "chunk_problem", "write_manifest", "DirLock", "check_out", "prepare_out", "read_sweep"]
@@ -18,10 +19,6 @@ __all__ = ["MANIFEST", "LOCK", "FORMAT", "SweepError", "table_checksum", "chunk_
 MANIFEST = "_manifest.json"
 LOCK = ".lock"
 FORMAT = "mipctl-sweep/2"
-
-
-class SweepError(ValueError):
-    """A bad sweep config or output directory (one-line message)."""
 
 
 def chunk_path(out: Path, chunk: int) -> Path:

@@ -22,6 +22,8 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from .errors import Terminated
+
 __all__ = ["Task", "execute", "worker_init", "terminate_on_signals"]
 
 
@@ -162,14 +164,15 @@ def worker_init(parent: int) -> None:
 
 
 class terminate_on_signals:
-    """Context manager: SIGTERM raises KeyboardInterrupt (as SIGINT does) in the main thread,
-    so that ``execute`` stops the pool; the previous handler is restored on exit."""
+    """Context manager: SIGTERM raises :class:`~mipctl.errors.Terminated` (a
+    ``KeyboardInterrupt``, as SIGINT raises) in the main thread, so that ``execute`` stops the
+    pool; the previous handler is restored on exit."""
 
     def __enter__(self):
         self._old = None
         if threading.current_thread() is threading.main_thread():
             def handler(signum, frame):
-                raise KeyboardInterrupt(f"signal {signum}")
+                raise Terminated(f"signal {signum}")
             self._old = signal.signal(signal.SIGTERM, handler)
         return self
 

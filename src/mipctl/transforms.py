@@ -12,6 +12,7 @@ import numpy as np
 
 from . import _kernels as K
 from .params import Params
+from .errors import ModelError
 
 __all__ = ["to_z", "from_z", "inputs_from_torques", "torques_from_inputs", "z_dynamics",
            "f_z", "f_u"]
@@ -20,7 +21,7 @@ __all__ = ["to_z", "from_z", "inputs_from_torques", "torques_from_inputs", "z_dy
 def _split(a: np.ndarray, n: int) -> list[np.ndarray]:
     a = np.asarray(a, dtype=float)
     if a.shape[-1] != n:
-        raise ValueError(f"last dimension must be {n}, got shape {a.shape}")
+        raise ModelError(f"last dimension must be {n}, got shape {a.shape}")
     return [a[..., i] for i in range(n)]
 
 
@@ -66,7 +67,7 @@ def torques_from_inputs(state: np.ndarray, u: np.ndarray, params: Params | None 
     """
     extra = {"paper": 0.0, "full": 1.0}.get(model)
     if extra is None:
-        raise ValueError(f"model {model!r}: must be 'paper' or 'full'")
+        raise ModelError(f"model {model!r}: must be 'paper' or 'full'")
     P = (params or Params.paper()).as_array()
     x, y, th, al, ald, v, thd = _split(state, 7)
     u1, u2 = _split(u, 2)

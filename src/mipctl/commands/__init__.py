@@ -1,6 +1,6 @@
 """CLI commands, one module each (see :mod:`mipctl.cli`): ``add_parser(subparsers)`` and
 ``run(args) -> int``; bad input raises :class:`UsageError` (one line, exit code 2)."""
 
+from ..errors import UsageError
 
-class UsageError(ValueError):
-    """Bad command-line input."""
+__all__ = ["UsageError"]

@@ -59,11 +59,8 @@ def run(args) -> int:
     if args.mujoco:
         check_memory(3 * MUJOCO_SIZE[0] * MUJOCO_SIZE[1] * n, f"--mujoco: {n} frames", "raise --speed or lower --fps")
     bar = Progress(n, "mipctl animate", "frames", every=5.0, enabled=not args.no_progress)
-    try:
-        path = animate(result, out, speed=args.speed, fps=args.fps, goal=goal, max_frames=args.max_frames,
-                       size=SIZE, progress=lambda k, total: bar.update())
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    path = animate(result, out, speed=args.speed, fps=args.fps, goal=goal, max_frames=args.max_frames,
+                   size=SIZE, progress=lambda k, total: bar.update())
     print(f"wrote {path}")
     if args.mujoco:
         mj_out = out.with_name(out.stem + "_mujoco" + out.suffix)

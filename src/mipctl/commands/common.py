@@ -12,7 +12,7 @@ from pathlib import Path
 
 from . import UsageError
 from ..params import PAPER_X0, Params
-from ..sweep_store import SweepError, check_out
+from ..sweep_store import check_out
 
 __all__ = ["floats", "positive", "integer", "load_params", "add_gain_options", "gains_from_args", "CONTROLLERS",
            "GAINS", "check_controller_options", "check_out_file", "check_out_dir", "check_memory",
@@ -212,9 +212,6 @@ def check_out_file(path: str, option: str, suffixes: tuple[str, ...] | None = No
 def check_out_dir(path: str, option: str = "--out") -> Path:
     """An output directory: created if missing (with its parents) and a directory
     (:func:`mipctl.sweep_store.check_out`, its error as a :class:`UsageError`), writable."""
-    try:
-        p = check_out(path, option)
-    except SweepError as exc:
-        raise UsageError(str(exc)) from None
+    p = check_out(path, option)
     _probe(p, option, path)
     return p

@@ -61,12 +61,9 @@ def run(args) -> int:
         from ..actuators import DCMotor
 
         motor = DCMotor() if args.battery_voltage is None else DCMotor(battery_voltage=args.battery_voltage)
-    try:
-        plan = min_time(x0, goal, args.torque_limit, args.alpha_limit, args.v_max, args.omega_max,
-                        motor=motor, params=params, N=args.intervals, substeps=args.substeps, starts=args.starts,
-                        wrap=not args.no_wrap, raise_on_failure=False)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    plan = min_time(x0, goal, args.torque_limit, args.alpha_limit, args.v_max, args.omega_max,
+                    motor=motor, params=params, N=args.intervals, substeps=args.substeps, starts=args.starts,
+                    wrap=not args.no_wrap, raise_on_failure=False)
     if args.out:
         plan.save(args.out)
     if args.plot:

@@ -101,12 +101,9 @@ def run(args) -> int:
         opts["gains"] = gains
     if args.controller == "paper":
         opts["stage"] = args.stage or "integrated"
-    try:
-        ctrl = get_controller(args.controller, **opts)
-        res = simulate(x0, model=args.model, controller=ctrl, duration=args.duration, dt=args.dt, params=params,
-                       method=args.method, record_every=args.record_every, realism=realism)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    ctrl = get_controller(args.controller, **opts)
+    res = simulate(x0, model=args.model, controller=ctrl, duration=args.duration, dt=args.dt, params=params,
+                   method=args.method, record_every=args.record_every, realism=realism)
     if args.out:
         res.save(args.out)
     if args.plot:

@@ -40,15 +40,12 @@ def run(args) -> int:
         raise UsageError(f"--dask {args.dask!r}: must be a scheduler address like tcp://HOST:PORT")
     if args.roa:
         check_out_file(args.roa, "--roa")
-    try:
-        cfg = load_config(args.config)
-        out = Path(args.out) if args.out else Path(f"{Path(args.config).stem}-sweep")
-        rep = run_sweep(cfg, out, chunk_size=args.chunk_size, dask=args.dask, threads=args.threads,
-                        progress=not args.no_progress,
-                        on_warning=lambda msg: print(f"mipctl sweep: warning: {msg}", file=sys.stderr))
-        cols = read_sweep(out)
-    except SweepError as exc:
-        raise UsageError(str(exc)) from None
+    cfg = load_config(args.config)
+    out = Path(args.out) if args.out else Path(f"{Path(args.config).stem}-sweep")
+    rep = run_sweep(cfg, out, chunk_size=args.chunk_size, dask=args.dask, threads=args.threads,
+                    progress=not args.no_progress,
+                    on_warning=lambda msg: print(f"mipctl sweep: warning: {msg}", file=sys.stderr))
+    cols = read_sweep(out)
     import numpy as np
 
     names, counts = np.unique(cols["status"].astype(str), return_counts=True)
@@ -60,7 +57,7 @@ def run(args) -> int:
 
         try:
             plot_roa(cols, args.roa, tolerance=args.tolerance, success=args.success, title=Path(args.config).name)
-        except ValueError as exc:
+        except SweepError as exc:
             raise UsageError(f"--roa: {exc}") from None
         print(f"region-of-attraction maps -> {args.roa}", file=sys.stdout)
     return 0

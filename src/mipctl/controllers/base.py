@@ -19,6 +19,7 @@ import numpy as np
 
 from .._kernels import laws as KL
 from .._kernels import to_goal_frame
+from ..errors import ControllerError
 
 __all__ = ["Controller", "ControllerLike", "GoalFrame", "ControllerError", "HeldTorque"]
 
@@ -30,10 +31,6 @@ def place_goal(C: np.ndarray, law: str, goal) -> None:
     G = np.asarray(goal, dtype=float)
     C[..., gi:gi + 3] = G
     C[..., ti], C[..., ti + 1] = KL.goal_trig(G[..., 2])
-
-
-class ControllerError(ValueError):
-    """Bad controller set-up (names the field and the rule)."""
 
 
 @runtime_checkable

@@ -40,10 +40,7 @@ def make_gains(cls, what: str, gains=None, **overrides: Any):
     for k, v in values.items():
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
             raise ControllerError(f"{what} gain {k} = {v!r}: must be a number")
-    try:
-        return cls(**values)
-    except ValueError as exc:
-        raise ControllerError(str(exc)) from None
+    return cls(**values)   # (the gains classes raise ControllerError naming the field)
 
 
 #: gains solved so far (the Riccati solve costs milliseconds; controllers are built per run)

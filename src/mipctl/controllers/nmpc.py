@@ -51,6 +51,7 @@ from .base import Controller, GoalFrame
 from .common import wrap_angle
 from .lqr import upright_lqr
 from .track import TorqueObserver
+from ..errors import ControllerError, PlanError, PlanFailed
 
 __all__ = ["NMPCController", "NMPCOptions"]
 
@@ -86,17 +87,17 @@ class NMPCOptions:
             val = getattr(self, f.name)
             if f.name == "warm_start":
                 if val not in ("plan", "none"):
-                    raise ValueError(f"nmpc option warm_start = {val!r}: must be 'plan' or 'none'")
+                    raise ControllerError(f"nmpc option warm_start = {val!r}: must be 'plan' or 'none'")
                 continue
             zero_ok = f.name in ("l_dob",)
             if not (isinstance(val, (int, float)) and np.isfinite(val) and (val >= 0 if zero_ok else val > 0)):
-                raise ValueError(f"nmpc option {f.name} = {val!r}: must be {'>= 0' if zero_ok else '> 0'}")
+                raise ControllerError(f"nmpc option {f.name} = {val!r}: must be {'>= 0' if zero_ok else '> 0'}")
         for name in ("N", "n_short", "max_iter"):
             if int(getattr(self, name)) != getattr(self, name):
-                raise ValueError(f"nmpc option {name} = {getattr(self, name)!r}: must be an integer")
+                raise ControllerError(f"nmpc option {name} = {getattr(self, name)!r}: must be an integer")
                 object.__setattr__(self, name, int(getattr(self, name)))
         if self.n_short > self.N:
-            raise ValueError(f"nmpc option n_short = {self.n_short}: must be at most N = {self.N}")
+            raise ControllerError(f"nmpc option n_short = {self.n_short}: must be at most N = {self.N}")
 
     def blocks(self) -> np.ndarray:
         """Durations of the N blocks: n_short of Ts, then T_long (move blocking)."""
@@ -131,7 +132,7 @@ class NMPCController(Controller):
         names = [f.name for f in fields(NMPCOptions)]
         unknown = sorted((set(base) | set(kw)) - set(names))
         if unknown:
-            raise ValueError(f"nmpc option {unknown[0]!r}: expected one of {names}")
+            raise ControllerError(f"nmpc option {unknown[0]!r}: expected one of {names}")
         self.options = NMPCOptions(**{**base, **kw})
         self.frame = GoalFrame(goal)
         self.planner = planner
@@ -284,7 +285,7 @@ class NMPCController(Controller):
             plan = planner(x0, (0.0, 0.0, 0.0), torque_limit=0.85 * o.tau_max,
                            alpha_limit=0.65 * 0.35, v_max=1.425, omega_max=2.55, N=60, substeps=4,
                            alpha_ramp=6, reg=1e-2, reg_omega=0.05)
-        except ValueError:
+        except (PlanError, PlanFailed):
             return None
         tk = self._t_blocks
         X = np.column_stack([np.interp(tk, plan.t, plan.states[:, i]) for i in range(7)])

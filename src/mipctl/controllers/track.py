@@ -45,6 +45,7 @@ from . import register_controller
 from .base import Controller, GoalFrame
 from .common import wrap_angle
 from .posture import PostureController
+from ..errors import ControllerError, PlanError, PlanFailed
 
 __all__ = ["PlanTracker", "TrackOptions", "TorqueObserver", "tvlqr_gains"]
 
@@ -149,12 +150,12 @@ class TrackOptions:
             least_zero = f.name in ("l_dob", "plan_reg", "plan_reg_omega")
             if not (isinstance(val, (int, float)) and np.isfinite(val) and (val >= 0 if least_zero else val > 0)):
                 rule = ">= 0" if least_zero else "> 0"
-                raise ValueError(f"plan tracker option {f.name} = {val!r}: must be a finite number {rule}")
+                raise ControllerError(f"plan tracker option {f.name} = {val!r}: must be a finite number {rule}")
             if f.name.startswith("margin_") and val > 1.0:
-                raise ValueError(f"plan tracker option {f.name} = {val!r}: must be in (0, 1]")
+                raise ControllerError(f"plan tracker option {f.name} = {val!r}: must be in (0, 1]")
         for name in ("N", "substeps", "starts"):
             if int(getattr(self, name)) != getattr(self, name):
-                raise ValueError(f"plan tracker option {name} = {getattr(self, name)!r}: must be an integer")
+                raise ControllerError(f"plan tracker option {name} = {getattr(self, name)!r}: must be an integer")
             object.__setattr__(self, name, int(getattr(self, name)))
 
 
@@ -207,11 +208,11 @@ class PlanTracker(Controller):
         if isinstance(gains, dict):
             base.update(gains)
         elif gains is not None:
-            raise ValueError(f"gains {gains!r}: must be a dict of plan tracker options")
+            raise ControllerError(f"gains {gains!r}: must be a dict of plan tracker options")
         names = [f.name for f in fields(TrackOptions)]
         unknown = sorted((set(base) | set(kw)) - set(names))
         if unknown:
-            raise ValueError(f"plan tracker option {unknown[0]!r}: expected one of {names}")
+            raise ControllerError(f"plan tracker option {unknown[0]!r}: expected one of {names}")
         self.options = TrackOptions(**{**base, **kw})
         self.frame = GoalFrame(goal)
         self.planner = planner
@@ -276,7 +277,7 @@ class PlanTracker(Controller):
             plan = planner(x0, tuple(self.goal), **self._plan_bounds(x0), params=self.params,
                            N=o.N, substeps=o.substeps, starts=o.starts, alpha_ramp=max(1, o.N // 10),
                            reg=o.plan_reg, reg_omega=o.plan_reg_omega)
-        except ValueError as exc:      # PlanError / PlanFailed: no plan, the posture law instead
+        except (PlanError, PlanFailed) as exc:      # no plan: the posture law instead
             return None, None, str(exc)
         return plan, self._track_grid(plan), None
 
@@ -377,7 +378,7 @@ class PlanTracker(Controller):
             self._start(rows)
         st = self._stack
         if n != st["n"]:
-            raise ValueError(f"controller 'plan': planned for {st['n']} rows, called with {n} (reset first)")
+            raise ControllerError(f"controller 'plan': planned for {st['n']} rows, called with {n} (reset first)")
         tau = float(t) - self._t0
         d = self._dob.update(t, rows)
         out = np.zeros((n, 2))

@@ -15,13 +15,14 @@ import numpy as np
 from .._kernels import realism as KR
 from . import numpy_loop
 from .results import Result
+from ..errors import MipctlError
 from .spec import LoopSpec, SimulationError
 
 __all__ = ["run_adaptive"]
 
 
-class _NonFinite(Exception):
-    pass
+class _NonFinite(MipctlError):
+    """The state left the finite numbers (ends the integration: status "diverged")."""
 
 
 def run_adaptive(spec: LoopSpec, rtol: float, atol: float) -> Result:

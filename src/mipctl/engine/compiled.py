@@ -61,6 +61,7 @@ from . import layout as _layout_py
 from . import passes as _passes_py
 from . import robot_passes as _robot_py
 from . import row as _row_py
+from ..errors import SimulationError
 
 __all__ = ["variant", "law_loop", "shared_pass", "prepare", "VARIANTS", "FAST_FLAGS", "SOURCE_TAG",
            "KERNEL_MODULES", "threads"]
@@ -249,7 +250,7 @@ def variant(name: str = "fast") -> Variant:
     """The compiled build ``name`` (one of :data:`VARIANTS`), built on first use (functions
     compile on their first call, or load from numba's cache)."""
     if name not in VARIANTS:
-        raise ValueError(f"variant {name!r}: must be one of {VARIANTS}")
+        raise SimulationError(f"variant {name!r}: must be one of {VARIANTS}")
     with _lock:
         if name not in _built:
             _built[name] = _build(name)
@@ -261,7 +262,7 @@ def shared_pass(fname: str, name: str = "fast"):
     ``"observation_pass"``) in build ``name``: compiled on its first call or loaded from
     numba's cache."""
     if fname not in _LOOP_SHARED:
-        raise ValueError(f"pass {fname!r}: must be one of {_LOOP_SHARED}")
+        raise SimulationError(f"pass {fname!r}: must be one of {_LOOP_SHARED}")
     return variant(name).loop_globals[fname]
 
 
@@ -277,9 +278,9 @@ def law_loop(law: str, name: str = "fast") -> types.SimpleNamespace:
             return v.loops[law]
         robot = law[6:] if law.startswith("robot-") else None
         if robot is None and law not in _laws_py.LAWS:
-            raise ValueError(f"law {law!r}: must be one of {sorted(_laws_py.LAWS)} or robot-ekf, robot-cf")
+            raise SimulationError(f"law {law!r}: must be one of {sorted(_laws_py.LAWS)} or robot-ekf, robot-cf")
         if robot is not None and robot not in ROBOT_BUILDS:
-            raise ValueError(f"law {law!r}: the robot builds are robot-ekf, robot-cf")
+            raise SimulationError(f"law {law!r}: the robot builds are robot-ekf, robot-cf")
         fn_law, fn_init, _ = _laws_py.LAWS["held" if robot else law]
         globs = dict(v.loop_globals)
         globs["LAW"] = v.compiled[fn_law]

@@ -311,7 +311,7 @@ class _CtrlC:
             self._prev = None
 
 
-class _Partial(Exception):
+class _Partial(KeyboardInterrupt):
     """Raised through :func:`run_spec` when a chunked batch is interrupted: the outputs of its
     first ``rows`` rows."""
 

@@ -50,6 +50,7 @@ from .._kernels import robot as KRB
 from ..integrators import rk4_step
 from . import layout as B
 from . import libm
+from ..errors import ControllerOutputError
 
 __all__ = ["run_rows", "run_stepped", "Outputs", "controller_of", "plant_derivative", "ControllerOutputError"]
 
@@ -166,10 +167,6 @@ def _robot_deriv(spec, y, duty):
                                               spec.extra, fv, fc, fs, 1.0 if rb.inductive else 0.0)
     n = y.shape[0]
     return _rows_of(k[:11], n).T, _rows_of(k[11:13], n).T
-
-
-class ControllerOutputError(ValueError):
-    """A controller returned something that is not a torque pair per row."""
 
 
 def controller_of(spec, n):

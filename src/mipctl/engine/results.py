@@ -17,16 +17,13 @@ from .._kernels import paper_inputs
 from ..models import STATE_NAMES, TORQUE_NAMES
 from ..params import Params, ParamsError
 from ..transforms import to_z
+from ..errors import ResultFileError
 
 __all__ = ["Result", "BatchResult", "BatchInterrupted", "ResultFileError", "CSV_COLUMNS", "STATUS_NAMES"]
 
 CSV_COLUMNS = ("t",) + STATE_NAMES + TORQUE_NAMES + ("u1", "u2")
 #: status code -> name
 STATUS_NAMES = ("ok", "fell", "diverged")
-
-
-class ResultFileError(ValueError):
-    """A run file that cannot be written or read (names the file and the problem)."""
 
 
 def _paper_inputs(states: np.ndarray, torques: np.ndarray, meta: dict[str, Any]) -> np.ndarray:

@@ -27,16 +27,13 @@ from ..params import Params
 from ..realism import FrictionPlant, Realism, RealismError
 from . import layout as B
 from . import robot as RB
+from ..errors import SimulationError
 
 __all__ = ["SimulationError", "LoopSpec", "build", "check_state", "check_states", "run_length",
            "MAX_STEPS"]
 
 #: the longest run, in steps (the loop counters are 32-bit safe below this)
 MAX_STEPS = 2**31 - 2
-
-
-class SimulationError(ValueError):
-    """Bad simulation input (names the field and the rule)."""
 
 
 def _finite_number(name: str, value) -> float:

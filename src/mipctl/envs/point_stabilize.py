@@ -28,6 +28,7 @@ from ..params import Params
 from ..realism import Realism
 from .checks import DEFAULT_WEIGHTS, check_actions, check_config, check_options, check_realism
 from .starts import StartDraws, sample_starts, starts_from_uniform
+from ..errors import EnvError
 
 __all__ = ["PointStabilizeEnv", "PointStabilizeVectorEnv", "OBS_NAMES", "DEFAULT_WEIGHTS"]
 
@@ -309,14 +310,14 @@ class PointStabilizeEnv(gym.Env):
         if render_mode == "human" and not _has_display():
             raise gym.error.Error("render_mode='human': no display found; use render_mode='rgb_array'")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r}: must be None or one of {self.metadata['render_modes']}")
+            raise EnvError(f"render_mode {render_mode!r}: must be None or one of {self.metadata['render_modes']}")
         self.render_mode = render_mode
         self.goal, self.max_episode_steps, self.weights = check_config(
             goal, start_radius, dt, substeps, max_episode_seconds, torque_limit, alpha_limit, arena, noise, weights)
         self._default_goal = self.goal.copy()
         self.params = params if params is not None else Params.paper()
         if model not in ("full", "paper"):
-            raise ValueError(f"model {model!r}: must be 'full' or 'paper'")
+            raise EnvError(f"model {model!r}: must be 'full' or 'paper'")
         self.model = model
         self.dt, self.substeps, self.h = float(dt), int(substeps), float(dt) / int(substeps)
         self.realism = realism
@@ -351,11 +352,11 @@ class PointStabilizeEnv(gym.Env):
         options = check_options(options)
         self.goal = np.asarray(options.get("goal", self._default_goal), dtype=float)
         if self.goal.shape != (3,) or not np.all(np.isfinite(self.goal)):
-            raise ValueError(f"options['goal'] = {options.get('goal')!r}: must be three finite numbers")
+            raise EnvError(f"options['goal'] = {options.get('goal')!r}: must be three finite numbers")
         if "state" in options:
             s = np.asarray(options["state"], dtype=float)
             if s.shape != (7,) or not np.all(np.isfinite(s)) or abs(s[3]) >= self.alpha_limit:
-                raise ValueError(f"options['state']: must be 7 finite numbers with |alpha| < {self.alpha_limit}")
+                raise EnvError(f"options['state']: must be 7 finite numbers with |alpha| < {self.alpha_limit}")
             self.state = s.copy()
         else:
             self.state = sample_starts([self.np_random], self.goal[None], self.start_radius, self.noise)[0]
@@ -444,9 +445,9 @@ class PointStabilizeVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, **kwargs: Any) -> None:
         if not (isinstance(num_envs, int) and num_envs >= 1):
-            raise ValueError(f"num_envs = {num_envs!r}: must be an integer >= 1")
+            raise EnvError(f"num_envs = {num_envs!r}: must be an integer >= 1")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode {render_mode!r}: must be None or 'rgb_array'")
+            raise EnvError(f"render_mode {render_mode!r}: must be None or 'rgb_array'")
         steps = kwargs.pop("max_episode_steps", None)
         if steps is not None:  # as gymnasium.make_vec may pass it: the same limit in seconds
             kwargs["max_episode_seconds"] = int(steps) * float(kwargs.get("dt", 0.02))
@@ -488,7 +489,7 @@ class PointStabilizeVectorEnv(VectorEnv):
         else:
             seeds = list(seed)
             if len(seeds) != self.num_envs:
-                raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
+                raise EnvError(f"seed: expected {self.num_envs} seeds, got {len(seeds)}")
         if seed is not None or not self._draws.rngs:
             self._draws = StartDraws([seeding.np_random(s)[0] for s in seeds])
             self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
@@ -497,12 +498,12 @@ class PointStabilizeVectorEnv(VectorEnv):
         goals = np.broadcast_to(np.asarray(options.get("goal", e._default_goal), dtype=float),
                                 (self.num_envs, 3)).copy()
         if not np.all(np.isfinite(goals)):
-            raise ValueError("options['goal']: must be finite")
+            raise EnvError("options['goal']: must be finite")
         self.goals = goals
         if "state" in options:
             s = np.broadcast_to(np.asarray(options["state"], dtype=float), (self.num_envs, 7)).copy()
             if not np.all(np.isfinite(s)) or np.any(np.abs(s[:, 3]) >= e.alpha_limit):
-                raise ValueError(f"options['state']: must be finite with |alpha| < {e.alpha_limit}")
+                raise EnvError(f"options['state']: must be finite with |alpha| < {e.alpha_limit}")
             self.states = s
         else:
             self.states = starts_from_uniform(self._draws.take(np.arange(self.num_envs)), self.goals,

@@ -27,6 +27,7 @@ import numpy as np
 
 from .ctrans import Translator
 from .pipeline import OUTPUTS, Pipeline, PipelineOutput
+from ..errors import ExportError
 
 __all__ = ["export_c", "load_c", "CPipeline", "ExportError", "WARNING_FLAGS", "compile_shared", "read_manifest"]
 
@@ -36,10 +37,6 @@ _READING_CODE = {"gx": "r->gyro[0]", "gy": "r->gyro[1]", "gz": "r->gyro[2]", "ax
                  "ay": "r->accel[1]", "az": "r->accel[2]", "cnt_r": "(mip_real)r->counts[0]",
                  "cnt_l": "(mip_real)r->counts[1]", "vbat": "r->vbat"}
 _INIT_NAMES = ("x", "y", "th", "al", "ald", "v", "thd")
-
-
-class ExportError(ValueError):
-    """Bad export input or a failed compilation (one line)."""
 
 
 def _header(prefix: str, precision: str, nz: int, info: dict[str, Any]) -> str:

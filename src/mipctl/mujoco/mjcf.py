@@ -6,12 +6,9 @@ import math
 from typing import Any
 
 from ..params import Params
+from ..errors import MjcfError
 
 __all__ = ["mjcf", "DEFAULTS", "MjcfError"]
-
-
-class MjcfError(ValueError):
-    """Engine settings or parameters that cannot make a valid MuJoCo model."""
 
 
 #: engine settings of the default plant (chosen in ``docs/validation.md``)

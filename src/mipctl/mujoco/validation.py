@@ -14,6 +14,7 @@ from ..params import PAPER_X0, Params
 from ..simulate import simulate
 import mujoco
 from .plant import MujocoPlant
+from ..errors import SimulationError
 
 __all__ = ["OPEN_LOOP_CASES", "SLIP_CASE", "SPIN_CASE", "OPEN_BOUND", "CLOSED_BOUND", "open_loop_errors",
            "closed_loop_errors", "slip_sweep", "report"]
@@ -90,7 +91,7 @@ def closed_loop_errors(duration: float = 10.0, control_period: float = 1e-3, x0=
     at ``control_period``); ``"continuous"``: the ODE runs evaluate the controller at every RK4
     stage (the continuous-time loop)."""
     if reference not in ("held", "continuous"):
-        raise ValueError(f"reference {reference!r}: must be 'held' or 'continuous'")
+        raise SimulationError(f"reference {reference!r}: must be 'held' or 'continuous'")
     x0 = PAPER_X0 if x0 is None else x0
     m = simulate(x0, model=MujocoPlant(params, **settings), controller=PaperController(params),
                  duration=duration, dt=control_period)

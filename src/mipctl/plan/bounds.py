@@ -8,20 +8,9 @@ from dataclasses import asdict, dataclass, fields
 import numpy as np
 
 from ..models import STATE_NAMES
+from ..errors import PlanError, PlanFailed
 
 __all__ = ["PlanError", "PlanFailed", "Bounds", "check_x0", "goal_state"]
-
-
-class PlanError(ValueError):
-    """Bad planner input (names the field and the rule)."""
-
-
-class PlanFailed(PlanError):
-    """The solver did not return a plan that meets the constraints (carries its status)."""
-
-    def __init__(self, message: str, plan=None) -> None:
-        super().__init__(message)
-        self.plan = plan
 
 
 @dataclass(frozen=True)
@@ -46,7 +35,7 @@ class Bounds:
     >>> Bounds(alpha_limit=2.0)
     Traceback (most recent call last):
     ...
-    mipctl.plan.bounds.PlanError: alpha_limit = 2.0: must be in (0, pi/2)
+    mipctl.errors.PlanError: alpha_limit = 2.0: must be in (0, pi/2)
     """
 
     torque_limit: float = 1.5

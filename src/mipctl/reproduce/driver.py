@@ -25,6 +25,7 @@ from .report import TRANSCRIPTION_NAME, build_report, markdown_to_html, setup, t
 from .store import KEEP, reusable, write_json
 from .studies import findings, studies
 from .tasks import Task, execute, fig_task, sim_task, terminate_on_signals, warm_up
+from ..errors import ReproduceError
 
 __all__ = ["reproduce", "PARTIAL"]
 
@@ -60,7 +61,7 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
     from ..progress import Progress
 
     if keep_runs not in KEEP:
-        raise ValueError(f"keep_runs = {keep_runs!r}: must be one of {', '.join(KEEP)}")
+        raise ReproduceError(f"keep_runs = {keep_runs!r}: must be one of {', '.join(KEEP)}")
     t_start = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -77,7 +78,7 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
     names = list(FIGURES) if figures is None else [n for n in figures]
     unknown = [n for n in names if n not in FIGURES]
     if unknown:
-        raise ValueError(f"figures: unknown figure {unknown[0]!r}")
+        raise ReproduceError(f"figures: unknown figure {unknown[0]!r}")
     cmd = command or f"mipctl reproduce --out {_shown(out)}{' --quick' if quick else ''}"
     data: dict[str, Any] = {
         "command": cmd, "version": package_version(), "quick": quick, "complete": False,

@@ -34,6 +34,7 @@ from .cexpr import CExpressions
 from .cfunc import CFunctions
 from .kinds import FunctionInfo
 from .source import KERNEL_DIR, load_modules
+from ...errors import ExportError
 
 __all__ = ["Translator", "translate"]
 
@@ -44,7 +45,7 @@ class Translator:
     def __init__(self, precision: str = "float", prefix: str = "mip_", kernel_dir: Path = KERNEL_DIR,
                  fixed: dict[str, float] | None = None) -> None:
         if precision not in ("float", "double"):
-            raise ValueError(f"precision {precision!r}: must be 'float' or 'double'")
+            raise ExportError(f"precision {precision!r}: must be 'float' or 'double'")
         #: configuration scalars known at translation time: a parameter of this name in any
         #: function is that constant, and an ``if`` comparing it with a constant keeps only the
         #: branch it selects (e.g. ``{"law": 1.0}``: only the chosen control law is translated)

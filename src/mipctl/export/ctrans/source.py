@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+from ...errors import KernelSyntaxError
 
 __all__ = [
     "KERNEL_DIR",
@@ -27,10 +28,6 @@ __all__ = [
 ]
 
 KERNEL_DIR = Path(__file__).resolve().parents[2] / "_kernels"
-
-
-class KernelSyntaxError(ValueError):
-    """Kernel source outside the subset that :mod:`mipctl.export` translates."""
 
 
 @dataclass
