@@ -18,7 +18,7 @@ from mipctl.compare import random_set
 from mipctl.engine import spec as SP
 from mipctl.estimators import Estimator, EstimatorError
 from mipctl.export import Pipeline
-from mipctl.realism import RealismError, WheelFriction
+from mipctl.realism import WheelFriction
 from mipctl.sensors import IMU, Encoders, Sensors
 
 ROBOT = Realism.robot()
