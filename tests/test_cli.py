@@ -138,7 +138,8 @@ def test_noise_one_number(tmp_path, capsys):
     (["--controller", "lqr", "--k5", "0.1"], "--k5: a gain of the paper's controller"),
     (["--controller", "posture", "--stage", "homing"], "--stage homing: only with --controller paper"),
     (["--controller", "spaceship"], "--controller"),
-    (["--duration", "1e7"], "--record-every"),
+    (["--duration", "1e6"], "--record-every"),      # 1e9 samples: more than the memory
+    (["--duration", "1e7"], "--duration = 10000000.0: 1e+10 steps of --dt = 0.001, more than"),
     (["--dt", "10", "--duration", "1"], "shorter than one step"),
     (["--dt", "0.3", "--duration", "1"], "whole multiple of --dt"),
     (["--out", "/nonexistent/x.csv"], "--out '/nonexistent/x.csv': directory '/nonexistent' does not exist"),

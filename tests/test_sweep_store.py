@@ -201,15 +201,15 @@ def test_unwritable_directory_is_one_line(cfg, tmp_path, capsys):
 def test_out_that_is_a_file_one_rule_for_the_api_and_every_command(tmp_path, capsys):
     """One check of output directories (sweep_store.check_out): a SweepError from the API, a
     one-line usage error (exit code 2) from ``mipctl sweep`` and from the other commands."""
-    from mipctl.commands import UsageError
     from mipctl.commands.common import check_out_dir
+    from mipctl.errors import MipctlError
     from mipctl.sweep_store import check_out
 
     f = tmp_path / "a_file"
     f.write_text("x")
     with pytest.raises(SweepError, match=r"^--dir '.*a_file': exists and is not a directory$"):
         check_out(f, "--dir")
-    with pytest.raises(UsageError, match=r"^--dir '.*a_file': exists and is not a directory$"):
+    with pytest.raises(MipctlError, match=r"^--dir '.*a_file': exists and is not a directory$"):
         check_out_dir(str(f), "--dir")
     assert check_out(tmp_path / "new" / "d") == tmp_path / "new" / "d" and (tmp_path / "new" / "d").is_dir()
     cfg_file = tmp_path / "c.toml"

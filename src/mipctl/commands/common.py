@@ -11,6 +11,8 @@ from dataclasses import fields, is_dataclass
 from pathlib import Path
 
 from . import UsageError
+from .. import limits
+from ..limits import available_memory, run_length, size_text
 from ..params import PAPER_X0, Params
 from ..sweep_store import check_out
 
@@ -142,46 +144,14 @@ def check_controller_options(args, params: Params, goal) -> None:
 
 # ----------------------------------------------------------------------------- run length, memory
 def check_steps(duration: float, dt: float) -> int:
-    """The number of RK4 steps: ``--duration`` must be a whole multiple of ``--dt``, at least one."""
-    m = duration / dt
-    n = round(m)
-    if n < 1:
-        raise UsageError(f"--duration {duration:g}: shorter than one step of --dt {dt:g}")
-    if abs(m - n) > 1e-9 * max(1.0, m):
-        raise UsageError(f"--duration {duration:g}: must be a whole multiple of --dt {dt:g} "
-                         f"(it is {m:.6g} steps)")
-    return int(n)
-
-
-def available_memory() -> int | None:
-    """Bytes of memory available to a new allocation (``MemAvailable``), or None if unknown."""
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
-def size_text(n: float) -> str:
-    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
-        if n < 1000 or unit == "PB":
-            return f"{n:.3g} {unit}"
-        n /= 1000.0
-    return f"{n:.3g} PB"  # pragma: no cover
+    """The number of RK4 steps of ``--duration`` at ``--dt`` (the engine's rule,
+    :func:`mipctl.limits.run_length`: a whole multiple, at least one step, not too many)."""
+    return run_length(duration, dt, ("--duration", "--dt"), UsageError)[2]
 
 
 def check_memory(nbytes: float, what: str, hint: str) -> None:
-    """Refuse work whose arrays would need more than half the available memory."""
-    avail = available_memory()
-    if avail is not None and nbytes > 0.5 * avail:
-        raise UsageError(f"{what} needs about {size_text(nbytes)}, more than half the available memory "
-                         f"({size_text(avail)}); {hint}")
+    """Refuse work whose arrays would not fit in memory (:func:`mipctl.limits.check_memory`)."""
+    limits.check_memory(nbytes, what, hint, UsageError)
 
 
 # ----------------------------------------------------------------------------- outputs

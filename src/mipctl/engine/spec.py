@@ -14,7 +14,6 @@
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,39 +27,10 @@ from ..realism import FrictionPlant, Realism, RealismError
 from . import layout as B
 from . import robot as RB
 from ..errors import SimulationError
+from ..limits import MAX_STEPS, check_memory, finite_positive, run_length
 
 __all__ = ["SimulationError", "LoopSpec", "build", "check_state", "check_states", "run_length",
            "MAX_STEPS"]
-
-#: the longest run, in steps (the loop counters are 32-bit safe below this)
-MAX_STEPS = 2**31 - 2
-
-
-def _finite_number(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise SimulationError(f"{name} = {value!r}: must be a number")
-    v = float(value)
-    if not (math.isfinite(v) and v > 0):
-        raise SimulationError(f"{name} = {value!r}: must be a finite number > 0")
-    return v
-
-
-def run_length(duration, dt) -> tuple[float, float, int]:
-    """(duration, dt, n_steps): the duration a whole multiple of dt, at least one step."""
-    d = _finite_number("duration", duration)
-    h = _finite_number("dt", dt)
-    m = d / h
-    if not math.isfinite(m) or m > MAX_STEPS:
-        raise SimulationError(f"duration = {duration!r}: {m:.3g} steps of dt = {dt!r} is more than "
-                              f"{MAX_STEPS:.3g}; use a larger dt or a shorter duration")
-    n = int(round(m))
-    if n < 1:
-        raise SimulationError(f"duration = {duration!r}: shorter than one step of dt = {dt!r}")
-    if abs(m - n) > 1e-6 * max(1.0, m):   # (1e-6: float32 inputs are exact to ~1e-7)
-        raise SimulationError(f"duration = {duration!r}: must be a whole multiple of dt = {dt!r} "
-                              f"({m:.6g} steps)")
-    return d, h, n
-
 
 def check_state(x0, name: str = "x0") -> np.ndarray:
     """Validate an initial state: 7 finite numbers with |α| < π/2."""
@@ -448,11 +418,12 @@ def build(plant, controller, realism: Realism | None, X: np.ndarray, *, duration
         raise SimulationError(f"pose_tolerance = {pose_tolerance!r}: must be (distance, angle) > 0")
     if not isinstance(stop_at_convergence, (bool, np.bool_)):
         raise SimulationError(f"stop_at_convergence = {stop_at_convergence!r}: must be True or False")
-    ct = _finite_number("convergence_tol", convergence_tol) if convergence_tol != 0 else 0.0
+    ct = finite_positive("convergence_tol", convergence_tol) if convergence_tol != 0 else 0.0
     if record:
         R = n_steps // record_every + 1
         need = (72 + (56 if robot else 0)) * n * R
-        _check_memory(need, "recording the trajectories", record_every)
+        check_memory(need, f"record_every = {record_every}: recording the trajectories",
+                     "record fewer samples (a larger record_every)")
     meta = {"model": model_name, "params": base_params.to_dict() if base_params is not None else None,
             "controller": cdesc, "dt": dt, "duration": duration, "n_steps": n_steps,
             "control_period": hold * dt if hold else None, "realism": None if realism is None else realism.describe(),
@@ -501,27 +472,3 @@ def _robot_chain(rl: Realism, controller, law, dt: float, believed: Params, exte
                          EB=rl.estimator.vector(rl.sensors), MT=M.copy(), ST=S.copy(), vbat=motor.battery_voltage,
                          inductive=motor.inductance > 0.0, imu_hold=holds["imu"], enc_hold=holds["encoders"],
                          pipeline=external)
-
-
-def available_memory() -> int:
-    """Bytes of memory available now (Linux: MemAvailable; elsewhere a generous guess)."""
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
-        return 1 << 34
-
-
-def _check_memory(need: int, what: str, record_every: int) -> None:
-    if need < 1 << 26:   # under 64 MiB: no need to ask the system
-        return
-    have = available_memory()
-    if need > 0.8 * have:
-        raise SimulationError(f"record_every = {record_every}: {what} needs {need / 2**30:.3g} GiB, "
-                              f"{have / 2**30:.3g} GiB available; record fewer samples (a larger record_every)")
