@@ -26,6 +26,7 @@ from mipctl import PAPER_X0, PaperController
 from mipctl.batch import simulate_batch
 from mipctl.engine import layout as B
 from mipctl.engine.loop import run_spec
+from mipctl.engine.options import RunOptions
 from mipctl.engine.spec import build
 
 
@@ -75,7 +76,7 @@ def main(argv=None) -> dict:
     except ValueError:
         pass
     # baseline: the fused single-run kernel, one trajectory after the other (no SIMD), 1 thread
-    spec = build("full", PaperController(), None, X, duration=dur, dt=dt, record=False, record_every=1)
+    spec = build("full", PaperController(), None, X, RunOptions(duration=dur, dt=dt, mode="metrics"))
     run_spec(spec, compiled=True, fused=True)
     t, _ = best_time(lambda: run_spec(spec, compiled=True, fused=True), a.repeat)
     out["results"].append({"engine": "per-trajectory fused loop (no SIMD)", "threads": 1, "s": t,

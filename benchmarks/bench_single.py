@@ -51,11 +51,12 @@ def main(argv=None) -> dict:
 
     # 1. compiled
     from mipctl.engine.loop import run_spec
+    from mipctl.engine.options import RunOptions
     from mipctl.engine.spec import build
 
     t_sim, _ = best_time(lambda: simulate(x0, duration=dur, dt=dt, compiled=True), a.repeat)
     r_c = simulate(x0, duration=dur, dt=dt, compiled=True)
-    spec = build("full", PaperController(), None, x0[None], duration=dur, dt=dt, record=True, record_every=1)
+    spec = build("full", PaperController(), None, x0[None], RunOptions(duration=dur, dt=dt), single=True)
 
     def kern():
         run_spec(spec, compiled=True, fused=True)

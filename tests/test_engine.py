@@ -246,9 +246,9 @@ def test_bad_input(kw, msg):
     (("full", "paper", "robust"), "realism 'robust'"),
 ])
 def test_a_closed_loop_refuses_a_wrong_part_when_it_is_made(parts, msg):
-    with pytest.raises(SimulationError, match=re.escape(msg)):
+    with pytest.raises(mipctl.MipctlError, match=re.escape(msg)):   # each part's own error, one family
         ClosedLoop(*parts)
-    with pytest.raises(SimulationError, match=re.escape(msg)):   # and simulate the same way
+    with pytest.raises(mipctl.MipctlError, match=re.escape(msg)):   # and simulate the same way
         simulate(PAPER_X0, model=parts[0], controller=parts[1], realism=parts[2], duration=0.1)
 
 
@@ -275,7 +275,7 @@ def test_bad_realism(kw, msg):
 
 
 def test_realism_period_must_divide_dt():
-    with pytest.raises(SimulationError, match="sampling.period = 0.0015"):
+    with pytest.raises(mipctl.RealismError, match="sampling.period = 0.0015"):
         simulate(PAPER_X0, duration=0.1, realism=Realism(sampling=0.0015))
 
 

@@ -199,7 +199,7 @@ def test_ekf_estimates_the_gyro_bias(run):
     (lambda: CFTuning(tau=float("nan")), "cf.tau = nan: must be finite and > 0"),
     (lambda: CFTuning(gyro_offset=(0, 0)), "cf.gyro_offset = (0, 0): must be 3 finite numbers"),
     (lambda: ExtendedKalmanFilter().check_period(0.003), "ekf.period = 0.005: must be a whole multiple of the "
-                                                         "simulation step dt = 0.003"),
+                                                         "simulation step dt = 0.003 (1.66667 steps)"),
     (lambda: ExtendedKalmanFilter().step([0.0] * 7), "readings: last dimension must be 8, got shape (7,)"),
 ])
 def test_bad_estimator_input_fails_with_one_line(make, msg):

@@ -46,8 +46,13 @@ def test_settle_differs_from_first_entry_when_passing_through():
 
 
 def test_wrap_and_heading_error():
+    """One wrap convention, [−π, π), for the metrics and the loop's kernels: equal at ±π."""
+    from mipctl._kernels.laws import wrap_angle as kernel_wrap
+
     assert M.wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
-    assert M.wrap_angle(-math.pi) == pytest.approx(math.pi)
+    assert M.wrap_angle(-math.pi) == -math.pi and M.wrap_angle(math.pi) == -math.pi   # [−π, π)
+    edges = np.array([-math.pi, math.pi, 3 * math.pi, -3 * math.pi, np.nextafter(math.pi, 0), 0.0, -0.0])
+    assert np.array_equal(M.wrap_angle(edges), kernel_wrap(edges))
     assert M.heading_error(2 * math.pi + 0.1, 0.0) == pytest.approx(0.1)
     assert M.heading_error(0.1, 2 * math.pi - 0.1) == pytest.approx(0.2)
 

@@ -7,7 +7,6 @@ import pytest
 import mipctl
 from mipctl import Realism
 from mipctl.realism import PERTURBED, REALISTIC, FrictionPlant, RealismError, perturb_params, wheel_speeds
-from mipctl.simulate import SimulationError
 
 IDEAL = Realism.ideal()
 
@@ -95,7 +94,7 @@ def test_delay_shifts_the_applied_torque():
     c = mipctl.simulate(X0, controller="posture", duration=0.3, control_period=0.005)
     d = mipctl.simulate(X0, controller="posture", duration=0.3, realism=IDEAL.replace(sampling=0.005, delay=0.01))
     np.testing.assert_allclose(d.torques[10:15], c.torques[0:5])
-    with pytest.raises(SimulationError, match="delay"):
+    with pytest.raises(mipctl.RealismError, match="delay"):
         mipctl.simulate(X0, realism=IDEAL.replace(delay=0.0015), duration=0.01)
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import mipctl
-from mipctl import PAPER_X0, Params, Realism, SimulationError, simulate, simulate_batch
+from mipctl import PAPER_X0, Params, Realism, simulate, simulate_batch
 from mipctl._kernels import accelerations
 from mipctl._kernels import sensors as KS
 from mipctl.actuators import DCMotor
@@ -156,7 +156,7 @@ def test_motor_inductance_adds_current_states():
     lag = (n.torques[9, 1] - r0.torques[9, 1]) / (r0.torques[9, 1] - n.torques[5, 1])
     assert abs(lag + math.exp(-4e-3 / (5e-3 / m.resistance))) < 0.05
     assert n.torques[0].tolist() == [0.0, 0.0]        # the currents start at zero
-    with pytest.raises(SimulationError, match="motor.inductance"):
+    with pytest.raises(mipctl.ActuatorError, match="motor.inductance"):
         simulate(PAPER_X0, realism=Realism.robot(motors=DCMotor(inductance=1e-3)), duration=0.1)
 
 
@@ -211,7 +211,7 @@ def test_robot_parts_are_validated(kw, msg):
 ])
 def test_robot_loop_input_is_validated(kw, msg):
     kw = {"realism": "robot", **kw}
-    with pytest.raises(SimulationError, match=msg):
+    with pytest.raises(mipctl.MipctlError, match=msg):
         simulate(PAPER_X0, duration=0.1, **kw)
 
 
@@ -226,8 +226,7 @@ def test_per_field_mismatch_draws_only_the_named_fields():
     assert np.abs(rel).max() <= 0.2 and np.abs(rel).max() > 0.15
     assert all(p.c_z == base.c_z and p.g == base.g for p in draws)
     # the plant of run i is that draw (the spec's rows)
-    spec = SP.build("full", "posture", R, np.zeros((3, 7)), duration=0.1, dt=1e-3, record=False,
-                    record_every=None)
+    spec = SP.build("full", "posture", R, np.zeros((3, 7)), mipctl.RunOptions(duration=0.1, dt=1e-3))
     np.testing.assert_array_equal(spec.QP, np.stack([p.as_array() for p in draws[:3]]))
     assert spec.robot.PB.tolist() == base.as_array().tolist()   # the pipeline believes the nominal
 

@@ -187,7 +187,7 @@ def test_read_composes_the_kernels():
     (lambda: IMU(period=float("nan")), "imu.period = nan: must be finite"),
     (lambda: IMU(adc_bits=12.5), "imu.adc_bits = 12.5: must be a whole number from 2 to 32"),
     (lambda: Sensors(imu=IMU(period=0.0025)).check_periods(0.001),
-     "imu.period = 0.0025: must be a whole multiple of the simulation step dt = 0.001"),
+     "imu.period = 0.0025: must be a whole multiple of the simulation step dt = 0.001 (2.5 steps)"),
     (lambda: check_period("encoders.period", 0.005, 0.0), "dt = 0.0: must be a finite number > 0"),
 ])
 def test_bad_sensor_parameters_fail_with_one_line(make, msg):

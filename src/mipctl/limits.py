@@ -8,7 +8,7 @@ command line (:mod:`mipctl.commands`), which name their fields differently (``du
 >>> run_length(1e308, 1e-3)  # doctest: +ELLIPSIS
 Traceback (most recent call last):
 ...
-mipctl.errors.SimulationError: duration = 1e+308: over 1e308 steps of dt = 0.001, more than 2.15e+09; ...
+mipctl.errors.SimulationError: duration = 1e+308: over 1e308 steps of dt = 0.001, more than 2.15e+09
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ import os
 
 from .errors import MipctlError, SimulationError
 
-__all__ = ["MAX_STEPS", "MEMORY_FRACTION", "finite_positive", "run_length", "available_memory", "size_text",
-           "check_memory"]
+__all__ = ["MAX_STEPS", "MEMORY_FRACTION", "finite_positive", "whole_steps", "run_length", "available_memory",
+           "size_text", "check_memory"]
 
 #: the longest run, in steps (the loops' counters are 32-bit safe below this)
 MAX_STEPS = 2**31 - 2
@@ -44,6 +44,35 @@ def finite_positive(name: str, value, error: type[MipctlError] = SimulationError
     return v
 
 
+def whole_steps(name: str, seconds: float, dt: float, minimum: int = 1, error: type[MipctlError] = SimulationError,
+                of: str | None = None) -> int:
+    """``seconds`` as a whole number of steps of ``dt`` (at least ``minimum``; at most
+    :data:`MAX_STEPS`): the one rule of every period, delay and horizon of the package.
+    ``of`` names the step in the message (default ``"dt = <dt>"``).
+
+    >>> whole_steps("sampling.period", 0.005, 1e-3)
+    5
+    >>> whole_steps("imu.period", 0.0025, 1e-3)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    mipctl.errors.SimulationError: imu.period = 0.0025: must be a whole multiple of dt = 0.001 (2.5 steps)
+    """
+    step = of or f"dt = {dt!r}"
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
+        raise error(f"dt = {dt!r}: must be a finite number > 0")
+    m = seconds / dt
+    if not math.isfinite(m) or m > MAX_STEPS:
+        many = f"{m:.3g}" if math.isfinite(m) else "over 1e308"
+        raise error(f"{name} = {seconds!r}: {many} steps of {step}, more than {MAX_STEPS:.3g}")
+    n = int(round(m))
+    if n < minimum:
+        least = "one step" if minimum == 1 else f"{minimum} steps"
+        raise error(f"{name} = {seconds!r}: shorter than {least} of {step}")
+    if abs(m - n) > _MULTIPLE_RTOL * max(1.0, m):
+        raise error(f"{name} = {seconds!r}: must be a whole multiple of {step} ({m:.6g} steps)")
+    return n
+
+
 def run_length(duration, dt, names: tuple[str, str] = ("duration", "dt"),
                error: type[MipctlError] = SimulationError) -> tuple[float, float, int]:
     """(duration [s], dt [s], number of steps): ``duration`` a whole multiple of ``dt``, at
@@ -51,17 +80,7 @@ def run_length(duration, dt, names: tuple[str, str] = ("duration", "dt"),
     nd, nh = names
     d = finite_positive(nd, duration, error)
     h = finite_positive(nh, dt, error)
-    m = d / h
-    if not math.isfinite(m) or m > MAX_STEPS:
-        many = f"{m:.3g}" if math.isfinite(m) else "over 1e308"
-        raise error(f"{nd} = {duration!r}: {many} steps of {nh} = {dt!r}, more than {MAX_STEPS:.3g}; "
-                    f"use a larger {nh} or a shorter {nd}")
-    n = int(round(m))
-    if n < 1:
-        raise error(f"{nd} = {duration!r}: shorter than one step of {nh} = {dt!r}")
-    if abs(m - n) > _MULTIPLE_RTOL * max(1.0, m):
-        raise error(f"{nd} = {duration!r}: must be a whole multiple of {nh} = {dt!r} ({m:.6g} steps)")
-    return d, h, n
+    return d, h, whole_steps(nd, d, h, 1, error, of=f"{nh} = {dt!r}")
 
 
 def available_memory() -> int | None:

@@ -13,7 +13,7 @@ Conventions
   below or (in :func:`summarize`) if it has stayed below for less than ``min_hold`` (5 %) of
   the run;
 * the *residual window* is the last ``fraction`` of the recorded run (default 20 %);
-* angles are wrapped to (−π, π]; the alignment error with the line through the target is
+* angles are wrapped into [−π, π) (the kernels' one wrap); the alignment error with the line through the target is
   taken modulo π (the homing reference (16) lets the robot face the target or turn its back
   on it), and is not tested within ``near`` of the target, where θ_ref is ill-defined;
 * the *settled* oscillation after first coming within ``near`` of the goal (at ``t5``) is measured
@@ -34,10 +34,12 @@ from typing import Any
 import numpy as np
 
 from . import _kernels as K
+from ._kernels import laws as KL
+from ._kernels import metrics as KM
 from .errors import SimulationError
 
 __all__ = [
-    "distance", "goal_frame_states", "first_entry_time", "settle_time", "wrap_angle",
+    "distance", "goal_frame_states", "first_entry_time", "settle_time", "pose_settle_time", "wrap_angle",
     "heading_error", "line_error", "align_time", "residual_window", "residual_motion",
     "peak_abs", "total_variation", "count_sign_changes", "relay_switches", "summarize",
     "DEFAULTS",
@@ -78,14 +80,13 @@ def distance(states: np.ndarray, goal=(0.0, 0.0, 0.0)) -> np.ndarray:
 
 
 def wrap_angle(a):
-    """Wrap to (−π, π]."""
-    a = np.asarray(a, dtype=float)
-    w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
-    return np.where(w == -np.pi, np.pi, w)
+    """Angle [rad] wrapped into [−π, π): the package's one wrap
+    (:func:`mipctl._kernels.laws.wrap_angle`), on arrays."""
+    return KL.wrap_angle(np.asarray(a, dtype=float))
 
 
 def heading_error(theta, goal_theta: float = 0.0):
-    """θ − θ_d wrapped to (−π, π]."""
+    """θ − θ_d [rad] wrapped into [−π, π)."""
     return wrap_angle(np.asarray(theta, dtype=float) - goal_theta)
 
 
@@ -129,6 +130,17 @@ def settle_time(t, value, threshold: float, min_hold: float = 0.0) -> float | No
     if t[-1] - ts < min_hold:
         return None
     return _f(ts)
+
+
+def pose_settle_time(t, states, goal=(0.0, 0.0, 0.0), tol_pos: float = KM.TOL_POS,
+                     tol_ang: float = KM.TOL_ANG) -> float | None:
+    """First time [s] from which the run stays within ``tol_pos`` [m] and ``tol_ang`` [rad]
+    of the goal pose to the end of the record (the loop's own "inside" rule,
+    :func:`mipctl._kernels.metrics.inside`); ``None`` if it is not inside at the end."""
+    s = np.asarray(states, dtype=float)
+    d2, dth = KM.pose_errors(s[:, 0], s[:, 1], s[:, 2], goal[0], goal[1], goal[2])
+    ins = KM.inside(d2, dth, tol_pos, tol_ang)
+    return settle_time(t, np.where(ins, 0.0, 1.0), 0.5)
 
 
 def align_time(t, states, goal=(0.0, 0.0, 0.0), z3_tol: float = 0.01,

@@ -39,6 +39,14 @@ class Model:
 
     name: ClassVar[str] = "model"
     extra: ClassVar[float] = 0.0
+    #: how the engine runs this plant (:mod:`mipctl.engine.plants`): the kernel's right-hand
+    #: side, on every path (a subclass that overrides :meth:`derivative` is "vectorised")
+    engine_kind: ClassVar[str] = "kernel"
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if "derivative" in vars(cls) and "engine_kind" not in vars(cls):
+            cls.engine_kind = "vectorised"
 
     def __init__(self, params: Params | None = None) -> None:
         self.params = params if params is not None else Params.paper()

@@ -52,6 +52,7 @@ from .models import Model, get_model
 from .params import Params, ParamsError
 from .sensors import IMU, Encoders, Sensors
 from .errors import RealismError
+from .limits import whole_steps
 
 __all__ = ["Realism", "RealismError", "Sampler", "Delay", "SensorNoise", "Saturation", "WheelFriction",
            "ParamMismatch", "Sensors", "Motors", "Estimator", "FrictionPlant", "perturb_params", "run_keys",
@@ -82,13 +83,8 @@ def _number(where: str, value, *, positive: bool = False, nonneg: bool = False) 
 
 
 def _steps(where: str, seconds: float, dt: float, minimum: int) -> int:
-    """``seconds`` as a whole number of steps of ``dt`` (an error otherwise)."""
-    m = seconds / dt
-    k = int(round(m))
-    if abs(m - k) > 1e-9 * max(1.0, m) or k < minimum:
-        raise RealismError(f"{where} = {seconds!r}: must be a whole multiple of dt = {dt!r}"
-                           + (f" (at least {minimum} step)" if minimum else ""))
-    return k
+    """``seconds`` as a whole number of steps of ``dt`` (:func:`mipctl.limits.whole_steps`)."""
+    return whole_steps(where, seconds, dt, minimum, RealismError)
 
 
 # ---------------------------------------------------------------------------- parts

@@ -24,6 +24,7 @@ import numpy as np
 
 from ._kernels import sensors as KS
 from .errors import SensorError
+from .limits import whole_steps
 
 __all__ = ["IMU", "Encoders", "Sensors", "SensorError", "check_period", "wheel_angle_rates", "DEG"]
 
@@ -36,18 +37,12 @@ def check_period(name: str, period: float, dt: float) -> int:
 
     >>> check_period("imu.period", 0.005, 0.001)
     5
-    >>> check_period("imu.period", 0.0025, 0.001)
+    >>> check_period("imu.period", 0.0025, 0.001)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    mipctl.errors.SensorError: imu.period = 0.0025: must be a whole multiple of the simulation step dt = 0.001
+    mipctl.errors.SensorError: imu.period = 0.0025: must be a whole multiple of the simulation step dt = 0.001 ...
     """
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-        raise SensorError(f"dt = {dt!r}: must be a finite number > 0")
-    m = period / dt
-    n = int(round(m))
-    if n < 1 or abs(m - n) > 1e-9 * max(1.0, m):
-        raise SensorError(f"{name} = {period!r}: must be a whole multiple of the simulation step dt = {dt!r}")
-    return n
+    return whole_steps(name, period, dt, 1, SensorError, of=f"the simulation step dt = {dt!r}")
 
 
 def _check(prefix: str, obj: Any, positive: tuple[str, ...], nonneg: tuple[str, ...],

@@ -14,31 +14,11 @@ from __future__ import annotations
 from typing import Any, Callable
 
 from .engine import CSV_COLUMNS, ClosedLoop, Result, SimulationError, check_state
+from .engine.options import RunOptions, resolve_options
 from .params import Params
 from .realism import Realism
 
-__all__ = ["simulate", "Result", "SimulationError", "check_state", "CSV_COLUMNS", "removed_keyword"]
-
-#: keywords of the first release that objects now carry, with what to use instead
-_REMOVED = {
-    "stage": "build the controller: controller=PaperController(stage=...)",
-    "gains": "build the controller: controller=get_controller(name, gains=...) or PostureController(gains=...)",
-    "torque_limit": "use realism=Realism.ideal().replace(saturation=LIMIT)",
-    "delay": "use realism=Realism(...).replace(delay=SECONDS)",
-    "noise_std": "use realism=Realism(...).replace(noise=STD)",
-    "seed": "use realism=Realism(..., seed=SEED)",
-    "friction": "use realism=Realism(...).replace(friction=(viscous, coulomb)) or FrictionPlant",
-    "mismatch": "use realism=Realism(...).replace(mismatch=REL)",
-}
-
-
-def removed_keyword(kw: dict[str, Any], where: str) -> None:
-    """Raise a :class:`SimulationError` for the first keyword of ``kw`` (removed or unknown)."""
-    for k in kw:
-        hint = _REMOVED.get(k)
-        if hint:
-            raise SimulationError(f"{k}: not a keyword of {where} any more; {hint}")
-        raise SimulationError(f"{k}: unknown keyword of {where}")
+__all__ = ["simulate", "Result", "RunOptions", "SimulationError", "check_state", "CSV_COLUMNS"]
 
 
 def simulate(
@@ -47,45 +27,46 @@ def simulate(
     model="full",
     controller: "str | Callable" = "paper",
     goal=None,
-    duration: float = 20.0,
-    dt: float = 1e-3,
-    control_period: float | None = None,
     realism: Realism | None = None,
     params: Params | None = None,
     controller_params: Params | None = None,
-    method: str = "rk4",
-    record_every: int = 1,
-    compiled: bool | None = None,
-    rtol: float = 1e-10,
-    atol: float = 1e-12,
-    **removed: Any,
+    options: RunOptions | None = None,
+    **run: Any,
 ) -> Result:
     """Simulate the closed loop from ``x0``.
 
     Parameters
     ----------
-    x0 : 7 numbers (x, y, θ, α, α̇, v, θ̇), |α| < π/2
-    model : "full" (default), "paper", "mujoco", or a plant object (see
-        :class:`~mipctl.engine.ClosedLoop`)
-    controller : "paper" (default: the paper's integrated controller (28) with Table 3 gains),
-        another name ("posture", "lqr", "pathak", "nmpc", ...), a controller object, or any
-        callable ``(t, state) -> (τ_r, τ_l)``
-    goal : (x_d, y_d, θ_d): the goal of a controller given by name (or replacing a built-in
-        controller's goal), and the reference of the metrics
-    duration, dt : horizon and RK4 step [s] (the duration a whole multiple of dt)
-    control_period : sample-and-hold period [s] (a whole multiple of dt); None = continuous
-    realism : a :class:`~mipctl.Realism` (sensor noise, sampling, delay, torque limit,
-        friction, mismatch); None = the ideal loop
-    params : plant parameters for a model given by name (Table 2 by default)
-    controller_params : parameters a controller given by name is built on (default ``params``)
-    method : "rk4" (fixed step) or "adaptive" (SciPy DOP853, the accuracy reference; needs
-        continuous control)
-    record_every : keep every n-th step
-    compiled : force (True) or forbid (False) the compiled loop; default: when possible
+    x0 : array_like, (7,)
+        Initial state (x, y, θ, α, α̇, v, θ̇) [m, m, rad, rad, rad/s, m/s, rad/s], |α| < π/2.
+    model : str or plant object
+        "full" (default), "paper", "mujoco", or a plant (see :class:`~mipctl.engine.ClosedLoop`).
+    controller : str, Controller or callable
+        "paper" (default: the paper's integrated controller (28) with Table 3 gains), another
+        name ("posture", "lqr", "pathak", "nmpc", "plan"), a controller object, or any callable
+        ``(t, state) -> (τ_r, τ_l)`` [N m].
+    goal : array_like, (3,), optional
+        (x_d [m], y_d [m], θ_d [rad]): the goal of a controller given by name (or replacing a
+        built-in controller's goal), and the reference of the metrics.
+    realism : Realism or str, optional
+        The signal chain (:class:`~mipctl.Realism`: sensor noise, sampling, delay, torque
+        limit, friction, mismatch, the robot as built); None: the ideal loop.
+    params : Params, optional
+        Plant parameters of a model given by name (Table 2 by default).
+    controller_params : Params, optional
+        Parameters a controller given by name is built on (default ``params``).
+    options : RunOptions, optional
+        How to run; or its fields as keywords (below), not both.
+    **run
+        Fields of :class:`~mipctl.RunOptions`: ``duration`` [s] (default 20), ``dt`` [s]
+        (1e-3), ``control_period`` [s], ``method`` ("rk4" or "adaptive"), ``record_every``,
+        ``compiled``, ``fastmath``, ``rtol``/``atol`` (adaptive), ``tolerances``,
+        ``pose_tolerance``, ``stop_at_convergence``, ``convergence_tol``.
 
     Returns
     -------
     Result
+        The recorded samples, the status ("ok", "fell", "diverged") and the run's metrics.
 
     Examples
     --------
@@ -97,9 +78,8 @@ def simulate(
     ...
     mipctl.errors.SimulationError: stage: not a keyword of simulate any more; build the controller: ...
     """
-    removed_keyword(removed, "simulate")
+    opts = resolve_options(options, run, "simulate")
     if isinstance(model, (list, tuple)):
         raise SimulationError("model: one run takes one plant (lists are for simulate_batch)")
     loop = ClosedLoop(model, controller, realism, params=params, controller_params=controller_params)
-    return loop.response(check_state(x0), duration, dt, goal=goal, control_period=control_period, method=method,
-                         record_every=record_every, compiled=compiled, rtol=rtol, atol=atol)
+    return loop.response(check_state(x0), opts, goal=goal)

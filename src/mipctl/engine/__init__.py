@@ -11,9 +11,13 @@ integrator as the accuracy reference (:mod:`.adaptive`).  Every entry point
 Gymnasium environment, the reproduction) runs on it.
 """
 
+from ..limits import run_length
 from .loop import ClosedLoop, run_spec
+from .options import RunOptions
+from .plants import Plant
 from .results import CSV_COLUMNS, STATUS_NAMES, BatchInterrupted, BatchResult, Result, ResultFileError
-from .spec import SimulationError, check_state, check_states, run_length
+from .spec import SimulationError, check_state, check_states
 
-__all__ = ["ClosedLoop", "run_spec", "Result", "BatchResult", "BatchInterrupted", "ResultFileError", "SimulationError",
-           "check_state", "check_states", "run_length", "CSV_COLUMNS", "STATUS_NAMES"]
+__all__ = ["ClosedLoop", "RunOptions", "Plant", "run_spec", "Result", "BatchResult", "BatchInterrupted",
+           "ResultFileError", "SimulationError", "check_state", "check_states", "run_length", "CSV_COLUMNS",
+           "STATUS_NAMES"]

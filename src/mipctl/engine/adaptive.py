@@ -33,9 +33,6 @@ def run_adaptive(spec: LoopSpec, rtol: float, atol: float) -> Result:
                               "delay or noise)")
     if spec.stepped is not None:
         raise SimulationError("method = 'adaptive': not with a stepped engine")
-    for name, v in (("rtol", rtol), ("atol", atol)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise SimulationError(f"{name} = {v!r}: must be a finite number > 0")
     ctrl = numpy_loop.controller_of(spec, 1)
     if spec.controller is not None and hasattr(spec.controller, "reset"):
         spec.controller.reset()

@@ -12,14 +12,14 @@
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 import signal
 import threading
 import time
+from typing import Any
 
 import numpy as np
 
-from .._kernels import metrics as KM
 from .._kernels.laws import GOAL_SLOTS
 from ..params import Params
 from ..progress import Progress
@@ -28,6 +28,7 @@ from . import layout as B
 from . import numpy_loop
 from .results import STATUS_NAMES, BatchInterrupted, BatchResult, Result
 from .robot import robot_vector
+from .options import RunOptions, resolve_options
 from .spec import LoopSpec, SimulationError, build, check_parts, check_state, check_states
 
 __all__ = ["ClosedLoop", "run_spec"]
@@ -66,92 +67,59 @@ class ClosedLoop:
     def __repr__(self) -> str:
         return f"ClosedLoop({self.plant!r}, {self.controller!r}, {self.realism!r})"
 
-    def response(self, X0, duration: float = 20.0, dt: float = 1e-3, *, goal=None, control_period=None,
-                 method: str = "rk4", mode: str | None = None, record_every: int | None = None,
-                 tolerances=(0.05, 0.01), pose_tolerance=(KM.TOL_POS, KM.TOL_ANG),
-                 stop_at_convergence: bool = False, convergence_tol: float = 1e-3, compiled: bool | None = None,
-                 fastmath: bool = True, threads: int | None = None, run_ids=None, rtol: float = 1e-10,
-                 atol: float = 1e-12, progress: bool | None = None) -> Result | BatchResult:
+    def response(self, X0, options: RunOptions | None = None, *, goal=None, run_ids=None,
+                 **run: Any) -> Result | BatchResult:
         """Simulate from one state (7,) → :class:`Result`, or from N states (N, 7) →
         :class:`BatchResult`.
 
         Parameters
         ----------
-        X0 : initial state(s) (x, y, θ, α, α̇, v, θ̇), |α| < π/2
-        duration, dt : horizon and RK4 step [s]; the duration must be a whole multiple of dt
-        goal : (3,) or (N, 3) goal poses (x_d, y_d, θ_d): the controller's goal (a name or a
-            built-in controller) and the reference of the metrics
-        control_period : sample-and-hold period [s] (a whole multiple of dt), without a
-            realism sampler; None = continuous-time control
-        method : "rk4" (fixed step) or "adaptive" (SciPy DOP853, one run, continuous
-            control, the accuracy reference)
-        mode : batches only: "metrics" (default; memory O(N)) or "trajectories"
-            (samples every ``record_every`` steps, 72·N·R bytes)
-        record_every : sampling of the recorded samples (one run: every step by default)
-        tolerances, pose_tolerance : of the metrics (see :class:`BatchResult`)
-        stop_at_convergence, convergence_tol : stop a run once within min(tolerances) of the
-            goal with |α|, |α̇|, |v|, |θ̇| ≤ convergence_tol
-        compiled : force (True) or forbid (False) the compiled loop; default: when possible
-        fastmath : the compiled loop's fast-math build (default) or the plain polynomial one;
-            or a build by name, "fast", "poly" or "exact" (the C library's functions, no
-            fast-math: the NumPy path's numbers with the robot chain, bit for bit)
-        threads : cores for a compiled batch (default all; 1 = the serial kernel)
-        run_ids : the runs' ids (default 0..N−1): they seed each run's noise and mismatch
-        rtol, atol : tolerances of ``method="adaptive"``
-        progress : batches only: progress lines on stderr (:class:`BatchProgress`): True from
-            the start, False never, None (default) once a batch is going to take more than
-            :data:`BatchProgress.LONG` seconds. A batch that reports runs in chunks of rows;
-            Ctrl-C then raises :class:`~mipctl.engine.results.BatchInterrupted` after the
-            current chunk, with the runs finished before it in its ``partial``
+        X0 : array_like, (7,) or (N, 7)
+            Initial state(s) (x, y, θ, α, α̇, v, θ̇) [m, m, rad, rad, rad/s, m/s, rad/s], |α| < π/2.
+        options : RunOptions, optional
+            How to run (horizon, step, sampling, recording, the compiled build, ...); or give
+            its fields as keywords (``duration=5.0, dt=1e-3, ...``), not both.
+        goal : array_like, (3,) or (N, 3), optional
+            Goal poses (x_d [m], y_d [m], θ_d [rad]): the controller's goal (a name or a
+            built-in controller) and the reference of the metrics.
+        run_ids : array_like of int, (N,), optional
+            The runs' ids (default 0..N−1): they seed each run's noise and mismatch.
+        **run
+            Fields of :class:`RunOptions`.
+
+        Returns
+        -------
+        Result or BatchResult
+
+        Raises
+        ------
+        MipctlError
+            For any input that cannot be run (one line naming the field), before any work.
+        BatchInterrupted
+            Ctrl-C during a batch that reports progress: after the chunk in flight, with the
+            runs finished before it in ``partial``.
         """
-        single = np.ndim(X0) == 1 or (np.ndim(X0) == 0)
+        opts = resolve_options(options, run, "ClosedLoop.response")
+        single = np.ndim(X0) <= 1
         X = check_state(X0)[None, :] if single else check_states(X0)
-        if method not in ("rk4", "adaptive"):
-            raise SimulationError(f"method = {method!r}: must be 'rk4' or 'adaptive'")
-        if progress is not None and not isinstance(progress, (bool, np.bool_)):
-            raise SimulationError(f"progress = {progress!r}: must be True, False or None")
         if single:
-            if mode is not None:
-                raise SimulationError("mode: only for batches (X0 of shape (N, 7))")
-            if progress is not None:
-                raise SimulationError("progress: only for batches (X0 of shape (N, 7))")
-            record = True
+            opts.check_single()
         else:
-            if method == "adaptive":
-                raise SimulationError("method = 'adaptive': one run at a time (X0 of shape (7,))")
-            mode = "metrics" if mode is None else mode
-            if mode not in ("metrics", "trajectories"):
-                raise SimulationError(f"mode = {mode!r}: must be 'metrics' or 'trajectories'")
-            record = mode == "trajectories"
-            if not record and record_every is not None:
-                raise SimulationError(f"record_every = {record_every!r}: only with mode='trajectories' "
-                                      "(mode='metrics' records no samples)")
-        if isinstance(fastmath, str) and fastmath not in ("fast", "poly", "exact"):
-            raise SimulationError(f"fastmath = {fastmath!r}: must be True, False, 'fast', 'poly' or 'exact'")
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
-                                    or threads < 1):
-            raise SimulationError(f"threads = {threads!r}: must be an integer >= 1")
-        spec = build(self.plant, self.controller, self.realism, X, duration=duration, dt=dt, goal=goal,
-                     control_period=control_period, params=self.params,
-                     controller_params=self.controller_params, record=record, record_every=record_every,
-                     tolerances=tolerances, pose_tolerance=pose_tolerance,
-                     stop_at_convergence=stop_at_convergence, convergence_tol=convergence_tol, run_ids=run_ids)
-        spec.single = single
-        if method == "adaptive":
+            opts.check_batch()
+        spec = build(self.plant, self.controller, self.realism, X, opts, goal=goal, run_ids=run_ids, single=single,
+                     params=self.params, controller_params=self.controller_params)
+        if opts.method == "adaptive":
             from .adaptive import run_adaptive
 
-            if compiled:
-                raise SimulationError("compiled = True: not with method = 'adaptive'")
-            return run_adaptive(spec, rtol, atol)
+            return run_adaptive(spec, opts.rtol, opts.atol)
         try:
-            out, engine, wall = run_spec(spec, compiled, fastmath, threads, fused=single,
-                                         progress=False if single else progress)
+            out, engine, wall = run_spec(spec, opts.compiled, opts.fastmath, opts.threads, fused=single,
+                                         progress=False if single else opts.progress)
         except _Partial as stop:
-            part = copy.copy(spec)
-            part.G = spec.G[:stop.rows]
-            part.meta = {**spec.meta, "method": "rk4", "engine": stop.engine, "interrupted": True}
+            meta = {**spec.meta, "method": "rk4", "engine": stop.engine, "interrupted": True}
+            part = dataclasses.replace(spec, G=spec.G[:stop.rows], meta=meta)
             raise BatchInterrupted(_batch_result(part, stop.outputs, float("nan")), spec.n) from None
-        spec.meta.update(method="rk4", engine=engine)
+        spec = dataclasses.replace(spec, meta={**spec.meta, "method": "rk4", "engine": engine})
         if single:
             return _result(spec, out, wall)
         return _batch_result(spec, out, wall)

@@ -10,6 +10,8 @@ environment costs a few microseconds more than the arithmetic.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..controllers import HeldTorque
@@ -17,6 +19,7 @@ from ..params import Params
 from ..realism import Realism
 from . import layout as B
 from . import numpy_loop
+from .options import RunOptions
 from .spec import SimulationError, build
 
 __all__ = ["Stepper"]
@@ -49,9 +52,9 @@ class Stepper:
         if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
             raise SimulationError(f"substeps = {substeps!r}: must be an integer >= 1")
         rl = Realism.ideal().replace(friction=friction)
-        self.spec = build(model, HeldTorque(), rl, np.zeros((int(n), 7)), duration=h * int(substeps), dt=h,
-                          params=params, record=False, record_every=1)
-        self.spec.hold = 1
+        # the torque held over each step of h: sampled every step
+        opts = RunOptions(duration=h * int(substeps), dt=h, control_period=h, mode="metrics")
+        self.spec = build(model, HeldTorque(), rl, np.zeros((int(n), 7)), opts, params=params)
         self.n = int(n)
         self.compiled = compiled is not False
         s = self.spec
@@ -94,16 +97,15 @@ class Stepper:
     def set_params(self, rows, params: Params) -> None:
         """Rows ``rows`` (an index or indices) get the parameters ``params``."""
         self._QP[:, rows] = params.as_array()[:, None] if np.ndim(rows) else params.as_array()
-        self.spec.QP = self._QP.T
 
     def advance(self, X: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(states after ``substeps`` steps (N, 7), status code per row: 0 ok, 1 fell, 2
         diverged); a row that stopped keeps the state where it stopped."""
         if self._kernel is None:
-            s = self.spec
-            s.X = np.asarray(X, dtype=float).reshape(self.n, 7)
-            s.C = np.zeros((self.n, B.NC))
-            s.C[:, 0:2] = tau
+            C = np.zeros((self.n, B.NC))
+            C[:, 0:2] = tau
+            s = dataclasses.replace(self.spec, X=np.asarray(X, dtype=float).reshape(self.n, 7), C=C,
+                                    QP=self._QP.T)
             out = numpy_loop.run_rows(s)
             return out.final, out.O[B.O_STATUS].astype(np.int64)
         self._X[:] = np.asarray(X, dtype=float).reshape(self.n, 7).T

@@ -10,6 +10,7 @@ import numpy as np
 import mujoco  # the engine (the package set MUJOCO_GL first)
 from ..models import STATE_NAMES
 from ..params import Params
+from ..limits import whole_steps
 from .mjcf import DEFAULTS, MjcfError, mjcf
 
 __all__ = ["MujocoPlant"]
@@ -44,6 +45,8 @@ class MujocoPlant:
     """
 
     name = "mujoco"
+    #: the engine steps it (:mod:`mipctl.engine.plants`)
+    engine_kind = "stepped"
 
     def __init__(self, params: Params | None = None, **settings: Any) -> None:
         self.params = params if params is not None else Params.paper()
@@ -131,11 +134,7 @@ class MujocoPlant:
 
     # ------------------------------------------------------------------ stepping
     def n_substeps(self, dt: float) -> int:
-        m = dt / self.timestep
-        n = int(round(m))
-        if n < 1 or abs(m - n) > 1e-6 * max(1.0, m):
-            raise MjcfError(f"dt = {dt!r}: must be a whole multiple of the engine timestep {self.timestep!r}")
-        return n
+        return whole_steps("dt", dt, self.timestep, 1, MjcfError, of=f"the engine timestep {self.timestep!r}")
 
     def step(self, torque, dt: float | None = None) -> None:
         """Hold ``torque = (τ_r, τ_l)`` for ``dt`` (a whole number of engine timesteps; one by default)."""

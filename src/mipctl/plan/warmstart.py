@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..metrics import pose_settle_time
 from ..params import Params
 
 __all__ = ["posture_guess", "resample_plan", "POSTURE_STARTS"]
@@ -25,14 +26,10 @@ POSTURE_STARTS = (None, {"a_max": 1.2, "v_sat": 0.6}, {"kappa": 1.0}, {"kappa": 
 
 
 def _settle_time(t: np.ndarray, states: np.ndarray, xf: np.ndarray) -> float:
-    """First time from which the run stays within 1 cm and 1° of the goal (last time if never)."""
-    e = np.hypot(states[:, 0] - xf[0], states[:, 1] - xf[1])
-    ang = np.abs(np.remainder(states[:, 2] - xf[2] + np.pi, 2 * np.pi) - np.pi)
-    inside = (e < 0.01) & (ang < np.radians(1.0))
-    if not inside[-1]:
-        return float(t[-1])
-    out = np.flatnonzero(~inside)
-    return float(t[out[-1] + 1]) if len(out) else float(t[0])
+    """First time from which the run stays within 1 cm and 1° of the goal (the package's
+    pose rule, :func:`mipctl.metrics.pose_settle_time`); the last time if never."""
+    ts = pose_settle_time(t, states, xf)
+    return float(t[-1]) if ts is None else ts
 
 
 def posture_guess(x0: np.ndarray, goal, xf: np.ndarray, N: int, params: Params,
