@@ -89,11 +89,11 @@ def test_reflected_rotor_inertia():
 
 
 @pytest.mark.parametrize("kw, msg", [
-    ({"resistance": -1.0}, "motor.resistance = -1.0: must be > 0"),
-    ({"gear_ratio": 0}, "motor.gear_ratio = 0: must be > 0"),
+    ({"resistance": -1.0}, "motor.resistance = -1.0: must be finite and > 0"),
+    ({"gear_ratio": 0}, "motor.gear_ratio = 0: must be finite and > 0"),
     ({"efficiency": 1.2}, "motor.efficiency = 1.2: must be at most 1"),
-    ({"inductance": -1e-3}, "motor.inductance = -0.001: must be >= 0"),
-    ({"battery_voltage": float("inf")}, "motor.battery_voltage = inf: must be finite"),
+    ({"inductance": -1e-3}, "motor.inductance = -0.001: must be finite and >= 0"),
+    ({"battery_voltage": float("inf")}, "motor.battery_voltage = inf: must be finite and > 0"),
     ({"current_limit": "x"}, "motor.current_limit = 'x': must be a number"),
 ])
 def test_bad_motor_parameters_fail_with_one_line(kw, msg):

@@ -180,12 +180,12 @@ def test_read_composes_the_kernels():
 
 
 @pytest.mark.parametrize("make, msg", [
-    (lambda: Encoders(cpr=0), "encoders.cpr = 0: must be > 0"),
+    (lambda: Encoders(cpr=0), "encoders.cpr = 0: must be finite and > 0"),
     (lambda: Encoders(polarity=(1, 0)), "encoders.polarity = (1.0, 0.0): the left entry must be +1 or -1"),
-    (lambda: IMU(gyro_noise_density=-1.0), "imu.gyro_noise_density = -1.0: must be >= 0"),
+    (lambda: IMU(gyro_noise_density=-1.0), "imu.gyro_noise_density = -1.0: must be finite and >= 0"),
     (lambda: IMU(position=(0, 0)), "imu.position = (0, 0): must be 3 finite numbers"),
-    (lambda: IMU(period=float("nan")), "imu.period = nan: must be finite"),
-    (lambda: IMU(adc_bits=12.5), "imu.adc_bits = 12.5: must be a whole number from 2 to 32"),
+    (lambda: IMU(period=float("nan")), "imu.period = nan: must be finite and > 0"),
+    (lambda: IMU(adc_bits=12.5), "imu.adc_bits = 12.5: must be an integer"),
     (lambda: Sensors(imu=IMU(period=0.0025)).check_periods(0.001),
      "imu.period = 0.0025: must be a whole multiple of the simulation step dt = 0.001 (2.5 steps)"),
     (lambda: check_period("encoders.period", 0.005, 0.0), "dt = 0.0: must be a finite number > 0"),

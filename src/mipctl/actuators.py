@@ -26,6 +26,7 @@ import numpy as np
 from ._kernels import motors as KM
 from .params import Params
 from .errors import ActuatorError
+from .fields import check_fields
 
 __all__ = ["DCMotor", "Motors", "ActuatorError", "RPM", "TAU_MAX"]
 
@@ -67,7 +68,7 @@ class DCMotor:
     >>> DCMotor(resistance=-1.0)
     Traceback (most recent call last):
     ...
-    mipctl.errors.ActuatorError: motor.resistance = -1.0: must be > 0
+    mipctl.errors.ActuatorError: motor.resistance = -1.0: must be finite and > 0
     """
 
     resistance: float = _R_A
@@ -81,21 +82,7 @@ class DCMotor:
     battery_voltage: float = 14.8
 
     def __post_init__(self) -> None:
-        for name in ("resistance", "torque_constant", "emf_constant", "gear_ratio", "efficiency",
-                     "current_limit", "inductance", "rotor_inertia", "battery_voltage"):
-            val = getattr(self, name)
-            try:
-                fval = float(val)
-            except (TypeError, ValueError):
-                raise ActuatorError(f"motor.{name} = {val!r}: must be a number") from None
-            if not math.isfinite(fval):
-                raise ActuatorError(f"motor.{name} = {val!r}: must be finite")
-            if name in ("inductance", "rotor_inertia"):
-                if fval < 0.0:
-                    raise ActuatorError(f"motor.{name} = {val!r}: must be >= 0")
-            elif fval <= 0.0:
-                raise ActuatorError(f"motor.{name} = {val!r}: must be > 0")
-            object.__setattr__(self, name, fval)
+        check_fields(self, "motor", ActuatorError, zero_ok=("inductance", "rotor_inertia"))
         if self.efficiency > 1.0:
             raise ActuatorError(f"motor.efficiency = {self.efficiency!r}: must be at most 1")
 

@@ -11,7 +11,7 @@ accelerometer [m/s²] in the chassis axes, encoder counts — and the battery vo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -21,27 +21,13 @@ from .actuators import DCMotor
 from .params import Params
 from .sensors import IMU, Sensors
 from .errors import EstimatorError
+from .fields import check_fields
 
 __all__ = ["Estimator", "EKFTuning", "CFTuning", "ExtendedKalmanFilter", "ComplementaryFilter", "EstimatorError",
            "get_estimator", "ESTIMATORS", "READING_NAMES", "ESTIMATE_NAMES", "EKFConsistency", "ekf_consistency"]
 
 READING_NAMES = ("gx", "gy", "gz", "ax", "ay", "az", "cnt_r", "cnt_l")
 ESTIMATE_NAMES = ("x", "y", "theta", "alpha", "alpha_dot", "v", "theta_dot")
-
-
-def _validate(prefix: str, obj: Any, may_be_zero: tuple[str, ...] = (), skip: tuple[str, ...] = ()) -> None:
-    for f in fields(obj):
-        val = getattr(obj, f.name)
-        if val is None or f.name in skip:
-            continue
-        try:
-            fval = float(val)
-        except (TypeError, ValueError):
-            raise EstimatorError(f"{prefix}.{f.name} = {val!r}: must be a number") from None
-        if not math.isfinite(fval) or fval < 0.0 or (fval == 0.0 and f.name not in may_be_zero):
-            rule = ">= 0" if f.name in may_be_zero else "> 0"
-            raise EstimatorError(f"{prefix}.{f.name} = {val!r}: must be finite and {rule}")
-        object.__setattr__(obj, f.name, fval)
 
 
 @dataclass(frozen=True)
@@ -89,8 +75,8 @@ class EKFTuning:
     def __post_init__(self) -> None:
         if self.heading not in ("encoders", "gyro"):
             raise EstimatorError(f"ekf.heading = {self.heading!r}: must be 'encoders' or 'gyro'")
-        _validate("ekf", self, may_be_zero=("q_phi", "q_bias", "accel_model_std", "friction_viscous",
-                                            "friction_coulomb"), skip=("heading",))
+        check_fields(self, "ekf", EstimatorError, zero_ok=("q_phi", "q_bias", "accel_model_std", "friction_viscous",
+                                                           "friction_coulomb"), skip=("heading",))
 
     def as_array(self, sensors: Sensors) -> np.ndarray:
         """The tuning vector ``E`` of :func:`mipctl._kernels.estimators.ekf_step`."""
@@ -128,23 +114,7 @@ class CFTuning:
     gyro_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        off = self.gyro_offset
-        try:
-            off = tuple(float(v) for v in off)
-        except (TypeError, ValueError):
-            raise EstimatorError(f"cf.gyro_offset = {self.gyro_offset!r}: must be 3 numbers") from None
-        if len(off) != 3 or not all(math.isfinite(v) for v in off):
-            raise EstimatorError(f"cf.gyro_offset = {self.gyro_offset!r}: must be 3 finite numbers")
-        object.__setattr__(self, "gyro_offset", off)
-        for name in ("period", "tau", "tau_v"):
-            val = getattr(self, name)
-            try:
-                fval = float(val)
-            except (TypeError, ValueError):
-                raise EstimatorError(f"cf.{name} = {val!r}: must be a number") from None
-            if not (math.isfinite(fval) and fval > 0.0):
-                raise EstimatorError(f"cf.{name} = {val!r}: must be finite and > 0")
-            object.__setattr__(self, name, fval)
+        check_fields(self, "cf", EstimatorError, vectors={"gyro_offset": 3})
 
     def as_array(self, sensors: Sensors) -> np.ndarray:
         """The tuning vector ``E`` of :func:`mipctl._kernels.estimators.cf_step`."""

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 from .errors import ParamsError
+from .fields import check_fields
 
 __all__ = ["Params", "ParamsError", "PAPER_X0"]
 
@@ -68,19 +69,7 @@ class Params:
 
     # ------------------------------------------------------------------ construction
     def __post_init__(self) -> None:
-        for f in fields(self):
-            val = getattr(self, f.name)
-            if isinstance(val, (bool, np.bool_)):
-                raise ParamsError(f"{f.name} = {_shown(val)}: must be a number, not a boolean")
-            try:
-                fval = float(val)
-            except (TypeError, ValueError):
-                raise ParamsError(f"{f.name} = {_shown(val)}: must be a number") from None
-            except OverflowError:
-                raise ParamsError(f"{f.name} = {_shown(val)}: must be finite and > 0") from None
-            if not math.isfinite(fval) or fval <= 0.0:
-                raise ParamsError(f"{f.name} = {_shown(val)}: must be finite and > 0")
-            object.__setattr__(self, f.name, fval)
+        check_fields(self, "", ParamsError)
         try:
             with np.errstate(over="raise"):
                 derived = (self.b1, self.b2, self.b3, self.b4, self.b5)

@@ -39,7 +39,6 @@ removes power ``τ_f,r ω_r + τ_f,l ω_l ≤ 0`` (tested).
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field, fields
 from typing import Any, Mapping, Sequence
 
@@ -52,6 +51,7 @@ from .models import Model, get_model
 from .params import Params, ParamsError
 from .sensors import IMU, Encoders, Sensors
 from .errors import RealismError
+from .fields import number
 from .limits import whole_steps
 
 __all__ = ["Realism", "RealismError", "Sampler", "Delay", "SensorNoise", "Saturation", "WheelFriction",
@@ -70,16 +70,7 @@ _STREAM_NOISE, _STREAM_MISMATCH, _STREAM_SENSORS = 0, 1, 2
 
 
 def _number(where: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise RealismError(f"{where} = {value!r}: must be a number")
-    v = float(value)
-    if not math.isfinite(v):
-        raise RealismError(f"{where} = {value!r}: must be finite")
-    if positive and not v > 0:
-        raise RealismError(f"{where} = {value!r}: must be > 0")
-    if nonneg and not v >= 0:
-        raise RealismError(f"{where} = {value!r}: must be >= 0")
-    return v
+    return number(where, value, RealismError, "> 0" if positive else (">= 0" if nonneg else "any"))
 
 
 def _steps(where: str, seconds: float, dt: float, minimum: int) -> int:
@@ -291,7 +282,7 @@ class Realism:
     >>> Realism(delay=-1)
     Traceback (most recent call last):
     ...
-    mipctl.errors.RealismError: delay.seconds = -1: must be >= 0
+    mipctl.errors.RealismError: delay.seconds = -1: must be finite and >= 0
     """
 
     sampling: Sampler | None = field(default_factory=Sampler)

@@ -17,13 +17,14 @@ start).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from ._kernels import sensors as KS
 from .errors import SensorError
+from .fields import check_fields
 from .limits import whole_steps
 
 __all__ = ["IMU", "Encoders", "Sensors", "SensorError", "check_period", "wheel_angle_rates", "DEG"]
@@ -43,34 +44,6 @@ def check_period(name: str, period: float, dt: float) -> int:
     mipctl.errors.SensorError: imu.period = 0.0025: must be a whole multiple of the simulation step dt = 0.001 ...
     """
     return whole_steps(name, period, dt, 1, SensorError, of=f"the simulation step dt = {dt!r}")
-
-
-def _check(prefix: str, obj: Any, positive: tuple[str, ...], nonneg: tuple[str, ...],
-           vectors: dict[str, int] = {}, error=SensorError) -> None:
-    """Validate and normalise (to float / tuple of floats) the fields of a frozen dataclass."""
-    for f in fields(obj):
-        val = getattr(obj, f.name)
-        where = f"{prefix}.{f.name}"
-        if f.name in vectors:
-            try:
-                vec = tuple(float(v) for v in val)
-            except (TypeError, ValueError):
-                raise error(f"{where} = {val!r}: must be {vectors[f.name]} numbers") from None
-            if len(vec) != vectors[f.name] or not all(math.isfinite(v) for v in vec):
-                raise error(f"{where} = {val!r}: must be {vectors[f.name]} finite numbers")
-            object.__setattr__(obj, f.name, vec)
-            continue
-        try:
-            fval = float(val)
-        except (TypeError, ValueError):
-            raise error(f"{where} = {val!r}: must be a number") from None
-        if not math.isfinite(fval):
-            raise error(f"{where} = {val!r}: must be finite")
-        if f.name in positive and fval <= 0.0:
-            raise error(f"{where} = {val!r}: must be > 0")
-        if f.name in nonneg and fval < 0.0:
-            raise error(f"{where} = {val!r}: must be >= 0")
-        object.__setattr__(obj, f.name, fval)
 
 
 @dataclass(frozen=True)
@@ -98,7 +71,7 @@ class IMU:
     >>> IMU(gyro_lsb=0.0)
     Traceback (most recent call last):
     ...
-    mipctl.errors.SensorError: imu.gyro_lsb = 0.0: must be > 0
+    mipctl.errors.SensorError: imu.gyro_lsb = 0.0: must be finite and > 0
     """
 
     position: tuple[float, float, float] = (0.0, 0.0, 0.15)
@@ -116,10 +89,10 @@ class IMU:
     period: float = 0.005
 
     def __post_init__(self) -> None:
-        _check("imu", self, positive=("gyro_lsb", "accel_lsb", "period", "adc_bits"),
-               nonneg=("gyro_noise_density", "gyro_bias_walk", "gyro_bias_std", "accel_noise_density",
-                       "accel_bias_walk", "accel_bias_std"),
-               vectors={"position": 3, "gyro_bias": 3, "accel_bias": 3})
+        check_fields(self, "imu", SensorError, integers=("adc_bits",),
+                     zero_ok=("gyro_noise_density", "gyro_bias_walk", "gyro_bias_std", "accel_noise_density",
+                              "accel_bias_walk", "accel_bias_std"),
+                     vectors={"position": 3, "gyro_bias": 3, "accel_bias": 3})
         bits = self.adc_bits
         if bits != int(bits) or not 2 <= bits <= 32:
             raise SensorError(f"imu.adc_bits = {bits!r}: must be a whole number from 2 to 32")
@@ -153,7 +126,7 @@ class Encoders:
     >>> Encoders(cpr=0)
     Traceback (most recent call last):
     ...
-    mipctl.errors.SensorError: encoders.cpr = 0: must be > 0
+    mipctl.errors.SensorError: encoders.cpr = 0: must be finite and > 0
     """
 
     cpr: float = 360.0
@@ -161,7 +134,7 @@ class Encoders:
     period: float = 0.005
 
     def __post_init__(self) -> None:
-        _check("encoders", self, positive=("cpr", "period"), nonneg=(), vectors={"polarity": 2})
+        check_fields(self, "encoders", SensorError, vectors={"polarity": 2})
         for side, p in zip(("right", "left"), self.polarity):
             if p not in (1.0, -1.0):
                 raise SensorError(f"encoders.polarity = {self.polarity!r}: the {side} entry must be +1 or -1")

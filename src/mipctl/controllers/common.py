@@ -19,9 +19,10 @@ def gains_dict(gains) -> dict[str, float]:
     return {f.name: getattr(gains, f.name) for f in fields(gains)}
 
 
-def make_gains(cls, what: str, gains=None, **overrides: Any):
-    """An instance of the gains dataclass ``cls`` from None / an instance / a dict, with
-    keyword overrides; an unknown name is an error naming it and the valid ones."""
+def make_gains(cls, what: str, gains=None, kind: str = "gain", **overrides: Any):
+    """An instance of the gains (or options) dataclass ``cls`` from None / an instance / a
+    dict, with keyword overrides; an unknown name is an error naming it (``what kind name``)
+    and the valid ones."""
     if isinstance(gains, cls):
         base = gains_dict(gains)
     elif gains is None:
@@ -31,16 +32,12 @@ def make_gains(cls, what: str, gains=None, **overrides: Any):
     elif isinstance(gains, dict):
         base = {**gains_dict(cls()), **gains}
     else:
-        raise ControllerError(f"gains {gains!r}: must be {cls.__name__} or a dict")
+        raise ControllerError(f"{kind}s {gains!r}: must be {cls.__name__} or a dict")
     names = [f.name for f in fields(cls)]
     unknown = sorted((set(base) | set(overrides)) - set(names))
     if unknown:
-        raise ControllerError(f"{what} gain {unknown[0]!r}: expected one of {', '.join(names)}")
-    values = {**base, **overrides}
-    for k, v in values.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-            raise ControllerError(f"{what} gain {k} = {v!r}: must be a number")
-    return cls(**values)   # (the gains classes raise ControllerError naming the field)
+        raise ControllerError(f"{what} {kind} {unknown[0]!r}: expected one of {', '.join(names)}")
+    return cls(**{**base, **overrides})   # (the dataclass checks its fields: check_fields)
 
 
 #: gains solved so far (the Riccati solve costs milliseconds; controllers are built per run)

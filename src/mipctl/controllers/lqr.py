@@ -19,7 +19,7 @@ heading, ``ω_ref = −sat(k_w · θ̃)`` (once slower than ``v_stop``), and bac
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -30,6 +30,7 @@ from ..params import Params
 from . import register_controller
 from .base import Controller, ControllerError, GoalFrame, place_goal
 from .common import gains_dict, lqr_gain, make_gains
+from ..fields import check_fields
 
 __all__ = ["LQRController", "LQRGains", "upright_lqr"]
 
@@ -52,11 +53,7 @@ class LQRGains:
     v_stop: float = 0.01      # [m/s] switch to the final rotation only once nearly stopped
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            val = float(getattr(self, f.name))
-            if not (np.isfinite(val) and val > 0.0):
-                raise ControllerError(f"{f.name} = {val!r}: must be finite and > 0")
-            object.__setattr__(self, f.name, val)
+        check_fields(self, "", ControllerError)
 
 
 def upright_lqr(params: Params, Q: np.ndarray, R: np.ndarray) -> np.ndarray:

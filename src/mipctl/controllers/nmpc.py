@@ -38,7 +38,7 @@ mean solve time / Ts).
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -48,10 +48,11 @@ from ..params import Params
 from ..symbolic import require_casadi, symbolic_model, symbolic_rk4
 from . import register_controller
 from .base import Controller, GoalFrame
-from .common import wrap_angle
+from .common import make_gains, wrap_angle
 from .lqr import upright_lqr
 from .track import TorqueObserver
 from ..errors import ControllerError, PlanError, PlanFailed
+from ..fields import check_fields
 
 __all__ = ["NMPCController", "NMPCOptions"]
 
@@ -83,21 +84,12 @@ class NMPCOptions:
     warm_start: str = "plan"
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            val = getattr(self, f.name)
-            if f.name == "warm_start":
-                if val not in ("plan", "none"):
-                    raise ControllerError(f"nmpc option warm_start = {val!r}: must be 'plan' or 'none'")
-                continue
-            zero_ok = f.name in ("l_dob",)
-            if not (isinstance(val, (int, float)) and np.isfinite(val) and (val >= 0 if zero_ok else val > 0)):
-                raise ControllerError(f"nmpc option {f.name} = {val!r}: must be {'>= 0' if zero_ok else '> 0'}")
-        for name in ("N", "n_short", "max_iter"):
-            if int(getattr(self, name)) != getattr(self, name):
-                raise ControllerError(f"nmpc option {name} = {getattr(self, name)!r}: must be an integer")
-                object.__setattr__(self, name, int(getattr(self, name)))
+        if self.warm_start not in ("plan", "none"):
+            raise ControllerError(f"nmpc.warm_start = {self.warm_start!r}: must be 'plan' or 'none'")
+        check_fields(self, "nmpc", ControllerError, zero_ok=("l_dob",), integers=("N", "n_short", "max_iter"),
+                     skip=("warm_start",))
         if self.n_short > self.N:
-            raise ControllerError(f"nmpc option n_short = {self.n_short}: must be at most N = {self.N}")
+            raise ControllerError(f"nmpc.n_short = {self.n_short}: must be at most N = {self.N}")
 
     def blocks(self) -> np.ndarray:
         """Durations of the N blocks: n_short of Ts, then T_long (move blocking)."""
@@ -126,14 +118,9 @@ class NMPCController(Controller):
                  **kw) -> None:
         ca = require_casadi()
         self.params = params if params is not None else Params.paper()
-        base = asdict(options) if isinstance(options, NMPCOptions) else {**asdict(NMPCOptions()), **(options or {})}
-        if isinstance(gains, dict):
-            base.update(gains)
-        names = [f.name for f in fields(NMPCOptions)]
-        unknown = sorted((set(base) | set(kw)) - set(names))
-        if unknown:
-            raise ControllerError(f"nmpc option {unknown[0]!r}: expected one of {names}")
-        self.options = NMPCOptions(**{**base, **kw})
+        if gains is not None and not isinstance(gains, dict):
+            raise ControllerError(f"gains {gains!r}: must be a dict of nmpc options")
+        self.options = make_gains(NMPCOptions, "nmpc", options, "option", **{**(gains or {}), **kw})
         self.frame = GoalFrame(goal)
         self.planner = planner
         self.K_s = upright_lqr(self.params, np.diag([1.0, 0.1, 1.0, 1.0]), 5.0 * np.eye(2))

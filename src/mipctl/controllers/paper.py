@@ -4,7 +4,7 @@ input transformation (5)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -14,6 +14,7 @@ from .._kernels import paper_law
 from ..params import Params
 from .base import Controller, ControllerError, GoalFrame, place_goal
 from .common import gains_dict, make_gains
+from ..fields import check_fields
 
 __all__ = ["PaperGains", "PaperController", "STAGES"]
 
@@ -33,14 +34,8 @@ class PaperGains:
     k6: float = 0.001
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            val = float(getattr(self, f.name))
-            if not np.isfinite(val) or val < 0.0:
-                raise ControllerError(f"{f.name} = {val!r}: gains must be finite and >= 0")
-            object.__setattr__(self, f.name, val)
-        for name in ("k1", "k2", "k3", "k4"):
-            if getattr(self, name) <= 0.0:
-                raise ControllerError(f"{name} = {getattr(self, name)!r}: must be > 0 (the paper requires it)")
+        # k1..k4 > 0: the paper requires it; the relay gains k5, k6 may be 0
+        check_fields(self, "", ControllerError, zero_ok=("k5", "k6"))
 
     def as_array(self) -> np.ndarray:
         return np.array([self.k1, self.k2, self.k3, self.k4, self.k5, self.k6])

@@ -27,7 +27,7 @@ mode is internal state):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -37,6 +37,7 @@ from ..params import Params
 from . import register_controller
 from .base import Controller, ControllerError, GoalFrame, place_goal
 from .common import gains_dict, make_gains
+from ..fields import check_fields
 
 __all__ = ["PathakController", "PathakGains"]
 
@@ -56,11 +57,7 @@ class PathakGains:
     v_stop: float = 0.01   # [m/s] rotate only once nearly stopped
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            val = float(getattr(self, f.name))
-            if not (np.isfinite(val) and val > 0.0):
-                raise ControllerError(f"{f.name} = {val!r}: must be finite and > 0")
-            object.__setattr__(self, f.name, val)
+        check_fields(self, "", ControllerError)
 
 
 class PathakController(Controller):

@@ -40,7 +40,7 @@ Vectorised: ``torque(t, state)`` accepts any batch shape (..., 7).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -53,6 +53,7 @@ from ..params import Params
 from . import register_controller
 from .base import Controller, ControllerError, GoalFrame, place_goal
 from .common import gains_dict, lqr_gain, make_gains
+from ..fields import check_fields
 
 __all__ = ["PostureController", "PostureGains", "pitch_velocity_model", "speed_profile"]
 
@@ -120,14 +121,7 @@ class PostureGains:
     l_pose: float = 2.0
 
     def __post_init__(self) -> None:
-        may_be_zero = ("kappa", "eps", "l_dob", "l_pose", "q_alpha", "q_alpha_dot")
-        for f in fields(self):
-            val = float(getattr(self, f.name))
-            if not np.isfinite(val) or val < 0.0:
-                raise ControllerError(f"{f.name} = {val!r}: gains must be finite and >= 0")
-            if f.name not in may_be_zero and val == 0.0:
-                raise ControllerError(f"{f.name} = 0: must be > 0")
-            object.__setattr__(self, f.name, val)
+        check_fields(self, "", ControllerError, zero_ok=("kappa", "eps", "l_dob", "l_pose", "q_alpha", "q_alpha_dot"))
 
 
 class PostureController(Controller):

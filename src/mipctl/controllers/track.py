@@ -43,9 +43,10 @@ from ..models import FullModel
 from ..params import Params
 from . import register_controller
 from .base import Controller, GoalFrame
-from .common import wrap_angle
+from .common import make_gains, wrap_angle
 from .posture import PostureController
 from ..errors import ControllerError, PlanError, PlanFailed
+from ..fields import check_fields
 
 __all__ = ["PlanTracker", "TrackOptions", "TorqueObserver", "tvlqr_gains"]
 
@@ -145,18 +146,11 @@ class TrackOptions:
     d_max: float = 0.5
 
     def __post_init__(self) -> None:
+        check_fields(self, "plan", ControllerError, zero_ok=("l_dob", "plan_reg", "plan_reg_omega"),
+                     integers=("N", "substeps", "starts"))
         for f in fields(self):
-            val = getattr(self, f.name)
-            least_zero = f.name in ("l_dob", "plan_reg", "plan_reg_omega")
-            if not (isinstance(val, (int, float)) and np.isfinite(val) and (val >= 0 if least_zero else val > 0)):
-                rule = ">= 0" if least_zero else "> 0"
-                raise ControllerError(f"plan tracker option {f.name} = {val!r}: must be a finite number {rule}")
-            if f.name.startswith("margin_") and val > 1.0:
-                raise ControllerError(f"plan tracker option {f.name} = {val!r}: must be in (0, 1]")
-        for name in ("N", "substeps", "starts"):
-            if int(getattr(self, name)) != getattr(self, name):
-                raise ControllerError(f"plan tracker option {name} = {getattr(self, name)!r}: must be an integer")
-            object.__setattr__(self, name, int(getattr(self, name)))
+            if f.name.startswith("margin_") and getattr(self, f.name) > 1.0:
+                raise ControllerError(f"plan.{f.name} = {getattr(self, f.name)!r}: must be in (0, 1]")
 
 
 def tvlqr_gains(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, P_final: np.ndarray) -> np.ndarray:
@@ -204,16 +198,9 @@ class PlanTracker(Controller):
                  planner: Callable | None = None, options: "TrackOptions | dict | None" = None,
                  posture_gains: dict | None = None, gains=None, **kw) -> None:
         self.params = params if params is not None else Params.paper()
-        base = asdict(options) if isinstance(options, TrackOptions) else {**asdict(TrackOptions()), **(options or {})}
-        if isinstance(gains, dict):
-            base.update(gains)
-        elif gains is not None:
+        if gains is not None and not isinstance(gains, dict):
             raise ControllerError(f"gains {gains!r}: must be a dict of plan tracker options")
-        names = [f.name for f in fields(TrackOptions)]
-        unknown = sorted((set(base) | set(kw)) - set(names))
-        if unknown:
-            raise ControllerError(f"plan tracker option {unknown[0]!r}: expected one of {names}")
-        self.options = TrackOptions(**{**base, **kw})
+        self.options = make_gains(TrackOptions, "plan tracker", options, "option", **{**(gains or {}), **kw})
         self.frame = GoalFrame(goal)
         self.planner = planner
         self.posture_gains = dict(posture_gains or {})
