@@ -88,3 +88,24 @@ def derivative_friction(x, y, th, al, ald, v, thd, tau_r, tau_l, P, extra, visco
 def saturate(tau, limit):
     """Torque limited to ±limit (``limit = inf``: unlimited)."""
     return np.minimum(np.maximum(tau, 0.0 - limit), limit)
+
+
+def ring_slot(sample, cap):
+    """Slot of a delay ring of ``cap`` slots that holds the command of control sample number
+    ``sample``: ``sample mod cap`` (:func:`delayed_slot`)."""
+    return sample - cap * np.floor(sample / cap)
+
+
+def delayed_slot(step, n_delay, hold, cap):
+    """The command applied over step ``step`` under a delay of ``n_delay`` steps: (its slot of
+    the delay ring, whether it has arrived).
+
+    The delay ring, defined once (the engine's loop and the Gymnasium environment, whose step
+    is its control sample: ``hold = 1``): the controller is sampled every ``hold`` steps, sample
+    ``j`` at step ``j·hold``, and its command stored in slot :func:`ring_slot` ``(j, cap)``; over
+    step ``k`` the command of the latest sample taken at or before step ``k − n_delay`` is
+    applied, sample ``⌊(k − n_delay) / hold⌋``, and zero torque while ``k < n_delay`` (not
+    arrived).  A ring of ``cap ≥ n_delay / hold + 2`` slots still holds that sample after the
+    sample of step ``k`` itself has been stored.  Steps, samples and sizes are whole numbers
+    (integers or floats; exact below 2**53)."""
+    return ring_slot(np.floor((step - n_delay) / hold), cap), step >= n_delay

@@ -8,7 +8,8 @@ the two equal.  At step k (t = k·dt), for every row still running:
    ``hold = 0``, the continuous-time loop): the controller sees the state (plus sensor noise
    drawn for this sample), its internal state Z is initialised at the first sample, the torque
    is saturated; with a delay of ``nd`` steps, the command of the latest sample taken at or
-   before step k − nd is applied (zero before the first);
+   before step k − nd is applied (zero before the first; the delay ring of
+   :func:`~mipctl._kernels.realism.delayed_slot`);
 2. **record** every ``record_every`` steps: the state and the torque applied over the step;
 3. **status and metrics** of the state at the step start: diverged (non-finite), fell
    (|α| ≥ π/2), converged (optional), or the horizon reached stop the row; tolerances, peaks,
@@ -277,12 +278,13 @@ def _run(spec, advance, report=None) -> Outputs:
                     seen = np.stack([S[:, i] + spec.noise[i] * nz[i] for i in range(7)], axis=-1)
                 cmd = KR.saturate(ctrl(t, seen, step == 0), limit)
             if nd > 0:
-                ring[sample % spec.cap] = cmd
+                ring[int(KR.ring_slot(sample, spec.cap))] = cmd
             else:
                 tau = cmd
             sample += 1
-        if nd > 0:
-            tau = ring[((step - nd) // hold) % spec.cap] if step >= nd else np.zeros((n, 2))
+        if nd > 0:   # the delay ring (its definition: _kernels.realism.delayed_slot)
+            slot, arrived = KR.delayed_slot(step, nd, hold, spec.cap)
+            tau = ring[int(slot)] if arrived else np.zeros((n, 2))
         trq = tau
         if rb is not None:   # the motor torques at the step start
             _, trq = _robot_deriv(spec, np.hstack([S, A]), tau)
