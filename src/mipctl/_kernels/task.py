@@ -21,12 +21,20 @@ def _bounded(value, high):
     return np.where(np.isfinite(value), np.minimum(np.maximum(value, 0.0 - high), high), 0.0)
 
 
+def observation_bounds(arena):
+    """The bounds of the observation's eight components (the lower ones are their negatives):
+    ``arena`` [m] for the position in the goal frame, 1 for sin and cos e_θ, π/2 [rad] for α,
+    50 [rad/s] for α̇, 10 [m/s] for v, 50 [rad/s] for θ̇."""
+    return arena, arena, 1.0, 1.0, 0.5 * np.pi, 50.0, 10.0, 50.0
+
+
 def observation(x, y, th, al, ald, v, thd, gx, gy, gth, arena):
     """(x_g, y_g, sin e_θ, cos e_θ, α, α̇, v, θ̇): the state in the goal frame, each component
-    clipped to its bound (``arena``, 1, π/2, 50, 10, 50), non-finite components 0."""
+    clipped to its bound (:func:`observation_bounds`), non-finite components 0."""
     xg, yg, eth = to_goal_frame(x, y, th, gx, gy, gth)
-    return (_bounded(xg, arena), _bounded(yg, arena), _bounded(np.sin(eth), 1.0), _bounded(np.cos(eth), 1.0),
-            _bounded(al, 0.5 * np.pi), _bounded(ald, 50.0), _bounded(v, 10.0), _bounded(thd, 50.0))
+    b = observation_bounds(arena)
+    return (_bounded(xg, b[0]), _bounded(yg, b[1]), _bounded(np.sin(eth), b[2]), _bounded(np.cos(eth), b[3]),
+            _bounded(al, b[4]), _bounded(ald, b[5]), _bounded(v, b[6]), _bounded(thd, b[7]))
 
 
 def reward_end(x, y, th, al, ald, v, thd, gx, gy, gth, tau_r, tau_l, W):

@@ -2,8 +2,14 @@
 
 * ``mipctl/PointStabilize-v0``: drive to a goal pose while balancing
   (:class:`~mipctl.envs.point_stabilize.PointStabilizeEnv`; vectorised:
-  :class:`~mipctl.envs.point_stabilize.PointStabilizeVectorEnv` through
+  :class:`~mipctl.envs.vector.PointStabilizeVectorEnv` through
   ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``).
+
+Modules: :mod:`.point_stabilize` (the environment, its docstring the specification),
+:mod:`.vector` (N robots at once), and the parts both are made of — :mod:`.checks` (the
+validated configuration and inputs), :mod:`.task` (spaces, observation, reward, episode end),
+:mod:`.chain` (the realism chain around the engine's stepper), :mod:`.starts` (random
+starts), :mod:`.render` (frames).
 
 Layer: an application of the models (beside :mod:`mipctl.simulate`); rendering borrows
 :class:`mipctl.animate.Scene`.
@@ -13,7 +19,9 @@ from __future__ import annotations
 
 import gymnasium
 
-from .point_stabilize import OBS_NAMES, PointStabilizeEnv, PointStabilizeVectorEnv
+from .point_stabilize import PointStabilizeEnv
+from .task import OBS_NAMES
+from .vector import PointStabilizeVectorEnv
 
 __all__ = ["PointStabilizeEnv", "PointStabilizeVectorEnv", "OBS_NAMES", "ENV_IDS"]
 
@@ -23,6 +31,6 @@ if "mipctl/PointStabilize-v0" not in gymnasium.registry:
     gymnasium.register(
         id="mipctl/PointStabilize-v0",
         entry_point="mipctl.envs.point_stabilize:PointStabilizeEnv",
-        vector_entry_point="mipctl.envs.point_stabilize:PointStabilizeVectorEnv",
+        vector_entry_point="mipctl.envs.vector:PointStabilizeVectorEnv",
         max_episode_steps=None,  # the environment truncates itself at max_episode_seconds
     )
