@@ -197,3 +197,55 @@ def test_an_unknown_reset_option_is_refused(make):
     with pytest.raises(ValueError, match="options\\['stat'\\]: not an option of reset"):
         env.reset(seed=0, options={"stat": np.zeros(7)})
     env.reset(seed=0, options={"goal": (1.0, 0.0, 0.0)})   # the known ones work
+
+
+def test_delay_ring_by_hand():
+    """The delay ring (one definition, _kernels.realism.delayed_slot): hand-counted slots, and
+    the environment's delayed action = the ideal environment's action two steps later (zero
+    torque for the first two steps of every episode)."""
+    from mipctl._kernels.realism import delayed_slot, ring_slot
+
+    # sampled every 2 steps, delayed 3 steps, a ring of 3 // 2 + 2 = 3 slots
+    got = [delayed_slot(k, 3, 2, 3) for k in range(12)]
+    assert [bool(a) for _, a in got] == [False] * 3 + [True] * 9
+    assert [int(s) for s, _ in got[3:]] == [0, 0, 1, 1, 2, 2, 0, 0, 1]
+    assert [int(ring_slot(j, 3)) for j in range(6)] == [0, 1, 2, 0, 1, 2]
+    only_delay = mipctl.Realism(sampling=None, delay=0.04, noise=None, saturation=None, friction=None, mismatch=None)
+    env, ideal = PointStabilizeEnv(realism=only_delay), PointStabilizeEnv()
+    rng = np.random.default_rng(0)
+    s0 = [0.2, -0.1, 0.3, 0.05, 0.0, 0.1, 0.0]
+    for _ in range(2):   # the second episode starts with an empty ring again
+        env.reset(options={"state": s0})
+        ideal.reset(options={"state": s0})
+        acts = rng.uniform(-0.5, 0.5, (8, 2))
+        shifted = np.vstack([np.zeros((2, 2)), acts[:-2]])
+        for a, b in zip(acts, shifted):
+            *_, info = env.step(a)
+            *_, info_ideal = ideal.step(b)
+            np.testing.assert_array_equal(info["state"], info_ideal["state"])
+
+
+def test_envs_parts_use_each_other_through_public_names():
+    """No object of mipctl.envs reaches into another's private attributes (``x._name`` with x
+    not ``self``); every module at most 450 lines, every function at most 80."""
+    import ast
+
+    for path in sorted((ROOT / "src" / "mipctl" / "envs").glob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        assert len(text.splitlines()) <= 450, path.name
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+                owner = node.value.id if isinstance(node.value, ast.Name) else ast.unparse(node.value)
+                assert owner in ("self", "cls"), f"{path.name}:{node.lineno}: {owner}.{node.attr}"
+            if isinstance(node, ast.FunctionDef):
+                assert node.end_lineno - node.lineno + 1 <= 80, f"{path.name}: {node.name}"
+
+
+@pytest.mark.parametrize("make, options, needle", [
+    (lambda: PointStabilizeVectorEnv(num_envs=2), {"goal": np.zeros(4)}, "options['goal']"),
+    (lambda: PointStabilizeVectorEnv(num_envs=2), {"state": np.zeros((3, 7))}, "options['state']"),
+    (lambda: PointStabilizeEnv(), {"goal": "ab"}, "options['goal'] = 'ab': must be 3 finite numbers"),
+])
+def test_a_badly_shaped_reset_option_is_refused_in_the_error_family(make, options, needle):
+    with pytest.raises(mipctl.EnvError, match=re.escape(needle)):
+        make().reset(seed=0, options=options)
