@@ -23,7 +23,7 @@ __all__ = ["DEFAULT_WEIGHTS", "EnvConfig", "check_realism", "check_config", "che
 DEFAULT_WEIGHTS = {"distance": 0.5, "heading": 0.5, "tilt": 2.0, "effort": 0.1}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class EnvConfig:
     """The validated configuration of the environment (the arguments of
     :class:`~mipctl.envs.PointStabilizeEnv`, see its docstring), shared by the single and the
