@@ -14,14 +14,17 @@ Layer: analysis/plots (reads :class:`mipctl.Result`, knows no plant or controlle
 from __future__ import annotations
 
 import math
+import re
+import subprocess
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from .engine.results import time_problem
+from .errors import AnimationError, OutputError, RenderUnavailable
+from .fileio import Writer, check_out_file, write_file
 from .params import Params
-from .errors import RenderUnavailable
-from .errors import AnimationError
 
 __all__ = ["Scene", "animate", "frame_times", "frame_count", "frame_bytes", "sample_run", "render_mujoco",
            "RenderUnavailable", "goal_of", "wheel_angles"]
@@ -259,13 +262,35 @@ class Scene:
 
 
 # ---------------------------------------------------------------------------- videos
-def _check_out(out) -> Path:
-    out = Path(out)
-    if out.suffix.lower() not in VIDEO_SUFFIXES:
-        raise AnimationError(f"out {str(out)!r}: must end in .gif or .mp4")
-    if not out.parent.exists():
-        raise FileNotFoundError(f"out {str(out)!r}: directory {str(out.parent)!r} does not exist")
-    return out
+def _check_run(result) -> np.ndarray:
+    """The times of a run to draw: at least one sample, finite, increasing (names the sample)."""
+    t = np.asarray(result.t, dtype=float)
+    if len(t) == 0:
+        raise AnimationError("run: has no samples")
+    why = time_problem(t)
+    if why:
+        raise AnimationError(f"run: {why}")
+    return t
+
+
+def _encode(out: Path, fn) -> None:
+    """Write the video ``out`` atomically with ``fn(temporary path)``; an encoder that fails is
+    one :class:`OutputError` line (its last words, not Matplotlib's log of its output), and
+    nothing is left behind."""
+    import logging
+
+    log = logging.getLogger("matplotlib.animation")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        write_file(out, Writer(fn, "path"))
+    except subprocess.CalledProcessError as exc:
+        said = exc.stderr.decode(errors="replace") if isinstance(exc.stderr, bytes) else str(exc.stderr or "")
+        last = [re.sub(r"^\[[^]]*\]\s*", "", line.strip()) for line in said.splitlines() if line.strip()]
+        raise OutputError(f"{out}: cannot write (ffmpeg exited with status {exc.returncode}"
+                          f"{': ' + last[-1] if last else ''})") from None
+    finally:
+        log.setLevel(level)
 
 
 def _writer(out: Path, fps: float):
@@ -303,12 +328,10 @@ def animate(result, out, speed: float = 1.0, fps: float = 25.0, *, goal=None, pa
     Path of the written file.  One frame per ``speed / fps`` simulated seconds, the last
     showing the end of the run.
     """
-    out = _check_out(out)
+    out = check_out_file(out, "out", VIDEO_SUFFIXES)
     if size[0] % 2 or size[1] % 2:
         raise AnimationError(f"size = {size!r}: width and height must be even")
-    t = np.asarray(result.t, dtype=float)
-    if len(t) == 0:
-        raise AnimationError("run: has no samples")
+    t = _check_run(result)
     n_frames = frame_count(float(t[0]), float(t[-1]), speed, fps)
     if max_frames is not None and n_frames > max_frames:
         raise AnimationError(f"animation: {n_frames} frames exceed max_frames = {max_frames}; "
@@ -321,17 +344,23 @@ def animate(result, out, speed: float = 1.0, fps: float = 25.0, *, goal=None, pa
     path = np.asarray(result.states)[finite][:, :2]
     phi = wheel_angles(times, states, params).mean(axis=1)
     scene = Scene(params, goal, path=path, size=size, dpi=dpi)
-    writer = _writer(out, fps)
     t_path = np.asarray(result.t)[finite]
-    with writer.saving(scene.fig, str(out), dpi):
-        for k, tk in enumerate(times):
-            n = int(np.searchsorted(t_path, tk, side="right"))
-            trail = np.vstack([path[:n], states[k, :2][None, :]])
-            scene.update(tk, states[k], phi[k], trail)
-            writer.grab_frame()
-            if progress is not None:
-                progress(k + 1, len(times))
-    scene.close()
+
+    def frames(tmp: Path) -> None:
+        writer = _writer(out, fps)
+        with writer.saving(scene.fig, str(tmp), dpi):
+            for k, tk in enumerate(times):
+                n = int(np.searchsorted(t_path, tk, side="right"))
+                trail = np.vstack([path[:n], states[k, :2][None, :]])
+                scene.update(tk, states[k], phi[k], trail)
+                writer.grab_frame()
+                if progress is not None:
+                    progress(k + 1, len(times))
+
+    try:
+        _encode(out, frames)
+    finally:
+        scene.close()
     return out
 
 
@@ -345,8 +374,8 @@ def render_mujoco(result, out, speed: float = 1.0, fps: float = 25.0, *, params:
     :mod:`mipctl.mujoco` when there is no display).  Raises :class:`RenderUnavailable`
     when the renderer cannot start.
     """
-    out = _check_out(out)
-    t = np.asarray(result.t, dtype=float)
+    out = check_out_file(out, "out", VIDEO_SUFFIXES)
+    t = _check_run(result)
     n_frames = frame_count(float(t[0]), float(t[-1]), speed, fps)
     if max_frames is not None and n_frames > max_frames:
         raise AnimationError(f"animation: {n_frames} frames exceed max_frames = {max_frames}")
@@ -377,7 +406,7 @@ def render_mujoco(result, out, speed: float = 1.0, fps: float = 25.0, *, params:
             frames.append(renderer.render().copy())
     finally:
         renderer.close()
-    _write_frames(out, frames, fps)
+    _encode(out, lambda tmp: _write_frames(tmp, frames, fps))
     return out
 
 

@@ -27,6 +27,7 @@ from .batch import simulate_batch
 from .compare_report import render_markdown
 from .controllers import get_controller
 from .engine import BatchResult
+from .fileio import write_file
 from .params import PAPER_X0, Params
 from .plan import Bounds
 from .progress import Progress
@@ -254,12 +255,12 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     results["jobs"] = jobs
     results["t_star"] = _t_star_column(results, tstar, {k: done.get(f"T* {k}") for k in sc}, say)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "comparison.json").write_text(json.dumps(results, indent=1))
+    write_file(out / "comparison.json", json.dumps(results, indent=1))
     (out / PARTIAL).unlink(missing_ok=True)
     figs = report.figures(traces, names, out / "figures", CONTROLLERS) if figures else []
     if figures and "seconds" in results["t_star"]:
         figs.append(report.t_star_figure(results, out / "figures"))
-    (out / "comparison.md").write_text(report.markdown(results, figs, out))
+    write_file(out / "comparison.md", report.markdown(results, figs, out))
     say(f"mipctl compare: wrote {out / 'comparison.json'}, {out / 'comparison.md'}"
         + (f" and {len(figs)} figures" if figs else ""))
     return results
@@ -286,7 +287,7 @@ def _write_partial(out: Path, results: dict[str, Any], tasks: list[Task], done: 
     part["not_run"] = [t.name for t in tasks if t.name not in done and t.name not in part["failed"]]
     out.mkdir(parents=True, exist_ok=True)
     path = out / PARTIAL
-    path.write_text(json.dumps(part, indent=1))
+    write_file(path, json.dumps(part, indent=1))
     say(f"mipctl compare: {len(part['groups'])} groups and {len(part['t_star_seconds'])} T* finished, kept in {path}")
     return path
 

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from ._kernels.metrics import LIMIT_ALPHA, LIMIT_TAU
+from .fileio import write_figure, write_file
 
 __all__ = ["figures", "t_star_figure", "markdown", "render_markdown", "CASES", "FIGURE_FILES"]
 
@@ -62,7 +63,7 @@ def figures(traces, names, fig_dir: Path, order: Sequence[str]) -> list[str]:
         fig.suptitle(f"Paths in the goal frame (goal = ★), {label}")
         fig.tight_layout()
         f = fig_dir / _PATHS.format(label)
-        fig.savefig(f, dpi=90)
+        write_figure(f, fig, dpi=90)
         plt.close(fig)
         files.append(f.name)
     # torques and pitch on the paper's x(0)
@@ -82,7 +83,7 @@ def figures(traces, names, fig_dir: Path, order: Sequence[str]) -> list[str]:
     axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
     f = fig_dir / _PAPER_X0
-    fig.savefig(f, dpi=90)
+    write_figure(f, fig, dpi=90)
     plt.close(fig)
     files.append(f.name)
     return files
@@ -136,7 +137,7 @@ def t_star_figure(results: dict[str, Any], fig_dir: Path) -> str:
     axes[0, 0].legend(fontsize=9, ncol=len(ctrls), loc="upper left")
     fig.tight_layout()
     f = fig_dir / _T_STAR
-    fig.savefig(f, dpi=90)
+    write_figure(f, fig, dpi=90)
     plt.close(fig)
     return f.name
 
@@ -148,7 +149,7 @@ def render_markdown(out: str | Path = "docs") -> Path:
     have = {f.name for f in (out / "figures").glob("comparison_*.png")} if (out / "figures").is_dir() else set()
     # in the order compare writes them, then any other
     figs = [f for f in FIGURE_FILES if f in have] + sorted(have - set(FIGURE_FILES))
-    (out / "comparison.md").write_text(markdown(res, figs, out))
+    write_file(out / "comparison.md", markdown(res, figs, out))
     return out / "comparison.md"
 
 

@@ -29,7 +29,7 @@ __all__ = [
     "ModelError",
     "ControllerError", "RealismError", "SimulationError", "ControllerOutputError", "ResultFileError", "SweepError",
     "PlanError", "PlanFailed", "ExportError", "KernelSyntaxError", "MjcfError", "RenderUnavailable", "AnimationError",
-    "EnvError", "CompareError", "ReproduceError", "CompileError", "UsageError", "Terminated",
+    "EnvError", "CompareError", "ReproduceError", "CompileError", "UsageError", "OutputError", "Terminated",
 ]
 
 
@@ -149,6 +149,13 @@ class ReproduceError(MipctlError, ValueError):
 
 class UsageError(MipctlError, ValueError):
     """Bad command-line input (the CLI prints its one line and exits with code 2)."""
+
+
+class OutputError(MipctlError, ValueError):
+    """An output file or directory that cannot be written: a path that is refused before the
+    work (a wrong suffix, a missing or unwritable directory) or a write that failed (disk
+    full, permissions, a failing encoder); names the path, and nothing partial is left
+    (:mod:`mipctl.fileio`)."""
 
 
 class Terminated(KeyboardInterrupt):

@@ -7,6 +7,8 @@ from typing import Sequence
 
 import numpy as np
 
+from .fileio import write_figure
+
 __all__ = ["PANELS", "plot_run", "plot_panel", "series"]
 
 #: (figure number in the paper, quantity key, label, caption)
@@ -76,6 +78,6 @@ def plot_run(results, path: str | Path | None = None, labels: Sequence[str] | No
         fig.suptitle(title)
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path, dpi=110)
+        write_figure(path, fig, dpi=110)
         plt.close(fig)
     return fig

@@ -11,12 +11,15 @@ sample is drawn as coloured points.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
-from .errors import SweepError
 
-__all__ = ["PAIRS", "success_and_time", "grid_map", "plot_roa", "roa_figure", "NO_TARGET"]
+from .engine.results import tolerance_column
+from .errors import SweepError
+from .fileio import write_figure
+
+__all__ = ["PAIRS", "SUCCESS", "success_and_time", "grid_map", "plot_roa", "roa_figure", "check_options", "NO_TARGET"]
 
 #: colour of a cell in which no run reached the target (distinct from every time on the scale)
 NO_TARGET = "0.82"
@@ -27,30 +30,56 @@ _ANNOTATE = 15
 PAIRS = (("x0", "y0", ("x₀ [m]", "y₀ [m]")), ("alpha0", "alpha_dot0", ("α₀ [rad]", "α̇₀ [rad/s]")))
 
 
-def _tolerance_key(cols: Mapping[str, np.ndarray], tolerance: float | None) -> str:
+#: the success rules of the maps
+SUCCESS = ("settled", "ok")
+
+
+def _tolerance_key(cols: Iterable[str], tolerance: float | None) -> str:
+    """The ``t_settle`` column of ``tolerance`` among the column names ``cols`` (the first one
+    when None)."""
     keys = [k for k in cols if k.startswith("t_settle_")]
     if not keys:
         raise SweepError("sweep table has no t_settle_* column")
     if tolerance is None:
         return keys[0]
-    key = f"t_settle_{tolerance:g}"
-    if key not in cols:
+    key = tolerance_column("settle", tolerance)
+    if key not in keys:
         raise SweepError(f"tolerance {tolerance:g}: not in the sweep (have {', '.join(k[9:] for k in keys)})")
     return key
+
+
+def _check_success(success: str) -> None:
+    if success not in SUCCESS:
+        raise SweepError(f"success = {success!r}: must be 'settled' or 'ok'")
+
+
+def _pairs_that_vary(pairs: Sequence, varies: Callable[[str], bool]) -> list:
+    use = [(a, b, lab) for a, b, lab in pairs if varies(a) and varies(b)]
+    if not use:
+        raise SweepError("no (x0, y0) or (alpha0, alpha_dot0) pair varies in this sweep")
+    return use
+
+
+def check_options(tolerances: Sequence[float], varying: Iterable[str], tolerance: float | None = None,
+                  success: str = "settled", pairs: Sequence = PAIRS) -> None:
+    """The options of :func:`plot_roa` against a sweep before it runs: ``tolerances`` its
+    ``[run] tolerances`` [m], ``varying`` the input columns that take more than one value.
+    Raises the :class:`SweepError` that drawing the maps after the sweep would raise."""
+    _tolerance_key([tolerance_column("settle", t) for t in tolerances], tolerance)
+    _check_success(success)
+    varying = set(varying)
+    _pairs_that_vary(pairs, varying.__contains__)
 
 
 def success_and_time(cols: Mapping[str, np.ndarray], tolerance: float | None = None,
                      success: str = "settled") -> tuple[np.ndarray, np.ndarray]:
     """(success boolean, time to target [s] or NaN) per run."""
     key = _tolerance_key(cols, tolerance)
+    _check_success(success)
     ok = np.asarray(cols["status"]).astype(str) == "ok"
     t = np.asarray(cols[key], float)
-    if success == "ok":
-        return ok, np.where(ok, t, np.nan)
-    if success == "settled":
-        s = ok & np.isfinite(t)
-        return s, np.where(s, t, np.nan)
-    raise SweepError(f"success = {success!r}: must be 'settled' or 'ok'")
+    s = ok if success == "ok" else ok & np.isfinite(t)
+    return s, np.where(s, t, np.nan)
 
 
 def grid_map(xs: np.ndarray, ys: np.ndarray, values: np.ndarray, how: str = "mean"):
@@ -89,7 +118,7 @@ def plot_roa(cols: Mapping[str, np.ndarray], path: str | Path, *, tolerance: flo
 
     fig = roa_figure(cols, tolerance=tolerance, success=success, pairs=pairs, title=title)
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    write_figure(path, fig, dpi=110)
     plt.close(fig)
     return path
 
@@ -106,10 +135,7 @@ def roa_figure(cols: Mapping[str, np.ndarray], *, tolerance: float | None = None
     from matplotlib.patches import Patch
 
     ok, tt = success_and_time(cols, tolerance, success)
-    use = [(a, b, lab) for a, b, lab in pairs
-           if a in cols and b in cols and len(np.unique(cols[a])) > 1 and len(np.unique(cols[b])) > 1]
-    if not use:
-        raise SweepError("no (x0, y0) or (alpha0, alpha_dot0) pair varies in this sweep")
+    use = _pairs_that_vary(pairs, lambda c: c in cols and len(np.unique(cols[c])) > 1)
     key = _tolerance_key(cols, tolerance)
     t_end = np.asarray(cols.get("t_end", tt), float)
     tmax = float(np.nanmax(t_end)) if np.isfinite(t_end).any() else 1.0

@@ -16,7 +16,7 @@ def add_parser(sub):
     p = sub.add_parser("animate", help="animate a saved run (GIF or MP4)",
                        description="Animate a run saved by 'mipctl simulate --out run.csv|run.npz': "
                                    "top view (path, robot, goal) beside a side view (tilt), with a time readout.")
-    p.add_argument("run", help="run file: .csv (with its .meta.json, if any) or .npz")
+    p.add_argument("run", help="run file: .csv (with its .meta.json) or .npz")
     p.add_argument("--out", required=True, help="video file: .gif (Pillow) or .mp4 (ffmpeg of imageio-ffmpeg)")
     p.add_argument("--speed", type=positive("--speed"), default=1.0,
                    help="simulated seconds per second of video")

@@ -51,7 +51,7 @@ def run(args) -> int:
     if args.controller == "paper" and args.stage is not None:
         opts["stage"] = args.stage
     pipe = Pipeline(get_controller(args.controller, **opts), args.estimator, params=params)
-    out = export_c(pipe, args.out, precision=args.precision, prefix=args.prefix)
+    out = export_c(pipe, args.out, precision=args.precision, prefix=args.prefix, check=args.check)
     files = sorted(p.name for p in out.iterdir() if p.suffix in (".c", ".h", ".json"))
     print(f"wrote {', '.join(files)} to {out}")
     if args.check:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -18,12 +19,54 @@ from ..models import STATE_NAMES, TORQUE_NAMES
 from ..params import Params, ParamsError
 from ..transforms import to_z
 from ..errors import ResultFileError
+from ..fileio import DATA_SHA256, Writer, read_with_sidecar, write_npz, write_with_sidecar
 
-__all__ = ["Result", "BatchResult", "BatchInterrupted", "ResultFileError", "CSV_COLUMNS", "STATUS_NAMES"]
+__all__ = ["Result", "BatchResult", "BatchInterrupted", "ResultFileError", "CSV_COLUMNS", "STATUS_NAMES",
+           "time_problem", "tolerance_column"]
 
 CSV_COLUMNS = ("t",) + STATE_NAMES + TORQUE_NAMES + ("u1", "u2")
 #: status code -> name
 STATUS_NAMES = ("ok", "fell", "diverged")
+
+
+def time_problem(t) -> str | None:
+    """Why ``t`` cannot be the times of a run's samples (None if it can): each finite, each
+    after the one before.  Names the first bad sample, ``t[i]``."""
+    t = np.asarray(t, dtype=float).reshape(-1)
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        return f"t[{bad[0]}] = {float(t[bad[0]])!r}: the times must be finite"
+    back = np.flatnonzero(np.diff(t) <= 0.0)
+    if back.size:
+        i = int(back[0]) + 1
+        return f"t[{i}] = {float(t[i])!r} after t[{i - 1}] = {float(t[i - 1])!r}: the times must increase"
+    return None
+
+
+def _status_problem(status: str, t_end: float, t: np.ndarray, states: np.ndarray) -> str | None:
+    """Why a saved status cannot be that of the saved samples (None if it can): the run ends
+    at a finite t_end not before its first sample, and a run that ended "ok" neither fell
+    (:func:`mipctl._kernels.metrics.fallen`) nor diverged in any sample."""
+    if not (math.isfinite(t_end) and t_end >= t[0]):
+        return f"t_end = {t_end!r}: must be finite and >= t[0] = {float(t[0])!r}"
+    if status != "ok":
+        return None
+    fell = np.flatnonzero(KM.fallen(states[:, 3]))
+    if fell.size:
+        i = int(fell[0])
+        return (f"status 'ok', but |alpha| = {abs(float(states[i, 3])):.4g} >= pi/2 at t[{i}] = {float(t[i])!r}: "
+                "the run fell (the status does not belong to these samples)")
+    gone = np.flatnonzero(~KM.finite7(*states.T))
+    if gone.size:
+        i = int(gone[0])
+        return f"status 'ok', but the state at t[{i}] = {float(t[i])!r} is not finite: the run diverged"
+    return None
+
+
+def tolerance_column(kind: str, tol: float) -> str:
+    """The column of a tolerance's metric in :meth:`BatchResult.columns`: ``kind`` "reach" or
+    "settle", e.g. ``t_settle_0.05``."""
+    return f"t_{kind}_{tol:g}"
 
 
 def _paper_inputs(states: np.ndarray, torques: np.ndarray, meta: dict[str, Any]) -> np.ndarray:
@@ -125,32 +168,25 @@ class Result:
 
     def to_csv(self, path: str | Path) -> Path:
         """Write ``t,x,y,theta,alpha,alpha_dot,v,theta_dot,tau_r,tau_l,u1,u2`` (header first);
-        the metadata goes beside it to ``<path>.meta.json``."""
-        path = Path(path)
-        side = Path(str(path) + ".meta.json")
-        try:
-            with open(path, "w", newline="") as fh:
-                w = csv.writer(fh)
-                w.writerow(CSV_COLUMNS)
-                for row in self.table():
-                    w.writerow([repr(float(v)) for v in row])
-            side.write_text(json.dumps(self._meta_json(), indent=1))
-        except OSError as exc:
-            raise ResultFileError(f"{path}: cannot write ({exc.strerror})") from None
-        return path
+        the metadata goes beside it to ``<path>.meta.json`` with the SHA-256 of the CSV.  The
+        two files are written together or not at all (:mod:`mipctl.fileio`; an
+        :class:`~mipctl.errors.OutputError` names the file that could not be written)."""
+        def rows(fh) -> None:
+            w = csv.writer(fh)
+            w.writerow(CSV_COLUMNS)
+            for row in self.table():
+                w.writerow([repr(float(v)) for v in row])
+
+        write_with_sidecar(path, Writer(rows, "text"), self._meta_json())
+        return Path(path)
 
     def to_npz(self, path: str | Path) -> Path:
         """Write t, states, torques (and the estimates, if any) and the metadata; u and z are
-        recomputed on loading."""
-        path = Path(path)
-        try:
-            with open(path, "wb") as fh:
-                extra = {} if self.estimates is None else {"estimates": self.estimates}
-                np.savez_compressed(fh, t=self.t, states=self.states, torques=self.torques, status=self.status,
-                                    t_end=self.t_end, meta=json.dumps(self._meta_json()), **extra)
-        except OSError as exc:
-            raise ResultFileError(f"{path}: cannot write ({exc.strerror})") from None
-        return path
+        recomputed on loading.  Written atomically (:mod:`mipctl.fileio`)."""
+        extra = {} if self.estimates is None else {"estimates": self.estimates}
+        write_npz(path, t=self.t, states=self.states, torques=self.torques, status=self.status, t_end=self.t_end,
+                  meta=json.dumps(self._meta_json()), **extra)
+        return Path(path)
 
     def save(self, path: str | Path) -> Path:
         """Write CSV or NPZ by the file's suffix."""
@@ -163,7 +199,10 @@ class Result:
 
     @classmethod
     def load(cls, path: str | Path) -> "Result":
-        """Read a file written by :meth:`to_csv` or :meth:`to_npz`."""
+        """Read a file written by :meth:`to_csv` or :meth:`to_npz`, checked: a CSV needs its
+        sidecar ``<path>.meta.json`` and must have the SHA-256 the sidecar gives; the times
+        must be finite and increase; a run saved as "ok" must not have fallen (|α| ≥ π/2) or
+        diverged in its samples.  A :class:`ResultFileError` names the file and what is wrong."""
         path = Path(path)
         try:
             if path.suffix == ".npz":
@@ -173,17 +212,16 @@ class Result:
                     status, t_end = str(d["status"]), float(d["t_end"])
                     estimates = d["estimates"] if "estimates" in d.files else None
             elif path.suffix == ".csv":
-                side = Path(str(path) + ".meta.json")
-                meta = json.loads(side.read_text()) if side.exists() else {}
-                with open(path) as fh:
-                    header = next(csv.reader([fh.readline()]))
-                    if tuple(header) != CSV_COLUMNS:
-                        raise ResultFileError(f"{path}: header must be {','.join(CSV_COLUMNS)}")
-                    data = np.loadtxt(fh, delimiter=",", ndmin=2)
+                data, meta = read_with_sidecar(path, ResultFileError)
+                meta.pop(DATA_SHA256)
+                head, _, body = data.decode("utf-8").partition("\n")
+                if tuple(next(csv.reader([head]))) != CSV_COLUMNS:
+                    raise ResultFileError(f"{path}: header must be {','.join(CSV_COLUMNS)}")
+                data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
                 if data.shape[1] != len(CSV_COLUMNS) or data.shape[0] == 0:
                     raise ResultFileError(f"{path}: must hold rows of {len(CSV_COLUMNS)} numbers")
                 t, states, torques = data[:, 0], data[:, 1:8], data[:, 8:10]
-                status, t_end = meta.get("status", "ok"), float(meta.get("t_end", data[-1, 0]))
+                status, t_end = meta.get("status"), float(meta.get("t_end", math.nan))
                 estimates = None
             else:
                 raise ResultFileError(f"{path}: must end in .csv or .npz")
@@ -197,6 +235,9 @@ class Result:
                 or torques.shape != (t.size, 2) or status not in STATUS_NAMES or t.size == 0
                 or (estimates is not None and estimates.shape != (t.size, 7))):
             raise ResultFileError(f"{path}: not a mipctl run file (inconsistent arrays or status)")
+        why = time_problem(t) or _status_problem(status, t_end, t, states)
+        if why:
+            raise ResultFileError(f"{path}: {why}")
         return cls(t, states, torques, None, None, status, t_end, meta, meta.get("loop_metrics", {}), estimates)
 
     def _meta_json(self) -> dict[str, Any]:
@@ -298,8 +339,8 @@ class BatchResult:
         out["int_tau2"] = self.int_tau2
         out["tv_tau"] = self.tv_tau
         for k, tol in enumerate(self.tolerances):
-            out[f"t_reach_{tol:g}"] = self.t_reach[:, k]
-            out[f"t_settle_{tol:g}"] = self.t_settle[:, k]
+            out[tolerance_column("reach", tol)] = self.t_reach[:, k]
+            out[tolerance_column("settle", tol)] = self.t_settle[:, k]
         out["t_reach_pose"] = self.t_reach_pose
         out["t_settle_pose"] = self.t_settle_pose
         out["final_pos_err"] = self.final_pos_err

@@ -20,6 +20,7 @@ import ctypes
 import json
 import shutil
 import subprocess
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -28,8 +29,10 @@ import numpy as np
 from .ctrans import Translator
 from .pipeline import OUTPUTS, Pipeline, PipelineOutput
 from ..errors import ExportError
+from ..fileio import Writer, write_file, write_group
 
-__all__ = ["export_c", "load_c", "CPipeline", "ExportError", "WARNING_FLAGS", "compile_shared", "read_manifest"]
+__all__ = ["export_c", "load_c", "CPipeline", "ExportError", "WARNING_FLAGS", "compile_shared", "read_manifest",
+           "write_sources"]
 
 #: the warning flags the generated code is held to
 WARNING_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
@@ -108,8 +111,13 @@ def _call_args(pipeline: Pipeline, tr: Translator, kernel: str, prefix: str) -> 
     return args
 
 
-def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", prefix: str = "mip_") -> Path:
+def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", prefix: str = "mip_",
+             check: bool = False) -> Path:
     """Write the C module of ``pipeline`` into ``out_dir`` (created); returns the directory.
+
+    The three files are published together (:func:`mipctl.fileio.write_group`): a failure
+    leaves ``out_dir`` as it was.  ``check``: compile them first (:func:`compile_shared`, the
+    warnings are errors) in a temporary directory; an :class:`ExportError` then leaves no file.
 
     Examples
     --------
@@ -121,8 +129,6 @@ def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", 
     if not (isinstance(prefix, str) and prefix.isidentifier() and prefix.endswith("_")):
         raise ExportError(f"prefix {prefix!r}: must be a C identifier ending in '_'")
     tr = Translator(precision, prefix, fixed=dict(pipeline.scalars))   # only the chosen law is translated
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     info = {"version": _version(), "estimator": pipeline.estimator.name, "law": pipeline.law,
             "period": pipeline.period, "goal": pipeline.goal.tolist()}
     body = tr.translate([f"onboard.{pipeline.init_kernel}", f"onboard.{pipeline.step_kernel}"])
@@ -156,12 +162,25 @@ void {prefix}step({prefix}state *s, const {prefix}readings *r, {prefix}output *o
     for (int k = 0; k < {prefix.upper()}NZ; ++k) s->z[k] = zn[k];
 }}
 """
-    (out / f"{prefix}pipeline.h").write_text(_header(prefix, precision, pipeline.nz, info))
-    (out / f"{prefix}pipeline.c").write_text(src)
     manifest = {"prefix": prefix, "precision": precision, "nz": pipeline.nz, "source": f"{prefix}pipeline.c",
                 "header": f"{prefix}pipeline.h", **info, "pipeline": pipeline.describe()}
-    (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
+    files = {f"{prefix}pipeline.h": _header(prefix, precision, pipeline.nz, info), f"{prefix}pipeline.c": src,
+             "manifest.json": json.dumps(manifest, indent=1)}
+    if check:
+        with tempfile.TemporaryDirectory(prefix="mipctl-export-") as tmp:
+            write_sources(Path(tmp), files)
+            compile_shared(tmp, Path(tmp) / "check.so")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_sources(out, files)
     return out
+
+
+def write_sources(out: Path, files: dict[str, str]) -> None:
+    """Text files written into ``out`` together (all or none)."""
+    with write_group() as g:
+        for name, text in files.items():
+            g.write(out / name, text)
 
 
 def _version() -> str:
@@ -181,11 +200,15 @@ def compile_shared(src_dir: str | Path, out: str | Path | None = None, cc: str =
     lib = Path(out) if out is not None else d / f"lib{man['prefix']}pipeline.so"
     if shutil.which(cc) is None:
         raise ExportError(f"cc = {cc!r}: no such compiler on PATH")
-    cmd = [cc, *WARNING_FLAGS, *flags, "-fPIC", "-shared", "-o", str(lib), str(d / man["source"]), "-lm"]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    if res.returncode != 0:
-        first = (res.stderr.strip().splitlines() or ["(no message)"])[0]
-        raise ExportError(f"{' '.join(cmd[:1])} failed: {first}")
+
+    def build(tmp: Path) -> None:
+        cmd = [cc, *WARNING_FLAGS, *flags, "-fPIC", "-shared", "-o", str(tmp), str(d / man["source"]), "-lm"]
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        if res.returncode != 0:
+            first = (res.stderr.strip().splitlines() or ["(no message)"])[0]
+            raise ExportError(f"{' '.join(cmd[:1])} failed: {first}")
+
+    write_file(lib, Writer(build, "path"))   # the library appears whole or not at all
     return lib
 
 

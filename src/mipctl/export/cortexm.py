@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cexport import WARNING_FLAGS, ExportError, read_manifest
+from .cexport import WARNING_FLAGS, ExportError, read_manifest, write_sources
 
 __all__ = ["M4_FLAGS", "CROSS_CC", "QEMU", "have_cross_compiler", "have_qemu", "object_sizes", "firmware_sizes",
            "run_qemu"]
@@ -162,10 +162,8 @@ def object_sizes(directory: str | Path, opt: str = "-Os") -> dict[str, int]:
 
 def _firmware(d: Path, build: Path, main_c: str, opt: str) -> Path:
     man = read_manifest(d)
-    (build / "link.ld").write_text(_LINKER_SCRIPT)
-    (build / "startup.s").write_text(_STARTUP_S)
-    (build / "runtime.c").write_text(_RUNTIME_C)
-    (build / "main.c").write_text(main_c)
+    write_sources(build, {"link.ld": _LINKER_SCRIPT, "startup.s": _STARTUP_S, "runtime.c": _RUNTIME_C,
+                         "main.c": main_c})
     elf = build / "firmware.elf"
     _run([CROSS_CC, *M4_FLAGS, opt, "-std=c99", "-Wall", "-Wextra", "-Werror", "-ffunction-sections",
           "-fdata-sections", "-nostartfiles", "--specs=nano.specs", "--specs=nosys.specs", "-T", "link.ld",

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fileio import write_figure
+
 __all__ = ["plot_plan"]
 
 
@@ -51,6 +53,6 @@ def plot_plan(plan, path: str | Path | None = None, title: str | None = None):
     fig.suptitle(title or f"minimum-time plan: T = {plan.T:.3f} s ({plan.status})")
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path, dpi=100)
+        write_figure(path, fig, dpi=100)
         plt.close(fig)
     return fig

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from ..fileio import DATA_SHA256, Writer, read_with_sidecar, write_npz, write_with_sidecar
 from ..integrators import rk4_step
 from ..models import STATE_NAMES, TORQUE_NAMES, FullModel
 from ..params import Params
@@ -133,45 +134,47 @@ class Plan:
     def save(self, path: str | Path) -> Path:
         """Write ``.npz`` (arrays + metadata) or ``.csv`` (columns ``t, x, …, theta_dot,
         tau_r, tau_l``; the torque of the last row, at T, is empty: the plan ends there;
-        metadata beside it in ``<path>.meta.json``)."""
+        metadata and the CSV's SHA-256 beside it in ``<path>.meta.json``, the two written
+        together).  Atomic: a failed write leaves no partial file (:mod:`mipctl.fileio`)."""
         path = Path(path)
-        meta = json.dumps(self.describe())
         if path.suffix == ".npz":
-            np.savez_compressed(path, t=self.t, states=self.states, torques=self.torques, meta=meta)
+            write_npz(path, t=self.t, states=self.states, torques=self.torques, meta=json.dumps(self.describe()))
         elif path.suffix == ".csv":
-            Path(str(path) + ".meta.json").write_text(meta)
-            with open(path, "w", newline="") as fh:
+            def rows(fh) -> None:
                 w = csv.writer(fh)
                 w.writerow(PLAN_COLUMNS)
                 for k, t in enumerate(self.t):
                     tau = [repr(float(v)) for v in self.torques[k]] if k < self.N else ["", ""]
                     w.writerow([repr(float(t))] + [repr(float(v)) for v in self.states[k]] + tau)
+
+            write_with_sidecar(path, Writer(rows, "text"), self.describe())
         else:
             raise PlanError(f"out {str(path)!r}: must end in .npz or .csv")
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> "Plan":
-        """Read a file written by :meth:`save`."""
+        """Read a file written by :meth:`save` (a CSV with its sidecar, checked by its SHA-256)."""
         path = Path(path)
         if path.suffix == ".npz":
             d = np.load(path, allow_pickle=False)
             meta = json.loads(str(d["meta"]))
             t, states, torques = d["t"], d["states"], d["torques"]
         elif path.suffix == ".csv":
-            meta = json.loads(Path(str(path) + ".meta.json").read_text())
-            with open(path) as fh:
-                header = next(csv.reader([fh.readline()]))
-                if tuple(header) != PLAN_COLUMNS:
-                    raise PlanError(f"{path}: header must be {','.join(PLAN_COLUMNS)}")
-                rows = [r for r in csv.reader(fh) if r]
+            data, meta = read_with_sidecar(path, PlanError)
+            lines = data.decode("utf-8").splitlines()
+            header = next(csv.reader(lines[:1]), [])
+            if tuple(header) != PLAN_COLUMNS:
+                raise PlanError(f"{path}: header must be {','.join(PLAN_COLUMNS)}")
+            rows = [r for r in csv.reader(lines[1:]) if r]
             t = np.array([float(r[0]) for r in rows])
             states = np.array([[float(v) for v in r[1:8]] for r in rows])
             torques = np.array([[float(v) for v in r[8:10]] for r in rows[:-1]])
         else:
             raise PlanError(f"{path}: must end in .npz or .csv")
         extra = {k: v for k, v in meta.items() if k not in
-                 ("T", "N", "substeps", "x0", "goal", "final_state", "bounds", "params", "status", "success")}
+                 ("T", "N", "substeps", "x0", "goal", "final_state", "bounds", "params", "status", "success",
+                  DATA_SHA256)}
         return cls(float(meta["T"]), t, states, torques, np.asarray(meta["x0"]), np.asarray(meta["goal"]),
                    Bounds(**meta["bounds"]), int(meta["substeps"]), Params.from_dict(meta["params"]),
                    meta["status"], bool(meta["success"]), extra)

@@ -3,8 +3,9 @@ only once it is complete.
 
 Everything an invocation writes besides ``runs/`` goes first to ``DIR/.partial/`` (figures,
 the running ``metrics.json``); only when the report is complete are the files moved into
-``DIR`` (figures first, then ``report.md``, ``report.html`` and ``metrics.json``), each by an
-atomic rename.  A killed rerun leaves the previous complete report as it was.
+``DIR`` together (figures first, then ``report.md``, ``report.html`` and ``metrics.json``), by
+atomic renames that are undone if one fails.  A killed rerun leaves the previous complete
+report as it was.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from .store import KEEP, reusable, write_json
 from .studies import findings, studies
 from .tasks import Task, execute, fig_task, sim_task, terminate_on_signals, warm_up
 from ..errors import ReproduceError
+from ..fileio import remove_temps, replace_all, write_file
 
 __all__ = ["reproduce", "PARTIAL"]
 
@@ -70,8 +72,7 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
     stage = out / PARTIAL
     shutil.rmtree(stage, ignore_errors=True)
     stage.mkdir()
-    for p in runs_dir.glob(".*.tmp*"):  # leftovers of a killed run
-        p.unlink(missing_ok=True)
+    remove_temps(runs_dir)   # leftovers of a killed run
     cfg = config or make_config(quick)
     quick = cfg.quick
     specs, idx = plan_runs(cfg)
@@ -159,8 +160,8 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
             for r in data["runs"].values():
                 r["file"] = None
         md = build_report(data)
-        (stage / "report.md").write_text(md)
-        (stage / "report.html").write_text(markdown_to_html(md, stage, title="mipctl reproduce — report"))
+        write_file(stage / "report.md", md)
+        write_file(stage / "report.html", markdown_to_html(md, stage, title="mipctl reproduce — report"))
         write_json(metrics_stage, data)
         _publish(stage, out)
     if keep_runs == "none":
@@ -171,14 +172,10 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
 
 
 def _publish(stage: Path, out: Path) -> None:
-    """Move the finished outputs into ``out``: figures first, the report and metrics last."""
+    """Move the finished outputs (written and fsync'ed in ``stage``) into ``out`` together
+    (:func:`mipctl.fileio.replace_all`): figures first, the report and metrics last; if one
+    rename fails, the previous report stays as it was."""
     last = ("report.md", "report.html", "metrics.json")
-    for p in sorted(stage.iterdir()):
-        if p.name not in last and not p.name.startswith("."):
-            os.replace(p, out / p.name)
-    for name in last:
-        with open(stage / name, "rb") as fh:
-            os.fsync(fh.fileno())
-    for name in last:
-        os.replace(stage / name, out / name)
+    first = [p.name for p in sorted(stage.iterdir()) if p.name not in last and not p.name.startswith(".")]
+    replace_all([(stage / name, out / name) for name in first + list(last)])
     shutil.rmtree(stage, ignore_errors=True)

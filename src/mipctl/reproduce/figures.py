@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +10,7 @@ import numpy as np
 
 from .. import _kernels as K
 from .. import metrics as M
+from ..fileio import write_figure
 from .plan import HOMING_FIG, MODEL_LABEL, MODEL_STYLE, MODELS, QUADRANT_NAME, QUADRANTS, RULES, TOWARD_FIG
 from .store import load_run
 from .thin import ANIM_FRAMES, BUCKETS, envelope, path_indices, series, theta_ref_masked, window
@@ -39,9 +39,7 @@ def _save(fig, out_dir: Path, stem: str) -> list[str]:
     files = []
     for ext, kw in (("png", {"dpi": 100}), ("svg", {})):
         p = out_dir / f"{stem}.{ext}"
-        tmp = out_dir / f".{stem}.tmp.{ext}"
-        fig.savefig(tmp, **kw)
-        os.replace(tmp, p)
+        write_figure(p, fig, **kw)
         files.append(p.name)
     plt.close(fig)
     return files

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import platform
 from functools import lru_cache
 from pathlib import Path
@@ -23,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from .. import metrics as M
+from ..fileio import write_file, write_npz
 from .plan import RULES, RunSpec, package_version
 
 __all__ = ["KEEP", "engine_fingerprint", "setup_hash", "write_run", "load_run", "reusable", "write_json"]
@@ -30,7 +30,7 @@ __all__ = ["KEEP", "engine_fingerprint", "setup_hash", "write_run", "load_run", 
 KEEP = ("none", "compact", "full")
 #: modules that present results and cannot change a run or its metrics (left out of the hash)
 _PRESENTATION = ("reproduce", "commands", "cli.py", "plots.py", "animate.py", "roa.py", "sweep.py",
-                 "sweep_store.py", "compare.py", "envs", "progress.py")
+                 "sweep_store.py", "fileio.py", "compare.py", "envs", "progress.py")
 
 
 @lru_cache(maxsize=1)
@@ -62,19 +62,8 @@ def setup_hash(spec: RunSpec) -> str:
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
-    """Write JSON atomically (temporary file, fsync, rename)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w") as fh:
-        fh.write(json.dumps(data, indent=1, allow_nan=False))
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
-def _write_npz(path: Path, **arrays) -> None:
-    tmp = path.with_name(f".{path.stem}.tmp.npz")
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, path)
+    """Write JSON atomically (:func:`mipctl.fileio.write_file`)."""
+    write_file(path, json.dumps(data, indent=1, allow_nan=False))
 
 
 def write_run(res, spec: RunSpec, runs_dir: Path, keep: str, record: dict[str, Any]) -> dict[str, Any]:
@@ -85,14 +74,12 @@ def write_run(res, spec: RunSpec, runs_dir: Path, keep: str, record: dict[str, A
     path = runs_dir / f"{spec.key}.npz"
     meta = json.dumps({**res.meta, "status": res.status, "t_end": res.t_end})
     if keep == "full":
-        tmp = runs_dir / f".{spec.key}.tmp.npz"
-        res.to_npz(tmp)
-        os.replace(tmp, path)
+        res.to_npz(path)
     else:
         i = compact_indices(res, spec.group)
-        _write_npz(path, t=res.t[i], states=res.states[i].astype(np.float32),
-                   torques=res.torques[i].astype(np.float32), u=res.u[i].astype(np.float32),
-                   status=res.status, t_end=res.t_end, meta=meta, compact=np.int64(len(res.t)))
+        write_npz(path, t=res.t[i], states=res.states[i].astype(np.float32),
+                  torques=res.torques[i].astype(np.float32), u=res.u[i].astype(np.float32),
+                  status=res.status, t_end=res.t_end, meta=meta, compact=np.int64(len(res.t)))
     record = {**record, "setup_hash": setup_hash(spec), "keep": keep, "file": f"runs/{path.name}"}
     write_json(runs_dir / f"{spec.key}.json", record)
     return record
