@@ -268,7 +268,7 @@ def test_progress_lines_share_one_format(tmp_path, capsys, monkeypatch):
     import re
 
     import mipctl.compare
-    import mipctl.sweep
+    import mipctl.sweep.run
 
     fmt = re.compile(r"^mipctl (animate|compare|sweep): +\d+/\d+ \w+ \( *\d+ %\), [\dhmins ]+ elapsed, ETA ")
     run = tmp_path / "r.npz"
@@ -300,13 +300,13 @@ def test_progress_lines_share_one_format(tmp_path, capsys, monkeypatch):
     assert len(lines) == 4 and all(fmt.match(ln) for ln in lines), lines  # one line per group
     assert lines[-1].startswith("mipctl compare: 4/4 groups (100 %)")
 
-    monkeypatch.setattr(mipctl.sweep, "COMPILE_NOTE_AFTER", 0.05)
-    real = mipctl.sweep.run_chunk
+    monkeypatch.setattr(mipctl.sweep.run, "COMPILE_NOTE_AFTER", 0.05)
+    real = mipctl.sweep.run.run_chunk
 
     def slow_first(*a, **k):  # a first chunk that takes a while, as numba's first compile does
         __import__("time").sleep(0.3)
         return real(*a, **k)
-    monkeypatch.setattr(mipctl.sweep, "run_chunk", slow_first)
+    monkeypatch.setattr(mipctl.sweep.run, "run_chunk", slow_first)
     cfg = tmp_path / "s.toml"
     cfg.write_text("[run]\nduration = 0.02\n[sample]\nchunk_size = 1\n[initial]\nx = [0.0, 1.0]\n")
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "sw")]) == 0

@@ -99,9 +99,9 @@ def test_bad_configs(text, msg):
 
 
 def _reference(cfg):
-    from mipctl.sweep import _batch_inputs
+    from mipctl.sweep.rows import batch_inputs
 
-    args = _batch_inputs(cfg, expand(cfg))
+    args = batch_inputs(cfg, expand(cfg))
     X0 = args.pop("X0")
     return simulate_batch(X0, **args)
 

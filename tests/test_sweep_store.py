@@ -133,21 +133,23 @@ def test_pyarrow_dataset_reads_the_directory(done):
 # ------------------------------------------------------------------------------------ full disk
 @pytest.fixture
 def tiny_disk(tmp_path, monkeypatch):
-    """A 64 kB tmpfs when this machine allows mounting one, else a writer patched to fail as a
-    full disk does once the directory holds more than 64 kB."""
+    """A 64 kB tmpfs when this machine allows mounting one, else the writes of mipctl.fileio
+    patched to fail as a full disk does once they add up to more than 64 kB."""
+    from mipctl import fileio
+
     d = tmp_path / f"tiny-{uuid.uuid4().hex[:6]}"
     d.mkdir()
     mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(d)],
                              capture_output=True).returncode == 0
     if not mounted:
-        real = pq.write_table
+        real, used = fileio.OPS.write, [0]
 
-        def write_table(table, where, *a, **kw):
-            used = sum(f.stat().st_size for f in d.rglob("*") if f.is_file())
-            real(table, where, *a, **kw)
-            if used + os.path.getsize(where) > 64_000:
-                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(where))
-        monkeypatch.setattr(pq, "write_table", write_table)
+        def write(fd, data):
+            used[0] += len(data)
+            if used[0] > 64_000:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            return real(fd, data)
+        monkeypatch.setattr(fileio.OPS, "write", write)
     yield d
     if mounted:
         subprocess.run(["umount", "-l", str(d)], check=False)
@@ -164,29 +166,37 @@ def test_full_disk_is_one_line_and_leaves_no_temp_files(tiny_disk, tmp_path, cap
     assert main(["sweep", str(cfg_file), "--out", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "No space left on device" in err[0] and ".parquet" in err[0]
-    assert not [p for p in out.iterdir() if ".tmp-" in p.name]
+    assert not [p for p in out.iterdir() if ".tmp" in p.name]
     # the chunks written before the disk filled are complete and read back
     cols = read_sweep(out)
     assert 0 < len(cols["run"]) < 80
 
 
 def test_full_disk_at_the_manifest(tiny_disk, tmp_path, capsys, monkeypatch):
+    from mipctl import fileio
+
     cfg_file = tmp_path / "c.toml"
     cfg_file.write_text(CONFIG)
     out = tiny_disk / "m"
     out.mkdir()
-    real_write_text = type(out).write_text
+    real_create, real_write, manifest_fds = fileio.OPS.create, fileio.OPS.write, set()
 
-    def write_text(self, data, *a, **kw):
-        if ".tmp-" in self.name:  # a manifest larger than what is left on the disk
-            real_write_text(self, data, *a, **kw)
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self))
-        return real_write_text(self, data, *a, **kw)
-    monkeypatch.setattr(type(out), "write_text", write_text)
+    def create(path):
+        fd = real_create(path)
+        if MANIFEST in path:
+            manifest_fds.add(fd)
+        return fd
+
+    def write(fd, data):   # a manifest larger than what is left on the disk
+        if fd in manifest_fds:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_write(fd, data)
+    monkeypatch.setattr(fileio.OPS, "create", create)
+    monkeypatch.setattr(fileio.OPS, "write", write)
     assert main(["sweep", str(cfg_file), "--out", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and MANIFEST in err[0] and "No space left" in err[0]
-    assert [p.name for p in out.iterdir()] == [LOCK]  # no .manifest.json.tmp-PID left behind
+    assert [p.name for p in out.iterdir()] == [LOCK]  # no temporary manifest left behind
 
 
 def test_unwritable_directory_is_one_line(cfg, tmp_path, capsys):
@@ -199,19 +209,20 @@ def test_unwritable_directory_is_one_line(cfg, tmp_path, capsys):
 
 
 def test_out_that_is_a_file_one_rule_for_the_api_and_every_command(tmp_path, capsys):
-    """One check of output directories (sweep_store.check_out): a SweepError from the API, a
-    one-line usage error (exit code 2) from ``mipctl sweep`` and from the other commands."""
-    from mipctl.commands.common import check_out_dir
-    from mipctl.errors import MipctlError
-    from mipctl.sweep_store import check_out
+    """One check of output directories (mipctl.fileio.check_out_dir, which the commands use):
+    one OutputError from the API, a one-line error (exit code 2) from ``mipctl sweep``."""
+    from mipctl import OutputError
+    from mipctl.commands import common
+    from mipctl.fileio import check_out_dir
 
+    assert common.check_out_dir is check_out_dir
     f = tmp_path / "a_file"
     f.write_text("x")
-    with pytest.raises(SweepError, match=r"^--dir '.*a_file': exists and is not a directory$"):
-        check_out(f, "--dir")
-    with pytest.raises(MipctlError, match=r"^--dir '.*a_file': exists and is not a directory$"):
-        check_out_dir(str(f), "--dir")
-    assert check_out(tmp_path / "new" / "d") == tmp_path / "new" / "d" and (tmp_path / "new" / "d").is_dir()
+    with pytest.raises(OutputError, match=r"^--dir '.*a_file': exists and is not a directory$"):
+        check_out_dir(f, "--dir")
+    with pytest.raises(OutputError, match=r"^--out '.*a_file': exists and is not a directory$"):
+        run_sweep(parse_config(tomllib.loads(CONFIG)), f, progress=False)
+    assert check_out_dir(tmp_path / "new" / "d") == tmp_path / "new" / "d" and (tmp_path / "new" / "d").is_dir()
     cfg_file = tmp_path / "c.toml"
     cfg_file.write_text(CONFIG)
     assert main(["sweep", str(cfg_file), "--out", str(f), "--no-progress"]) == 2

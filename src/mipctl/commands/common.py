@@ -5,16 +5,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import tempfile
 from dataclasses import fields, is_dataclass
-from pathlib import Path
 
 from . import UsageError
 from .. import limits
+from ..fileio import check_out_dir, check_out_file
 from ..limits import available_memory, run_length, size_text
 from ..params import PAPER_X0, Params
-from ..sweep_store import check_out
 
 __all__ = ["floats", "positive", "integer", "load_params", "add_gain_options", "gains_from_args", "CONTROLLERS",
            "GAINS", "check_controller_options", "check_out_file", "check_out_dir", "check_memory",
@@ -155,33 +152,5 @@ def check_memory(nbytes: float, what: str, hint: str) -> None:
 
 
 # ----------------------------------------------------------------------------- outputs
-def _probe(directory: Path, option: str, shown: str) -> None:
-    try:
-        with tempfile.NamedTemporaryFile(dir=directory, prefix=".mipctl-probe-"):
-            pass
-    except OSError as exc:
-        raise UsageError(f"{option} {shown!r}: cannot write in {str(directory)!r} ({exc.strerror})") from None
-
-
-def check_out_file(path: str, option: str, suffixes: tuple[str, ...] | None = None) -> Path:
-    """An output file: its suffix is one of ``suffixes``, its directory exists and is writable."""
-    p = Path(path)
-    if suffixes is not None and p.suffix.lower() not in suffixes:
-        raise UsageError(f"{option} {path!r}: must end in {' or '.join(suffixes)}")
-    parent = p.parent
-    if not parent.is_dir():
-        raise UsageError(f"{option} {path!r}: directory {str(parent)!r} does not exist")
-    if p.is_dir():
-        raise UsageError(f"{option} {path!r}: is a directory")
-    if p.exists() and not os.access(p, os.W_OK):
-        raise UsageError(f"{option} {path!r}: exists and is not writable")
-    _probe(parent, option, path)
-    return p
-
-
-def check_out_dir(path: str, option: str = "--out") -> Path:
-    """An output directory: created if missing (with its parents) and a directory
-    (:func:`mipctl.sweep_store.check_out`, its error as a :class:`UsageError`), writable."""
-    p = check_out(path, option)
-    _probe(p, option, path)
-    return p
+# check_out_file, check_out_dir: the one check of output files and directories of the package
+# (mipctl.fileio; an OutputError, answered by the CLI as bad input: one line, exit 2)

@@ -41,6 +41,14 @@ def run(args) -> int:
     if args.roa:
         check_out_file(args.roa, "--roa")
     cfg = load_config(args.config)
+    if args.roa:   # the maps' options against the config, before any run
+        from ..roa import check_options
+        from ..sweep import varying_columns
+
+        try:
+            check_options(cfg.run["tolerances"], varying_columns(cfg), tolerance=args.tolerance, success=args.success)
+        except SweepError as exc:
+            raise UsageError(f"--roa: {exc}") from None
     out = Path(args.out) if args.out else Path(f"{Path(args.config).stem}-sweep")
     rep = run_sweep(cfg, out, chunk_size=args.chunk_size, dask=args.dask, threads=args.threads,
                     progress=not args.no_progress,

@@ -29,8 +29,8 @@ __all__ = ["KEEP", "engine_fingerprint", "setup_hash", "write_run", "load_run", 
 
 KEEP = ("none", "compact", "full")
 #: modules that present results and cannot change a run or its metrics (left out of the hash)
-_PRESENTATION = ("reproduce", "commands", "cli.py", "plots.py", "animate.py", "roa.py", "sweep.py",
-                 "sweep_store.py", "fileio.py", "compare.py", "envs", "progress.py")
+_PRESENTATION = ("reproduce", "commands", "cli.py", "plots.py", "animate.py", "roa.py", "sweep", "fileio.py",
+                 "compare.py", "envs", "progress.py")
 
 
 @lru_cache(maxsize=1)
