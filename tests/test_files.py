@@ -383,8 +383,8 @@ def test_a_bad_manifest_is_refused(sweeps, tmp_path, how):
     ({"dt": "1e-320"}, "dt = 1e-320"),
     ({"duration": "2.0005"}, "duration = 2.0005: must be a whole multiple of dt"),
     ({"dt": "0.5"}, "shorter than one step of dt = 0.5"),
-    ({"control_period": "1e308"}, "control_period = 1e+308"),
-    ({"control_period": "0.01", "delay": "1e308"}, "delay = 1e+308"),
+    ({"control_period": "1e308"}, "sampling.period = 1e+308: over 1e308 steps of dt = 0.001"),
+    ({"control_period": "0.01", "delay": "1e308"}, "[run] delay = 1e+308: over 1e308 steps of control_period"),
 ])
 def test_sweep_configs_refused_before_anything_is_written(tmp_path, capsys, run, needle):
     from mipctl.sweep import SweepError, parse_config

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import SweepError
+from ..limits import whole_steps
 from ..models import STATE_NAMES
 from .rows import GAIN_NAMES, GOAL_NAMES, PARAM_NAMES, axis_len, check_runs, n_runs, varying
 from .store import FORMAT, config_hash
@@ -161,13 +162,9 @@ def _parse_run(given: dict[str, Any]) -> dict[str, Any]:
     robot = "realism" in run
     if not robot and (run["noise_std"] is not None or run["delay"] is not None) and run["control_period"] is None:
         raise SweepError("[run] noise_std / delay: need control_period (the sensors are read once per period)")
-    for k in ("control_period", "delay"):   # (a period longer than the run has no sample to hold)
-        if run[k] is not None and run[k] > run["duration"]:
-            raise SweepError(f"[run] {k} = {run[k]!r}: must be <= duration = {run['duration']!r}")
-    if run["delay"] is not None and not robot:
-        m = run["delay"] / run["control_period"]
-        if abs(m - round(m)) > 1e-9 * max(1.0, m):
-            raise SweepError(f"[run] delay = {run['delay']!r}: must be a whole multiple of control_period")
+    if run["delay"] is not None and not robot:   # the package's rule of whole steps, the period as the step
+        whole_steps("[run] delay", run["delay"], run["control_period"], 0, SweepError,
+                    of=f"control_period = {run['control_period']!r}")
     return run
 
 

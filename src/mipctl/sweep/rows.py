@@ -208,17 +208,21 @@ def corner_columns(cfg) -> dict[str, np.ndarray]:
 
 def check_runs(cfg) -> None:
     """Build the runs of :func:`corner_columns` as a chunk would (controller, plant, realism)
-    and put them through the engine's own checks (:func:`mipctl.engine.spec.build`: run
-    length, periods against the step, tolerances, states, goals), nothing simulated — so that
-    a config error shows before the output directory is touched."""
+    and put them through the engine's own checks (:class:`mipctl.engine.options.RunOptions`:
+    run length, tolerances; :func:`mipctl.engine.spec.build`: periods against the step,
+    states, goals, parts), nothing simulated — so that a config error shows before the output
+    directory is touched."""
+    from ..engine.options import RunOptions
     from ..engine.spec import build, check_states
 
     try:
         kw = batch_inputs(cfg, corner_columns(cfg))
         X = check_states(kw.pop("X0"))
-        build(kw.pop("model"), kw.pop("controller"), kw.pop("realism"), X, record=False, record_every=None, **kw)
+        opts = RunOptions(**{k: kw.pop(k) for k in ("duration", "dt", "tolerances", "stop_at_convergence",
+                                                     "convergence_tol")})
+        build(kw.pop("model"), kw.pop("controller"), kw.pop("realism"), X, opts, **kw)
     except SweepError:
         raise
-    except (ValueError, TypeError, ImportError, ArithmeticError) as exc:
+    except (ValueError, TypeError, ImportError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise SweepError(f"{cfg.source}: {msg}") from None
