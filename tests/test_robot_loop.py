@@ -190,7 +190,7 @@ def test_the_paper_start_is_reached_with_exact_wheel_radius_and_track():
     (dict(sensors=None), "sensors: the robot chain needs sensors, motors and estimator together"),
     (dict(sampling=None), "sampling: the robot's on-board pipeline runs sampled"),
     (dict(sampling=0.01), "estimator.period = 0.005: must equal sampling.period = 0.01"),
-    (dict(motors={"resistance": -1.0}), "motor.resistance = -1.0: must be > 0"),
+    (dict(motors={"resistance": -1.0}), "motor.resistance = -1.0: must be finite and > 0"),
     (dict(estimator="kalman"), "estimator.kind = 'kalman'"),
     (dict(mismatch={"g": 0.1}), r"mismatch.rel\['g'\]"),
     (dict(mismatch={"R": 1.5}), r"mismatch.rel\['R'\] = 1.5: must be in \(0, 1\)"),
