@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from . import UsageError
+from ..limits import whole_steps
 from ..realism import DEFAULT_NOISE_STD, REALISTIC, Realism, RealismError
 from .common import floats
 
@@ -55,11 +56,10 @@ def add_realism_options(p) -> None:
 
 
 def _multiple_of_dt(value: float, option: str, dt: float | None, minimum: int) -> None:
-    if dt is None:
-        return
-    m = value / dt
-    if abs(m - round(m)) > 1e-6 * max(1.0, m) or round(m) < minimum:
-        raise UsageError(f"{option} {value:g}: must be a whole multiple of --dt {dt:g}")
+    """``value`` a whole number of steps of ``--dt``, at least ``minimum`` (0 or 1) and not too
+    many: the package's one rule of periods and delays (:func:`mipctl.limits.whole_steps`)."""
+    if dt is not None:
+        whole_steps(option, value, dt, minimum, UsageError, of=f"--dt {dt:g}")
 
 
 def realism_from_args(args) -> Realism | None:
