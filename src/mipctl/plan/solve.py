@@ -7,22 +7,38 @@ import time
 
 import numpy as np
 
+from ..errors import MipctlError
+from ..limits import check_memory
 from ..params import Params
 from .bounds import Bounds, PlanError, PlanFailed, check_x0, goal_state
 from .result import Plan
 from .transcription import transcription
 from .warmstart import POSTURE_STARTS, posture_guess, resample_plan
 
-__all__ = ["min_time", "CONSISTENCY_TOL"]
+__all__ = ["min_time", "CONSISTENCY_TOL", "BYTES_PER_STEP", "check_size"]
 
 #: the dynamic-consistency requirement: re-integration reproduces each next node within this
 CONSISTENCY_TOL = 1e-4
+#: memory of the NLP per RK4 step of the grid (N intervals x substeps): CasADi's expression graph,
+#: its derivatives and IPOPT's solver, measured by ``python benchmarks/plan_size.py``
+#: (benchmarks/results/plan_size.json: 1.15-1.22 MB per step from N x substeps = 120 to 5760)
+BYTES_PER_STEP = 1.25e6
 
 
 def _positive_int(val, name: str, least: int) -> int:
     if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < least:
         raise PlanError(f"{name} = {val!r}: must be an integer >= {least}")
     return int(val)
+
+
+def check_size(N: int, substeps: int, names: tuple[str, str] = ("N", "substeps"),
+               error: type[MipctlError] = PlanError) -> None:
+    """Refuse a grid of ``N`` intervals of ``substeps`` RK4 steps whose NLP would not fit in
+    memory (:func:`mipctl.limits.check_memory`, :data:`BYTES_PER_STEP` per step), before CasADi
+    builds anything; ``names`` are how the caller calls N and substeps."""
+    steps = N * substeps
+    check_memory(BYTES_PER_STEP * steps, f"{names[0]} = {N} with {names[1]} = {substeps} ({steps:.3g} RK4 steps): "
+                 "the plan's NLP", f"use fewer {names[0]} or {names[1]}", error)
 
 
 def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: float = 0.35,
@@ -94,6 +110,7 @@ def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: f
         raise PlanError(f"params {params!r}: must be a mipctl.Params")
     N = _positive_int(N, "N", 4)
     substeps = _positive_int(substeps, "substeps", 1)
+    check_size(N, substeps)
     for name, val in (("reg", reg), ("reg_omega", reg_omega)):
         if isinstance(val, bool) or not (isinstance(val, (int, float)) and np.isfinite(val) and val >= 0):
             raise PlanError(f"{name} = {val!r}: must be a finite number >= 0")
