@@ -23,10 +23,12 @@ from .params import Params
 from .errors import RenderUnavailable
 from .errors import AnimationError
 
-__all__ = ["Scene", "animate", "frame_times", "frame_count", "frame_bytes", "sample_run", "render_mujoco",
-           "RenderUnavailable", "goal_of", "wheel_angles"]
+__all__ = ["Scene", "animate", "frame_times", "frame_count", "frame_bytes", "check_fps", "GIF_MIN_FPS", "sample_run",
+           "render_mujoco", "RenderUnavailable", "goal_of", "wheel_angles"]
 
 VIDEO_SUFFIXES = (".gif", ".mp4")
+#: the lowest frame rate of a GIF: one frame per 655 s (its delay is 16 bits of hundredths of a second)
+GIF_MIN_FPS = 1.0 / 655.0
 
 
 def goal_of(result, default=(0.0, 0.0, 0.0)) -> np.ndarray:
@@ -76,8 +78,23 @@ def frame_count(t_start: float, t_end: float, speed: float = 1.0, fps: float = 2
     if not (math.isfinite(fps) and fps > 0):
         raise AnimationError(f"fps = {fps!r}: must be a finite number > 0")
     step = speed / fps
-    n = int(math.floor((t_end - t_start) / step + 1e-9)) + 1
+    if not (math.isfinite(step) and step > 0):   # speed / fps outside the floating-point range
+        raise AnimationError(f"speed = {speed!r} with fps = {fps!r}: speed / fps = {step!r} s of run per frame, "
+                             "must be a finite number > 0")
+    many = (t_end - t_start) / step
+    if not math.isfinite(many):
+        raise AnimationError(f"speed = {speed!r} with fps = {fps!r}: over 1e308 frames for {t_end - t_start:g} s "
+                             "of run")
+    n = int(math.floor(many + 1e-9)) + 1
     return n + (1 if t_start + step * (n - 1) < t_end - 1e-9 else 0)
+
+
+def check_fps(fps: float, suffix: str) -> None:
+    """A frame rate the video format can store: a GIF keeps each frame's delay in hundredths
+    of a second in 16 bits (at most 655.35 s per frame), so ``fps`` >= :data:`GIF_MIN_FPS`."""
+    if suffix.lower() == ".gif" and not fps >= GIF_MIN_FPS:
+        raise AnimationError(f"fps = {fps!r}: a GIF shows a frame for at most 655 s, so fps must be >= "
+                             f"{GIF_MIN_FPS:.3g} (or write an .mp4)")
 
 
 def frame_bytes(n_frames: int, size: tuple[int, int], suffix: str) -> int:
@@ -310,6 +327,7 @@ def animate(result, out, speed: float = 1.0, fps: float = 25.0, *, goal=None, pa
     if len(t) == 0:
         raise AnimationError("run: has no samples")
     n_frames = frame_count(float(t[0]), float(t[-1]), speed, fps)
+    check_fps(fps, out.suffix)
     if max_frames is not None and n_frames > max_frames:
         raise AnimationError(f"animation: {n_frames} frames exceed max_frames = {max_frames}; "
                          f"raise --speed or lower --fps")
@@ -348,6 +366,7 @@ def render_mujoco(result, out, speed: float = 1.0, fps: float = 25.0, *, params:
     out = _check_out(out)
     t = np.asarray(result.t, dtype=float)
     n_frames = frame_count(float(t[0]), float(t[-1]), speed, fps)
+    check_fps(fps, out.suffix)
     if max_frames is not None and n_frames > max_frames:
         raise AnimationError(f"animation: {n_frames} frames exceed max_frames = {max_frames}")
     times = frame_times(float(t[0]), float(t[-1]), speed, fps)
