@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import math
 import shutil
 import subprocess
 from pathlib import Path
@@ -29,8 +30,11 @@ from .ctrans import Translator
 from .pipeline import OUTPUTS, Pipeline, PipelineOutput
 from ..errors import ExportError
 
-__all__ = ["export_c", "load_c", "CPipeline", "ExportError", "WARNING_FLAGS", "compile_shared", "read_manifest"]
+__all__ = ["export_c", "load_c", "CPipeline", "ExportError", "WARNING_FLAGS", "compile_shared", "read_manifest",
+           "check_constants", "FLOAT_RANGE"]
 
+#: (smallest normal, largest finite) magnitude of a C float (IEEE 754 binary32)
+FLOAT_RANGE = (float(np.finfo(np.float32).tiny), float(np.finfo(np.float32).max))
 #: the warning flags the generated code is held to
 WARNING_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 _READING_CODE = {"gx": "r->gyro[0]", "gy": "r->gyro[1]", "gz": "r->gyro[2]", "ax": "r->accel[0]",
@@ -108,6 +112,33 @@ def _call_args(pipeline: Pipeline, tr: Translator, kernel: str, prefix: str) -> 
     return args
 
 
+def check_constants(pipeline: Pipeline, precision: str = "float", prefix: str = "mip_") -> None:
+    """Every constant the C of ``pipeline`` bakes in (parameters, motor, sensors, the filter's
+    tuning, the law's gains and goal, the configuration scalars) representable in ``precision``:
+    finite, and for ``float`` 0 or of a magnitude within float's normal range
+    (:data:`FLOAT_RANGE`).  Raises :class:`ExportError` naming the first one that is not."""
+    tiny, big = FLOAT_RANGE
+    gi = _law_goal_slot(pipeline.law)
+    named = [(f"{prefix}cfg_{k}", np.ravel(np.asarray(v, dtype=float))) for k, v in pipeline.vectors.items()]
+    named += [(f"the {k} scalar", np.array([float(v)])) for k, v in pipeline.scalars.items()]
+    for name, vals in named:
+        for i, v in enumerate(vals.tolist()):
+            where = f"{name}[{i}]" if len(vals) > 1 or name.startswith(prefix) else name
+            if name == f"{prefix}cfg_C" and gi <= i < gi + 3:
+                where += f" (the goal's {('x', 'y', 'theta')[i - gi]})"
+            if not math.isfinite(v):
+                raise ExportError(f"constant {where} = {v!r}: must be finite")
+            if precision == "float" and v != 0.0 and not tiny <= abs(v) <= big:
+                raise ExportError(f"constant {where} = {v!r}: outside the range of float ({tiny:.3g} to {big:.3g} in "
+                                  "magnitude, or 0); use --precision double or a smaller value")
+
+
+def _law_goal_slot(law: str) -> int:
+    from .._kernels.laws import GOAL_SLOTS
+
+    return GOAL_SLOTS[law][0] if law in GOAL_SLOTS else -3
+
+
 def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", prefix: str = "mip_") -> Path:
     """Write the C module of ``pipeline`` into ``out_dir`` (created); returns the directory.
 
@@ -120,6 +151,9 @@ def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", 
     """
     if not (isinstance(prefix, str) and prefix.isidentifier() and prefix.endswith("_")):
         raise ExportError(f"prefix {prefix!r}: must be a C identifier ending in '_'")
+    if precision not in ("float", "double"):
+        raise ExportError(f"precision {precision!r}: must be 'float' or 'double'")
+    check_constants(pipeline, precision, prefix)   # before anything is written
     tr = Translator(precision, prefix, fixed=dict(pipeline.scalars))   # only the chosen law is translated
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
