@@ -3,15 +3,15 @@ polar goal coordinates and the angle wrapping of the kernels."""
 
 from __future__ import annotations
 
-from dataclasses import fields
-from typing import Any
+from dataclasses import fields, replace
+from typing import Any, Callable
 
 import numpy as np
 
 from .._kernels.laws import polar_goal_coordinates, wrap_angle
 from .base import ControllerError
 
-__all__ = ["make_gains", "gains_dict", "lqr_gain", "polar_goal_coordinates", "wrap_angle"]
+__all__ = ["make_gains", "gains_dict", "lqr_gain", "lqr_design", "polar_goal_coordinates", "wrap_angle"]
 
 
 def gains_dict(gains) -> dict[str, float]:
@@ -63,6 +63,41 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.n
             _LQR_CACHE.clear()
         _LQR_CACHE[key] = K
     return K.copy()
+
+
+def lqr_design(what: str, design: Callable[[Any, Any], np.ndarray], params, gains) -> np.ndarray:
+    """``design(params, gains)``, a controller's LQR design (its gain ``K``), with a failure of
+    the Riccati solver (or a gain that is not finite) as a :class:`ControllerError` that names
+    the parameters and gains that make the design impossible: each one that, set back to its
+    default (Table 2, the default gains), lets the design succeed; if none does alone, every
+    one that differs from its default."""
+    try:
+        return _finite(design(params, gains))
+    except (ValueError, ArithmeticError) as exc:   # numpy.linalg.LinAlgError is a ValueError
+        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+    p0, g0 = type(params).paper(), type(gains)()
+    changed = [("p", f.name) for f in fields(params) if getattr(params, f.name) != getattr(p0, f.name)]
+    changed += [("g", f.name) for f in fields(gains) if getattr(gains, f.name) != getattr(g0, f.name)]
+
+    def works(kind: str, name: str) -> bool:
+        try:
+            if kind == "p":
+                _finite(design(params.replace(**{name: getattr(p0, name)}), gains))
+            else:
+                _finite(design(params, replace(gains, **{name: getattr(g0, name)})))
+        except (ValueError, ArithmeticError):
+            return False
+        return True
+
+    culprits = [c for c in changed if works(*c)] or changed
+    named = ", ".join(f"{n} = {getattr(params if k == 'p' else gains, n)!r}" for k, n in culprits) or "the defaults"
+    raise ControllerError(f"{what}: no LQR design with {named}: the Riccati solver failed ({reason})")
+
+
+def _finite(K: np.ndarray) -> np.ndarray:
+    if not np.all(np.isfinite(K)):
+        raise ValueError("the gain is not finite")
+    return K
 
 
 def _solve_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:

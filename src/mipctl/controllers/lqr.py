@@ -29,7 +29,7 @@ from ..models import FullModel
 from ..params import Params
 from . import register_controller
 from .base import Controller, ControllerError, GoalFrame, place_goal
-from .common import gains_dict, lqr_gain, make_gains
+from .common import gains_dict, lqr_design, lqr_gain, make_gains
 from ..fields import check_fields
 
 __all__ = ["LQRController", "LQRGains", "upright_lqr"]
@@ -63,6 +63,10 @@ def upright_lqr(params: Params, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
     return lqr_gain(A[np.ix_(idx, idx)], B[idx], Q, R)
 
 
+def _design(params: Params, g: LQRGains) -> np.ndarray:
+    return upright_lqr(params, np.diag([g.q_alpha, g.q_alpha_dot, g.q_v, g.q_omega]), g.r * np.eye(2))
+
+
 class LQRController(Controller):
     """LQR balance/velocity controller with a switching go-to-goal outer loop.
 
@@ -78,10 +82,8 @@ class LQRController(Controller):
                  gains: "LQRGains | dict | None" = None, **kw: float) -> None:
         self.params = params if params is not None else Params.paper()
         self.gains = make_gains(LQRGains, "lqr", gains, **kw)
-        g = self.gains
         self.frame = GoalFrame(goal)
-        self.K = upright_lqr(self.params, np.diag([g.q_alpha, g.q_alpha_dot, g.q_v, g.q_omega]),
-                             g.r * np.eye(2))
+        self.K = lqr_design("lqr controller", _design, self.params, self.gains)
         self.reset()
 
     def law_params(self) -> np.ndarray:

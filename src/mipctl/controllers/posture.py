@@ -52,7 +52,7 @@ from ..models import FullModel
 from ..params import Params
 from . import register_controller
 from .base import Controller, ControllerError, GoalFrame, place_goal
-from .common import gains_dict, lqr_gain, make_gains
+from .common import gains_dict, lqr_design, lqr_gain, make_gains
 from ..fields import check_fields
 
 __all__ = ["PostureController", "PostureGains", "pitch_velocity_model", "speed_profile"]
@@ -82,6 +82,22 @@ def pitch_velocity_model(params: Params) -> tuple[np.ndarray, np.ndarray]:
                     [0.0, 0.0, 0.0]])
     B_l = np.array([[b_v * c_u], [0.0], [1.0]])
     return A_l, B_l
+
+
+def _design_model(params: Params) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of the LQR design model (p, v, α, α̇), ṗ = v, input u2 = α̈
+    (:func:`pitch_velocity_model` with the position)."""
+    A_l, B_l = pitch_velocity_model(params)
+    A4 = np.zeros((4, 4))
+    A4[0, 1] = 1.0
+    A4[1:, 1:] = A_l
+    return A4, np.vstack([[0.0], B_l])
+
+
+def _lqr(params: Params, g: "PostureGains") -> np.ndarray:
+    """The LQR gain (K_p, K_v, K_α, K_α̇) of the design model with the gains' weights."""
+    A4, B4 = _design_model(params)
+    return lqr_gain(A4, B4, np.diag([g.q_p, g.q_v, g.q_alpha, g.q_alpha_dot]), np.array([[g.r_u]]))[0]
 
 
 @dataclass(frozen=True)
@@ -157,15 +173,8 @@ class PostureController(Controller):
         self.params = params if params is not None else Params.paper()
         self.gains = make_gains(PostureGains, "posture", gains, **gain_kw)
         self.frame = GoalFrame(goal)
-        g = self.gains
-        A_l, B_l = pitch_velocity_model(self.params)
-        A4 = np.zeros((4, 4))          # design model (p, v, α, α̇), ṗ = v
-        A4[0, 1] = 1.0
-        A4[1:, 1:] = A_l
-        B4 = np.vstack([[0.0], B_l])
-        self.design_model = (A4, B4)
-        self.K_lqr = lqr_gain(A4, B4, np.diag([g.q_p, g.q_v, g.q_alpha, g.q_alpha_dot]),
-                              np.array([[g.r_u]]))[0]
+        self.design_model = _design_model(self.params)
+        self.K_lqr = lqr_design("posture controller", _lqr, self.params, self.gains)
         self.k_rho = float(self.K_lqr[0] / self.K_lqr[1])
         self.reset()
 
