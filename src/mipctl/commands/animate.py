@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from . import UsageError
-from .common import check_memory, check_out_file, floats, integer, positive
+from .common import STATE_BOUND, check_memory, check_out_file, floats, integer, positive
 
 SIZE = (800, 400)
 MUJOCO_SIZE = (640, 480)
@@ -22,7 +22,7 @@ def add_parser(sub):
                    help="simulated seconds per second of video")
     p.add_argument("--fps", type=positive("--fps"), default=25.0, help="frames per second")
     p.add_argument("--goal", default=None, help="goal pose x,y,theta to draw (default: the run's controller goal)")
-    p.add_argument("--max-frames", type=integer(1), default=3000, help="refuse longer videos")
+    p.add_argument("--max-frames", type=integer(1, None), default=3000, help="refuse longer videos")
     p.add_argument("--mujoco", action="store_true",
                    help="also replay the run in the MuJoCo scene to <out stem>_mujoco<suffix> "
                         "(headless EGL; skipped with a note when no OpenGL context is available)")
@@ -31,7 +31,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..animate import RenderUnavailable, animate, frame_bytes, frame_count, render_mujoco
+    from ..animate import RenderUnavailable, animate, check_fps, frame_bytes, frame_count, render_mujoco
     from ..progress import Progress
     from ..simulate import Result
 
@@ -41,7 +41,8 @@ def run(args) -> int:
     if not src.is_file():
         raise UsageError(f"run {args.run!r}: no such file")
     out = check_out_file(args.out, "--out", (".gif", ".mp4"))
-    goal = floats(args.goal, 3, "--goal") if args.goal is not None else None
+    check_fps(args.fps, out.suffix)
+    goal = floats(args.goal, 3, "--goal", most=STATE_BOUND) if args.goal is not None else None
     try:
         result = Result.load(src)
     except Exception as exc:  # noqa: BLE001 - a damaged file fails anywhere in zipfile, zlib, numpy, json

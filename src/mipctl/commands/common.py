@@ -19,11 +19,20 @@ from ..sweep_store import check_out
 __all__ = ["floats", "positive", "integer", "load_params", "add_gain_options", "gains_from_args", "CONTROLLERS",
            "GAINS", "check_controller_options", "check_out_file", "check_out_dir", "check_memory",
            "available_memory", "check_steps", "size_text"]
+__all__ += ["STATE_BOUND", "MAX_INTEGER"]
 
 #: the built-in controllers (``mipctl.get_controller`` names)
 CONTROLLERS = ("paper", "posture", "lqr", "pathak", "nmpc", "plan")
 GAINS = ("k1", "k2", "k3", "k4", "k5", "k6")
 
+
+#: the largest magnitude of an entry of a state or a pose on the command line (``--x0``,
+#: ``--goal``): far beyond any manoeuvre of the robot (100 km, 1e5 rad), and inside the range
+#: where the compiled builds' sin and cos are accurate to 2 ulp (mipctl.engine.fastmath) and
+#: squares and sums of distances stay finite
+STATE_BOUND = 1e5
+#: the largest integer option (the loops' 32-bit counters, :data:`mipctl.limits.MAX_STEPS`)
+MAX_INTEGER = limits.MAX_STEPS
 
 #: the paper's x(0) as an option's default (``--x0``)
 PAPER_X0_TEXT = ",".join(f"{v:g}" for v in PAPER_X0)
@@ -32,9 +41,9 @@ PAPER_X0_TEXT = ",".join(f"{v:g}" for v in PAPER_X0)
 PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".eps", ".ps")
 
 
-def floats(text: str, n: int | tuple[int, ...], name: str) -> list[float]:
+def floats(text: str, n: int | tuple[int, ...], name: str, most: float | None = None) -> list[float]:
     """Parse ``n`` (or any count in the tuple ``n``) comma-separated finite numbers, naming
-    ``name`` in the error."""
+    ``name`` in the error; with ``most``, each at most ``most`` in magnitude."""
     counts = (n,) if isinstance(n, int) else tuple(n)
     parts = [p.strip() for p in str(text).split(",")]
     if len(parts) not in counts:
@@ -49,12 +58,14 @@ def floats(text: str, n: int | tuple[int, ...], name: str) -> list[float]:
             raise UsageError(f"{name}: {p!r} is not a number") from None
         if not math.isfinite(v):
             raise UsageError(f"{name}: {p!r} must be finite")
+        if most is not None and abs(v) > most:
+            raise UsageError(f"{name}: {p!r} must be at most {most:g} in magnitude")
         out.append(v)
     return out
 
 
-def positive(name: str):
-    """argparse type: a finite number > 0."""
+def positive(name: str, least: float | None = None, most: float | None = None):
+    """argparse type: a finite number > 0 (with ``least`` / ``most``: within [least, most])."""
     def conv(text: str) -> float:
         try:
             v = float(text)
@@ -62,12 +73,15 @@ def positive(name: str):
             raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
         if not (math.isfinite(v) and v > 0):
             raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+        if not (least is None or v >= least) or not (most is None or v <= most):
+            raise argparse.ArgumentTypeError(f"{text!r} must be a number from {least or 0:g} to {most or math.inf:g}")
         return v
     return conv
 
 
-def integer(minimum: int = 0):
-    """argparse type: an integer >= ``minimum``."""
+def integer(minimum: int = 0, maximum: int | None = MAX_INTEGER):
+    """argparse type: an integer from ``minimum`` to ``maximum`` (None: no upper bound, for an
+    option that is only compared, never counted to)."""
     def conv(text: str) -> int:
         try:
             v = int(text)
@@ -75,6 +89,8 @@ def integer(minimum: int = 0):
             raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
         if v < minimum:
             raise argparse.ArgumentTypeError(f"{text!r} must be an integer >= {minimum}")
+        if maximum is not None and v > maximum:
+            raise argparse.ArgumentTypeError(f"{text!r} must be an integer <= {maximum}")
         return v
     return conv
 
@@ -89,8 +105,8 @@ def add_gain_options(p) -> None:
         p.add_argument(f"--{k}", type=float, default=None,
                        help=f"paper gain {k}, --controller paper only (default: Table 3)")
     p.add_argument("--gain", action="append", default=[], metavar="NAME=VALUE",
-                   help="any gain of the chosen controller by name, e.g. --gain k_rho=0.8 (repeatable; "
-                        "default: the controller's own gains)")
+                   help="any gain of the chosen controller by name, e.g. --controller posture --gain v_max=0.5 "
+                        "(repeatable; default: the controller's own gains)")
 
 
 def gains_from_args(args) -> dict[str, float] | None:

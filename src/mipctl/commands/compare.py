@@ -6,6 +6,7 @@ import sys
 import warnings
 
 from . import UsageError
+from ..limits import run_length
 from .common import check_out_dir, integer, positive
 
 
@@ -44,6 +45,7 @@ def run(args) -> int:
             raise UsageError(f"--controllers {args.controllers!r}: name at least one of {','.join(CONTROLLERS)}")
     if not args.duration > 20.0:
         raise UsageError(f"--duration {args.duration:g}: must be > 20 (success is judged at 20 s)")
+    run_length(args.duration, 1e-3, ("--duration", "dt"), UsageError)   # the runs' step, 1 ms: before any work
     check_out_dir(args.out, "--out")
     say = (lambda msg: print(msg, file=sys.stderr, flush=True)) if not args.no_progress else (lambda msg: None)
     with warnings.catch_warnings(record=True) as caught:  # one line for them, not matplotlib's raw text

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from . import UsageError
-from .common import add_gain_options, check_controller_options, floats, gains_from_args, load_params
+from .common import STATE_BOUND, add_gain_options, check_controller_options, floats, gains_from_args, load_params
 
 
 def add_parser(sub):
@@ -42,7 +42,7 @@ def run(args) -> int:
     if args.stage is not None and args.controller != "paper":
         raise UsageError(f"--stage: only for --controller paper (not {args.controller})")
     params = load_params(args.params) if args.params else DCMotor().reflected_params(load_params(None))
-    goal = tuple(floats(args.goal, 3, "--goal"))
+    goal = tuple(floats(args.goal, 3, "--goal", most=STATE_BOUND))
     check_controller_options(args, params, goal)
     opts = {"params": params, "goal": goal}
     gains = gains_from_args(args)

@@ -5,7 +5,13 @@ from __future__ import annotations
 import sys
 
 from . import UsageError
-from .common import PAPER_X0_TEXT, PLOT_SUFFIXES, check_out_file, floats, integer, load_params, positive
+from .common import STATE_BOUND, PAPER_X0_TEXT, PLOT_SUFFIXES, check_out_file, floats, integer, load_params, positive
+
+
+#: the range of the plan's bounds (torque [N m], tilt [rad], speed [m/s], yaw rate [rad/s], battery [V]):
+#: orders of magnitude around the robot's, and inside what IPOPT resolves (its tolerances are
+#: 1e-8 and the cost weighs the torques by 1 / torque_limit^2)
+BOUND_RANGE = (1e-6, 1e6)
 
 
 def add_parser(sub):
@@ -17,17 +23,17 @@ def add_parser(sub):
                     "x,y,theta,alpha,alpha_dot,v,theta_dot. See docs/planning.md.")
     p.add_argument("--x0", default=PAPER_X0_TEXT, help=f"start state, 7 numbers (default: the paper's {PAPER_X0_TEXT})")
     p.add_argument("--goal", default="0,0,0", help="goal pose x,y,theta (default 0,0,0)")
-    p.add_argument("--torque-limit", type=positive("--torque-limit"), default=1.5,
+    p.add_argument("--torque-limit", type=positive("--torque-limit", *BOUND_RANGE), default=1.5,
                    help="|tau_r|, |tau_l| bound [N m] (default 1.5)")
-    p.add_argument("--alpha-limit", type=positive("--alpha-limit"), default=0.35,
+    p.add_argument("--alpha-limit", type=positive("--alpha-limit", *BOUND_RANGE), default=0.35,
                    help="|alpha| bound [rad] (default 0.35)")
-    p.add_argument("--v-max", type=positive("--v-max"), default=1.5, help="|v| bound [m/s] (default 1.5)")
-    p.add_argument("--omega-max", type=positive("--omega-max"), default=3.0,
+    p.add_argument("--v-max", type=positive("--v-max", *BOUND_RANGE), default=1.5, help="|v| bound [m/s] (default 1.5)")
+    p.add_argument("--omega-max", type=positive("--omega-max", *BOUND_RANGE), default=3.0,
                    help="|theta_dot| bound [rad/s] (default 3)")
     p.add_argument("--motor", action="store_true",
                    help="also bound the torque by the DC motors' voltage and current limits (the robot's default "
                         "motor, docs/robot.md; default: off, torque bounds only)")
-    p.add_argument("--battery-voltage", type=positive("--battery-voltage"), default=None,
+    p.add_argument("--battery-voltage", type=positive("--battery-voltage", *BOUND_RANGE), default=None,
                    help="battery voltage [V] of --motor (default: the motor's, 14.8 V)")
     p.add_argument("--intervals", type=integer(4), default=60,
                    help="number of intervals N of the grid h = T/N (default 60)")
@@ -40,15 +46,17 @@ def add_parser(sub):
                         "nearest to the start heading)")
     p.add_argument("--params", default=None, help="TOML file of physical parameters (default: Table 2)")
     p.add_argument("--out", default=None, help="write the plan to a .npz or .csv file (default: not written)")
-    p.add_argument("--plot", default=None, help="draw the plan to a figure, e.g. plan.png (default: not drawn)")
+    p.add_argument("--plot", default=None, help="draw the plan to a figure, e.g. --plot plan.png (default: not drawn)")
     return p
 
 
 def run(args) -> int:
     from ..plan import min_time
+    from ..plan.solve import check_size
 
-    x0 = floats(args.x0, 7, "--x0")
-    goal = floats(args.goal, 3, "--goal")
+    x0 = floats(args.x0, 7, "--x0", most=STATE_BOUND)
+    goal = floats(args.goal, 3, "--goal", most=STATE_BOUND)
+    check_size(args.intervals, args.substeps, ("--intervals", "--substeps"), UsageError)
     if args.out:   # checked before the solve
         check_out_file(args.out, "--out", (".csv", ".npz"))
     if args.plot:

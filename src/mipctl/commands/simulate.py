@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 import sys
 
 from . import UsageError
-from .common import (CONTROLLERS, PAPER_X0_TEXT, PLOT_SUFFIXES, add_gain_options, available_memory,
+from .._kernels import metrics as KM
+from .common import (CONTROLLERS, PAPER_X0_TEXT, PLOT_SUFFIXES, STATE_BOUND, add_gain_options, available_memory,
                      check_controller_options, check_memory, check_out_file, check_steps, floats, gains_from_args,
                      integer, load_params, positive)
 
@@ -13,13 +15,15 @@ MODELS = ("full", "paper", "mujoco")
 #: bytes kept per recorded sample: t, states, torques, u, z (float64) and the copies made
 #: while the result is assembled and written
 _BYTES_PER_SAMPLE = 8 * (1 + 7 + 2 + 2 + 7) * 2 + 8 * 12
+#: bytes of the delay line per step of --delay: one torque pair (float64)
+_BYTES_PER_DELAY_STEP = 8 * 2
 
 
 def add_parser(sub):
     p = sub.add_parser("simulate", help="simulate one closed-loop run",
                        description="Simulate one closed-loop run. State order: x,y,theta,alpha,alpha_dot,v,theta_dot. "
-                                   "Lists of numbers are comma-separated; a leading minus works in both "
-                                   "--x0 -1,2,... and --x0=-1,2,...",
+                                   "Lists of numbers are comma-separated; a leading minus works either way, "
+                                   "e.g. --x0 -1,2,0,0.1,0,0,0 or --x0=-1,2,0,0.1,0,0,0",
                        epilog="Exit status: 0 the run ended ok; 1 the robot fell (|alpha| reached pi/2) or the "
                               "run diverged; 2 bad input (one line on stderr naming the option).")
     p.add_argument("--model", default="full", choices=MODELS,
@@ -50,9 +54,20 @@ def add_parser(sub):
     add_gain_options(p)
     p.add_argument("--out", default=None, help="write the run to a .csv (with .csv.meta.json beside it) or .npz "
                                                "file (default: not written)")
-    p.add_argument("--plot", default=None, help="draw the panels of Figs 14-25 to an image file, e.g. run.png "
+    p.add_argument("--plot", default=None, help="draw the panels of Figs 14-25 to an image file, e.g. --plot run.png "
                                                 "(default: not drawn)")
     return p
+
+
+def _goal_text(res, goal) -> str:
+    """Whether the run ended at the goal: inside the package's pose tolerance
+    (:mod:`mipctl._kernels.metrics`: 1 cm and 1 degree) with status "ok", and how far off it ended
+    (distance [m], heading error [rad] wrapped by :func:`mipctl._kernels.laws.wrap_angle`)."""
+    s = res.final_state
+    d2, dth = KM.pose_errors(s[0], s[1], s[2], goal[0], goal[1], goal[2])
+    reached = res.status == "ok" and bool(KM.inside(d2, dth, KM.TOL_POS, KM.TOL_ANG))
+    return (f"goal={'reached' if reached else 'not reached'} (distance {math.sqrt(d2):.4f} m, heading error "
+            f"{float(dth):.4f} rad; tolerance {100 * KM.TOL_POS:g} cm, {math.degrees(KM.TOL_ANG):g} deg)")
 
 
 def _title(args, realism, goal) -> str:
@@ -70,13 +85,18 @@ def run(args) -> int:
     from ..simulate import simulate
     from .realism_options import realism_from_args
 
-    x0 = floats(args.x0, 7, "--x0")
-    goal = floats(args.goal, 3, "--goal")
+    x0 = floats(args.x0, 7, "--x0", most=STATE_BOUND)
+    goal = floats(args.goal, 3, "--goal", most=STATE_BOUND)
     n_steps = check_steps(args.duration, args.dt)
     if args.out:
         check_out_file(args.out, "--out", (".csv", ".npz"))
     if args.plot:
         check_out_file(args.plot, "--plot", PLOT_SUFFIXES)
+    realism = realism_from_args(args)
+    n_delay = realism.delay.steps(args.dt) if realism is not None and realism.delay is not None else 0
+    if n_delay:   # the delay line holds at most one torque pair per step of the delay
+        check_memory(_BYTES_PER_DELAY_STEP * n_delay, f"--delay {args.delay} with --dt {args.dt:g} "
+                     f"({n_delay:.3g} steps held)", "use a shorter --delay")
     n_rec = n_steps // args.record_every + 1
     avail = available_memory()
     every = args.record_every
@@ -85,7 +105,6 @@ def run(args) -> int:
     check_memory(n_rec * _BYTES_PER_SAMPLE, f"--duration {args.duration:g} with --dt {args.dt:g} "
                  f"({n_rec:.3g} recorded samples)", f"record fewer with --record-every {every} or more")
     params = load_params(args.params)
-    realism = realism_from_args(args)
     robot = realism is not None and realism.is_robot
     if args.controller is None:
         args.controller = "posture" if robot else "paper"
@@ -111,7 +130,7 @@ def run(args) -> int:
 
         plot_run(res, args.plot, title=_title(args, realism, goal))
     s = res.final_state
-    print(f"status={res.status} t_end={res.t_end:.3f} final x={s[0]:.4f} y={s[1]:.4f} "
+    print(f"status={res.status} {_goal_text(res, goal)} t_end={res.t_end:.3f} final x={s[0]:.4f} y={s[1]:.4f} "
           f"theta={s[2]:.4f} alpha={s[3]:.2e} v={s[5]:.2e}", file=sys.stdout)
     if res.estimates is not None:
         e = res.estimates[-1] if res.status == "ok" else res.estimates[-2]
