@@ -91,7 +91,18 @@ def frame_count(t_start: float, t_end: float, speed: float = 1.0, fps: float = 2
 
 def check_fps(fps: float, suffix: str) -> None:
     """A frame rate the video format can store: a GIF keeps each frame's delay in hundredths
-    of a second in 16 bits (at most 655.35 s per frame), so ``fps`` >= :data:`GIF_MIN_FPS`."""
+    of a second in 16 bits (at most 655.35 s per frame), so ``fps`` >= :data:`GIF_MIN_FPS`.
+
+    Parameters
+    ----------
+    fps : frames per second of the video [1/s]
+    suffix : the video file's suffix, ".gif" or ".mp4" (an MP4 stores any rate)
+
+    Raises
+    ------
+    AnimationError
+        naming ``fps`` and the lowest rate a GIF can store.
+    """
     if suffix.lower() == ".gif" and not fps >= GIF_MIN_FPS:
         raise AnimationError(f"fps = {fps!r}: a GIF shows a frame for at most 655 s, so fps must be >= "
                              f"{GIF_MIN_FPS:.3g} (or write an .mp4)")

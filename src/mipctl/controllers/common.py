@@ -70,7 +70,20 @@ def lqr_design(what: str, design: Callable[[Any, Any], np.ndarray], params, gain
     the Riccati solver (or a gain that is not finite) as a :class:`ControllerError` that names
     the parameters and gains that make the design impossible: each one that, set back to its
     default (Table 2, the default gains), lets the design succeed; if none does alone, every
-    one that differs from its default."""
+    one that differs from its default.
+
+    Parameters
+    ----------
+    what : the controller, as the message names it (e.g. "posture controller")
+    design : ``(params, gains) -> K``, the design (a few milliseconds: it is repeated once per
+        changed field to find the culprits, on failure only)
+    params : the physical parameters (:class:`~mipctl.Params`, SI units)
+    gains : the controller's gains dataclass
+
+    Returns
+    -------
+    K : the LQR gain, finite
+    """
     try:
         return _finite(design(params, gains))
     except (ValueError, ArithmeticError) as exc:   # numpy.linalg.LinAlgError is a ValueError

@@ -116,7 +116,19 @@ def check_constants(pipeline: Pipeline, precision: str = "float", prefix: str = 
     """Every constant the C of ``pipeline`` bakes in (parameters, motor, sensors, the filter's
     tuning, the law's gains and goal, the configuration scalars) representable in ``precision``:
     finite, and for ``float`` 0 or of a magnitude within float's normal range
-    (:data:`FLOAT_RANGE`).  Raises :class:`ExportError` naming the first one that is not."""
+    (:data:`FLOAT_RANGE`).
+
+    Parameters
+    ----------
+    pipeline : the on-board pipeline to export (its ``vectors`` and ``scalars``, in SI units)
+    precision : "float" or "double", the C type of the export
+    prefix : the prefix of the C names (the constants are named as in the C: ``<prefix>cfg_C[10]``)
+
+    Raises
+    ------
+    ExportError
+        naming the first constant that is not representable.
+    """
     tiny, big = FLOAT_RANGE
     gi = _law_goal_slot(pipeline.law)
     named = [(f"{prefix}cfg_{k}", np.ravel(np.asarray(v, dtype=float))) for k, v in pipeline.vectors.items()]

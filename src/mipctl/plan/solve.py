@@ -35,7 +35,19 @@ def check_size(N: int, substeps: int, names: tuple[str, str] = ("N", "substeps")
                error: type[MipctlError] = PlanError) -> None:
     """Refuse a grid of ``N`` intervals of ``substeps`` RK4 steps whose NLP would not fit in
     memory (:func:`mipctl.limits.check_memory`, :data:`BYTES_PER_STEP` per step), before CasADi
-    builds anything; ``names`` are how the caller calls N and substeps."""
+    builds anything.
+
+    Parameters
+    ----------
+    N, substeps : intervals of the plan's grid and RK4 steps per interval
+    names : how the caller calls N and substeps in the message (e.g. the CLI's options)
+    error : the error raised (:class:`PlanError` by default)
+
+    Raises
+    ------
+    error
+        saying the estimate [bytes] and the available memory.
+    """
     steps = N * substeps
     check_memory(BYTES_PER_STEP * steps, f"{names[0]} = {N} with {names[1]} = {substeps} ({steps:.3g} RK4 steps): "
                  "the plan's NLP", f"use fewer {names[0]} or {names[1]}", error)
