@@ -254,6 +254,13 @@ def test_export_numeric_options(capsys, tmp_path_factory, option, precision, dat
     argv += ["--controller", "paper"] if option == "--k5" else []
     rc, _ = check_cli(capsys, argv, out, outputs=EXPORT_FILES)
     assert rc in (0, 2)
+    if rc == 0:   # every baked-in constant finite, and a float neither overflowing nor flushed to 0
+        c = (out / "fw" / "mip_pipeline.c").read_text()
+        values = [float(v.rstrip("f")) for arr in re.findall(r"static const \w+ \w+\[\d+\] = \{(.*?)\};", c)
+                  for v in arr.split(", ")]
+        f32 = np.finfo(np.float32)
+        assert values and all(math.isfinite(v) for v in values), argv
+        assert precision == "double" or all(v == 0 or f32.tiny <= abs(v) <= f32.max for v in values), argv
 
 
 # ------------------------------------------------------------------------------------ sweep
@@ -383,8 +390,8 @@ def _reproduce_stand_in(out, *, quick, jobs, **kw):
     raise Accepted
 
 
-@settings(max_examples=8, **SETTINGS)
-@given(value=whole(1, 4))
+@settings(max_examples=20, **SETTINGS)
+@given(value=st.sampled_from(HARD + ("1", "2", "3")))
 def test_reproduce_numeric_options(capsys, tmp_path_factory, monkeypatch, value):
     monkeypatch.setattr(REP, "reproduce", _reproduce_stand_in)
     out = _fresh(tmp_path_factory)

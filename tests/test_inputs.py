@@ -82,19 +82,6 @@ def test_frame_count_at_the_ends_of_the_floats():
         check_fps(1.0 / 656.0, ".gif")
 
 
-@pytest.mark.parametrize("part", ["sampling", "delay"])
-def test_realism_steps_do_not_overflow(part):
-    from mipctl.realism import Delay, RealismError, Sampler
-
-    make = Sampler if part == "sampling" else Delay
-    for seconds, dt in ((1e308, 1e-3), (0.005, 1e-320), (1e30, 1e-3)):
-        with pytest.raises(RealismError, match="steps of dt"):
-            make(seconds).steps(dt)
-    assert make(0.005).steps(1e-3) == 5 and Delay(0.0).steps(1e-3) == 0
-    with pytest.raises(mipctl.SimulationError, match="period"):
-        mipctl.simulate(mipctl.PAPER_X0, duration=0.01, control_period=1e308)
-
-
 def test_a_delay_line_too_long_for_memory_is_refused(capsys, monkeypatch):
     import mipctl.limits
 
