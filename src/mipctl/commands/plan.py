@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from . import UsageError
-from .common import STATE_BOUND, PAPER_X0_TEXT, PLOT_SUFFIXES, check_out_file, floats, integer, load_params, positive
+from .common import PAPER_X0_TEXT, PLOT_SUFFIXES, STATE_BOUND, check_out_file, floats, integer, load_params, positive
 
 
 #: the range of the plan's bounds (torque [N m], tilt [rad], speed [m/s], yaw rate [rad/s], battery [V]):

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from .._kernels import laws as KL
 from .ctrans import Translator
 from .pipeline import OUTPUTS, Pipeline, PipelineOutput
 from ..errors import ExportError
@@ -130,25 +131,19 @@ def check_constants(pipeline: Pipeline, precision: str = "float", prefix: str = 
         naming the first constant that is not representable.
     """
     tiny, big = FLOAT_RANGE
-    gi = _law_goal_slot(pipeline.law)
+    goal = KL.GOAL_SLOTS[pipeline.law][0] if pipeline.law in KL.GOAL_SLOTS else None
     named = [(f"{prefix}cfg_{k}", np.ravel(np.asarray(v, dtype=float))) for k, v in pipeline.vectors.items()]
     named += [(f"the {k} scalar", np.array([float(v)])) for k, v in pipeline.scalars.items()]
     for name, vals in named:
         for i, v in enumerate(vals.tolist()):
             where = f"{name}[{i}]" if len(vals) > 1 or name.startswith(prefix) else name
-            if name == f"{prefix}cfg_C" and gi <= i < gi + 3:
-                where += f" (the goal's {('x', 'y', 'theta')[i - gi]})"
+            if name == f"{prefix}cfg_C" and goal is not None and goal <= i < goal + 3:
+                where += f" (the goal's {('x', 'y', 'theta')[i - goal]})"
             if not math.isfinite(v):
                 raise ExportError(f"constant {where} = {v!r}: must be finite")
             if precision == "float" and v != 0.0 and not tiny <= abs(v) <= big:
                 raise ExportError(f"constant {where} = {v!r}: outside the range of float ({tiny:.3g} to {big:.3g} in "
                                   "magnitude, or 0); use --precision double or a smaller value")
-
-
-def _law_goal_slot(law: str) -> int:
-    from .._kernels.laws import GOAL_SLOTS
-
-    return GOAL_SLOTS[law][0] if law in GOAL_SLOTS else -3
 
 
 def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", prefix: str = "mip_") -> Path:
@@ -163,8 +158,6 @@ def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", 
     """
     if not (isinstance(prefix, str) and prefix.isidentifier() and prefix.endswith("_")):
         raise ExportError(f"prefix {prefix!r}: must be a C identifier ending in '_'")
-    if precision not in ("float", "double"):
-        raise ExportError(f"precision {precision!r}: must be 'float' or 'double'")
     check_constants(pipeline, precision, prefix)   # before anything is written
     tr = Translator(precision, prefix, fixed=dict(pipeline.scalars))   # only the chosen law is translated
     out = Path(out_dir)
