@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import math
 import shutil
 import subprocess
 import tempfile
@@ -26,14 +27,17 @@ from typing import Any
 
 import numpy as np
 
+from .._kernels import laws as KL
 from .ctrans import Translator
 from .pipeline import OUTPUTS, Pipeline, PipelineOutput
 from ..errors import ExportError
 from ..fileio import Writer, write_file, write_group
 
 __all__ = ["export_c", "load_c", "CPipeline", "ExportError", "WARNING_FLAGS", "compile_shared", "read_manifest",
-           "write_sources"]
+           "write_sources", "check_constants", "FLOAT_RANGE"]
 
+#: (smallest normal, largest finite) magnitude of a C float (IEEE 754 binary32)
+FLOAT_RANGE = (float(np.finfo(np.float32).tiny), float(np.finfo(np.float32).max))
 #: the warning flags the generated code is held to
 WARNING_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 _READING_CODE = {"gx": "r->gyro[0]", "gy": "r->gyro[1]", "gz": "r->gyro[2]", "ax": "r->accel[0]",
@@ -111,6 +115,39 @@ def _call_args(pipeline: Pipeline, tr: Translator, kernel: str, prefix: str) -> 
     return args
 
 
+def check_constants(pipeline: Pipeline, precision: str = "float", prefix: str = "mip_") -> None:
+    """Every constant the C of ``pipeline`` bakes in (parameters, motor, sensors, the filter's
+    tuning, the law's gains and goal, the configuration scalars) representable in ``precision``:
+    finite, and for ``float`` 0 or of a magnitude within float's normal range
+    (:data:`FLOAT_RANGE`).
+
+    Parameters
+    ----------
+    pipeline : the on-board pipeline to export (its ``vectors`` and ``scalars``, in SI units)
+    precision : "float" or "double", the C type of the export
+    prefix : the prefix of the C names (the constants are named as in the C: ``<prefix>cfg_C[10]``)
+
+    Raises
+    ------
+    ExportError
+        naming the first constant that is not representable.
+    """
+    tiny, big = FLOAT_RANGE
+    goal = KL.GOAL_SLOTS[pipeline.law][0] if pipeline.law in KL.GOAL_SLOTS else None
+    named = [(f"{prefix}cfg_{k}", np.ravel(np.asarray(v, dtype=float))) for k, v in pipeline.vectors.items()]
+    named += [(f"the {k} scalar", np.array([float(v)])) for k, v in pipeline.scalars.items()]
+    for name, vals in named:
+        for i, v in enumerate(vals.tolist()):
+            where = f"{name}[{i}]" if len(vals) > 1 or name.startswith(prefix) else name
+            if name == f"{prefix}cfg_C" and goal is not None and goal <= i < goal + 3:
+                where += f" (the goal's {('x', 'y', 'theta')[i - goal]})"
+            if not math.isfinite(v):
+                raise ExportError(f"constant {where} = {v!r}: must be finite")
+            if precision == "float" and v != 0.0 and not tiny <= abs(v) <= big:
+                raise ExportError(f"constant {where} = {v!r}: outside the range of float ({tiny:.3g} to {big:.3g} in "
+                                  "magnitude, or 0); use --precision double or a smaller value")
+
+
 def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", prefix: str = "mip_",
              check: bool = False) -> Path:
     """Write the C module of ``pipeline`` into ``out_dir`` (created); returns the directory.
@@ -128,6 +165,7 @@ def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", 
     """
     if not (isinstance(prefix, str) and prefix.isidentifier() and prefix.endswith("_")):
         raise ExportError(f"prefix {prefix!r}: must be a C identifier ending in '_'")
+    check_constants(pipeline, precision, prefix)   # before anything is written
     tr = Translator(precision, prefix, fixed=dict(pipeline.scalars))   # only the chosen law is translated
     info = {"version": _version(), "estimator": pipeline.estimator.name, "law": pipeline.law,
             "period": pipeline.period, "goal": pipeline.goal.tolist()}
