@@ -268,12 +268,13 @@ SWEEP_BASE = {"run": {"duration": "0.02", "dt": "0.001", "control_period": "0.00
               "sample": {"kind": '"grid"', "chunk_size": "2"}, "initial": {"x": "[0.0, 0.5]"}}
 #: what mipctl/sweep.py (not changed on this branch) still gets wrong: a strict xfail each,
 #: in :func:`test_sweep_known_failures`; the strategies below leave these values out
-SWEEP_KNOWN = {
-    ("run", "delay", "1e308"): "delay / control_period overflows in parse_config (OverflowError, exit 70)",
-    ("run", "tolerances", "[inf, 0.1]"): "inf passes parse_config; the engine refuses it after the output "
-                                         "directory is prepared (_manifest.json and .lock are left)",
-    ("goal", "x", "1e308"): "a goal 1e308 away overflows in the batch's final distance (RuntimeWarning)",
-    ("initial", "y", "[1e308, 0.1]"): "a start 1e308 away overflows in the batch's final distance (RuntimeWarning)",
+#: sweep config values a careful tester found wrong once (exit 70, RuntimeWarnings, or refused only
+#: after the output directory was prepared): each now refused with one line before any file
+SWEEP_HARD_CASES = {
+    ("run", "delay", "1e308"): "delay / control_period overflowed in parse_config (OverflowError)",
+    ("run", "tolerances", "[inf, 0.1]"): "inf passed parse_config and was refused after _manifest.json and .lock",
+    ("goal", "x", "1e308"): "a goal 1e308 away overflowed in the batch's final distance (RuntimeWarning)",
+    ("initial", "y", "[1e308, 0.1]"): "a start 1e308 away overflowed in the batch's final distance (RuntimeWarning)",
 }
 
 
@@ -289,16 +290,16 @@ def _sweep_number(lo, hi, *left_out):
 SWEEP = {
     ("run", "duration"): number(0.005, 0.05), ("run", "dt"): st.sampled_from(HARD + ("0.001", "0.0025")),
     ("run", "control_period"): st.sampled_from(HARD + ("0.001", "0.002")), ("run", "torque_limit"): number(0.1, 5),
-    ("run", "delay"): st.one_of(_hard_but("1e308"), st.sampled_from(["0.005", "0.01"])),
+    ("run", "delay"): st.one_of(_hard_but(), st.sampled_from(["0.005", "0.01"])),
     ("run", "noise_std"): number(0.0, 0.01), ("run", "convergence_tol"): number(1e-4, 0.1),
     ("run", "noise_seed"): whole(0, 100),
     ("run", "friction"): entries(2, number(0.0, 0.1), "0.01").map(lambda s: f"[{s}]"),
-    ("run", "tolerances"): entries(2, _sweep_number(0.01, 0.5, "inf"), "0.1").map(lambda s: f"[{s}]"),
+    ("run", "tolerances"): entries(2, _sweep_number(0.01, 0.5), "0.1").map(lambda s: f"[{s}]"),
     ("sample", "chunk_size"): whole(1, 10), ("initial", "alpha"): number(-0.3, 0.3),
-    ("initial", "y"): entries(2, _sweep_number(-1.0, 1.0, "1e308", "-1e308")).map(lambda s: f"[{s}]"),
+    ("initial", "y"): entries(2, _sweep_number(-1.0, 1.0)).map(lambda s: f"[{s}]"),
     ("initial", "theta"): whole(1, 4).map(lambda n: f"{{min = 0.0, max = 1.0, num = {n}}}"),
     ("gains", "k5"): number(0.0, 0.1), ("params", "M_b"): number(1.0, 5.0),
-    ("goal", "x"): _sweep_number(-1.0, 1.0, "1e308", "-1e308"),
+    ("goal", "x"): _sweep_number(-1.0, 1.0),
 }
 SWEEP_OPTIONS = {"--chunk-size": whole(1, 10), "--threads": whole(1, 2), "--tolerance": number(0.01, 1.0)}
 SWEEP_FILES = (r"sw/chunk-\d+\.parquet", r"sw/_manifest\.json", r"sw/\.lock", r"roa\.png")
@@ -350,11 +351,10 @@ def test_sweep_config_values_and_options(capsys, tmp_path_factory, monkeypatch, 
     check_cli(capsys, ["sweep", cfg, "--out", out / "sw", "--no-progress", *argv], out, outputs=SWEEP_FILES)
 
 
-@pytest.mark.parametrize("where", sorted(SWEEP_KNOWN), ids=lambda w: f"{w[0]}.{w[1]}={w[2]}")
-def test_sweep_known_failures(capsys, tmp_path_factory, monkeypatch, where, request):
-    """The sweep config values mipctl/sweep.py still gets wrong (not changed on this branch):
-    strict xfails, so that the fix shows as an XPASS to remove the mark."""
-    request.applymarker(pytest.mark.xfail(strict=True, reason=f"mipctl/sweep.py: {SWEEP_KNOWN[where]}"))
+@pytest.mark.parametrize("where", sorted(SWEEP_HARD_CASES), ids=lambda w: f"{w[0]}.{w[1]}={w[2]}")
+def test_sweep_hard_cases(capsys, tmp_path_factory, monkeypatch, where):
+    """The sweep config values found wrong once (SWEEP_HARD_CASES): exit 0, 1 or 2 with one
+    line, no traceback, no RuntimeWarning, no partial file."""
     monkeypatch.setattr(SWP, "run_sweep", _sweep_stand_in(REAL["run_sweep"]))
     section, key, value = where
     raw = {s: dict(kv) for s, kv in SWEEP_BASE.items()}

@@ -18,11 +18,16 @@ import os
 
 from .errors import MipctlError, SimulationError
 
-__all__ = ["MAX_STEPS", "MEMORY_FRACTION", "finite_positive", "whole_steps", "run_length", "available_memory",
-           "size_text", "check_memory"]
+__all__ = ["MAX_STEPS", "STATE_BOUND", "MEMORY_FRACTION", "finite_positive", "whole_steps", "run_length",
+           "available_memory", "size_text", "check_memory"]
 
 #: the longest run, in steps (the loops' counters are 32-bit safe below this)
 MAX_STEPS = 2**31 - 2
+#: the largest magnitude of an entry of a state or a goal pose (m, rad, m/s, rad/s): far
+#: beyond any manoeuvre of the robot (100 km, 1e5 rad), inside the range where the compiled
+#: builds' sin and cos are accurate to 2 ulp (:mod:`mipctl.engine.fastmath`) and where squares
+#: and sums of distances stay finite
+STATE_BOUND = 1e5
 #: work whose arrays need more than this fraction of the available memory is refused
 MEMORY_FRACTION = 0.8
 #: below this many bytes no check is needed (the system is not asked)

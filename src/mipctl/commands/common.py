@@ -24,10 +24,8 @@ GAINS = ("k1", "k2", "k3", "k4", "k5", "k6")
 
 
 #: the largest magnitude of an entry of a state or a pose on the command line (``--x0``,
-#: ``--goal``): far beyond any manoeuvre of the robot (100 km, 1e5 rad), and inside the range
-#: where the compiled builds' sin and cos are accurate to 2 ulp (mipctl.engine.fastmath) and
-#: squares and sums of distances stay finite
-STATE_BOUND = 1e5
+#: ``--goal``): the engine's (:data:`mipctl.limits.STATE_BOUND`)
+STATE_BOUND = limits.STATE_BOUND
 #: the largest integer option (the loops' 32-bit counters, :data:`mipctl.limits.MAX_STEPS`)
 MAX_INTEGER = limits.MAX_STEPS
 

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SimulationError
-from ..limits import check_memory
+from ..limits import STATE_BOUND, check_memory
 from ..models import STATE_NAMES
 from ..params import Params
 from ..realism import Realism
@@ -44,6 +44,10 @@ def check_state(x0, name: str = "x0") -> np.ndarray:
     if not np.all(np.isfinite(s)):
         bad = STATE_NAMES[int(np.flatnonzero(~np.isfinite(s))[0])]
         raise SimulationError(f"{name}: {bad} must be finite")
+    if np.any(np.abs(s) > STATE_BOUND):
+        i = int(np.flatnonzero(np.abs(s) > STATE_BOUND)[0])
+        raise SimulationError(f"{name}: {STATE_NAMES[i]} = {float(s[i])!r} must be at most {STATE_BOUND:g} in "
+                              "magnitude")
     if abs(s[3]) >= math.pi / 2:
         raise SimulationError(f"{name}: |alpha| = {abs(s[3]):g} must be < pi/2 (the model is singular there)")
     return s
@@ -62,6 +66,11 @@ def check_states(X0, name: str = "X0") -> np.ndarray:
     if bad.any():
         r, c = np.argwhere(bad)[0]
         raise SimulationError(f"{name}[{r}]: {STATE_NAMES[c]} must be finite")
+    big = np.abs(X) > STATE_BOUND
+    if big.any():
+        r, c = np.argwhere(big)[0]
+        raise SimulationError(f"{name}[{r}]: {STATE_NAMES[c]} = {float(X[r, c])!r} must be at most {STATE_BOUND:g} in "
+                              "magnitude")
     big = np.abs(X[:, 3]) >= math.pi / 2
     if big.any():
         r = int(np.flatnonzero(big)[0])
@@ -80,6 +89,8 @@ def _rows(value, n: int, width: int, name: str) -> np.ndarray:
         raise SimulationError(f"{name}: must have shape ({width},) or ({n}, {width}), got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise SimulationError(f"{name}: must be finite")
+    if np.any(np.abs(a) > STATE_BOUND):
+        raise SimulationError(f"{name}: entries must be at most {STATE_BOUND:g} in magnitude")
     return np.ascontiguousarray(a, dtype=float)
 
 
