@@ -27,7 +27,7 @@ from ..realism import Realism
 from . import layout as B
 from . import numpy_loop
 from .results import STATUS_NAMES, BatchInterrupted, BatchResult, Result
-from .robot import robot_vector
+from .kernel_args import KernelArgs, choose_kernel, kernels_to_load
 from .spec import LoopSpec, SimulationError, build, check_parts, check_state, check_states
 
 __all__ = ["ClosedLoop", "run_spec"]
@@ -193,59 +193,16 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
     from . import compiled as CP
 
     n = spec.n
-    kernel = "rows" if fused else _block_kernel(n, spec.n_steps, threads)
-    # a batch loads both the serial and the threaded kernel: a later call of either size pays no compile
+    kernel = choose_kernel(n, spec.n_steps, threads, fused)
     build = spec.law if spec.robot is None else f"robot-{spec.robot.estimator}"
-    loop = CP.prepare(build, variant, ("rows",) if kernel == "rows" else ("serial", "parallel"))
-    cfg = np.zeros(B.NCFG)
-    cfg[B.F_DT] = spec.dt
-    cfg[B.F_LIMIT] = spec.limit
-    cfg[B.F_EXTRA] = spec.extra
-    fv, fc, fs = spec.friction if spec.friction is not None else (0.0, 0.0, 1.0)
-    cfg[B.F_FV], cfg[B.F_FC], cfg[B.F_FS] = fv, fc, fs
-    cfg[B.F_CONV_POS] = spec.conv_pos
-    cfg[B.F_CONV_TOL] = spec.conv_tol
-    cfg[B.F_POSE_POS], cfg[B.F_POSE_ANG] = spec.pose_tol
-    if spec.noise is not None:
-        cfg[B.F_STD:B.F_STD + 7] = spec.noise
-    icfg = np.zeros(B.NICFG, dtype=np.int64)
-    icfg[B.I_NSTEPS] = spec.n_steps
-    icfg[B.I_HOLD] = spec.hold
-    icfg[B.I_NDELAY] = spec.n_delay
-    icfg[B.I_CAP] = spec.cap
-    icfg[B.I_REC_EVERY] = spec.record_every
-    icfg[B.I_RECORD] = int(spec.record)
-    icfg[B.I_CONV] = int(spec.conv_tol >= 0.0)
-    icfg[B.I_NOISE] = int(spec.noise is not None)
-    icfg[B.I_FRICTION] = int(spec.friction is not None)
-    rb = spec.robot
-    icfg[B.I_IMU_HOLD] = rb.imu_hold if rb is not None else 1
-    icfg[B.I_ENC_HOLD] = rb.enc_hold if rb is not None else 1
-    RV = robot_vector(rb) if rb is not None else np.zeros(B.NRV)
-    F = np.empty((7, n))
-    O = np.empty((B.NOUT, n))
-    T = len(spec.tolerances)
-    RE = np.empty((T, n))
-    LA = np.empty((T, n))
-    if spec.record:   # (the samples after a run stopped are set to NaN afterwards: _nan_tails)
-        R = spec.n_steps // spec.record_every + 1
-        TRAJ = np.empty((n, R, 7))
-        TTRQ = np.empty((n, R, 2))
-    else:
-        TRAJ = np.empty((0, 0, 7))
-        TTRQ = np.empty((0, 0, 2))
-    TEST = np.full(TRAJ.shape, np.nan) if rb is not None and spec.record else np.empty((0, 0, 7))
-    # C-contiguous and writeable (a read-only array would be another signature: another compile)
-    QC = np.array(spec.C.T, order="C")   # a copy: the loop writes the goal heading's cos and sin into it
-    if spec.law in GOAL_SLOTS:
+    loop = CP.prepare(build, variant, kernels_to_load(kernel))
+    args = KernelArgs.from_spec(spec)
+    if spec.law in GOAL_SLOTS:   # cos θ_d, sin θ_d of the goals into the parameter vectors
         gi, ti = GOAL_SLOTS[spec.law]
-        loop.trig(QC, gi + 2, ti)
-    rows_in = (_c(spec.X.T), QC, _c(spec.QP.T), _c(spec.G.T))
-    keys = _c(spec.keys)
-    common = (_c(spec.tol2), cfg, icfg, RV)
+        loop.trig(args.QC, gi + 2, ti)
     chunk = n if fused or progress is False else chunk_rows(spec.n_steps, threads)
     if chunk >= n:
-        _call(loop, kernel, threads, (*rows_in, keys, *common, F, O, RE, LA, TRAJ, TTRQ, TEST))
+        _call(loop, kernel, threads, args)
     else:
         # chunks of rows (a row's numbers do not depend on the rows it runs with), a progress
         # line after each
@@ -255,12 +212,9 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
         try:
             for a in range(0, n, chunk):
                 b = min(n, a + chunk)
-                out = tuple(np.empty((A.shape[0], b - a)) for A in (F, O, RE, LA))
-                rec = tuple(A[a:b] if A.shape[0] else A for A in (TRAJ, TTRQ, TEST))
-                _call(loop, _block_kernel(b - a, spec.n_steps, threads), threads,
-                      (*(_c(A[:, a:b]) for A in rows_in), _c(keys[a:b]), *common, *out, *rec))
-                for A, part in zip((F, O, RE, LA), out):
-                    A[:, a:b] = part
+                part = args.rows(a, b)
+                _call(loop, choose_kernel(b - a, spec.n_steps, threads), threads, part)
+                args.store(part, a, b)
                 done = b
                 report.to(b)
                 if stop.pressed:   # (also after the last chunk: the caller asked to stop)
@@ -269,17 +223,10 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
             if done == 0:
                 raise
             # Ctrl-C (acted on between two chunks: numba does not stop inside one): keep what finished
-            raise _Partial(_outputs(spec, done, fused, F, O, RE, LA, TRAJ, TTRQ, TEST),
-                           done, f"compiled-{variant}") from None
+            raise _Partial(_outputs(spec, done, fused, *args[9:]), done, f"compiled-{variant}") from None
         finally:
             stop.restore()
-    return _outputs(spec, n, fused, F, O, RE, LA, TRAJ, TTRQ, TEST)
-
-
-def _block_kernel(rows: int, n_steps: int, threads: int | None) -> str:
-    """The block kernel for ``rows`` runs of ``n_steps``: threads only for enough work."""
-    small = rows <= B.BLOCK or rows * n_steps < B.PARALLEL_MIN_WORK
-    return "serial" if (small or threads == 1) else "parallel"
+    return _outputs(spec, n, fused, *args[9:])
 
 
 def _outputs(spec: LoopSpec, k: int, fused: bool, F, O, RE, LA, TRAJ, TTRQ, TEST) -> numpy_loop.Outputs:
@@ -322,7 +269,7 @@ class _Partial(KeyboardInterrupt):
         self.engine = engine
 
 
-def _call(loop, kernel: str, threads: int | None, args: tuple) -> None:
+def _call(loop, kernel: str, threads: int | None, args: KernelArgs) -> None:
     """Run compiled ``kernel`` ("rows", "serial", "parallel") of ``loop`` on ``args``."""
     if kernel == "parallel":
         from .compiled import threads as on_threads
@@ -377,10 +324,6 @@ def _nan_tails(traj: np.ndarray, ttrq: np.ndarray, te: np.ndarray, record_every:
     for i in np.flatnonzero(first_unwritten < traj.shape[1]):
         traj[i, first_unwritten[i]:] = np.nan
         ttrq[i, first_unwritten[i]:] = np.nan
-
-
-def _c(a: np.ndarray) -> np.ndarray:
-    return np.require(a, requirements=["C", "W"])
 
 
 def _times(spec: LoopSpec, out) -> dict[str, np.ndarray]:

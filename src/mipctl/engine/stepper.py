@@ -17,6 +17,7 @@ from ..params import Params
 from ..realism import Realism
 from . import layout as B
 from . import numpy_loop
+from .kernel_args import KernelArgs, choose_kernel, kernels_to_load
 from .spec import SimulationError, build
 
 __all__ = ["Stepper"]
@@ -49,52 +50,25 @@ class Stepper:
         if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
             raise SimulationError(f"substeps = {substeps!r}: must be an integer >= 1")
         rl = Realism.ideal().replace(friction=friction)
+        # (no metrics are read: one tolerance, whatever it is)
         self.spec = build(model, HeldTorque(), rl, np.zeros((int(n), 7)), duration=h * int(substeps), dt=h,
-                          params=params, record=False, record_every=1)
+                          params=params, record=False, record_every=1, tolerances=(1.0,), pose_tolerance=(1.0, 1.0))
         self.spec.hold = 1
         self.n = int(n)
         self.compiled = compiled is not False
-        s = self.spec
-        self._cfg = np.zeros(B.NCFG)
-        self._cfg[B.F_DT] = s.dt
-        self._cfg[B.F_LIMIT] = np.inf
-        self._cfg[B.F_EXTRA] = s.extra
-        fv, fc, fs = s.friction if s.friction is not None else (0.0, 0.0, 1.0)
-        self._cfg[B.F_FV], self._cfg[B.F_FC], self._cfg[B.F_FS] = fv, fc, fs
-        self._cfg[B.F_CONV_TOL] = -1.0
-        self._cfg[B.F_POSE_POS], self._cfg[B.F_POSE_ANG] = 1.0, 1.0
-        self._icfg = np.zeros(B.NICFG, dtype=np.int64)
-        self._icfg[B.I_NSTEPS] = s.n_steps
-        self._icfg[B.I_HOLD] = 1
-        self._icfg[B.I_REC_EVERY] = 1
-        self._icfg[B.I_FRICTION] = int(s.friction is not None)
-        self._X = np.zeros((7, self.n))
-        self._QC = np.zeros((B.NC, self.n))
-        self._QP = np.ascontiguousarray(s.QP.T)
-        self._G = np.zeros((3, self.n))
-        self._keys = np.zeros(self.n, dtype=np.uint64)
-        self._tol2 = np.array([1.0])
-        self._F = np.empty((7, self.n))
-        self._O = np.empty((B.NOUT, self.n))
-        self._R = np.empty((1, self.n))
-        self._L = np.empty((1, self.n))
-        self._T = np.empty((0, 0, 7))
-        self._U = np.empty((0, 0, 2))
-        self._icfg[B.I_IMU_HOLD] = self._icfg[B.I_ENC_HOLD] = 1
-        self._RV = np.zeros(B.NRV)
+        self._args = KernelArgs.from_spec(self.spec)
         self._kernel = None
         if self.compiled:
             from . import compiled as CP
 
-            few = self.n < B.ROWS_MAX
-            loop = CP.prepare("held", "fast", ("rows",) if few else ("serial", "parallel"))
-            small = self.n <= B.BLOCK or self.n * s.n_steps < B.PARALLEL_MIN_WORK
-            self._kernel = loop.rows if few else (loop.serial if small else loop.parallel)
+            kernel = choose_kernel(self.n, self.spec.n_steps, fused=self.n < B.ROWS_MAX)
+            self._kernel = getattr(CP.prepare("held", "fast", kernels_to_load(kernel)), kernel)
 
     def set_params(self, rows, params: Params) -> None:
         """Rows ``rows`` (an index or indices) get the parameters ``params``."""
-        self._QP[:, rows] = params.as_array()[:, None] if np.ndim(rows) else params.as_array()
-        self.spec.QP = self._QP.T
+        QP = self._args.QP
+        QP[:, rows] = params.as_array()[:, None] if np.ndim(rows) else params.as_array()
+        self.spec.QP = QP.T
 
     def advance(self, X: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(states after ``substeps`` steps (N, 7), status code per row: 0 ok, 1 fell, 2
@@ -106,8 +80,8 @@ class Stepper:
             s.C[:, 0:2] = tau
             out = numpy_loop.run_rows(s)
             return out.final, out.O[B.O_STATUS].astype(np.int64)
-        self._X[:] = np.asarray(X, dtype=float).reshape(self.n, 7).T
-        self._QC[0:2] = np.asarray(tau, dtype=float).reshape(self.n, 2).T
-        self._kernel(self._X, self._QC, self._QP, self._G, self._keys, self._tol2, self._cfg, self._icfg, self._RV,
-                     self._F, self._O, self._R, self._L, self._T, self._U, self._T)
-        return self._F.T.copy(), self._O[B.O_STATUS].astype(np.int64)
+        a = self._args
+        a.X[:] = np.asarray(X, dtype=float).reshape(self.n, 7).T
+        a.QC[0:2] = np.asarray(tau, dtype=float).reshape(self.n, 2).T
+        self._kernel(*a)
+        return a.F.T.copy(), a.O[B.O_STATUS].astype(np.int64)
