@@ -4,7 +4,8 @@
     python benchmarks/asm_stats.py --block-law lqr --row-law posture
     python benchmarks/asm_stats.py --auto-width     # the loops at LLVM's own vector width
 
-Compiles the loops into a fresh numba cache (numba shows no assembly for cached code) and
+Compiles the loops into a fresh cache (``MIPCTL_CACHE_DIR``: numba shows no assembly for
+cached code) and
 reads their assembly (``inspect_asm``):
 
 * the block kernel (SIMD over rows): the innermost loop with the most packed-double
@@ -29,8 +30,8 @@ _CHILD = r"""
 import sys
 from mipctl.engine import compiled
 law, which, auto = sys.argv[1], sys.argv[2], sys.argv[3] == "1"
-if auto:   # LLVM's own choice of width (4 lanes on AVX2) instead of the forced 8
-    compiled.NOMINAL_VECTORISER = ("-force-vector-width=0", "-force-vector-interleave=0")
+if auto:   # LLVM's own choice of width (4 lanes on AVX2) instead of the forced 8 (bind_loop reads it)
+    compiled.NOMINAL_VECTORISER = None
 loop = compiled.prepare(law, kernels=(("rows",) if which == "row" else ("serial",)), quiet=True)
 disp = loop.row if which == "row" else loop.block
 sys.stdout.write(disp.inspect_asm(disp.signatures[0]))
@@ -66,7 +67,8 @@ def stats(asm: str, first: int, last: int) -> dict:
 
 def kernel_asm(law: str, which: str, auto: bool = False) -> str:
     with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        env = {**os.environ, "MIPCTL_CACHE_DIR": cache}
+        env.pop("NUMBA_CACHE_DIR", None)
         return subprocess.run([sys.executable, "-c", _CHILD, law, which, str(int(auto))], env=env, check=True,
                               capture_output=True, text=True).stdout
 

@@ -1,9 +1,10 @@
 """The closed loop, compiled: source of the numba build (:mod:`mipctl.engine.compiled`).
 
-These are plain Python functions that only *call* kernels; :mod:`mipctl.engine.compiled`
-compiles copies of them with their globals bound to one build: ``np`` (NumPy with scalar
-selects, or the polynomial functions of :mod:`mipctl.engine.fastmath`), the compiled
-kernels, and for each control law ``LAW``/``LAW_INIT``.  The step is that of
+These are plain Python functions that only *call* kernels, by the names of
+:mod:`mipctl.engine.bound`; :func:`mipctl.engine.compiled.bind_loop` compiles copies of them
+with those names bound to one build (:class:`~mipctl.engine.bound.BuildKernels`: ``np`` NumPy
+with scalar selects or the polynomial functions of :mod:`mipctl.engine.fastmath`, the compiled
+kernels, ``LAW``/``LAW_INIT`` of one control law).  The step is that of
 :func:`mipctl.engine.numpy_loop.run_rows` (the reference), operation for operation.
 
 The loop's modules, read top to bottom: :mod:`~mipctl.engine.layout` (the configuration
@@ -32,13 +33,14 @@ pipeline the same array type) and the latest estimate.
 
 from __future__ import annotations
 
-import numpy as np  # rebound per build
+import numpy as np  # BuildKernels.np of the build (mipctl.engine.bound)
 from numba import prange
 
 from .._kernels.robot import NSS
+from .bound import NPZ, ROBOT
 from .layout import (
-    BLOCK, I_ENC_HOLD, I_IMU_HOLD, LANE_GROUP, M_A, M_GO, NC, NM, NOUT, NPZ, NZ, O_LAST_POSE, O_REACH_POSE, ROBOT,
-    unpack_cfg, unpack_icfg)
+    BLOCK, I_ENC_HOLD, I_IMU_HOLD, LANE_GROUP, M_A, M_GO, NC, NM, NOUT, NZ, O_LAST_POSE, O_REACH_POSE, unpack_cfg,
+    unpack_icfg)
 from .passes import (
     axpy_pass, deriv_friction_pass, deriv_pass, init_pass, law_pass, noise_pass, stage_pass, status_pass,
     tolerance_pass, update_pass)
@@ -183,8 +185,8 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
             status_pass(S, TAU, G, CFG, do_conv, step, step == n_steps, M, OB, L)
         tolerance_pass(TOL2, step, M, RE, LA, L)
         running = False
-        for j in range(nb):
-            running = running or M[M_GO * B + j] > 0.5
+        for j in range(nb):   # (``|``, not ``or``: an or-reduction, which LLVM vectorises)
+            running = running | (M[M_GO * B + j] > 0.5)
         if not running:
             break
         if ROBOT:   # ---- RK4 of the plant and the auxiliary states under the held duty

@@ -1,16 +1,21 @@
 """Compiled builds of the kernels and of the closed loop, from the same source as the NumPy path.
 
 Every kernel module of :mod:`mipctl._kernels` is executed again as a private module with
-``np`` rebound, and each of its functions is replaced there by ``numba.njit`` of itself; a
-kernel that imports a sibling's function gets the sibling's compiled copy.  Inlining is left
-to LLVM, with its threshold raised (:data:`LLVM_INLINE_THRESHOLD`) so that a whole control
-law and the model end up in the loop over trajectories, where they vectorise: numba's own
-inlining gives the same machine code but costs five to seven times the compile time.  The
-loop (:mod:`mipctl.engine.block`) is compiled the same way, once per control law, with
-``LAW`` bound to that law's kernel, and once per estimator for the robot as
-built (``"robot-ekf"``, ``"robot-cf"``: ``ROBOT`` true and the on-board pipeline's kernels
-bound; numba prunes the robot's branches from every other build).  No formula and no loop
-exists twice.
+``np`` rebound, and each of its functions is replaced there by a compiled copy of itself
+(:func:`mipctl.engine.jit.jit`); a kernel that imports a sibling's function gets the sibling's
+compiled copy.  Inlining is left to LLVM, with its threshold raised for mipctl's functions
+(:data:`mipctl.engine.jit.LLVM_INLINE_THRESHOLD`) so that a whole control law and the model
+end up in the loop over trajectories, where they vectorise: numba's own inlining gives the
+same machine code but costs five to seven times the compile time.
+
+The loop's functions (:mod:`~mipctl.engine.passes`, :mod:`~mipctl.engine.robot_passes`,
+:mod:`~mipctl.engine.row`, :mod:`~mipctl.engine.block`) call the kernels by the names of
+:mod:`mipctl.engine.bound`; :func:`bind_loop` compiles copies of them with those names bound to
+one build (a :class:`~mipctl.engine.bound.BuildKernels`): the law-independent passes once per
+build (:func:`variant`), the rest once per control law (:func:`law_loop`, ``LAW`` bound to
+that law's kernel) and once per estimator for the robot as built (``"robot-ekf"``,
+``"robot-cf"``: ``ROBOT`` true and the on-board pipeline's kernels bound; numba prunes the
+robot's branches from every other build).  No formula and no loop exists twice.
 
 Builds ("variants"), chosen by what ``np`` means inside the kernels and by fast-math:
 
@@ -29,42 +34,46 @@ Builds ("variants"), chosen by what ``np`` means inside the kernels and by fast-
 
 numba caches compiled code by qualified name and source line and re-validates a cached
 function only against its own file, so every compiled copy is renamed with the variant and
-a hash of all kernel sources and of the loop (:data:`SOURCE_TAG`): editing any formula can
-never reuse stale machine code.
+a hash of all kernel sources, of the loop and of the compile options (:data:`SOURCE_TAG`):
+editing any formula can never reuse stale machine code.  The cache itself is
+:mod:`mipctl.engine.cache` (``MIPCTL_CACHE_DIR``, every entry checked before use).
 
 Compiling a law's loop cold takes tens of seconds; :func:`prepare` compiles (or loads from
-numba's cache) the serial and the threaded kernel of a law up front and says so on stderr
+the cache) the serial and the threaded kernel of a law up front and says so on stderr
 when it takes more than a second.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import importlib.util
-import os
 import sys
 import threading
 import time
 import types
 from pathlib import Path
 
-import numpy as np
-from llvmlite import binding as _llvm
-from numba import njit, prange
+from numba import prange
 
 from .. import _kernels
 from .._kernels import laws as _laws_py
+from ..errors import SimulationError
 from . import block as _block_py
+from . import bound as _bound_py
 from . import fastmath as _fm
+from . import jit as _jit_py
 from . import layout as _layout_py
 from . import passes as _passes_py
 from . import robot_passes as _robot_py
 from . import row as _row_py
-from ..errors import SimulationError
+from .bound import BuildKernels
+from .jit import NOMINAL_VECTORISER, jit
+from .kernel_args import KernelArgs
 
-__all__ = ["variant", "law_loop", "shared_pass", "prepare", "VARIANTS", "FAST_FLAGS", "SOURCE_TAG",
-           "KERNEL_MODULES", "threads"]
+__all__ = ["variant", "law_loop", "bind_loop", "shared_pass", "prepare", "Loop", "VARIANTS", "FAST_FLAGS",
+           "SOURCE_TAG", "KERNEL_MODULES", "ROBOT_BUILDS", "threads"]
 
 #: fast-math flags of the "fast" build
 FAST_FLAGS = frozenset({"nsz", "arcp", "contract", "afn"})
@@ -74,13 +83,17 @@ KERNEL_MODULES = ("dynamics", "motors", "laws", "realism", "metrics", "task", "s
                   "robot")
 
 _KDIR = Path(_kernels.__file__).parent
-#: the loop's modules (their functions call each other by global name, rebound per build)
+#: the loop's modules (their functions call each other by global name, and the kernels by the
+#: names of :mod:`mipctl.engine.bound`)
 _LOOP_MODULES = (_layout_py, _passes_py, _robot_py, _row_py, _block_py)
 #: the loop's functions by name (each defined in one of _LOOP_MODULES)
 _LOOP_FUNCS = {k: fn for m in _LOOP_MODULES for k, fn in vars(m).items()
                if isinstance(fn, types.FunctionType) and fn.__module__ == m.__name__}
+#: every source of the machine code: the kernels, the loop, the polynomial functions, how they
+#: are bound and compiled (LLVM's options: engine/jit.py); not the cache's file format
+#: (engine/cache.py: its entries carry their own version)
 _SOURCES = [*(_KDIR / f"{m}.py" for m in KERNEL_MODULES), *(Path(m.__file__) for m in _LOOP_MODULES),
-            Path(_fm.__file__), Path(__file__)]
+            *(Path(m.__file__) for m in (_fm, _bound_py, _jit_py)), Path(__file__)]
 #: hash of every source the compiled code is built from (part of every compiled name)
 SOURCE_TAG = hashlib.sha256(b"".join(p.read_bytes() for p in _SOURCES)).hexdigest()[:12]
 
@@ -93,6 +106,12 @@ _LOOP_PER_LAW = ("init_pass", "law_pass", "stage_pass", "deriv", "row_stage", "r
 #: the robot chain's parts of the loop, compiled in the robot builds only
 _LOOP_ROBOT = ("rderiv", "sense", "sensor_clocks", "pipe_start", "pipe", "robot_start_pass", "robot_sense_pass",
                "robot_pipe_pass", "robot_deriv_pass", "axpy_aux_pass", "update_aux_pass")
+#: the nominal loop's functions compiled with LLVM's own vectoriser, not 8 lanes, because their
+#: own code library has a loop LLVM leaves scalar (at a forced width it prints a remark on stderr
+#: for each): the drivers (their loops call the block or the row out of line) and three passes
+#: whose loop over lanes vectorises only once inlined into the block; and the environment's passes
+_AUTO_WIDTH = frozenset({"run_rows", "run_serial", "run_parallel", "deriv_pass", "deriv_friction_pass",
+                         "update_pass", "observation_pass", "reward_pass"})
 _ROBOT_KERNELS = ("robot_derivative", "sensors_start", "imu_read", "encoders_read")
 #: the robot builds: estimator -> (pipeline init, pipeline step, pipeline state size)
 ROBOT_BUILDS = {"ekf": ("init_ekf", "step_ekf", "NP_EKF"), "cf": ("init_cf", "step_cf", "NP_CF")}
@@ -100,88 +119,6 @@ _KERNEL_NAMES = ("derivative", "derivative_friction", "saturate", "state_noise",
                  "goal_trig", "observation", "reward_end")
 
 _lock = threading.RLock()
-
-#: LLVM's inlining threshold in this process (default 225): large enough to inline a control
-#: law and the model into the loops (a process-wide LLVM option, set once on import)
-LLVM_INLINE_THRESHOLD = 20000
-try:
-    _llvm.set_option("", f"-inline-threshold={LLVM_INLINE_THRESHOLD}")
-except Exception:  # pragma: no cover - the option was set already in this process
-    pass
-
-
-#: LLVM's loop vectoriser while the nominal loops compile: 8 lanes of double, which AVX2 runs
-#: as two registers per operation, i.e. two independent 4-lane chains side by side.  A control
-#: law's stage is a long dependent chain (about 1,000 instructions per 4-lane iteration, a
-#: reorder window of 256), so interleaving two of them keeps the cores busy: the posture batch
-#: runs about 20 % faster (``docs/performance.md``), with the same numbers as LLVM's own choice
-#: of 4 lanes up to the order of FMA contraction.  Interleave 1: 8 lanes an iteration, a
-#: divisor of :data:`~mipctl.engine.layout.LANE_GROUP`.  The robot builds (their estimator's
-#: 9 × 9 loops, their sensor chain) keep LLVM's own choice (:data:`_AUTO_VECTORISER`).
-NOMINAL_VECTORISER = ("-force-vector-width=8", "-force-vector-interleave=1")
-_AUTO_VECTORISER = ("-force-vector-width=0", "-force-vector-interleave=0")
-
-
-@contextlib.contextmanager
-def _vectoriser(law: str):
-    """LLVM's vectoriser options for compiling the loop of ``law`` (process-wide options, set
-    under :data:`_lock`, so that no other kernel of mipctl compiles meanwhile)."""
-    if law.startswith("robot-"):
-        yield
-        return
-    for opt in NOMINAL_VECTORISER:
-        _llvm.set_option("", opt)
-    try:
-        with _llvm_remarks_dropped():
-            yield
-    finally:
-        for opt in _AUTO_VECTORISER:
-            _llvm.set_option("", opt)
-
-
-@contextlib.contextmanager
-def _llvm_remarks_dropped():
-    """Standard error without LLVM's remarks: at a forced width LLVM prints one
-    (``remark: ... loop not vectorized: ...``) for every loop it leaves scalar, straight to
-    file descriptor 2.  Everything else written there meanwhile (the compile notice of
-    :func:`prepare`) is passed on as it comes."""
-    try:
-        sys.stderr.flush()
-        saved = os.dup(2)
-    except (OSError, ValueError, AttributeError):  # pragma: no cover - no file descriptor 2
-        saved = None
-    if saved is None:  # pragma: no cover
-        yield
-        return
-    r, w = os.pipe()
-    os.dup2(w, 2)
-    os.close(w)
-
-    def forward(line: bytes) -> None:
-        if not line.startswith(b"remark: "):
-            with contextlib.suppress(OSError):   # a closed stderr: drop, keep draining the pipe
-                os.write(saved, line)
-
-    def pump():
-        rest = b""
-        with os.fdopen(r, "rb", buffering=0) as pipe:
-            for chunk in iter(lambda: pipe.read(65536), b""):
-                *lines, rest = (rest + chunk).split(b"\n")
-                for line in lines:
-                    forward(line + b"\n")
-        if rest:
-            forward(rest)
-
-    thread = threading.Thread(target=pump, name="mipctl-stderr", daemon=True)
-    thread.start()
-    try:
-        yield
-    finally:
-        with contextlib.suppress(Exception):
-            sys.stderr.flush()
-        os.dup2(saved, 2)      # the pipe's last writer closed: the pump drains it and ends
-        thread.join()
-        os.close(saved)
 
 
 def _renamed(fn: types.FunctionType, globs: dict, tag: str) -> types.FunctionType:
@@ -202,7 +139,26 @@ def _exec_module(path: Path, name: str) -> types.ModuleType:
 
 
 class Variant(types.SimpleNamespace):
-    """The compiled kernels of one build (``kernels[module].function``) and its loop builds."""
+    """The compiled kernels of one build (``kernels[module].function``, ``compiled[function]``),
+    its :class:`BuildKernels` (``bound``), its loop namespace (``loop_globals``: the loop's
+    module globals, the kernels, the law-independent passes) and its laws' loops (``loops``)."""
+
+
+@dataclasses.dataclass
+class Loop:
+    """The compiled loop of one law (or robot build) in one build: the kernels, each taking
+    :class:`~mipctl.engine.kernel_args.KernelArgs`; ``block``, ``row`` what they call out of line;
+    ``trig`` the goal pass; ``ready`` the kernels compiled or loaded (:func:`prepare`)."""
+
+    law: str
+    variant: str
+    rows: object       #: row.run_rows of this build: the runs one after the other, fused
+    serial: object     #: block.run_serial: SIMD blocks one after the other
+    parallel: object   #: block.run_parallel: SIMD blocks on numba's threads
+    block: object      #: block.run_block
+    row: object        #: row.run_row
+    trig: object       #: passes.goal_trig_pass
+    ready: set = dataclasses.field(default_factory=set)
 
 
 _built: dict[str, Variant] = {}
@@ -212,7 +168,7 @@ def _build(name: str) -> Variant:
     np_like = _fm.SCALAR_NP if name == "exact" else _fm.POLY_NP
     fm = FAST_FLAGS if name == "fast" else False
     tag = f"{name}_{SOURCE_TAG}"
-    opts = dict(cache=True, error_model="numpy", fastmath=set(fm) if fm else False)
+    opts = dict(error_model="numpy", fastmath=set(fm) if fm else False)
     compiled: dict[str, object] = {}        # function name -> compiled kernel (names are unique)
     kernels: dict[str, types.ModuleType] = {}
     for mname in KERNEL_MODULES:
@@ -224,31 +180,42 @@ def _build(name: str) -> Variant:
                 continue
             if fn.__module__ == mod.__name__:
                 fn.__qualname__ = f"{fname}__{mname}__{tag}"
-                setattr(mod, fname, njit(**opts)(fn))
+                setattr(mod, fname, jit(fn, **opts))
             else:  # imported from a sibling kernel module: its compiled copy
                 setattr(mod, fname, compiled[fname])
         for fname, fn in vars(plain).items():
             if isinstance(fn, types.FunctionType) and fn.__module__ == plain.__name__:
                 compiled[fname] = getattr(mod, fname)
         kernels[mname] = mod
-    v = Variant(name=name, tag=tag, opts=opts, np=np_like, kernels=kernels, compiled=compiled, loops={})
-    # the loop's shared passes (law-independent), compiled once per build
-    globs = {k: val for m in _LOOP_MODULES for k, val in vars(m).items()}
-    globs["np"] = np_like
-    globs["prange"] = prange
-    for k in _KERNEL_NAMES:
-        globs[k] = compiled[k]
-    for fname in _LOOP_HELPERS:
-        globs[fname] = njit(**opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
-    for fname in _LOOP_SHARED:
-        globs[fname] = njit(**opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
-    v.loop_globals = globs
+    bound = BuildKernels(np=np_like, **{k: compiled[k] for k in _KERNEL_NAMES})
+    v = Variant(name=name, tag=tag, opts=opts, np=np_like, kernels=kernels, compiled=compiled, bound=bound, loops={})
+    # the loop's law-independent functions, compiled once per build
+    v.loop_globals = bind_loop(bound, (*_LOOP_HELPERS, *_LOOP_SHARED), tag, opts, nominal=True)
     return v
+
+
+def bind_loop(kernels: BuildKernels, names, tag: str, opts: dict, nominal: bool, namespace: dict | None = None):
+    """The loop's functions ``names`` bound to the build ``kernels``: a namespace (the loop
+    modules' globals, ``namespace`` if given, ``kernels``' names) in which each function is a
+    compiled copy (qualified name ``<function>__<tag>``) whose globals are that namespace, so
+    that the loop's calls resolve, at compile time, to the build's kernels and to each other.
+    ``nominal``: the nominal loop (8 lanes, :data:`~mipctl.engine.jit.NOMINAL_VECTORISER`, for
+    all but :data:`_AUTO_WIDTH`), else the robot builds (LLVM's own width)."""
+    if namespace is None:
+        namespace = {k: val for m in _LOOP_MODULES for k, val in vars(m).items()}
+        namespace["prange"] = prange
+    namespace.update(kernels._asdict())
+    for fname in names:
+        vec = NOMINAL_VECTORISER if nominal and fname not in _AUTO_WIDTH else None
+        parallel = fname == "run_parallel"
+        copy = _renamed(_LOOP_FUNCS[fname], namespace, tag + ("_par" if parallel else ""))
+        namespace[fname] = jit(copy, vectoriser=vec, **({"parallel": True} if parallel else {}), **opts)
+    return namespace
 
 
 def variant(name: str = "fast") -> Variant:
     """The compiled build ``name`` (one of :data:`VARIANTS`), built on first use (functions
-    compile on their first call, or load from numba's cache)."""
+    compile on their first call, or load from the cache)."""
     if name not in VARIANTS:
         raise SimulationError(f"variant {name!r}: must be one of {VARIANTS}")
     with _lock:
@@ -260,18 +227,18 @@ def variant(name: str = "fast") -> Variant:
 def shared_pass(fname: str, name: str = "fast"):
     """The law-independent pass ``fname`` of the loop (one of ``_LOOP_SHARED``, e.g.
     ``"observation_pass"``) in build ``name``: compiled on its first call or loaded from
-    numba's cache."""
+    the cache."""
     if fname not in _LOOP_SHARED:
         raise SimulationError(f"pass {fname!r}: must be one of {_LOOP_SHARED}")
     return variant(name).loop_globals[fname]
 
 
-def law_loop(law: str, name: str = "fast") -> types.SimpleNamespace:
+def law_loop(law: str, name: str = "fast") -> Loop:
     """The compiled loop of control law ``law`` (a key of :data:`mipctl._kernels.laws.LAWS`), or
     of the robot chain with the estimator ``e`` for ``law = "robot-e"`` (its pipeline runs every
     law of :func:`mipctl._kernels.onboard.law_step`): ``rows(...)`` (fused, one trajectory
     after the other), ``serial(...)`` (SIMD blocks) and ``parallel(...)`` (blocks on threads),
-    the signature of :func:`mipctl.engine.block.run_serial`."""
+    each taking :class:`~mipctl.engine.kernel_args.KernelArgs`."""
     v = variant(name)
     with _lock:
         if law in v.loops:
@@ -282,30 +249,19 @@ def law_loop(law: str, name: str = "fast") -> types.SimpleNamespace:
         if robot is not None and robot not in ROBOT_BUILDS:
             raise SimulationError(f"law {law!r}: the robot builds are robot-ekf, robot-cf")
         fn_law, fn_init, _ = _laws_py.LAWS["held" if robot else law]
-        globs = dict(v.loop_globals)
-        globs["LAW"] = v.compiled[fn_law]
-        globs["LAW_INIT"] = v.compiled[fn_init]
+        kernels = v.bound._replace(LAW=v.compiled[fn_law], LAW_INIT=v.compiled[fn_init])
         tag = f"{law.replace('-', '_')}_{v.tag}"
+        names = (*_LOOP_PER_LAW, "run_parallel")
         if robot is not None:
             fi, fs, npz = ROBOT_BUILDS[robot]
-            globs["ROBOT"] = True
-            globs["NPZ"] = int(getattr(v.kernels["onboard"], npz))
-            globs["PIPE_INIT"] = v.compiled[fi]
-            globs["PIPE_STEP"] = v.compiled[fs]
-            for k in _ROBOT_KERNELS:
-                globs[k] = v.compiled[k]
-            # copies of their own of the loop's shared functions: compiled with the robot
-            # builds' vectoriser, whichever build a process compiles first
-            for fname in (*_LOOP_HELPERS, *_LOOP_SHARED):
-                globs[fname] = njit(**v.opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
-            for fname in _LOOP_ROBOT:
-                globs[fname] = njit(**v.opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
-        for fname in _LOOP_PER_LAW:
-            globs[fname] = njit(**v.opts)(_renamed(_LOOP_FUNCS[fname], globs, tag))
-        par = njit(parallel=True, **v.opts)(_renamed(_LOOP_FUNCS["run_parallel"], globs, tag + "_par"))
-        loop = types.SimpleNamespace(law=law, variant=name, rows=globs["run_rows"], serial=globs["run_serial"],
-                                     parallel=par, block=globs["run_block"], row=globs["run_row"],
-                                     trig=globs["goal_trig_pass"], ready=set())
+            kernels = kernels._replace(ROBOT=True, NPZ=int(getattr(v.kernels["onboard"], npz)),
+                                       PIPE_INIT=v.compiled[fi], PIPE_STEP=v.compiled[fs],
+                                       **{k: v.compiled[k] for k in _ROBOT_KERNELS})
+            # copies of their own of the loop's shared functions (LLVM's own vector width there)
+            names = (*_LOOP_HELPERS, *_LOOP_SHARED, *_LOOP_ROBOT, *names)
+        ns = bind_loop(kernels, names, tag, v.opts, nominal=robot is None, namespace=dict(v.loop_globals))
+        loop = Loop(law=law, variant=name, rows=ns["run_rows"], serial=ns["run_serial"], parallel=ns["run_parallel"],
+                    block=ns["run_block"], row=ns["run_row"], trig=ns["goal_trig_pass"])
         v.loops[law] = loop
         return loop
 
@@ -359,44 +315,19 @@ def _compile_lock(name: str):
 _CALLEE = {"rows": "row", "serial": "block", "parallel": "block"}
 
 
-def _tiny_call(loop, which: str) -> None:
-    """Run a kernel on a two-step problem, which compiles it or loads it from cache."""
-    from . import layout as B
-
-    n = 2
-    X = np.zeros((7, n))
-    QC = np.zeros((B.NC, n))
-    QP = np.ones((10, n))
-    G = np.zeros((3, n))
-    keys = np.zeros(n, dtype=np.uint64)
-    tol2 = np.array([1e-4])
-    cfg = np.zeros(B.NCFG)
-    cfg[B.F_DT] = 1e-3
-    cfg[B.F_LIMIT] = np.inf
-    cfg[B.F_FS] = 1.0
-    icfg = np.zeros(B.NICFG, dtype=np.int64)
-    icfg[B.I_NSTEPS] = 1
-    icfg[B.I_REC_EVERY] = 1
-    icfg[B.I_HOLD] = icfg[B.I_IMU_HOLD] = icfg[B.I_ENC_HOLD] = 1
-    rv = np.ones(B.RV_IND + 1)
-    rv[B.RV_IND] = 0.0
-    F = np.empty((7, n))
-    O = np.empty((B.NOUT, n))
-    R = np.empty((1, n))
-    L = np.empty((1, n))
-    T = np.empty((0, 0, 7))
-    U = np.empty((0, 0, 2))
-    args = (X, QC, QP, G, keys, tol2, cfg, icfg, rv, F, O, R, L, T, U, T.copy())
-    loop.trig(np.zeros((B.NC, 1)), 2, 3)   # (one function for all nominal laws, one per robot build: cheap)
+def _tiny_call(loop: Loop, which: str) -> None:
+    """Run a kernel on a two-row, one-step problem, which compiles it or loads it from cache."""
+    args = KernelArgs.blank(2)
+    loop.trig(args.QC[:, :1].copy(), 2, 3)   # (one function for all nominal laws, one per robot build: cheap)
     if which == "block":
-        loop.block(0, n, *args)
+        loop.block(0, 2, *args)
     elif which == "row":
         loop.row(0, *args)
     else:
         getattr(loop, which)(*args)
 
 
-def prepare(law: str, name: str = "fast", kernels=("serial", "parallel"), quiet: bool = False) -> types.SimpleNamespace:
+def prepare(law: str, name: str = "fast", kernels=("serial", "parallel"), quiet: bool = False) -> Loop:
     """The loop of ``law`` with ``kernels`` ("rows", "serial", "parallel") compiled or loaded
     now, so that no later call pays a hidden compile; says so on stderr when that takes more
     than a second."""
@@ -420,7 +351,7 @@ def prepare(law: str, name: str = "fast", kernels=("serial", "parallel"), quiet:
     timer.daemon = True
     timer.start()
     try:
-        with _lock, _vectoriser(law):
+        with _lock:
             for which in todo:
                 # one process compiles, the others wait and then load its cache entry
                 with _compile_lock(f"{law}_{which}_{loop.variant}_{SOURCE_TAG}"):

@@ -18,14 +18,22 @@ import types
 
 import numpy as np
 from llvmlite import ir
-from numba import njit
 from numba.core import cgutils
 from numba.core import types as nbtypes
 from numba.extending import intrinsic
 
+from .jit import jit
+
 __all__ = ["poly_sin", "poly_cos", "poly_arctan2", "poly_tanh", "sqrt", "select", "SCALAR_NP", "POLY_NP"]
 
 _MATH_OPTS = dict(inline="always", error_model="numpy")
+
+
+def _math(fn):
+    """``fn`` compiled as one of mipctl's functions (:func:`mipctl.engine.jit.jit`: its own LLVM
+    options), inlined into its callers, under a name of mipctl's own."""
+    fn.__qualname__ = f"{fn.__qualname__}__mipctl_fastmath"
+    return jit(fn, cache=False, **_MATH_OPTS)
 
 # Cody-Waite reduction by pi/2 (three parts of 33, 33 and 53 bits: q * part is exact for
 # |q| < 2**20), then the Taylor series of sin and cos on [-pi/4, pi/4] (truncation < 1e-19).
@@ -51,7 +59,7 @@ _PI_2 = 1.5707963267948966
 _PI = 3.141592653589793
 
 
-@njit(**_MATH_OPTS)
+@_math
 def _reduce(x):
     q = np.floor(x * _TWO_OVER_PI + 0.5)
     r = ((x - q * _PIO2_1) - q * _PIO2_2) - q * _PIO2_3
@@ -59,7 +67,7 @@ def _reduce(x):
     return r, m
 
 
-@njit(**_MATH_OPTS)
+@_math
 def _sin_poly(r):
     # r + r z (S1 + S2 z + ... + S8 z^7), Estrin's scheme (short dependency chain)
     z = r * r
@@ -69,7 +77,7 @@ def _sin_poly(r):
     return r + (r * z) * p
 
 
-@njit(**_MATH_OPTS)
+@_math
 def _cos_poly(r):
     # 1 + z (C1 + C2 z + ... + C9 z^8), Estrin's scheme
     z = r * r
@@ -81,7 +89,7 @@ def _cos_poly(r):
     return 1.0 + z * p
 
 
-@njit(**_MATH_OPTS)
+@_math
 def poly_sin(x):
     """sin(x) without calls or branches (selects only); NaN for non-finite x."""
     r, m = _reduce(x)
@@ -91,7 +99,7 @@ def poly_sin(x):
     return -v if m >= 2.0 else v
 
 
-@njit(**_MATH_OPTS)
+@_math
 def poly_cos(x):
     """cos(x) without calls or branches; shares the reduction with :func:`poly_sin` (CSE)."""
     r, m = _reduce(x)
@@ -101,7 +109,7 @@ def poly_cos(x):
     return -v if (m == 1.0 or m == 2.0) else v
 
 
-@njit(**_MATH_OPTS)
+@_math
 def poly_arctan2(y, x):
     """atan2(y, x) without calls or branches; (0, 0) -> 0, signs as the C library except
     ``x = -0.0`` (treated as +0: (±0, -0) -> ±0).  Non-finite input -> NaN.
@@ -179,7 +187,7 @@ def _exp2_int(typingctx, k):
     return nbtypes.float64(k), codegen
 
 
-@njit(**_MATH_OPTS)
+@_math
 def _expm1_neg(u):
     """expm1(u) for −40 ≤ u ≤ 0, relative error a few ulp."""
     k = np.floor(u * _INV_LN2 + 0.5)
@@ -194,7 +202,7 @@ def _expm1_neg(u):
     return s * em + (s - 1.0)
 
 
-@njit(**_MATH_OPTS)
+@_math
 def poly_tanh(x):
     """tanh(x) without calls or branches; NaN for NaN."""
     a = min(abs(x), 20.0)
@@ -219,13 +227,13 @@ def _llvm_sqrt(typingctx, x):
     return nbtypes.float64(x), codegen
 
 
-@njit(**_MATH_OPTS)
+@_math
 def sqrt(x):
     """``np.sqrt`` on a scalar, as an instruction (NaN for x < 0)."""
     return _llvm_sqrt(x)
 
 
-@njit(**_MATH_OPTS)
+@_math
 def select(cond, a, b):
     """``np.where`` on scalars."""
     return a if cond else b

@@ -1,15 +1,15 @@
 """The compiled closed loop's data layout and its small helpers (:mod:`mipctl.engine.block`).
 
-Configuration vectors (built by :mod:`mipctl.engine.loop` and :mod:`mipctl.engine.spec`):
+Configuration vectors (filled by :mod:`mipctl.engine.kernel_args` from a
+:class:`~mipctl.engine.spec.LoopSpec`):
 ``CFG`` floats and ``ICFG`` integers, indices ``F_*`` and ``I_*``; ``O`` the outputs per
 trajectory (``O_*``); ``M`` a block's running bookkeeping (``M_*``); ``RV`` the robot chain's
 (:mod:`mipctl.engine.robot`).  Inside a block every quantity is a row of :data:`BLOCK` numbers
 (structure of arrays): ``ld7``/``st7`` and their kin load and store one lane's tuple.
 
-The names under "bound per build" are placeholders so that the plain modules import:
-:mod:`mipctl.engine.compiled` compiles the loop's functions with their globals bound to one
-build (``np``, the compiled kernels, ``LAW``/``LAW_INIT`` of one control law, ``ROBOT`` and the
-on-board pipeline of one estimator).
+The kernels the loop calls (different in every build) are the names of
+:mod:`mipctl.engine.bound`; the configuration vectors are filled by
+:class:`mipctl.engine.kernel_args.KernelArgs`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from .._kernels.robot import NSS
 BLOCK = 64
 #: a short block computes its rows rounded up to a multiple of this many lanes: whole
 #: iterations of the SIMD loops, whose lanes all take the same code (the nominal loops run 8
-#: lanes an iteration, :data:`mipctl.engine.compiled.NOMINAL_VECTORISER`; tests/test_engine.py
+#: lanes an iteration, :data:`mipctl.engine.jit.NOMINAL_VECTORISER`; tests/test_engine.py
 #: fails with 1 and passes with 8 there), so that a row's numbers do not depend on the batch it
 #: is in; 16 leaves room for wider machines
 LANE_GROUP = 16
@@ -53,15 +53,6 @@ NM = 6
 RV_PB, RV_MB, RV_SB, RV_EB, RV_MT, RV_ST, RV_VBAT, RV_LAW, RV_IND = 0, 10, 17, 39, 59, 66, 88, 89, 90
 NRV = 91
 NE = RV_MT - RV_EB
-
-# bound per build (placeholders so that the plain module imports)
-LAW = LAW_INIT = None
-derivative = derivative_friction = saturate = state_noise = status_step = tolerance_step = goal_trig = None
-observation = reward_end = None
-ROBOT = False
-NPZ = 1
-PIPE_INIT = PIPE_STEP = robot_derivative = sensors_start = imu_read = encoders_read = None
-
 
 def ld7(A, j):
     B = BLOCK

@@ -3,13 +3,14 @@ over all the lanes of a block without calls or branches, which LLVM turns into S
 
 from __future__ import annotations
 
-import numpy as np  # rebound per build
+import numpy as np  # BuildKernels.np of the build (mipctl.engine.bound)
 
+from .bound import (
+    LAW, LAW_INIT, derivative, derivative_friction, goal_trig, observation, reward_end, saturate, state_noise,
+    status_step, tolerance_step)
 from .layout import (
-    BLOCK, F_CONV_POS, F_CONV_TOL, F_DT, F_POSE_ANG, F_POSE_POS, LAW, LAW_INIT, M_A, M_A0, M_D2, M_GO, M_PL, M_PR,
-    O_CONV, O_INT_T2, O_LAST_POSE, O_PEAK_A, O_PEAK_T, O_REACH_POSE, O_STATUS, O_TE, O_TV_L, O_TV_R, derivative,
-    derivative_friction, ax7, goal_trig, ld7, ldC, ldP, ldZ, observation, reward_end, saturate, st7, stZ,
-    state_noise, status_step, tolerance_step)
+    BLOCK, F_CONV_POS, F_CONV_TOL, F_DT, F_POSE_ANG, F_POSE_POS, M_A, M_A0, M_D2, M_GO, M_PL, M_PR, O_CONV, O_INT_T2,
+    O_LAST_POSE, O_PEAK_A, O_PEAK_T, O_REACH_POSE, O_STATUS, O_TE, O_TV_L, O_TV_R, ax7, ld7, ldC, ldP, ldZ, st7, stZ)
 
 
 def goal_trig_pass(QC, th_row, trig_row):

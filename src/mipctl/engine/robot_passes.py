@@ -4,12 +4,12 @@ robot builds only (:mod:`mipctl.engine.compiled`)."""
 
 from __future__ import annotations
 
-import numpy as np  # rebound per build
+import numpy as np  # BuildKernels.np of the build (mipctl.engine.bound)
 
+from .bound import NPZ, PIPE_INIT, PIPE_STEP, encoders_read, imu_read, robot_derivative, sensors_start
 from .layout import (
-    BLOCK, M_GO, NE, NPZ, PIPE_INIT, PIPE_STEP, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_ST, RV_VBAT, ax4,
-    ax7, encoders_read, imu_read, kx4, kx7, ld4, ld7, ldC, ldP, ldSS, robot_derivative, sensors_start, st4,
-    st7, stSS)
+    BLOCK, M_GO, NE, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_ST, RV_VBAT, ax4, ax7, kx4, kx7, ld4, ld7,
+    ldC, ldP, ldSS, st4, st7, stSS)
 
 
 def rderiv(y, a, dr, dl, P, RV, extra, fv, fc, fs):

@@ -4,12 +4,14 @@ single run, the same step as :func:`mipctl.engine.block.run_block` and
 
 from __future__ import annotations
 
-import numpy as np  # rebound per build
+import numpy as np  # BuildKernels.np of the build (mipctl.engine.bound)
 
+from .bound import (
+    LAW, LAW_INIT, NPZ, ROBOT, derivative, derivative_friction, saturate, sensors_start, state_noise, status_step,
+    tolerance_step)
 from .layout import (
-    F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD, LAW, LAW_INIT, NPZ, O_LAST_POSE,
-    O_REACH_POSE, ROBOT, RV_ST, ax4, ax7, col10, colC, col7, derivative, derivative_friction, kx4, kx7, saturate,
-    sensors_start, state_noise, status_step, tolerance_step, unpack_cfg, unpack_icfg)
+    F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD, O_LAST_POSE, O_REACH_POSE, RV_ST, ax4,
+    ax7, col10, colC, col7, kx4, kx7, unpack_cfg, unpack_icfg)
 from .robot_passes import pipe, pipe_start, rderiv, sense, sensor_clocks
 
 
