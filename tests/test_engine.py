@@ -88,10 +88,10 @@ def test_parallel_equals_serial_and_loads_both_kernels():
 
 
 def test_the_robot_builds_share_no_loop_function_with_the_nominal_ones():
-    """The nominal loops compile with an 8-lane vectoriser (``CP.NOMINAL_VECTORISER``), the
-    robot builds with LLVM's own choice: so that a pass's machine code does not depend on which
-    build a process compiled first, the robot builds hold copies of their own of the loop's
-    functions, and share with the nominal ones only the kernels (no loops over lanes)."""
+    """The nominal loops compile with an 8-lane vectoriser (``mipctl.engine.jit.NOMINAL_VECTORISER``),
+    the robot builds with LLVM's own choice: the robot builds hold copies of their own of the
+    loop's functions, and share with the nominal ones only the kernels (no loops over lanes,
+    compiled with LLVM's own choice in every build)."""
     from numba.core.registry import CPUDispatcher
 
     nominal = CP.law_loop("posture").block.py_func.__globals__
@@ -111,7 +111,9 @@ X, G = random_set(130, seed=3)
 a = mipctl.simulate_batch(X[:20], controller="lqr", goal=G[:20], duration=0.5, threads=1).final_states
 b = mipctl.simulate_batch(X, controller="lqr", goal=G, duration=0.5, threads=2).final_states
 c = mipctl.simulate(X[7], controller="lqr", goal=G[7], duration=0.5).states
-print(a.tobytes().hex(), b.tobytes().hex(), c.tobytes().hex())
+loop = mipctl.engine.compiled.law_loop("lqr")
+misses = sum(sum(getattr(loop, k)._cache_misses.values()) for k in ("row", "rows", "block", "serial", "parallel"))
+print(a.tobytes().hex(), b.tobytes().hex(), c.tobytes().hex(), misses)
 """
 
 
@@ -122,13 +124,14 @@ def test_a_process_that_compiles_runs_the_code_a_process_that_loads_runs(tmp_pat
     the first copy it loaded, so both must load the callee first: without that, the two differ
     in the last digits — for this law in the fused run; which law and kernel show it depends on
     the code LLVM makes of each copy.)"""
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    env = {**os.environ, "MIPCTL_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop("NUMBA_CACHE_DIR", None)
     runs = [subprocess.run([sys.executable, "-c", _FRESH_OR_CACHED], env=env, capture_output=True, text=True,
                            check=True) for _ in range(2)]
-    assert "compiling" in runs[0].stderr and "compiling" not in runs[1].stderr   # compiled, then loaded
-    # LLVM's remarks on the loops it leaves scalar at the forced width are not shown
-    assert "remark" not in runs[0].stderr, runs[0].stderr
     fresh, cached = (r.stdout.split() for r in runs)
+    assert int(fresh[3]) > 0 and int(cached[3]) == 0   # compiled, then loaded (every kernel)
+    # LLVM prints no remark (a loop left scalar at a forced width)
+    assert "remark" not in runs[0].stderr, runs[0].stderr
     for what, x, y in zip(("serial", "threaded", "fused"), fresh, cached):
         assert x == y, what
 
