@@ -161,3 +161,27 @@ def test_no_writable_cache_location_still_runs(warm):
     assert p.returncode == 0 and "RAN" in p.stdout, p.stderr[-3000:]
     (line,) = _notices(p.stderr)
     assert "no writable compile cache" in line and KC.ENV in line
+
+
+_IN_MEMORY = r"""
+import numpy as np
+from mipctl.engine import compiled as CP
+from mipctl._kernels import task as KT
+S = np.linspace(-1.0, 1.0, 14).reshape(2, 7)
+G = np.zeros((2, 3))
+obs = np.empty((2, 8), dtype=np.float32)
+CP.shared_pass("observation_pass", "exact")(S, G, 4, obs)
+assert np.allclose(obs, np.stack(KT.observation(*S.T, *G.T, 4.0), axis=-1), atol=1e-6)
+print("RAN")
+"""
+
+
+def test_a_cache_dir_that_cannot_be_made_compiles_in_memory(tmp_path):
+    """``MIPCTL_CACHE_DIR`` under a regular file (unwritable for every user, root included):
+    mipctl compiles in memory, with one notice naming the directory."""
+    (tmp_path / "a-file").write_text("")
+    env = {**os.environ, KC.ENV: str(tmp_path / "a-file" / "cache")}
+    p = subprocess.run([sys.executable, "-c", _IN_MEMORY], env=env, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0 and "RAN" in p.stdout, p.stderr[-3000:]
+    (line,) = _notices(p.stderr)
+    assert f"{KC.ENV}={tmp_path / 'a-file' / 'cache'} cannot be created" in line

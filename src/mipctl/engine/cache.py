@@ -243,8 +243,9 @@ class MemoryCache(NullCache):
     """No location: nothing loads, nothing is saved (one notice when something compiles)."""
 
     def save_overload(self, sig, data):
-        where = f"{ENV} unset" if not os.environ.get(ENV) else f"{ENV}={os.environ[ENV]}"
-        _no_cache_notice(f"{where}; no writable or readable __pycache__ or user cache directory")
+        explicit = os.environ.get(ENV)
+        _no_cache_notice(f"{ENV}={explicit} cannot be created" if explicit else
+                         f"{ENV} unset, neither __pycache__ next to the sources nor a user cache directory usable")
 
     @property
     def cache_path(self):
