@@ -14,7 +14,8 @@ stay in memory); with none at all mipctl compiles in memory.  Either way the pro
 with one notice on stderr.
 
 An entry is numba's index file (``.nbi``) and one data file per signature (``.nbc``).  mipctl
-writes a data file as a digest (SHA-256) of its contents followed by the contents: the
+writes a data file as a format line (``mipctl-nbc-1``: a new format is a new line, never read
+as the old), a digest (SHA-256) of its contents, and the contents: the
 function's cache name (qualified name with build and :data:`~mipctl.engine.compiled.SOURCE_TAG`,
 source line, Python version), numba's key of the signature, and numba's payload.  Before an
 entry is used its digest, name and key are checked, so a truncated or garbage file (a crash
