@@ -286,3 +286,51 @@ def test_execute_falls_back_when_the_pool_breaks():
     assert set(results) == {"crash", "a", "f"}
     assert all(isinstance(r, dict) for r in results.values()), results
     assert results["crash"]["pid"] == _PARENT  # re-run in this process after the pool broke
+
+
+def _synthetic_metrics(approach: float | None):
+    """Metrics (``mipctl.metrics.summarize``) of a made-up 100 s run that starts at the paper's x(0),
+    5.1 m from the target: it stays there (``approach`` None) or comes to ``approach`` m of the target
+    at 50 s and stays there."""
+    from types import SimpleNamespace
+
+    from mipctl import PAPER_X0, metrics as M
+
+    t = np.linspace(0.0, 100.0, 1001)
+    s = np.tile(np.array(PAPER_X0, dtype=float), (t.size, 1))
+    s[:, 3:] = 0.0
+    if approach is not None:
+        w = np.clip((t - 40.0) / 10.0, 0.0, 1.0)[:, None]
+        s[:, :2] = (1 - w) * s[:, :2] + w * np.array([approach, 0.0])
+    res = SimpleNamespace(t=t, states=s, torques=np.zeros((t.size, 2)), status="ok", t_end=100.0, meta={})
+    return M.summarize(res, fraction=R.RULES["fraction"], near=R.RULES["near"], close=R.RULES["close"])
+
+
+@pytest.mark.parametrize("approach", [None, 0.03])
+def test_claim_and_finding_sentences_read_right_when_a_time_is_not_reached(approach):
+    """Every claim's sentence and every finding when the robot never comes within 5 cm, or comes
+    within 5 cm but never within 1 cm: "never ...", "does not stay ...", no "at not reached", no "—"
+    for a number that does not exist."""
+    from mipctl.reproduce.studies import findings, studies
+
+    m = _synthetic_metrics(approach)
+    assert m["t_first_1cm"] is None and m["t_stay_1cm"] is None
+    assert (m["t_first_5cm"] is None) == (approach is None)
+    specs, idx = R.plan_runs(R.make_config(True))
+    runs = {k: {"metrics": copy.deepcopy(m)} for k in specs}
+    data = {"runs": runs, "index": idx, "studies": studies(runs, idx, specs)}
+    texts = [mm["why"] for c in R.evaluate_claims(runs, idx) for mm in c["models"].values()]
+    texts += findings(data)["sentences"]
+    assert len(texts) == 2 * len(R.CLAIMS) + 11   # integrated, homing, toward, k5 = k6, sampling per model; dt
+    for text in texts:
+        assert not re.search(r"\b(at|from|after|to|in)\b:? (not reached|never\b|—)", text), text
+        assert "—" not in text, text
+    why = {c["id"]: c["models"]["full"]["why"] for c in R.evaluate_claims(runs, idx)}
+    if approach is None:
+        assert why["C3"].startswith("never within 5 cm;")
+        assert why["C4"].startswith("does not stay within 5 cm (nor 1 cm) of the target up to the end;")
+        assert "and it never comes within 5 cm" in why["C8"]
+    else:
+        assert why["C3"].startswith(f"within 5 cm at {fmt(m['t_first_5cm'], ' s', 4)}, never within 1 cm;")
+        assert why["C4"].startswith(f"stays within 5 cm from {fmt(m['t_stay_5cm'], ' s', 4)} and does not stay "
+                                    "within 1 cm up to the end;")

@@ -7,7 +7,7 @@ from typing import Any
 
 from .. import metrics as M
 from .plan import MODELS, QUADRANT_NAME, QUADRANTS, RULES, VERDICTS
-from .text import fmt, fmt_t
+from .text import at, fmt, fmt_t, stays
 
 __all__ = ["CLAIMS", "CLAIM_RULES", "evaluate_claims", "rules_text"]
 
@@ -87,6 +87,20 @@ def _m(runs, key) -> dict[str, Any]:
     return r["metrics"]
 
 
+def _reach(m: dict[str, Any]) -> str:
+    """When a run first comes within 5 cm and within 1 cm of the target, or that it never does."""
+    if m["t_first_5cm"] is None:
+        return at(None, "within 5 cm")
+    return f"{at(m['t_first_5cm'], 'within 5 cm')}, {at(m['t_first_1cm'], 'within 1 cm')}"
+
+
+def _stay(m: dict[str, Any]) -> str:
+    """From when a run stays within 5 cm and within 1 cm of the target, or that it does not."""
+    if m["t_stay_5cm"] is None:
+        return stays(None, "within 5 cm (nor 1 cm) of the target")
+    return f"{stays(m['t_stay_5cm'], 'within 5 cm')} and {stays(m['t_stay_1cm'], 'within 1 cm')}"
+
+
 def _judge(cid: str, model: str, runs, idx, R) -> dict[str, Any]:
     if cid in ("C1", "C2"):
         group = "homing" if cid == "C1" else "toward"
@@ -117,8 +131,7 @@ def _judge(cid: str, model: str, runs, idx, R) -> dict[str, Any]:
             reached = [q for q in QUADRANTS if ms[q]["t_first_5cm"] is not None]
             far = [q for q in QUADRANTS if ms[q]["max_distance"] > R["excursion"] * ms[q]["initial_distance"]]
             verdict = _v(len(reached) == 4 and not far, len(reached) > 0)
-            parts = [f"{QUADRANT_NAME[q]}: within 5 cm at {fmt_t(ms[q]['t_first_5cm'])}, within 1 cm at "
-                     f"{fmt_t(ms[q]['t_first_1cm'])}, closest {fmt(ms[q]['min_distance'], ' m')}, farthest "
+            parts = [f"{QUADRANT_NAME[q]}: {_reach(ms[q])}, closest {fmt(ms[q]['min_distance'], ' m')}, farthest "
                      f"{fmt(ms[q]['max_distance'], ' m')} (start {fmt(ms[q]['initial_distance'], ' m')})"
                      for q in QUADRANTS]
             numbers = {q: {k: ms[q][k] for k in ("t_first_5cm", "t_first_1cm", "min_distance", "max_distance",
@@ -131,13 +144,13 @@ def _judge(cid: str, model: str, runs, idx, R) -> dict[str, Any]:
         reached = m["t_first_5cm"] is not None
         far = m["max_distance"] > R["excursion"] * m["initial_distance"]
         verdict = _v(reached and not far, reached)
-        why = (f"within 5 cm at {fmt_t(m['t_first_5cm'])} (1 cm at {fmt_t(m['t_first_1cm'])}); starts "
+        why = (f"{_reach(m)}; starts "
                f"{fmt(m['initial_distance'], ' m')} away and goes out to {fmt(m['max_distance'], ' m')} first.")
         numbers = {k: m[k] for k in ("t_first_5cm", "t_first_1cm", "initial_distance", "max_distance")}
     elif cid == "C4":
         stop = m["t_stay_1cm"] is not None and res["speed_max"] < R["stop_speed"]
         verdict = _v(stop, m["t_stay_5cm"] is not None)
-        why = (f"stays within 5 cm from {fmt_t(m['t_stay_5cm'])}, within 1 cm from {fmt_t(m['t_stay_1cm'])}; over the "
+        why = (f"{_stay(m)}; over the "
                f"last {round(100 * R['fraction'])} % the distance reaches {fmt(res['amplitude'], ' m')} and the speed "
                f"{fmt(res['speed_max'], ' m/s')} (rms {fmt(res['speed_rms'], ' m/s')}); final error "
                f"{fmt(m['final_position_error'], ' m')}; peak |τ_r|, |τ_l| = {fmt(m['peak_tau_r'], ' N m')}, "
@@ -182,8 +195,9 @@ def _judge(cid: str, model: str, runs, idx, R) -> dict[str, Any]:
         after = m["relay_switches_after_5cm"]
         verdict = _v(ok_run and reached and after == 0, ok_run and reached)
         why = (f"one law throughout (run status {m['status']}); its sign terms switch {m['relay_switches']} times in "
-               f"the run, {after if after is not None else '—'} of them after first coming within 5 cm "
-               f"(recorded every {fmt(m['record_interval'], ' s')}).")
+               "the run, " + (f"{after} of them after first coming within 5 cm" if after is not None
+                              else "and it never comes within 5 cm")
+               + f" (recorded every {fmt(m['record_interval'], ' s')}).")
         numbers = {"status": m["status"], "relay_switches": m["relay_switches"], "relay_switches_after_5cm": after}
     else:  # pragma: no cover
         raise ValueError(cid)

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from .plan import MODEL_LABEL, MODELS, QUADRANTS, RunSpec
+from .plan import MODEL_LABEL, MODELS, QUADRANTS, RULES, RunSpec
 from .text import fmt, fmt_t
 
 __all__ = ["studies", "findings", "SENS_METRICS", "RES_METRICS", "NOT_ROBUST"]
@@ -77,13 +77,18 @@ def findings(data: dict[str, Any]) -> dict[str, Any]:
         if m is None:
             continue
         res = m["residual"]
+        if m["t_first_5cm"] is None:
+            after = (f"never comes within 5 cm of the target (closest {fmt(m['min_distance'], ' m')}; over the last "
+                     f"{round(100 * RULES['fraction'])} % up to {fmt(res['amplitude'], ' m')} from it, speed up to "
+                     f"{fmt(res['speed_max'], ' m/s')})")
+        else:
+            after = (f"comes within 5 cm at {fmt_t(m['t_first_5cm'])} and then keeps oscillating along its line "
+                     f"through the target (amplitude {fmt(res['amplitude'], ' m')}, speed up to "
+                     f"{fmt(res['speed_max'], ' m/s')}, {m['relay_switches_after_5cm']} switches of the sign terms "
+                     "after reaching 5 cm)")
         say(f"Integrated controller (28), {MODEL_LABEL[model]}: from {fmt(m['initial_distance'], ' m')} away the robot "
-            f"first goes out to {fmt(m['max_distance'], ' m')}, comes within 5 cm at {fmt_t(m['t_first_5cm'])} "
-            f"and then keeps oscillating along its line through the target (amplitude {fmt(res['amplitude'], ' m')}, "
-            f"speed up to {fmt(res['speed_max'], ' m/s')}, "
-            f"{m['relay_switches_after_5cm'] if m['relay_switches_after_5cm'] is not None else '—'} "
-            f"switches of the sign terms after reaching 5 cm); it ends with heading {fmt(m['final_heading'], ' rad')} "
-            f"instead of θ_d = 0.")
+            f"first goes out to {fmt(m['max_distance'], ' m')}, {after}; it ends with heading "
+            f"{fmt(m['final_heading'], ' rad')} instead of θ_d = 0.")
     for group, what in (("homing", "homing (17)"), ("toward", "moving toward the target (24)")):
         for model in MODELS:
             ms = [met(idx[group][q][model]) for q in QUADRANTS]
@@ -99,23 +104,25 @@ def findings(data: dict[str, Any]) -> dict[str, Any]:
             t5 = [t for t in out[key]["t_first_5cm"] if t is not None]
             facing = sum(1 for m in ms if m["align_facing_target"])
             if group == "homing":
-                say(f"Homing (17), {MODEL_LABEL[model]}: aligned with the line through the target in {len(ta)} "
-                    "of 4 quadrants, "
-                    f"after {fmt(out[key]['t_align_min'], ' s')} to {fmt(out[key]['t_align_max'], ' s')}, "
-                    "facing the target in "
-                    f"{facing} of them; it passes within 5 cm of the target in {len(t5)} of 4 "
+                aligned = (f"in {len(ta)} of 4 quadrants, after {fmt(out[key]['t_align_min'], ' s')} to "
+                           f"{fmt(out[key]['t_align_max'], ' s')}, facing the target in {facing} of them" if ta
+                           else "in none of the 4 quadrants")
+                say(f"Homing (17), {MODEL_LABEL[model]}: aligned with the line through the target {aligned}; "
+                    f"it passes within 5 cm of the target in {len(t5)} of 4 "
                     "and ends rolling along the line "
                     f"at {fmt(min(out[key]['final_speed']), ' m/s')} to {fmt(max(out[key]['final_speed']), ' m/s')}.")
             else:
                 after = [m["max_distance_after_5cm"] for m in ms if m["max_distance_after_5cm"] is not None]
                 d0 = max(m["initial_distance"] for m in ms)
+                if not t5:
+                    say(f"Moving toward the target (24), {MODEL_LABEL[model]}: passes within 5 cm of the target in "
+                        f"none of the 4 quadrants (start {fmt(d0, ' m')}, closest "
+                        f"{fmt(min(m['min_distance'] for m in ms), ' m')}).")
+                    continue
                 say(f"Moving toward the target (24), {MODEL_LABEL[model]}: passes within 5 cm of the target "
-                    f"in {len(t5)} of 4 "
-                    f"quadrants (first after {fmt(min(t5) if t5 else None, ' s')} "
-                    f"to {fmt(max(t5) if t5 else None, ' s')}) but does "
-                    "not stop there: after that it goes out again to as far as "
-                    f"{fmt(max(after) if after else None, ' m')} "
-                    f"(start {fmt(d0, ' m')}) within the run.")
+                    f"in {len(t5)} of 4 quadrants (first after {fmt(min(t5), ' s')} to {fmt(max(t5), ' s')}) but "
+                    "does not stop there: after that it goes out again to as far as "
+                    f"{fmt(max(after), ' m')} (start {fmt(d0, ' m')}) within the run.")
     rows = st.get("k5k6", [])
     for model in MODELS:
         rs = [r for r in rows if r["model"] == model]
@@ -134,27 +141,29 @@ def findings(data: dict[str, Any]) -> dict[str, Any]:
                                 "fastest_settling_k": fastest["k5"] if fastest else None,
                                 "fastest_settling_time": fastest["t_stay_5cm"] if fastest else None}
         f = out[f"k5k6_{model}"]
-        say(f"k5 = k6 sweep, {MODEL_LABEL[model]}: the residual oscillation grows in proportion to k5 "
-            "(settled amplitude after first "
-            f"coming within 5 cm / k5 ≈ {fmt(f['amplitude_over_k_median'], ' m')}, "
-            "median over the runs with k5 ≤ 0.1 that get "
-            f"there; range {fmt(min(ratio) if ratio else None, ' m')} "
-            f"to {fmt(max(ratio) if ratio else None, ' m')}) while the time to reach "
-            f"the target falls; the robot stays within 5 cm only for k5 ∈ {{{', '.join(f'{k:g}' for k in stay)}}} "
-            f"(fastest: k5 = {fmt(f['fastest_settling_k'])} at {fmt_t(f['fastest_settling_time'])}); "
-            "no approach within 5 cm "
-            f"(or a fall) for k5 ∈ {{{', '.join(f'{k:g}' for k in bad)}}}.")
+        grows = (f"the residual oscillation grows in proportion to k5 (settled amplitude after first coming within "
+                 f"5 cm / k5 ≈ {fmt(f['amplitude_over_k_median'], ' m')}, median over the runs with k5 ≤ 0.1 that get "
+                 f"there; range {fmt(min(ratio), ' m')} to {fmt(max(ratio), ' m')}) while the time to reach the "
+                 "target falls" if ratio else "no run with k5 ≤ 0.1 settles after coming within 5 cm")
+        kept = (f"the robot stays within 5 cm only for k5 ∈ {{{', '.join(f'{k:g}' for k in stay)}}} (fastest: "
+                f"k5 = {fmt(f['fastest_settling_k'])} at {fmt_t(f['fastest_settling_time'])})" if stay
+                else "the robot stays within 5 cm for no k5")
+        worse = (f"no approach within 5 cm (or a fall) for k5 ∈ {{{', '.join(f'{k:g}' for k in bad)}}}" if bad
+                 else "every k5 comes within 5 cm without a fall")
+        say(f"k5 = k6 sweep, {MODEL_LABEL[model]}: {grows}; {kept}; {worse}.")
     for model in MODELS:
         rs = [r for r in st.get("sampling", []) if r["model"] == model]
         if rs:
             out[f"sampling_{model}"] = {r["control"]: {"t_first_5cm": r["t_first_5cm"], "t_stay_5cm": r["t_stay_5cm"],
                                                        "settled_amplitude": r["settled_amplitude"],
                                                        "max_distance": r["max_distance"]} for r in rs}
-            say(f"Sampled-and-held control, {MODEL_LABEL[model]}: first within 5 cm at "
-                + ", ".join(f"{fmt_t(r['t_first_5cm'])} ({r['control']})" for r in rs)
+            never = lambda x, unit: "never" if x is None else fmt(x, unit, 4)  # noqa: E731
+            say(f"Sampled-and-held control, {MODEL_LABEL[model]}: first within 5 cm: "
+                + ", ".join(f"{never(r['t_first_5cm'], ' s')} ({r['control']})" for r in rs)
                 + "; farthest from the target " + ", ".join(f"{fmt(r['max_distance'], ' m')}" for r in rs)
                 + "; settled oscillation amplitude after first reaching 5 cm "
-                + ", ".join(f"{fmt(r['settled_amplitude'], ' m')}" for r in rs) + " (same order).")
+                + ", ".join("none (never within 5 cm)" if r["settled_amplitude"] is None
+                            else fmt(r["settled_amplitude"], " m") for r in rs) + " (same order).")
     worst = {"max_relative": None, "metric": None, "run": None, "model": None}
     for r in st.get("dt", []):
         if r["metric"] in NOT_ROBUST or r["relative"] is None:
