@@ -17,10 +17,10 @@ HTML), :mod:`.driver` (:func:`reproduce`).
 """
 
 from .claims import CLAIMS, evaluate_claims
-from .driver import reproduce
+from .driver import command_line, reproduce
 from .figures import FIGURES
 from .plan import QUADRANTS, RULES, VERDICTS, Config, RunSpec, make_config, plan_runs
 from .report import build_report, markdown_to_html, transcription_path
 
-__all__ = ["Config", "RunSpec", "make_config", "plan_runs", "reproduce", "evaluate_claims", "RULES",
+__all__ = ["Config", "RunSpec", "make_config", "plan_runs", "reproduce", "command_line", "evaluate_claims", "RULES",
            "markdown_to_html", "FIGURES", "VERDICTS", "QUADRANTS", "CLAIMS", "build_report", "transcription_path"]

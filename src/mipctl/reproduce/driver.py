@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import shlex
 import shutil
 import sys
 import time
@@ -38,6 +39,26 @@ def _shown(out: Path) -> str:
     return out.name if out.is_absolute() else str(out)
 
 
+def command_line(out: str | Path, quick: bool = False, jobs: int = 2,
+                 keep_runs: str = "compact") -> tuple[str, str | None]:
+    """The ``mipctl reproduce`` command that writes ``out`` with these options, and where it runs:
+    ``None`` (the current directory) for a relative ``out``; for an absolute one (the report
+    carries no paths of the machine) the command names the directory and runs in the one that
+    holds it, an equivalent of the command as typed.
+
+    Examples
+    --------
+    >>> command_line("runs/out", quick=True)
+    ('mipctl reproduce --out runs/out --quick', None)
+    >>> command_line("/data/my runs", jobs=1)
+    ("mipctl reproduce --out 'my runs' --jobs 1", 'the directory that holds `my runs/`')
+    """
+    out = Path(out)
+    cmd = (f"mipctl reproduce --out {shlex.quote(_shown(out))}" + (" --quick" if quick else "")
+           + (f" --jobs {jobs}" if jobs != 2 else "") + (f" --keep-runs {keep_runs}" if keep_runs != "compact" else ""))
+    return cmd, (f"the directory that holds `{out.name}/`" if out.is_absolute() else None)
+
+
 def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: str | None = None,
               log=sys.stderr, *, keep_runs: str = "compact", config: Config | None = None,
               figures: Iterable[str] | None = None, progress: bool = True) -> dict[str, Any]:
@@ -48,7 +69,7 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
     out_dir : output directory (created if missing)
     quick : the short configuration of :func:`make_config`
     jobs : worker processes (1: everything in this process)
-    command : the command line shown in the report
+    command : the command line shown in the report (default: :func:`command_line`)
     keep_runs : "compact" (float32, decimated to what the figures draw), "full" (every recorded
         sample, float64) or "none" (removed once the figures are drawn)
     config : a :class:`Config` instead of :func:`make_config(quick) <make_config>`
@@ -79,9 +100,9 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
     unknown = [n for n in names if n not in FIGURES]
     if unknown:
         raise ReproduceError(f"figures: unknown figure {unknown[0]!r}")
-    cmd = command or f"mipctl reproduce --out {_shown(out)}{' --quick' if quick else ''}"
+    cmd, where = (command, None) if command else command_line(out, quick, jobs, keep_runs)
     data: dict[str, Any] = {
-        "command": cmd, "version": package_version(), "quick": quick, "complete": False,
+        "command": cmd, "command_run_in": where, "version": package_version(), "quick": quick, "complete": False,
         "keep_runs": keep_runs, "setup": setup(cfg, specs, idx), "index": idx,
         "runs": {k: {"spec": s.to_dict()} for k, s in specs.items()},
         "figures": {}, "claims": [], "studies": {},
