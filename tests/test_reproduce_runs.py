@@ -388,3 +388,25 @@ def test_floor_on_rounding_noise():
     F._floor(b, [motion], "x [m]", run_peak=5.0)
     assert b.get_ylim() == before and not b.texts
     plt.close(fig)
+
+
+def test_every_figure_names_its_axes(drawn):
+    """Every panel of the reproduction's figures has its x and y labels (x [m], t [s], ...): one
+    figure of each drawing function (the quadrant figures and the panels of Figs 14-25 share
+    theirs), and Fig. 16, the one panel of y against x."""
+    import matplotlib.pyplot as plt
+
+    from _axes import unlabelled_axes
+    from mipctl.reproduce.figures import FIGURES
+
+    names, seen = [], set()
+    for name, f in FIGURES.items():
+        code = f["draw"].__code__
+        if not name.startswith("anim") and (code not in seen or name == "fig16_xy"):   # (anim: a video)
+            seen.add(code)
+            names.append(name)
+    assert len(names) >= 9
+    for name in names:
+        fig = drawn(name)
+        assert not unlabelled_axes(fig), (name, unlabelled_axes(fig))
+        plt.close(fig)

@@ -49,6 +49,8 @@ def figures(traces, names, fig_dir: Path, order: Sequence[str]) -> list[str]:
                 ax.plot(r.states[j, :, 0], r.states[j, :, 1], lw=1, label=c)
             ax.plot(0, 0, "*", color="k", ms=10)
             ax.set_title(scen)
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel("y [m]")
             for get, put in ((ax.get_xlim, ax.set_xlim), (ax.get_ylim, ax.set_ylim)):
                 lo, hi = get()
                 if hi - lo < 0.2:
@@ -74,9 +76,11 @@ def figures(traces, names, fig_dir: Path, order: Sequence[str]) -> list[str]:
                 continue
             axes[0, col].plot(r.t, r.torques[0, :, 0], lw=0.8, label=c)
             axes[1, col].plot(r.t, r.states[0, :, 3], lw=0.8, label=c)
-        axes[0, col].set_title(f"paper x(0), {label}: τ_r [N m]")
-        axes[1, col].set_title(f"paper x(0), {label}: α [rad]")
-        axes[1, col].set_xlabel("t [s]")
+        axes[0, col].set_title(f"paper x(0), {label}: torque of the right wheel")
+        axes[1, col].set_title(f"paper x(0), {label}: tilt")
+        axes[0, col].set_ylabel("τ_r [N m]")
+        axes[1, col].set_ylabel("α [rad]")
+        axes[1, col].set_xlabel("t [s]")   # (and of the panel above: the time axis is shared)
         for ax in axes[:, col]:
             ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
@@ -128,6 +132,7 @@ def t_star_figure(results: dict[str, Any], fig_dir: Path) -> str:
         ax.axhline(1.0, color="k", lw=1)
         ax.axhline(1.3, color="k", lw=0.8, ls="--")
         ax.set_xticks(range(len(names)), names)
+        ax.set_xlabel("named scenario")
         ax.set_ylim(0, _RATIO_CAP * 1.2)   # headroom for the legend
         ax.set_ylabel("time to 1 cm/1° / T*")
         ax.set_title(f"{case}: each controller against the minimum time T* (hatched: > {_RATIO_CAP:g}× or never; "
@@ -290,6 +295,13 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
              "`lqr`, `pathak` and `paper` have neither integral action nor disturbance estimation.")
     L.append("* The random set of the posture benchmark (1000 runs) is in `docs/posture.md`; this "
              "comparison uses the first runs of the same seeded set.")
+    if any("robot" in e.get("runs", {}) for e in res["controllers"].values()):
+        L.append("* The *robot* rows depend on the CPU that computed them: rerun on another CPU they can differ "
+                 "(a success rate by a few runs of the random set). The robot chain's readings are quantised "
+                 "(IMU and encoder counts), so the last-bit differences of the compiled code between CPUs (numba "
+                 "compiles for the CPU it runs on, the fast-math build lets LLVM fuse and vectorise for it) "
+                 "change a reading by one count some time into a run, and the run from then on "
+                 "(`docs/robot.md`, \"Why bit for bit\"). On one CPU the rows are reproduced exactly.")
     L.append("")
     if figs:
         L.append("## Figures\n")
