@@ -4,6 +4,7 @@ files, CLI errors."""
 import json
 import math
 import os
+import re
 
 import numpy as np
 import pytest
@@ -46,12 +47,37 @@ def test_success_mask_and_settle_bookkeeping():
         assert isinstance(r, BatchResult) and r.n == 4
 
 
-def test_compare_writes_table_json_and_figures(tmp_path):
+def test_compare_writes_table_json_and_figures(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    from _axes import unlabelled_axes
+
+    import time
+
+    import mipctl.compare as C
+
+    drawn = []
+    real_savefig = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **k: drawn.append(fig) or real_savefig(fig, *a, **k))
+    real_compile = C._compile
+    monkeypatch.setattr(C, "_compile", lambda *a: time.sleep(0.3) or real_compile(*a))
+    monkeypatch.setattr(C, "TICK", 0.1)
     lines = []
     res = compare(tmp_path, controllers=("posture", "paper"), n_random=2, duration=2.0, by=1.0,
                   progress=lines.append)
-    assert lines[0].startswith("mipctl compare: 1/6 groups ( 17 %)") and "ETA" in lines[0]
-    assert lines[0].endswith("posture / nominal: 9 runs in " + lines[0].split(" runs in ")[1])
+    assert len(drawn) == 5   # paths nominal, realism, robot; paper x(0); T*
+    for fig in drawn:   # every panel names its axes (x [m], y [m], t [s], ...)
+        assert not unlabelled_axes(fig), unlabelled_axes(fig)
+    # a line per finished task (6 groups, 7 T*), counted by their estimated work; first and last
+    # lines at once (the compiles are the status of the lines while they run)
+    done = [ln for ln in lines if re.match(r"mipctl compare: +\d+/13 tasks \( *\d+ %\), .* ETA [^:]+: "
+                                           r"(\w+ / \w+: \d+ runs in|T\* [^:]+: [\d.]+ s$)", ln)]
+    assert len(done) == 13 and lines[0].startswith("mipctl compare:  0/13 tasks (  0 %), 0 s elapsed, ETA ")
+    assert any(ln.endswith("posture / nominal: 9 runs in " + ln.split(" runs in ")[1]) for ln in done)
+    # (each compile made to last 0.3 s, a line every 0.1 s)
+    assert any(ln.endswith(": compiling or loading the closed loop of posture (numba compiles once, then caches; "
+                           "not in the ETA)") for ln in lines), lines
+    assert re.match(r"mipctl compare: 13/13 tasks \(100 %\), .* ETA 0 s: wrote .*comparison.json", lines[-1])
     data = json.loads((tmp_path / "comparison.json").read_text())
     assert set(data["controllers"]) == {"posture", "paper"}
     runs = data["controllers"]["posture"]["runs"]
@@ -64,6 +90,8 @@ def test_compare_writes_table_json_and_figures(tmp_path):
     md = (tmp_path / "comparison.md").read_text()
     assert "| posture |" in md and "turn 180°" in md and "figures/comparison_paths_nominal.png" in md
     assert "### robot" in md and "figures/comparison_paths_robot.png" in md
+    assert "The *robot* rows depend on the CPU that computed them" in md   # and why
+    assert "quantised" in md.split("The *robot* rows depend on the CPU")[1].split("\n")[0]
     assert (tmp_path / "figures" / "comparison_paper_x0.png").stat().st_size > 1000
     assert res["n_random"] == 2
     # T*: the turn in place by 180° by hand (yaw a double integrator: |θ̈| ≤ 2 b τ_max/(R b4), |θ̇| ≤ 3)
@@ -127,7 +155,7 @@ def test_compare_on_a_pool_gives_the_same_numbers(tmp_path, monkeypatch):
 
     assert strip(one) == strip(two)
     assert two["jobs"] == 2 and two["t_star"]["seconds"]["sideways 1 m"] == pytest.approx(1.0)
-    assert sum("/6 groups" in ln for ln in lines) == 12
+    assert sum(" runs in " in ln for ln in lines) == 12   # a line per group, in each of the two runs
     monkeypatch.setattr(C, "t_star_of", _pid_t_star)
     with pytest.warns(UserWarning, match="a worker's warning"):
         three = compare(tmp_path / "three", jobs=2, **kw)
@@ -181,3 +209,46 @@ def test_without_casadi_nmpc_and_t_star_are_skipped(tmp_path, monkeypatch):
     assert set(res["controllers"]["lqr"]["runs"]) == {"nominal", "realism", "robot"}
     assert "mipctl compare: nmpc skipped (CasADi is not installed (here on purpose))" in lines
     assert "| lqr |" in (tmp_path / "comparison.md").read_text()
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="needs /proc to list child processes")
+@pytest.mark.parametrize("sig, code", [("SIGTERM", 143), ("SIGINT", 130)])
+def test_a_signal_stops_compare_and_keeps_what_finished(tmp_path, sig, code):
+    """``mipctl compare`` (a real process, its pool of two workers) signalled once a group has
+    finished: exit 143 (SIGTERM) or 130 (SIGINT), no worker left, and the groups that finished
+    are in a valid ``comparison.partial.json`` with the rest listed as not run."""
+    import signal
+    import subprocess
+    import sys
+    import threading
+
+    from _procs import alive, children, wait_for
+
+    pytest.importorskip("casadi")   # (the T* solves keep the pool busy after the first groups)
+    out = tmp_path / "cmp"
+    proc = subprocess.Popen([sys.executable, "-m", "mipctl.cli", "compare", "--controllers", "lqr", "--quick",
+                             "--n-random", "2", "--duration", "21", "--no-figures", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
+    reader.start()
+    workers: list[int] = []
+    try:
+        assert wait_for(lambda: any(" runs in " in ln for ln in lines), timeout=600), lines
+        workers = children(proc.pid)
+        finished = {ln.split(": ")[-2] for ln in lines if " runs in " in ln}   # "... ETA 3 s: lqr / nominal: ..."
+        os.kill(proc.pid, getattr(signal, sig))
+        assert proc.wait(timeout=60) == code, lines
+        reader.join(timeout=10)
+        assert workers and not [w for w in workers if alive(w)]
+    finally:   # never leave a process of this test behind, even when it fails
+        for w in set(workers) | set(children(proc.pid)):
+            if alive(w):
+                os.kill(w, 9)
+        proc.kill()
+    part = json.loads((out / "comparison.partial.json").read_text())
+    assert part["interrupted"] is True and part["complete"] is False
+    assert finished <= set(part["groups"]) and part["not_run"], part
+    for name, run in part["groups"].items():
+        assert set(run["scenarios"]) == set(scenarios()) and run["random"]["n"] == 2, name
+    assert not (out / "comparison.json").exists()

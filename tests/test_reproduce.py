@@ -288,6 +288,32 @@ def test_execute_falls_back_when_the_pool_breaks():
     assert results["crash"]["pid"] == _PARENT  # re-run in this process after the pool broke
 
 
+def _sigterm_disposition(name):
+    import os
+    import signal
+
+    return {"pid": os.getpid(), "default": signal.getsignal(signal.SIGTERM) == signal.SIG_DFL}
+
+
+def test_pool_workers_exit_at_once_on_sigterm():
+    """Under ``terminate_on_signals`` (the parent's SIGTERM raises) the workers forked for the pool
+    have SIGTERM's default action, so that stopping the pool ends them at once: the handler they
+    would inherit runs only when the compiled code running returns.  ``on_start`` comes first."""
+    from mipctl.taskpool import terminate_on_signals
+
+    events = []
+    tasks = [Task("sim", "a", priority=2.0), Task("sim", "b", priority=1.0)]
+    with terminate_on_signals():
+        execute(tasks, 2, lambda t: (_sigterm_disposition, (t.name,)),
+                lambda t, res, exc: events.append(("done", t.name, exc if exc is not None else res)),
+                on_start=lambda t: events.append(("start", t.name)))
+    order = [(e[0], e[1]) for e in events]
+    assert [name for kind, name in order if kind == "start"] == ["a", "b"]
+    assert all(order.index(("start", n)) < order.index(("done", n)) for n in "ab"), order
+    done = {e[1]: e[2] for e in events if e[0] == "done"}
+    assert all(r["pid"] != _PARENT and r["default"] for r in done.values()), done
+
+
 def _synthetic_metrics(approach: float | None):
     """Metrics (``mipctl.metrics.summarize``) of a made-up 100 s run that starts at the paper's x(0),
     5.1 m from the target: it stays there (``approach`` None) or comes to ``approach`` m of the target

@@ -9,7 +9,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 import tomllib
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import numpy as np
 import pytest
 
 import mipctl.reproduce.tasks as tasks
+from _procs import alive as _alive, children as _children, wait_for as _wait
 from mipctl.reproduce import make_config, plan_runs, reproduce
 from mipctl.reproduce.store import load_run, setup_hash, write_run
 from mipctl.reproduce.thin import compact_indices, envelope, path_indices, series, window
@@ -36,41 +36,11 @@ except KeyboardInterrupt:  # SIGTERM is turned into KeyboardInterrupt while the 
 """
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for p in Path("/proc").iterdir():
-        if p.name.isdigit():
-            try:
-                stat = (p / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                out.append(int(p.name))
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat.rsplit(")", 1)[1].split()[0] != "Z"  # a zombie is dead, waiting to be reaped
-
-
 def _start(out, figures=("anim_integrated",), keep="compact", **over):
     kw = {f.name: getattr(TINY, f.name) for f in dataclasses.fields(TINY)} | over
     script = SCRIPT.format(kw=repr(kw), figures=list(figures), keep=keep)
     return subprocess.Popen([sys.executable, "-c", script, str(out)], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
-
-
-def _wait(cond, timeout=60.0):
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        if cond():
-            return True
-        time.sleep(0.05)
-    return False
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to list child processes")

@@ -259,6 +259,11 @@ class Scene:
 
 
 # ---------------------------------------------------------------------------- videos
+#: the time of writing the file after the last frame, in frames drawn (GIF: encoded at the end;
+#: MP4: streamed), for the progress lines
+WRITE_FRAMES = {".gif": 0.45, ".mp4": 0.0}
+
+
 def _check_out(out) -> Path:
     out = Path(out)
     if out.suffix.lower() not in VIDEO_SUFFIXES:
@@ -296,7 +301,8 @@ def animate(result, out, speed: float = 1.0, fps: float = 25.0, *, goal=None, pa
     params : robot geometry (default: the parameters in the metadata, else Table 2)
     size, dpi : frame size in pixels (even numbers for MP4) and resolution
     max_frames : refuse runs that would need more frames (raise ``speed`` or lower ``fps``)
-    progress : called as ``progress(frames_done, n_frames)`` after each frame
+    progress : called as ``progress(frames_done, n_frames)``: with 0 once the video is set up, then
+        after each frame (the file is written after the last: :data:`WRITE_FRAMES`)
 
     Returns
     -------
@@ -324,6 +330,8 @@ def animate(result, out, speed: float = 1.0, fps: float = 25.0, *, goal=None, pa
     writer = _writer(out, fps)
     t_path = np.asarray(result.t)[finite]
     with writer.saving(scene.fig, str(out), dpi):
+        if progress is not None:
+            progress(0, len(times))
         for k, tk in enumerate(times):
             n = int(np.searchsorted(t_path, tk, side="right"))
             trail = np.vstack([path[:n], states[k, :2][None, :]])

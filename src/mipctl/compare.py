@@ -29,7 +29,7 @@ from .controllers import get_controller
 from .engine import BatchResult
 from .params import PAPER_X0, Params
 from .plan import Bounds
-from .progress import Progress
+from .progress import Progress, cpu_share
 from .realism import REALISTIC, Realism
 from .taskpool import Task, execute, terminate_on_signals
 from .errors import CompareError
@@ -71,10 +71,15 @@ CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc")
 NAMED_ONLY = ("nmpc", "plan")
 #: what a run that failed or was interrupted leaves in its output directory (the finished tasks)
 PARTIAL = "comparison.partial.json"
-#: rough wall seconds of the tasks of a full run (the order on a pool: the longest first)
-_COST = {("nmpc", "nominal"): 110.0, ("nmpc", "realism"): 110.0, ("plan", "nominal"): 27.0,
-         ("plan", "realism"): 27.0, ("posture", "robot"): 5.0, ("lqr", "robot"): 4.0, ("pathak", "robot"): 4.0,
-         ("paper", "robot"): 4.0, "tstar": 4.0}
+#: estimated seconds on an idle core (the tasks' work in the progress lines, and their order on a
+#: pool: the longest first; measured on 2 cores, CPython 3.11): a group's per run and simulated
+#: second, and its overhead; T* of a scenario; the report's compute time per controller (plus
+#: NMPC's solves, the plan's planning) and figures
+_COST = {"nmpc": 0.63, "plan": 0.27, "robot": 2e-3, "realism": 3e-4, "nominal": 2e-4, "group": 0.5}
+_T_STAR_COST = {1: 2.0, 3: 4.0}
+_REPORT_COST = {"controller": 0.5, "nmpc": 3.0, "plan": 5.0, "figures": 4.0}
+#: the progress lines' longest silence [s]
+TICK = 10.0
 #: the bounds of T* (:func:`mipctl.plan.t_star`): the success rule's torque and tilt limits and the
 #: posture controller's cruise limits (the defaults of :class:`mipctl.plan.Bounds`)
 T_STAR_BOUNDS = {k: v for k, v in Bounds(torque_limit=LIMIT_TAU, alpha_limit=LIMIT_ALPHA).to_dict().items()
@@ -193,76 +198,123 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
             continue
         ran.append(name)
     tstar = _t_star_needed(quick, say)
-    # every group and T* of every scenario is a task of its own: in this process in this order
-    # (jobs = 1) or on a pool, the longest first; the compute times are measured afterwards,
-    # in this process alone (a busy core would inflate them)
-    cost = (lambda key: _COST.get(key, 1.0)) if jobs > 1 else (lambda key: 0.0)
-    tasks = []
-    for name in ran:
-        subset = names[:3] if (name in NAMED_ONLY and quick) else names
-        n_sc = len(subset)
-        if name in NAMED_ONLY:
-            X, G = X_sc[:n_sc], G_sc[:n_sc]
-        else:
-            X, G = np.vstack([X_sc, x_r]), np.vstack([G_sc, g_r])
-        for label in labels(name):
-            tasks.append(Task("group", f"{name} / {label}", priority=cost((name, label)),
-                              payload=(_run_group, (name, label, X, G, subset, duration, by))))
-    if "skipped" not in tstar:
-        for k, (x0, goal) in sc.items():
-            tasks.append(Task("tstar", f"T* {k}", priority=cost("tstar"),
-                              payload=(t_star_of, (x0, goal, tstar["starts"]))))
-    bar = Progress(sum(t.kind == "group" for t in tasks), "mipctl compare", "groups", enabled=False)
-    done: dict[str, Any] = {}
-    errors: list[tuple[str, BaseException]] = []
-
-    def on_done(t: Task, out, exc) -> None:
-        if exc is not None:
-            errors.append((t.name, exc))
-            return
-        out, caught = out
-        for category, message in caught:   # a worker's warnings, raised again here
-            warnings.warn(message, category, stacklevel=2)
-        done[t.name] = out
-        if t.kind == "group":
-            bar.done += 1
-            say(bar.line(f"{t.name}: {out[1].n} runs in {out[1].wall_time:.1f} s"))
-
+    tasks = _tasks(ran, names, np.vstack([X_sc, x_r]), np.vstack([G_sc, g_r]), quick, duration, by, tstar, jobs)
+    work = {t.name: t.payload[2] for t in tasks}
+    counted = [t for t in tasks if t.kind != "compile"]
+    rest = sum(_REPORT_COST["controller"] + _REPORT_COST.get(c, 0.0) for c in ran) + figures * _REPORT_COST["figures"]
+    bar = Progress(len(counted), "mipctl compare", "tasks", work=sum(work.values()) + rest, workers=jobs,
+                   rate=cpu_share(jobs), every=0.0, sink=say)
+    pool = _Pool(bar, work)
+    done, errors = pool.done, pool.errors
     t0 = time.perf_counter()
     try:
-        with terminate_on_signals():
-            execute(tasks, jobs, lambda t: (_task, t.payload), on_done, name="mipctl compare")
-    except BaseException:   # interrupted: keep what finished
-        _write_partial(out, results, tasks, done, errors, say, interrupted=True)
+        with terminate_on_signals(), bar.ticking(TICK):
+            execute(tasks, jobs, lambda t: (_task, t.payload[:2]), pool.finish, name="mipctl compare",
+                    on_start=pool.start)
+            bar.status = "measuring each controller's compute time per step"
+            if not errors:
+                for name in ran:
+                    entry: dict[str, Any] = {"switching": SWITCHING.get(name, "?"), "runs": {}}
+                    for label in labels(name):
+                        run, r, rtf = done[f"{name} / {label}"]
+                        if rtf is not None:
+                            entry["real_time_factor_" + label] = rtf
+                        entry["runs"][label] = run
+                        traces[(name, label)] = r
+                    entry["compute_time_per_step"] = compute_time(name)
+                    results["controllers"][name] = entry
+    except BaseException as exc:   # interrupted (or a bug): keep what finished
+        _write_partial(out, results, tasks, done, errors, say, interrupted=isinstance(exc, KeyboardInterrupt))
         raise
     if errors:   # the first failure, as raised (the others ran to the end and are kept)
         path = _write_partial(out, results, tasks, done, errors, say)
         name, exc = errors[0]
         exc.add_note(f"mipctl compare: in {name}; the finished tasks are in {path}")
         raise exc
-    for name in ran:
-        entry: dict[str, Any] = {"switching": SWITCHING.get(name, "?"), "runs": {}}
-        for label in labels(name):
-            run, r, rtf = done[f"{name} / {label}"]
-            if rtf is not None:
-                entry["real_time_factor_" + label] = rtf
-            entry["runs"][label] = run
-            traces[(name, label)] = r
-        entry["compute_time_per_step"] = compute_time(name)
-        results["controllers"][name] = entry
     results["wall_s"] = time.perf_counter() - t0
     results["jobs"] = jobs
     results["t_star"] = _t_star_column(results, tstar, {k: done.get(f"T* {k}") for k in sc}, say)
     out.mkdir(parents=True, exist_ok=True)
     (out / "comparison.json").write_text(json.dumps(results, indent=1))
     (out / PARTIAL).unlink(missing_ok=True)
-    figs = report.figures(traces, names, out / "figures", CONTROLLERS) if figures else []
-    if figures and "seconds" in results["t_star"]:
-        figs.append(report.t_star_figure(results, out / "figures"))
+    with bar.ticking(TICK):
+        bar.status = "drawing the figures"
+        figs = report.figures(traces, names, out / "figures", CONTROLLERS) if figures else []
+        if figures and "seconds" in results["t_star"]:
+            figs.append(report.t_star_figure(results, out / "figures"))
     (out / "comparison.md").write_text(report.markdown(results, figs, out))
-    say(f"mipctl compare: wrote {out / 'comparison.json'}, {out / 'comparison.md'}"
-        + (f" and {len(figs)} figures" if figs else ""))
+    bar.update(0, work=rest, label=f"wrote {out / 'comparison.json'}, {out / 'comparison.md'}"
+               + (f" and {len(figs)} figures" if figs else ""))
     return results
+
+
+def _tasks(ran: Sequence[str], names: list[str], X: np.ndarray, G: np.ndarray, quick: bool, duration: float,
+           by: float, tstar: dict[str, Any], jobs: int) -> list[Task]:
+    """Every group and T* of every scenario, a task of its own, and before the groups of a
+    compiled law the compile of its loop (once per build, by a worker: numba's threads must not
+    start before the pool forks).  Payload: (function, args, estimated seconds).  In this
+    process (``jobs`` = 1) in this order, on a pool the compiles first, then the longest first."""
+    sc = scenarios()
+    tasks, compiles = [], {}
+
+    def compiled(name: str, label: str) -> frozenset:   # (the planner's warm start is a posture run)
+        name = name if name in ROBOT_CONTROLLERS else "posture"
+        key = "compile the robot chain" if label == "robot" else f"compile {name}"
+        compiles.setdefault(key, Task("compile", key, priority=math.inf, payload=(_compile, (name, label), 0.0)))
+        return frozenset({key})
+
+    for name in ran:
+        n_sc = 3 if (name in NAMED_ONLY and quick) else len(names)
+        rows = slice(0, n_sc) if name in NAMED_ONLY else slice(None)
+        for label in labels(name):
+            cost = _COST["group"] + len(X[rows]) * duration * _COST[name if name in NAMED_ONLY else label]
+            tasks.append(Task("group", f"{name} / {label}", compiled(name, label), cost if jobs > 1 else 0.0,
+                              (_run_group, (name, label, X[rows], G[rows], names[:n_sc], duration, by), cost)))
+    if "skipped" not in tstar:
+        cost = _T_STAR_COST.get(tstar["starts"], 4.0)
+        for k, (x0, goal) in sc.items():
+            tasks.append(Task("tstar", f"T* {k}", compiled("plan", "nominal"), cost if jobs > 1 else 0.0,
+                              (t_star_of, (x0, goal, tstar["starts"]), cost)))
+    return [*compiles.values(), *tasks]
+
+
+class _Pool:
+    """The pool's ``on_start`` and ``on_done`` of a comparison: each task's start and end on the
+    progress lines (the compiles as their status), its result (a worker's warnings raised again
+    here) or its error."""
+
+    def __init__(self, bar: Progress, work: dict[str, float]) -> None:
+        self.bar, self.work = bar, work
+        self.done: dict[str, Any] = {}
+        self.errors: list[tuple[str, BaseException]] = []
+        self.compiling: list[str] = []
+
+    def _status(self) -> None:
+        self.bar.status = (f"compiling or loading the closed loop of {', '.join(self.compiling)} (numba compiles "
+                           "once, then caches; not in the ETA)" if self.compiling else None)
+
+    def start(self, t: Task) -> None:
+        self.bar.start(t.name, self.work[t.name])
+        if t.kind == "compile":
+            self.compiling.append(t.name.removeprefix("compile "))
+            self._status()
+
+    def finish(self, t: Task, out, exc) -> None:
+        if exc is not None:
+            self.errors.append((t.name, exc))
+            label = f"{t.name} FAILED ({type(exc).__name__})"
+        else:
+            out, caught = out
+            for category, message in caught:
+                warnings.warn(message, category, stacklevel=2)
+            self.done[t.name] = out
+            label = (f"{t.name}: {out[1].n} runs in {out[1].wall_time:.1f} s" if t.kind == "group"
+                     else f"{t.name}: {'no plan' if out is None else f'{out:.3f} s'}" if t.kind == "tstar"
+                     else f"compiled {t.name.removeprefix('compile ')}'s closed loop")
+        if t.kind == "compile":
+            self.compiling.remove(t.name.removeprefix("compile "))
+            self._status()
+        self.bar.update(0 if t.kind == "compile" else 1, label, work=self.work[t.name], key=t.name)
 
 
 def _write_partial(out: Path, results: dict[str, Any], tasks: list[Task], done: dict[str, Any],
@@ -275,7 +327,7 @@ def _write_partial(out: Path, results: dict[str, Any], tasks: list[Task], done: 
     part["groups"] = {}
     part["t_star_seconds"] = {}
     for t in tasks:
-        if t.name not in done:
+        if t.name not in done or t.kind == "compile":
             continue
         if t.kind == "group":
             run, _, rtf = done[t.name]
@@ -283,7 +335,8 @@ def _write_partial(out: Path, results: dict[str, Any], tasks: list[Task], done: 
         else:
             part["t_star_seconds"][t.name.removeprefix("T* ")] = done[t.name]
     part["failed"] = {name: f"{type(exc).__name__}: {exc}" for name, exc in errors}
-    part["not_run"] = [t.name for t in tasks if t.name not in done and t.name not in part["failed"]]
+    part["not_run"] = [t.name for t in tasks if t.name not in done and t.name not in part["failed"]
+                       and t.kind != "compile"]
     out.mkdir(parents=True, exist_ok=True)
     path = out / PARTIAL
     path.write_text(json.dumps(part, indent=1))
@@ -340,15 +393,32 @@ def _t_star_column(results: dict[str, Any], tstar: dict, ts: dict[str, float | N
     return {"bounds": dict(T_STAR_BOUNDS), "starts": tstar["starts"], "seconds": ts}
 
 
-def _run_group(name: str, label: str, X: np.ndarray, G: np.ndarray, subset: list[str], duration: float,
-               by: float) -> tuple[dict[str, Any], BatchResult, float | None]:
-    """One group (a controller in one case): its run entry, the batch (for the figures) and
-    NMPC's real-time factor (None for the others)."""
+def _batch(name: str, label: str, X: np.ndarray, G: np.ndarray, duration: float):
+    """The batch of a group (a controller in one case) and its controller."""
     realism = {"nominal": None, "realism": REALISTIC, "robot": ROBOT}[label]
     believed = Params.paper() if label != "robot" else DCMotor().reflected_params(Params.paper())
     ctrl = get_controller(name, params=believed, goal=(0.0, 0.0, 0.0))
     r = simulate_batch(X, controller=ctrl, goal=G, duration=duration, realism=realism,
                        mode="trajectories", record_every=20, progress=False)   # (compare reports its groups)
+    return r, ctrl
+
+
+def _compile(name: str, label: str) -> None:
+    """Compile (or load from numba's cache) the compiled loops of ``name`` in case ``label``: a
+    batch of two runs of 20 steps (every nominal and realism group of a law runs one build, the
+    robot's groups another) and, for the posture law, a single run (the planner's warm start)."""
+    _batch(name, label, np.tile(np.asarray(PAPER_X0, dtype=float), (2, 1)), np.zeros((2, 3)), 0.02)
+    if name == "posture" and label != "robot":
+        from .simulate import simulate
+
+        simulate(PAPER_X0, model="full", controller=get_controller("posture"), duration=0.02)
+
+
+def _run_group(name: str, label: str, X: np.ndarray, G: np.ndarray, subset: list[str], duration: float,
+               by: float) -> tuple[dict[str, Any], BatchResult, float | None]:
+    """One group (a controller in one case): its run entry, the batch (for the figures) and
+    NMPC's real-time factor (None for the others)."""
+    r, ctrl = _batch(name, label, X, G, duration)
     rtf = ctrl.real_time_factor() if name == "nmpc" else None
     n_sc = len(subset)
     run = {"wall_s": r.wall_time, "engine": r.meta.get("engine"),

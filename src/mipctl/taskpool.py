@@ -40,18 +40,23 @@ class Task:
 
 
 def execute(tasks: list[Task], jobs: int, submit_args: Callable[[Task], tuple],
-            on_done: Callable[[Task, Any, BaseException | None], None], name: str = "mipctl") -> None:
+            on_done: Callable[[Task, Any, BaseException | None], None], name: str = "mipctl",
+            on_start: Callable[[Task], None] | None = None) -> None:
     """Run ``tasks`` respecting ``deps``; at most ``jobs`` in flight; of the tasks ready, the
     highest ``priority`` first (ties in the order given).
-    ``submit_args(task)`` gives ``(function, args)``; ``name`` prefixes the one line printed
-    when the pool breaks (the rest then runs in this process).
+    ``submit_args(task)`` gives ``(function, args)``; ``on_start(task)`` is called as a task
+    starts (is handed to a worker), ``on_done`` as it ends; ``name`` prefixes the one line
+    printed when the pool breaks (the rest then runs in this process).
 
     A failing task is reported through ``on_done`` and the others go on; a task whose
-    dependency failed is reported as failed without being run.
+    dependency failed is reported as failed without being run.  SIGINT or SIGTERM (under
+    :class:`terminate_on_signals`) kill the workers at once (what they were computing is lost;
+    what finished was reported) and the ``KeyboardInterrupt`` propagates.
     """
     todo = {t.name: t for t in tasks}
     finished: set[str] = set()
     failed: set[str] = set()
+    started = on_start or (lambda t: None)
 
     def finish(t: Task, out, exc) -> None:
         on_done(t, out, exc)
@@ -75,6 +80,7 @@ def execute(tasks: list[Task], jobs: int, submit_args: Callable[[Task], tuple],
             t = r[0]
             todo.pop(t.name)
             fn, args = submit_args(t)
+            started(t)
             try:
                 out = fn(*args)
             except Exception as exc:  # keep going: report the failure
@@ -96,6 +102,7 @@ def execute(tasks: list[Task], jobs: int, submit_args: Callable[[Task], tuple],
                 todo.pop(t.name)
                 fn, args = submit_args(t)
                 in_flight[pool.submit(fn, *args)] = t
+                started(t)
             if not in_flight:
                 break  # nothing runnable: handled by run_serial below
             done, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
@@ -124,15 +131,24 @@ def execute(tasks: list[Task], jobs: int, submit_args: Callable[[Task], tuple],
     run_serial()
 
 
+#: seconds a worker has to exit after SIGTERM before SIGKILL (its default action is to exit at once)
+_TERM_GRACE = 1.0
+
+
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
-    pool.shutdown(wait=False, cancel_futures=True)
+    """Terminate the pool's workers (SIGTERM, then SIGKILL for any still alive after
+    :data:`_TERM_GRACE` seconds in all) and reap them."""
     workers = mp.active_children()
     for p in workers:
         p.terminate()
+    deadline = time.monotonic() + _TERM_GRACE
     for p in workers:
-        p.join(timeout=5)
+        p.join(timeout=max(deadline - time.monotonic(), 0.0))
+    for p in workers:
         if p.is_alive():
             p.kill()
+            p.join(timeout=1.0)
+    pool.shutdown(wait=False, cancel_futures=True)
 
 
 # =============================================================================== worker lifetime
@@ -141,9 +157,11 @@ _PR_SET_PDEATHSIG = 1
 
 def worker_init(parent: int) -> None:
     """Pool initializer: die with the parent.  SIGKILL on the parent's death (Linux), a thread
-    that watches the parent pid (elsewhere, and for a parent that died before this ran), and
-    SIGINT left to the parent (which stops the pool)."""
+    that watches the parent pid (elsewhere, and for a parent that died before this ran), SIGINT
+    left to the parent (which stops the pool), and SIGTERM's default action (exit at once): a
+    handler inherited from the parent would only run once the compiled code running returns."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if sys.platform.startswith("linux"):
         try:
             import ctypes

@@ -31,7 +31,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..animate import RenderUnavailable, animate, frame_bytes, frame_count, render_mujoco
+    from ..animate import WRITE_FRAMES, RenderUnavailable, animate, frame_bytes, frame_count, render_mujoco
     from ..progress import Progress
     from ..simulate import Result
 
@@ -58,9 +58,16 @@ def run(args) -> int:
                  "raise --speed, lower --fps, or write an .mp4 (streamed)")
     if args.mujoco:
         check_memory(3 * MUJOCO_SIZE[0] * MUJOCO_SIZE[1] * n, f"--mujoco: {n} frames", "raise --speed or lower --fps")
-    bar = Progress(n, "mipctl animate", "frames", every=5.0, enabled=not args.no_progress)
-    path = animate(result, out, speed=args.speed, fps=args.fps, goal=goal, max_frames=args.max_frames,
-                   size=SIZE, progress=lambda k, total: bar.update())
+    writing = n * WRITE_FRAMES.get(out.suffix.lower(), 0.0)
+    bar = Progress(n, "mipctl animate", "frames", work=n + writing, every=5.0, enabled=not args.no_progress)
+
+    def frames(k: int, total: int) -> None:   # (0: set up, the frames start; total: the file is written)
+        bar.status = f"writing {out.name}" if k == total else None
+        bar.update(k - bar.done)
+    with bar.ticking(10.0):
+        path = animate(result, out, speed=args.speed, fps=args.fps, goal=goal, max_frames=args.max_frames,
+                       size=SIZE, progress=frames)
+    bar.update(0, work=writing, label=f"wrote {path}")
     print(f"wrote {path}")
     if args.mujoco:
         mj_out = out.with_name(out.stem + "_mujoco" + out.suffix)

@@ -25,12 +25,14 @@ from .plan import Config, make_config, package_version, plan_runs
 from .report import TRANSCRIPTION_NAME, build_report, markdown_to_html, setup, transcription_path
 from .store import KEEP, reusable, write_json
 from .studies import findings, studies
-from .tasks import Task, execute, fig_task, sim_task, terminate_on_signals, warm_up
+from .tasks import REPORT_SECONDS, Task, execute, fig_task, sim_task, task_seconds, terminate_on_signals, warm_up
 from ..errors import ReproduceError
 
-__all__ = ["reproduce", "PARTIAL"]
+__all__ = ["reproduce", "command_line", "PARTIAL"]
 
 PARTIAL = ".partial"
+#: the progress lines' longest silence [s]
+TICK = 10.0
 
 
 def _shown(out: Path) -> str:
@@ -79,7 +81,7 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
     Returns the metrics dict (also saved as ``metrics.json``).  Runs whose ``runs/<key>.json``
     record has the same set-up hash (:func:`mipctl.reproduce.store.setup_hash`) are reused.
     """
-    from ..progress import Progress
+    from ..progress import Progress, cpu_share
 
     if keep_runs not in KEEP:
         raise ReproduceError(f"keep_runs = {keep_runs!r}: must be one of {', '.join(KEEP)}")
@@ -120,8 +122,9 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
     # a figure runs as soon as its runs are done, before any further run (the highest priority)
     fig_tasks = [Task("fig", n, frozenset(FIGURES[n]["deps"](idx)) & {t.name for t in sim_tasks}, math.inf)
                  for n in names]
-    bar = Progress(len(sim_tasks) + len(fig_tasks), "mipctl reproduce", "tasks", file=log, every=0.0,
-                   enabled=progress)
+    work = {t.name: task_seconds(t) for t in sim_tasks + fig_tasks}
+    bar = Progress(len(work), "mipctl reproduce", "tasks", work=sum(work.values()) + REPORT_SECONDS, workers=jobs,
+                   rate=cpu_share(jobs), file=log, every=0.0, enabled=progress)
     if reused:
         bar.say(f"mipctl reproduce: {reused} of {len(specs)} runs reused from {_shown(runs_dir)}/ "
                 "(same set-up hash)")
@@ -155,19 +158,23 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
                 entry.update(res)
                 label = f"figure {t.name} {res['wall_s']:.1f} s"
             data["figures"][t.name] = entry
-        bar.update(label=label)
+        bar.update(label=label, work=work[t.name], key=t.name)
         write_json(metrics_stage, data)
 
-    with terminate_on_signals():
+    def on_start(t: Task) -> None:
+        bar.start(t.name, work[t.name], specs[t.name].label if t.kind == "sim" else f"figure {t.name}")
+
+    with terminate_on_signals(), bar.ticking(TICK):
         t0 = time.perf_counter()
-        if sim_tasks:
-            warm_up()  # compile (or load from numba's cache) the compiled loop once, before the workers fork
+        if sim_tasks:   # compile (or load from numba's cache) the compiled loop once, before the workers fork
+            with bar.phase("compiling the closed loop (numba: once, then cached; not in the ETA)"):
+                warm_up()
         data["timing"]["warmup_s"] = time.perf_counter() - t0
         if sim_tasks:
             bar.say(f"mipctl reproduce: compiled loop ready in {data['timing']['warmup_s']:.1f} s "
                     "(numba compiles it after any change of the kernels, else loads it from its cache)")
-        execute(sim_tasks + fig_tasks, jobs, submit_args, on_done, name="mipctl reproduce")
-
+        execute(sim_tasks + fig_tasks, jobs, submit_args, on_done, name="mipctl reproduce", on_start=on_start)
+        bar.status = "writing the report"
         data["claims"] = evaluate_claims(data["runs"], idx)
         data["studies"] = studies(data["runs"], idx, specs)
         data["findings"] = findings(data)
@@ -186,8 +193,8 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
         _publish(stage, out)
     if keep_runs == "none":
         shutil.rmtree(runs_dir, ignore_errors=True)
-    bar.say(f"mipctl reproduce: wrote {out / 'report.html'}, {out / 'report.md'}, {out / 'metrics.json'} "
-            f"in {data['timing']['total_wall_s']:.1f} s")
+    bar.update(0, work=REPORT_SECONDS, label=f"wrote {out / 'report.html'}, {out / 'report.md'}, "
+               f"{out / 'metrics.json'} in {data['timing']['total_wall_s']:.1f} s")
     return data
 
 

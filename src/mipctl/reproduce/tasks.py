@@ -15,7 +15,25 @@ from .plan import PAPER_X0, RULES, RunSpec
 from .store import write_run
 
 __all__ = ["Task", "execute", "sim_task", "fig_task", "warm_up", "simulate_spec", "worker_init",
-           "terminate_on_signals"]
+           "terminate_on_signals", "task_seconds", "REPORT_SECONDS"]
+
+#: estimated seconds on an idle core (the tasks' work in the progress lines; only their ratios
+#: matter, the lines measure the rate): per step of a run (``RunSpec.cost``) and per run, per figure (the
+#: sensitivity figures twice), the animation of the integrated run, the report
+STEP_SECONDS = 3e-7
+RUN_SECONDS = 0.02
+FIGURE_SECONDS = 1.5
+ANIMATION_SECONDS = 40.0
+REPORT_SECONDS = 0.5
+
+
+def task_seconds(t: Task) -> float:
+    """The estimated seconds of a task on one core (any scale: the progress lines measure the rate)."""
+    if t.kind == "sim":
+        return RUN_SECONDS + t.payload.cost * STEP_SECONDS
+    if t.name.startswith("anim"):
+        return ANIMATION_SECONDS
+    return FIGURE_SECONDS * (2.0 if t.name.startswith("sens") else 1.0)
 
 
 # =============================================================================== running
