@@ -107,3 +107,19 @@ def test_lines_while_nothing_finishes():
     assert len(lines) == n >= 3
     assert all(LINE.match(ln) for ln in lines), lines
     assert lines[-1].endswith(": running the long one") and lines[-1].split(" tasks")[0] == "demo: 0/2"
+
+
+def test_the_work_after_the_last_item_runs_alone(clock):
+    """What is left once every item of the pool finished (the report) runs in one process: its
+    ETA is that work at one worker's rate, counted down from the last item's end."""
+    bar = Progress(2, "demo", "tasks", work=30.0, workers=2, sink=lambda s: None)
+    bar.start("a", 10.0)
+    bar.start("b", 10.0)
+    clock.t += 10.0
+    bar.update(work=10.0, key="a")
+    bar.update(work=10.0, key="b")               # 1 unit per worker-second
+    assert bar.eta() == pytest.approx(10.0)      # not 5 s (two workers)
+    clock.t += 4.0
+    assert bar.eta() == pytest.approx(6.0)
+    clock.t += 60.0
+    assert bar.eta() == pytest.approx(1.0)       # overdue: a tenth of the estimate, never "0 s"

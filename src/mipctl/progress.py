@@ -116,7 +116,7 @@ class Progress:
         self._busy = 0.0       # the worker-seconds it took
         self._running: dict[Hashable, tuple[float, float]] = {}   # item -> (start, work)
         self._names: dict[Hashable, str] = {}
-        self._mark = self.t0   # end of the last item or phase: the start of the next serial item
+        self._mark = self.t0   # end of the last item or phase: the start of what runs next in this process
         self._in_phase = 0
 
     # ------------------------------------------------------------------ counting
@@ -149,11 +149,8 @@ class Progress:
             w = float(n if work is None else work)
             begun = self._running.pop(key, None) if key is not None else None
             self._names.pop(key, None)
-            if begun is not None:
-                busy = now - begun[0]
-            else:
-                busy = now - self._mark
-                self._mark = now
+            busy = now - (begun[0] if begun is not None else self._mark)
+            self._mark = now
             if w > 0 and busy > 0:
                 self._measured += w
                 self._busy += busy
@@ -186,9 +183,10 @@ class Progress:
                 rest = [max(w - r * (now - t), _OVERRUN * w) for t, w in self._running.values()]
                 queued = max(left - sum(w for _, w in self._running.values()), 0.0)
                 return max((queued + sum(rest)) / (r * self.workers), max(rest) / r)
+            # the work after the last item (a report) runs in this process alone
+            est = left / (r * (1 if self.done >= self.total else self.workers))
             if self._in_phase:
-                return left / (r * self.workers)
-            est = left / (r * self.workers)
+                return est
             return max(est - (now - self._mark), _OVERRUN * est)
 
     # ------------------------------------------------------------------ one-off time
