@@ -35,6 +35,12 @@ def fallen(al):
     return np.abs(al) >= HALF_PI
 
 
+def ran_away(d2, v, away_d2, away_v):
+    """The run-away rule: the squared distance to the goal ``d2`` beyond ``away_d2`` [m²] or the
+    speed |v| beyond ``away_v`` [m/s] (a run that drives off instead of settling)."""
+    return (d2 > away_d2) | (np.abs(v) > away_v)
+
+
 def finite7(x, y, th, al, ald, v, thd):
     """All seven state components finite (otherwise the run diverged)."""
     return (np.isfinite(x) & np.isfinite(y) & np.isfinite(th) & np.isfinite(al) & np.isfinite(ald)
@@ -59,11 +65,13 @@ def status_step(s, tau_r, tau_l, g, alive, first, final, cfg, fstep, m):
     """One step of the closed loop's bookkeeping, for the state ``s`` (7) at the step start and
     the torque applied over the step (every path of :mod:`mipctl.engine` calls this).
 
-    ``g`` the goal (3); ``cfg`` = (do_conv, conv_pos, conv_tol, pose_pos, pose_ang, dt);
+    ``g`` the goal (3); ``cfg`` = (do_conv, conv_pos, conv_tol, pose_pos, pose_ang, dt, away_d2,
+    away_v);
     ``m`` the row's metrics so far = (code, te, conv, peak_a, peak_t, int_t2, tv_r, tv_l,
     prev_r, prev_l, reach_p, last_p).  Stops a running row (``alive``) that diverged
-    (non-finite), fell (:func:`fallen`), converged (``do_conv`` and :func:`converged`) or
-    reached the horizon (``final``); updates its status ``code`` (0 ok, 1 fell, 2 diverged),
+    (non-finite), fell (:func:`fallen`), ran away (:func:`ran_away`), converged (``do_conv`` and
+    :func:`converged`) or reached the horizon (``final``); updates its status ``code`` (0 ok,
+    1 fell, 2 diverged, 3 ran away; a diverged state is "diverged", a fallen one "fell"),
     stop step ``te``, ``conv`` flag, peak |α|, first/last step inside / outside the pose
     tolerance, and — over the steps actually taken — peak |τ|, ∫(τ_r² + τ_l²) dt and the
     total variation of each torque.
@@ -73,16 +81,18 @@ def status_step(s, tau_r, tau_l, g, alive, first, final, cfg, fstep, m):
     """
     x, y, th, al, ald, v, thd = s[0], s[1], s[2], s[3], s[4], s[5], s[6]
     do_conv, conv_pos, conv_tol, pose_pos, pose_ang, dt = cfg[0], cfg[1], cfg[2], cfg[3], cfg[4], cfg[5]
+    away_d2, away_v = cfg[6], cfg[7]
     code, te, conv, peak_a, peak_t, int_t2 = m[0], m[1], m[2], m[3], m[4], m[5]
     tv_r, tv_l, prev_r, prev_l, reach_p, last_p = m[6], m[7], m[8], m[9], m[10], m[11]
     fin = finite7(x, y, th, al, ald, v, thd)
     fell = fallen(al)
     d2, dth = pose_errors(x, y, th, g[0], g[1], g[2])
     cv = np.logical_and(do_conv, converged(d2, al, ald, v, thd, conv_pos, conv_tol))
-    ok = np.logical_and(fin, np.logical_not(fell))
+    away = np.logical_and(np.logical_not(fell), ran_away(d2, v, away_d2, away_v))
+    ok = np.logical_and(fin, np.logical_not(np.logical_or(fell, away)))
     go = np.logical_and(np.logical_and(alive, ok), np.logical_not(np.logical_or(cv, final)))
     stop = np.logical_and(alive, np.logical_not(go))
-    code = np.where(stop, np.where(ok, 0.0, np.where(fin, 1.0, 2.0)), code)
+    code = np.where(stop, np.where(ok, 0.0, np.where(fin, np.where(fell, 1.0, 3.0), 2.0)), code)
     te = np.where(stop, fstep, te)
     conv = np.where(np.logical_and(np.logical_and(stop, ok), cv), 1.0, conv)
     aa = np.abs(al)

@@ -25,7 +25,8 @@ def add_parser(sub):
                                    "Lists of numbers are comma-separated; a leading minus works either way, "
                                    "e.g. --x0 -1,2,0,0.1,0,0,0 or --x0=-1,2,0,0.1,0,0,0",
                        epilog="Exit status: 0 the run ended ok; 1 the robot fell (|alpha| reached pi/2) or the "
-                              "run diverged; 2 bad input (one line on stderr naming the option).")
+                              "run diverged or ran away (50 m farther from the goal than at the start, or over 10 m/s);"
+                              " 2 bad input (one line on stderr naming the option).")
     p.add_argument("--model", default="full", choices=MODELS,
                    help="plant: full (the complete model), paper (eq. 1-2) or mujoco (MuJoCo physics)")
     p.add_argument("--controller", default=None, choices=CONTROLLERS,

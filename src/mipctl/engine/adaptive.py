@@ -52,6 +52,13 @@ def run_adaptive(spec: LoopSpec, rtol: float, atol: float) -> Result:
     def fell(t, s):
         return math.pi / 2 - abs(s[3])
     fell.terminal = True
+    gx, gy = spec.G[0, 0], spec.G[0, 1]
+
+    def away(t, s):   # the run-away rule (_kernels.metrics.ran_away) as an event
+        d2 = (s[0] - gx) ** 2 + (s[1] - gy) ** 2
+        return min(spec.away[0] - d2, spec.away[1] - abs(s[5]))
+    away.terminal = True
+    events = [fell] if spec.away == (np.inf, np.inf) else [fell, away]
     duration = spec.n_steps * spec.dt
     dt_out = spec.dt * spec.record_every
     n_out = spec.n_steps // spec.record_every
@@ -60,7 +67,7 @@ def run_adaptive(spec: LoopSpec, rtol: float, atol: float) -> Result:
     with np.errstate(all="ignore"):
         try:
             sol = solve_ivp(rhs, (0.0, duration), spec.X[0], method="DOP853", t_eval=t_eval, rtol=rtol,
-                            atol=atol, events=fell)
+                            atol=atol, events=events)
         except _NonFinite:
             sol = None
     if sol is None:
@@ -72,11 +79,12 @@ def run_adaptive(spec: LoopSpec, rtol: float, atol: float) -> Result:
         S = sol.y.T
         T = sol.t
         t_end = float(T[-1]) if len(T) else 0.0
-        if sol.status == 1:
-            status = "fell"
-            t_end = float(sol.t_events[0][0])
+        hit = [k for k in range(len(events)) if sol.status == 1 and len(sol.t_events[k])]
+        if hit:
+            status = ("fell", "runaway")[hit[0]]
+            t_end = float(sol.t_events[hit[0]][0])
             T = np.append(T, t_end)
-            S = np.vstack([S, sol.y_events[0][0]])
+            S = np.vstack([S, sol.y_events[hit[0]][0]])
         elif sol.status < 0 or not np.all(np.isfinite(S)):
             status = "diverged"
     ctrl = numpy_loop.controller_of(spec, 1)

@@ -54,8 +54,8 @@ class KernelArgs(NamedTuple):
         rb = spec.robot
         cfg, icfg = configuration(
             dt=spec.dt, limit=spec.limit, extra=spec.extra, friction=spec.friction, conv_pos=spec.conv_pos,
-            conv_tol=spec.conv_tol, pose_tol=spec.pose_tol, noise=spec.noise, n_steps=spec.n_steps, hold=spec.hold,
-            n_delay=spec.n_delay, cap=spec.cap, record_every=spec.record_every, record=spec.record,
+            conv_tol=spec.conv_tol, pose_tol=spec.pose_tol, away=spec.away, noise=spec.noise, n_steps=spec.n_steps,
+            hold=spec.hold, n_delay=spec.n_delay, cap=spec.cap, record_every=spec.record_every, record=spec.record,
             imu_hold=rb.imu_hold if rb is not None else 1, enc_hold=rb.enc_hold if rb is not None else 1)
         T = len(spec.tolerances)
         if spec.record:   # (the samples after a run stopped are set to NaN afterwards: loop._nan_tails)
@@ -73,8 +73,8 @@ class KernelArgs(NamedTuple):
         """``n`` rows at rest, one step: what compiles (or loads) a kernel for the types of
         every real call (:func:`mipctl.engine.compiled.prepare`)."""
         cfg, icfg = configuration(dt=1e-3, limit=np.inf, extra=0.0, friction=None, conv_pos=0.0, conv_tol=-1.0,
-                                  pose_tol=(0.0, 0.0), noise=None, n_steps=1, hold=1, n_delay=0, cap=0,
-                                  record_every=1, record=False, imu_hold=1, enc_hold=1)
+                                  pose_tol=(0.0, 0.0), away=(np.inf, np.inf), noise=None, n_steps=1, hold=1,
+                                  n_delay=0, cap=0, record_every=1, record=False, imu_hold=1, enc_hold=1)
         rv = np.ones(B.NRV)
         rv[B.RV_IND] = 0.0
         T = np.empty((0, 0, 7))
@@ -99,7 +99,7 @@ class KernelArgs(NamedTuple):
             getattr(self, f)[:, a:b] = getattr(part, f)
 
 
-def configuration(*, dt, limit, extra, friction, conv_pos, conv_tol, pose_tol, noise, n_steps, hold, n_delay, cap,
+def configuration(*, dt, limit, extra, friction, conv_pos, conv_tol, pose_tol, away, noise, n_steps, hold, n_delay, cap,
                   record_every, record, imu_hold, enc_hold) -> tuple[np.ndarray, np.ndarray]:
     """The float and integer configuration vectors (``layout.F_*``, ``layout.I_*``)."""
     cfg = np.zeros(B.NCFG)
@@ -110,6 +110,7 @@ def configuration(*, dt, limit, extra, friction, conv_pos, conv_tol, pose_tol, n
     cfg[B.F_CONV_POS] = conv_pos
     cfg[B.F_CONV_TOL] = conv_tol
     cfg[B.F_POSE_POS], cfg[B.F_POSE_ANG] = pose_tol
+    cfg[B.F_AWAY_D2], cfg[B.F_AWAY_V] = away
     if noise is not None:
         cfg[B.F_STD:B.F_STD + 7] = noise
     icfg = np.zeros(B.NICFG, dtype=np.int64)

@@ -35,7 +35,8 @@ PARALLEL_MIN_WORK = 8192
 
 # CFG (float) layout
 F_DT, F_LIMIT, F_EXTRA, F_FV, F_FC, F_FS, F_CONV_POS, F_CONV_TOL, F_POSE_POS, F_POSE_ANG, F_STD = range(11)
-NCFG = F_STD + 7
+F_AWAY_D2, F_AWAY_V = F_STD + 7, F_STD + 8   # the run-away bounds (squared distance [m²], speed [m/s])
+NCFG = F_STD + 9
 # ICFG (int) layout
 (I_NSTEPS, I_HOLD, I_NDELAY, I_CAP, I_REC_EVERY, I_RECORD, I_CONV, I_NOISE, I_FRICTION, I_IMU_HOLD,
  I_ENC_HOLD) = range(11)

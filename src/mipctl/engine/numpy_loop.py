@@ -295,7 +295,8 @@ def _run(spec, advance, report=None) -> Outputs:
             if test is not None:
                 test[alive, r] = est[alive]
         # ---- status and metrics of the state at the step start
-        cfg = (spec.conv_tol >= 0.0, spec.conv_pos, spec.conv_tol, spec.pose_tol[0], spec.pose_tol[1], dt)
+        cfg = (spec.conv_tol >= 0.0, spec.conv_pos, spec.conv_tol, spec.pose_tol[0], spec.pose_tol[1], dt,
+               spec.away[0], spec.away[1])
         m = (O[B.O_STATUS], O[B.O_TE], O[B.O_CONV], O[B.O_PEAK_A], O[B.O_PEAK_T], O[B.O_INT_T2], O[B.O_TV_R],
              O[B.O_TV_L], prev[:, 0], prev[:, 1], O[B.O_REACH_POSE], O[B.O_LAST_POSE])
         go, d2, m = KM.status_step(_cols(S), trq[:, 0], trq[:, 1], (G[:, 0], G[:, 1], G[:, 2]), alive, step == 0,

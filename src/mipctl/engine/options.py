@@ -82,6 +82,18 @@ def _pose_tolerance(value) -> tuple[float, float]:
     return ptol
 
 
+def _runaway(value) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    try:
+        pair = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        pair = ()
+    if len(pair) != 2 or not all(v > 0 and not math.isnan(v) for v in pair):
+        raise SimulationError(f"runaway = {value!r}: must be None or (distance [m], speed [m/s]) > 0 (inf: no bound)")
+    return pair
+
+
 @dataclass(frozen=True)
 class RunOptions:
     """How a closed loop is run (frozen; every field checked when it is made).
@@ -109,6 +121,10 @@ class RunOptions:
         ``convergence_tol``.
     convergence_tol : float
         Rate tolerance of convergence [rad, rad/s, m/s].
+    runaway : (float, float) or None
+        A run that drives off stops with status "ran away": farther from its goal than its start
+        was by more than ``runaway[0]`` [m] (50 m), or faster than ``runaway[1]`` [m/s] (10 m/s;
+        :func:`mipctl._kernels.metrics.ran_away`); None: no bound.
     compiled : bool or None
         Force (True) or forbid (False) the compiled loop; None: whenever it can run the loop.
     fastmath : bool or {"fast", "poly", "exact"}
@@ -133,6 +149,7 @@ class RunOptions:
     pose_tolerance: tuple = (KM.TOL_POS, KM.TOL_ANG)
     stop_at_convergence: bool = False
     convergence_tol: float = 1e-3
+    runaway: tuple | None = (50.0, 10.0)
     compiled: bool | None = None
     fastmath: bool | str = True
     threads: int | None = None
@@ -163,6 +180,7 @@ class RunOptions:
         put(self, "stop_at_convergence", _flag("stop_at_convergence", self.stop_at_convergence))
         ct = self.convergence_tol
         put(self, "convergence_tol", 0.0 if ct == 0 else finite_positive("convergence_tol", ct))
+        put(self, "runaway", _runaway(self.runaway))
         if self.compiled is not None:
             put(self, "compiled", _flag("compiled", self.compiled))
         if isinstance(self.fastmath, str):

@@ -9,8 +9,9 @@ from .bound import (
     LAW, LAW_INIT, derivative, derivative_friction, goal_trig, observation, reward_end, saturate, state_noise,
     status_step, tolerance_step)
 from .layout import (
-    BLOCK, F_CONV_POS, F_CONV_TOL, F_DT, F_POSE_ANG, F_POSE_POS, M_A, M_A0, M_D2, M_GO, M_PL, M_PR, O_CONV, O_INT_T2,
-    O_LAST_POSE, O_PEAK_A, O_PEAK_T, O_REACH_POSE, O_STATUS, O_TE, O_TV_L, O_TV_R, ax7, ld7, ldC, ldP, ldZ, st7, stZ)
+    BLOCK, F_AWAY_D2, F_AWAY_V, F_CONV_POS, F_CONV_TOL, F_DT, F_POSE_ANG, F_POSE_POS, M_A, M_A0, M_D2, M_GO, M_PL,
+    M_PR, O_CONV, O_INT_T2, O_LAST_POSE, O_PEAK_A, O_PEAK_T, O_REACH_POSE, O_STATUS, O_TE, O_TV_L, O_TV_R, ax7, ld7,
+    ldC, ldP, ldZ, st7, stZ)
 
 
 def goal_trig_pass(QC, th_row, trig_row):
@@ -118,7 +119,8 @@ def status_pass(S, TAU, G, CFG, do_conv, step, final, M, O, nb):
     B = BLOCK
     fstep = float(step)
     first = step == 0
-    cfg = (do_conv, CFG[F_CONV_POS], CFG[F_CONV_TOL], CFG[F_POSE_POS], CFG[F_POSE_ANG], CFG[F_DT])
+    cfg = (do_conv, CFG[F_CONV_POS], CFG[F_CONV_TOL], CFG[F_POSE_POS], CFG[F_POSE_ANG], CFG[F_DT], CFG[F_AWAY_D2],
+           CFG[F_AWAY_V])
     for j in range(nb):
         alive = M[M_A * B + j] > 0.5
         m = (O[O_STATUS * B + j], O[O_TE * B + j], O[O_CONV * B + j], O[O_PEAK_A * B + j], O[O_PEAK_T * B + j],

@@ -26,7 +26,7 @@ __all__ = ["Result", "BatchResult", "BatchInterrupted", "ResultFileError", "CSV_
 
 CSV_COLUMNS = ("t",) + STATE_NAMES + TORQUE_NAMES + ("u1", "u2")
 #: status code -> name
-STATUS_NAMES = ("ok", "fell", "diverged")
+STATUS_NAMES = ("ok", "fell", "diverged", "runaway")
 
 
 def time_problem(t) -> str | None:
@@ -92,7 +92,8 @@ class Result:
     u : (N, 2) the paper's inputs (u1, u2) = (θ̈, α̈) implied by the torques through (5)
         (computed on first access)
     z : (N, 7) the state in the coordinates (4) (computed on first access)
-    status : "ok", "fell" (|α| reached π/2) or "diverged" (non-finite state)
+    status : "ok", "fell" (|α| reached π/2), "diverged" (non-finite state) or "runaway" (the
+        run drove off: :attr:`RunOptions.runaway <mipctl.RunOptions>`)
     t_end : time at which the run ended
     meta : set-up of the run (model, controller, realism, integrator, ...)
     metrics : the loop's metrics of the run (the :class:`BatchResult` columns of its row)

@@ -10,8 +10,8 @@ from .bound import (
     LAW, LAW_INIT, NPZ, ROBOT, derivative, derivative_friction, saturate, sensors_start, state_noise, status_step,
     tolerance_step)
 from .layout import (
-    F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD, O_LAST_POSE, O_REACH_POSE, RV_ST, ax4,
-    ax7, col10, colC, col7, kx4, kx7, unpack_cfg, unpack_icfg)
+    F_AWAY_D2, F_AWAY_V, F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD, O_LAST_POSE,
+    O_REACH_POSE, RV_ST, ax4, ax7, col10, colC, col7, kx4, kx7, unpack_cfg, unpack_icfg)
 from .robot_passes import pipe, pipe_start, rderiv, sense, sensor_clocks
 
 
@@ -55,7 +55,8 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
     ntol = TOL2.shape[0]
     n_steps, hold, nd, cap, rec_every, record, do_conv, noise, fric = unpack_icfg(ICFG)
     dt, limit, extra, fv, fc, fs, std = unpack_cfg(CFG)
-    cfg = (do_conv, CFG[F_CONV_POS], CFG[F_CONV_TOL], CFG[F_POSE_POS], CFG[F_POSE_ANG], dt)
+    cfg = (do_conv, CFG[F_CONV_POS], CFG[F_CONV_TOL], CFG[F_POSE_POS], CFG[F_POSE_ANG], dt, CFG[F_AWAY_D2],
+           CFG[F_AWAY_V])
     cont = hold == 0
     s = col7(X, jj)
     C = colC(QCg, jj)

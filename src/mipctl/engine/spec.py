@@ -119,6 +119,7 @@ class LoopSpec:
     tolerances: tuple             # position tolerances [m] of t_reach / t_settle
     pose_tol: tuple               # (distance [m], heading [rad]) of the pose metrics
     conv_tol: float               # < 0: no stop at convergence
+    away: tuple                   # (squared distance [m²], speed [m/s]) of the run-away rule
     record: bool
     record_every: int
     meta: dict                    # what the result's metadata says of the set-up
@@ -210,13 +211,18 @@ def build(plant, controller, realism, X: np.ndarray, options: RunOptions, *, goa
         need = (72 + (56 if chain.robot is not None else 0)) * n * R
         check_memory(need, f"record_every = {record_every}: recording the trajectories",
                      "record fewer samples (a larger record_every)")
+    away = (np.inf, np.inf)
+    if options.runaway is not None:   # one bound for the batch: its farthest start, plus the margin
+        d0 = float(np.max(np.hypot(X[:, 0] - cs.G[:, 0], X[:, 1] - cs.G[:, 1]))) + options.runaway[0]
+        away = (d0 * d0, options.runaway[1])
     meta = {"model": ps.name, "params": ps.params.to_dict() if ps.params is not None else None,
             "controller": cs.describe, "dt": dt, "duration": options.duration, "n_steps": n_steps,
             "control_period": chain.hold * dt if chain.hold else None,
-            "realism": None if realism is None else rl.describe(), "record_every": record_every if record else None}
+            "realism": None if realism is None else rl.describe(), "record_every": record_every if record else None,
+            "runaway": options.runaway}
     return LoopSpec(X=X, dt=dt, n_steps=n_steps, law=cs.law, C=cs.C, controller=cs.python, QP=ps.QP, extra=ps.extra,
                     friction=ps.friction, plant_fn=ps.derivative, stepped=ps.stepped, hold=chain.hold,
                     n_delay=chain.n_delay, cap=chain.cap, limit=chain.limit, noise=chain.noise, keys=chain.keys,
                     G=cs.G, tolerances=options.tolerances, pose_tol=options.pose_tolerance,
-                    conv_tol=options.convergence_tol if options.stop_at_convergence else -1.0, record=record,
+                    conv_tol=options.convergence_tol if options.stop_at_convergence else -1.0, away=away, record=record,
                     record_every=record_every, meta=meta, single=single, robot=chain.robot)

@@ -55,7 +55,7 @@ class Stepper:
         rl = Realism.ideal().replace(friction=friction)
         # the torque held over each step of h: sampled every step
         opts = RunOptions(duration=h * int(substeps), dt=h, control_period=h, mode="metrics",
-                          stop_at_convergence=False)
+                          runaway=None)
         self.spec = build(model, HeldTorque(), rl, np.zeros((int(n), 7)), opts, params=params)
         self.n = int(n)
         self.compiled = compiled is not False
