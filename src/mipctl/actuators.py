@@ -156,6 +156,13 @@ class Motors:
     plant's wheel axle inertia includes the reflected rotor inertia
     (:meth:`DCMotor.reflected_params`), as the inertia a builder identifies does.
 
+    Parameters
+    ----------
+    motor : DCMotor
+        The motor of each wheel (default :class:`DCMotor`).
+
+    Examples
+    --------
     >>> Motors().motor.battery_voltage
     14.8
     >>> Motors(motor=3)

@@ -51,6 +51,26 @@ def random_set(n: int = 1000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     |x0|, |y0| ≤ 5 m, θ0 ∈ [−π, π), |α0| ≤ 0.25 rad, |α̇0|, |v0|, |θ̇0| ≤ 0.5; goals
     uniform in |x_d|, |y_d| ≤ 5 m, θ_d ∈ [−π, π).  The first k runs of a set of n are the set
     of k.
+
+    Parameters
+    ----------
+    n : int
+        Number of runs.
+    seed : int
+        Seed of NumPy's default generator.
+
+    Returns
+    -------
+    x0 : ndarray, (n, 7)
+        Start states (x, y, θ, α, α̇, v, θ̇).
+    goals : ndarray, (n, 3)
+        Goal poses (x_d [m], y_d [m], θ_d [rad]).
+
+    Examples
+    --------
+    >>> X0, G = random_set(3)
+    >>> X0.shape, G.shape, bool((random_set(2)[0] == X0[:2]).all())
+    ((3, 7), (3, 3), True)
     """
     u = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(n, 10))   # row i = run i, any n
     x0 = np.empty((n, 7))

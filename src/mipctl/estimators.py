@@ -274,6 +274,15 @@ class Estimator:
     ``estimator=``): which filter the on-board pipeline runs ("ekf" or "cf") and its tuning
     (None: the defaults of :class:`EKFTuning` / :class:`CFTuning`; a dict: overrides).
 
+    Parameters
+    ----------
+    kind : {"ekf", "cf"}
+        The extended Kalman filter or the complementary filter.
+    tuning : EKFTuning, CFTuning, dict or None
+        The filter's tuning (None: its defaults; a dict: overrides of them).
+
+    Examples
+    --------
     >>> Estimator("cf").period
     0.005
     >>> Estimator("kalman")

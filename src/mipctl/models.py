@@ -35,7 +35,13 @@ def state_derivative(state, torque, P, extra: float) -> np.ndarray:
 
 
 class Model:
-    """Base class of the ODE plants: ``ẋ = f(x) + g1(x) τ_r + g2(x) τ_l``."""
+    """Base class of the ODE plants: ``ẋ = f(x) + g1(x) τ_r + g2(x) τ_l``.
+
+    Parameters
+    ----------
+    params : Params or None
+        The physical parameters (None: Table 2, :meth:`Params.paper`).
+    """
 
     name: ClassVar[str] = "model"
     extra: ClassVar[float] = 0.0
@@ -116,6 +122,11 @@ class PaperModel(Model):
 
         g1 = (0, 0, 0, 0, −g5/(R T1), g6/(R T1),  b/(R T2))
         g2 = (0, 0, 0, 0, −g5/(R T1), g6/(R T1), −b/(R T2))
+
+    Parameters
+    ----------
+    params : Params or None
+        The physical parameters (None: Table 2).
     """
 
     name = "paper"
@@ -128,6 +139,11 @@ class FullModel(Model):
 
     It adds to the paper's model the centripetal term ``b5 sinα θ̇²`` (forward equation)
     and the gyroscopic term ``b5 sinα v θ̇`` (yaw equation): see ``docs/model.md``.
+
+    Parameters
+    ----------
+    params : Params or None
+        The physical parameters (None: Table 2).
     """
 
     name = "full"
@@ -143,9 +159,27 @@ def register_model(name: str, factory) -> None:
 
 
 def get_model(model, params: Params | None = None):
-    """A plant from a registered name (``"paper"``, ``"full"``, and the plants registered by
-    optional packages, e.g. ``"mujoco"`` once :mod:`mipctl.mujoco` is imported) or any object
-    with ``derivative(state, torque)`` or ``step``."""
+    """A plant from a registered name or a plant object.
+
+    Parameters
+    ----------
+    model : str or object
+        ``"paper"``, ``"full"``, a plant registered by an optional package (``"mujoco"`` once
+        :mod:`mipctl.mujoco` is imported), or any object with ``derivative(state, torque)`` or
+        ``step`` (returned as it is).
+    params : Params or None
+        The parameters of a named plant (None: Table 2).
+
+    Returns
+    -------
+    object
+        The plant.
+
+    Raises
+    ------
+    ModelError
+        An unknown name, or an object that is not a plant.
+    """
     if not isinstance(model, str):
         if hasattr(model, "derivative") or hasattr(model, "step"):
             return model

@@ -30,6 +30,16 @@ def to_z(state: np.ndarray) -> np.ndarray:
 
     z1 = θ, z2 = x cosθ + y sinθ, z3 = x sinθ − y cosθ, z4 = θ̇, z5 = v, z6 = α, z7 = α̇.
 
+    Parameters
+    ----------
+    state : array_like, (..., 7)
+        States (x [m], y [m], θ [rad], α [rad], α̇ [rad/s], v [m/s], θ̇ [rad/s]).
+
+    Returns
+    -------
+    ndarray, (..., 7)
+        z (z1 [rad], z2 [m], z3 [m], z4 [rad/s], z5 [m/s], z6 [rad], z7 [rad/s]).
+
     Examples
     --------
     >>> to_z([1.0, 0.0, 0.0, 0.1, 0.2, 0.3, 0.4])
@@ -39,12 +49,44 @@ def to_z(state: np.ndarray) -> np.ndarray:
 
 
 def from_z(z: np.ndarray) -> np.ndarray:
-    """Inverse of (4): z → (x, y, θ, α, α̇, v, θ̇)."""
+    """Inverse of (4): z → (x, y, θ, α, α̇, v, θ̇).
+
+    Parameters
+    ----------
+    z : array_like, (..., 7)
+        The coordinates of (4) (:func:`to_z`).
+
+    Returns
+    -------
+    ndarray, (..., 7)
+        States (x [m], y [m], θ [rad], α [rad], α̇ [rad/s], v [m/s], θ̇ [rad/s]).
+
+    Examples
+    --------
+    >>> s = np.array([1.0, -5.0, 0.3, -0.25, 0.25, 0.25, 0.25])
+    >>> np.allclose(from_z(to_z(s)), s)
+    True
+    """
     return np.stack(K.from_z(*_split(z, 7)), axis=-1)
 
 
 def inputs_from_torques(state: np.ndarray, torque: np.ndarray, params: Params | None = None) -> np.ndarray:
-    """Input transformation (5): (u1, u2) = (θ̈, α̈) of the paper's model under (τ_r, τ_l)."""
+    """Input transformation (5): (u1, u2) = (θ̈, α̈) of the paper's model under (τ_r, τ_l).
+
+    Parameters
+    ----------
+    state : array_like, (..., 7)
+        States (x, y, θ, α, α̇, v, θ̇).
+    torque : array_like, (..., 2)
+        Wheel torques (τ_r, τ_l) [N m].
+    params : Params or None
+        The parameters (None: Table 2).
+
+    Returns
+    -------
+    ndarray, (..., 2)
+        (u1, u2) = (θ̈ [rad/s²], α̈ [rad/s²]).
+    """
     P = (params or Params.paper()).as_array()
     x, y, th, al, ald, v, thd = _split(state, 7)
     tr, tl = _split(torque, 2)
@@ -57,6 +99,22 @@ def torques_from_inputs(state: np.ndarray, u: np.ndarray, params: Params | None 
 
     ``model="paper"`` inverts (5) as published (the torque law behind (29));
     ``model="full"`` linearises the complete model instead.
+
+    Parameters
+    ----------
+    state : array_like, (..., 7)
+        States (x, y, θ, α, α̇, v, θ̇).
+    u : array_like, (..., 2)
+        The inputs (u1, u2) = (θ̈, α̈) [rad/s²] to produce.
+    params : Params or None
+        The parameters (None: Table 2).
+    model : {"paper", "full"}
+        The model to invert.
+
+    Returns
+    -------
+    ndarray, (..., 2)
+        Wheel torques (τ_r, τ_l) [N m].
 
     Examples
     --------

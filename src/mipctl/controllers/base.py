@@ -133,6 +133,13 @@ class HeldTorque(Controller):
     the steps, a constant input of a validation case).  A kernel law ("held"), so it runs in
     the compiled loop.
 
+    Parameters
+    ----------
+    torque : (float, float)
+        (τ_r, τ_l) [N m], finite.
+
+    Examples
+    --------
     >>> HeldTorque((0.1, -0.2))(0.0, [0.0] * 7).tolist()
     [0.1, -0.2]
     """

@@ -24,7 +24,19 @@ STAGES = {"homing": 0, "toward": 1, "integrated": 2}
 
 @dataclass(frozen=True)
 class PaperGains:
-    """Gains k1...k6 of (17), (24), (27), (28); defaults are Table 3."""
+    """Gains k1...k6 of (17), (24), (27), (28); defaults are Table 3.
+
+    Parameters
+    ----------
+    k1, k2 : float
+        Heading gains of (17): u1 = −k1 (z1 − θ_ref) − k2 z4 [1/s², 1/s]; > 0.
+    k3, k4 : float
+        Tilt gains of (17): u2 = −k3 z6 − k4 z7 [1/s², 1/s]; > 0.
+    k5 : float
+        Relay gain of (24) on sign(z2) [rad/s²]; ≥ 0.
+    k6 : float
+        Relay gain of the stopping law (27) on sign(z5) [rad/s²]; ≥ 0.
+    """
 
     k1: float = 1.0
     k2: float = 1.0

@@ -88,6 +88,29 @@ def perturb_params(params: Params, rel: "float | Mapping[str, float]", rng: "np.
     gives each named field its own range (``names`` is then its keys).  Draws that break the
     paper's standing assumptions are redrawn.
 
+    Parameters
+    ----------
+    params : Params
+        The nominal parameters.
+    rel : float or mapping of str to float
+        The relative half-range of every field of ``names``, or ``{field: rel}``.
+    rng : numpy.random.Generator, int or None
+        The generator, or a seed of one.
+    names : sequence of str
+        The fields perturbed (with a float ``rel``).
+    max_tries : int
+        Draws tried before giving up on the standing assumptions.
+
+    Returns
+    -------
+    Params
+        The perturbed parameters.
+
+    Raises
+    ------
+    RealismError
+        Bad ranges, or no draw within ``max_tries`` keeps the standing assumptions.
+
     Examples
     --------
     >>> p = Params.paper()
