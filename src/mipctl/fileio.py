@@ -42,7 +42,7 @@ from .errors import OutputError
 
 __all__ = ["OutputError", "Writer", "Group", "write_file", "write_group", "write_figure", "write_npz",
            "write_with_sidecar", "read_with_sidecar", "sidecar_of", "DATA_SHA256", "replace_all", "remove_temps",
-           "is_temp", "sha256_file", "check_out_file", "check_out_dir", "OPS"]
+           "is_temp", "sha256_file", "read_toml", "check_out_file", "check_out_dir", "OPS"]
 
 _TEMP = re.compile(r"^\..+\.\d+-[0-9a-f]{8}\.tmp(\.[^.]*)?$")
 #: errors of ``link`` that mean "no hard links on this file system" (a single file is then
@@ -145,6 +145,20 @@ def sha256_file(path: str | os.PathLike) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+def read_toml(path: str | os.PathLike, what: str, error: type[Exception]) -> dict[str, Any]:
+    """The table of the TOML file ``path``; a file that cannot be read or is not TOML is one
+    ``error`` line naming it as ``what`` (e.g. "params file")."""
+    import tomllib
+
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except OSError as exc:
+        raise error(f"{what} {str(path)!r}: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{what} {str(path)!r}: invalid TOML ({exc})") from None
 
 
 def _stream(raw: _Raw, content: Writer) -> None:

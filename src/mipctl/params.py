@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import functools
 import math
-import tomllib
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from .errors import ParamsError
+from .fileio import read_toml
 from .fields import check_fields
 
 __all__ = ["Params", "ParamsError", "PAPER_X0"]
@@ -143,13 +143,7 @@ class Params:
     @classmethod
     def from_toml(cls, path: str | Path) -> "Params":
         """Load from a TOML file with the fields at top level or under ``[params]``."""
-        try:
-            with open(path, "rb") as fh:
-                data = tomllib.load(fh)
-        except OSError as exc:
-            raise ParamsError(f"params file {str(path)!r}: {exc.strerror}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ParamsError(f"params file {str(path)!r}: invalid TOML ({exc})") from None
+        data = read_toml(path, "params file", ParamsError)
         data = data.get("params", data)
         return cls.from_dict(data)
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass
 from typing import Any
 
 from ..errors import SweepError
+from ..fileio import read_toml
 from ..limits import whole_steps
 from ..models import STATE_NAMES
 from .rows import GAIN_NAMES, GOAL_NAMES, PARAM_NAMES, axis_len, check_runs, n_runs, varying
@@ -51,14 +51,7 @@ class SweepConfig:
 
 def load_config(path: str | os.PathLike) -> SweepConfig:
     """Read and check a sweep TOML file."""
-    try:
-        with open(path, "rb") as fh:
-            raw = tomllib.load(fh)
-    except OSError as exc:
-        raise SweepError(f"config {str(path)!r}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"config {str(path)!r}: invalid TOML ({exc})") from None
-    return parse_config(raw, source=str(path))
+    return parse_config(read_toml(path, "config", SweepError), source=str(path))
 
 
 def _number(v) -> bool:
