@@ -58,8 +58,8 @@ def test_the_defaults_are_valid_and_every_field_is_covered():
     o = RunOptions()
     assert o.n_steps == 20000 and o.hold_steps == 0 and o.build == "fast"
     assert set(FIELDS) == {"duration", "dt", "control_period", "method", "record_every", "mode", "tolerances",
-                           "pose_tolerance", "stop_at_convergence", "convergence_tol", "compiled", "fastmath",
-                           "threads", "rtol", "atol", "progress"}
+                           "pose_tolerance", "stop_at_convergence", "convergence_tol", "runaway", "compiled",
+                           "fastmath", "threads", "rtol", "atol", "progress"}
 
 
 def test_options_or_keywords_not_both_and_no_unknown_keyword():
