@@ -149,6 +149,15 @@ class Encoders:
 class Sensors:
     """The robot's sensors: IMU and encoders (defaults: ``docs/robot.md``).
 
+    Parameters
+    ----------
+    imu : IMU
+        The chassis IMU (gyro and accelerometer).
+    encoders : Encoders
+        The two wheel encoders.
+
+    Examples
+    --------
     >>> s = Sensors()
     >>> s.as_array().shape
     (22,)

@@ -41,7 +41,30 @@ def check_controller_name(name: str) -> None:
 
 
 def get_controller(name: str, **options):
-    """Build a controller by name (``"paper"`` and every registered one)."""
+    """Build a controller by name.
+
+    Parameters
+    ----------
+    name : str
+        ``"paper"`` or a registered controller (:func:`controller_names`).
+    **options
+        The controller's keywords (``params``, ``goal``, ``gains``, ...; each checked by it).
+
+    Returns
+    -------
+    Controller
+        The controller.
+
+    Raises
+    ------
+    ControllerError
+        An unknown name, or options the controller refuses.
+
+    Examples
+    --------
+    >>> get_controller("posture").name
+    'posture'
+    """
     check_controller_name(name)
     if name == "paper":
         return PaperController(**options)

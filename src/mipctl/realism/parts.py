@@ -37,7 +37,13 @@ def _steps(where: str, seconds: float, dt: float, minimum: int) -> int:
 @dataclass(frozen=True)
 class Sampler:
     """Sampled-and-held control: the controller runs every ``period`` seconds (a whole
-    multiple of the step) and its torque is held in between (zero-order hold)."""
+    multiple of the step) and its torque is held in between (zero-order hold).
+
+    Parameters
+    ----------
+    period : float
+        The control period [s], > 0.
+    """
 
     period: float = 0.005
 
@@ -51,7 +57,13 @@ class Sampler:
 @dataclass(frozen=True)
 class Delay:
     """Computation delay: the torque computed from a sample is applied ``seconds`` later (a
-    whole multiple of the step); zero torque until the first one arrives."""
+    whole multiple of the step); zero torque until the first one arrives.
+
+    Parameters
+    ----------
+    seconds : float
+        The delay [s], ≥ 0.
+    """
 
     seconds: float = 0.0
 
@@ -65,7 +77,13 @@ class Delay:
 @dataclass(frozen=True)
 class SensorNoise:
     """Gaussian noise on the state the controller sees, one standard deviation per component
-    (x, y, θ, α, α̇, v, θ̇), drawn at every control sample."""
+    (x, y, θ, α, α̇, v, θ̇), drawn at every control sample.
+
+    Parameters
+    ----------
+    std : float or sequence of 7 floats
+        The standard deviations [m, m, rad, rad, rad/s, m/s, rad/s] (one number: all seven), ≥ 0.
+    """
 
     std: tuple = DEFAULT_NOISE_STD
 
@@ -83,7 +101,13 @@ class SensorNoise:
 
 @dataclass(frozen=True)
 class Saturation:
-    """Torque limit per wheel: each commanded torque is clipped to ±``limit`` [N m]."""
+    """Torque limit per wheel: each commanded torque is clipped to ±``limit``.
+
+    Parameters
+    ----------
+    limit : float
+        The limit [N m], > 0.
+    """
 
     limit: float = 1.5
 
@@ -94,7 +118,17 @@ class Saturation:
 @dataclass(frozen=True)
 class WheelFriction:
     """Viscous ``viscous`` [N m s/rad] and Coulomb ``coulomb`` [N m] friction in each wheel,
-    ``sign`` smoothed over ``smoothing`` [rad/s] (see the module docstring)."""
+    ``sign`` smoothed over ``smoothing`` [rad/s] (see the module docstring).
+
+    Parameters
+    ----------
+    viscous : float
+        Viscous coefficient [N m s/rad], ≥ 0.
+    coulomb : float
+        Coulomb torque [N m], ≥ 0.
+    smoothing : float
+        The wheel speed over which ``sign`` is smoothed (tanh) [rad/s], > 0.
+    """
 
     viscous: float = 0.01
     coulomb: float = 0.03
@@ -115,6 +149,13 @@ class ParamMismatch:
     controller's: each field of :data:`PERTURBED` independently (gravity kept), or, with
     ``rel`` a mapping ``{field: rel}`` (per-field relative ranges), the fields named there.
 
+    Parameters
+    ----------
+    rel : float or mapping of str to float
+        The relative half-range, in [0, 1), of every field or of each field named.
+
+    Examples
+    --------
     >>> ParamMismatch({"R": 0.005, "b": 0.005}).ranges()
     {'R': 0.005, 'b': 0.005}
     >>> ParamMismatch({"g": 0.1})
