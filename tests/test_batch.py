@@ -185,7 +185,7 @@ def test_metrics_mode_memory_is_o_n():
 
 def test_status_names_and_columns(X):
     res = simulate_batch(X[:10], duration=0.2)
-    assert STATUS_NAMES == ("ok", "fell", "diverged")
+    assert STATUS_NAMES == ("ok", "fell", "diverged", "runaway")
     assert res.final_states.shape == (10, 7) and res.status.shape == (10,)
     cols = res.columns()
     assert {"final_x", "status", "t_reach_0.05", "t_settle_0.01", "peak_torque"} <= set(cols)

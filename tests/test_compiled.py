@@ -93,7 +93,7 @@ def test_jitted_realism_and_metrics_kernels_equal_plain(variant, rng):
         got = v["derivative_friction"](*s, tr, tl, tuple(P), 1.0, 0.01, 0.03, 0.02)
         np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13)
         m = tuple(rng.uniform(0, 1, 12))
-        cfg = (True, 0.01, 1e-3, 0.01, 0.0175, 1e-3)
+        cfg = (True, 0.01, 1e-3, 0.01, 0.0175, 1e-3, 4.0, 1.5)   # some states beyond the run-away bounds
         want = KM.status_step(s, tr, tl, (0.1, 0.2, 0.3), True, False, False, cfg, 5.0, m)
         got = v["status_step"](s, tr, tl, (0.1, 0.2, 0.3), True, False, False, cfg, 5.0, m)
         assert bool(want[0]) == got[0]

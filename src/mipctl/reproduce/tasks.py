@@ -41,8 +41,10 @@ def simulate_spec(spec: RunSpec):
     from ..simulate import simulate
 
     ctrl = PaperController(stage=spec.stage, gains=PaperGains(*spec.gains), goal=spec.goal)
+    # no run-away bound: the paper's studies follow a run wherever it goes (a sampled law that
+    # wanders 60 m over its 600 s is what the sampling study shows)
     return simulate(spec.x0, model=spec.model, controller=ctrl, duration=spec.duration, dt=spec.dt,
-                    control_period=spec.control_period, record_every=spec.record_every)
+                    control_period=spec.control_period, record_every=spec.record_every, runaway=None)
 
 
 def _messages(caught) -> list[str]:
