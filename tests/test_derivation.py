@@ -270,3 +270,20 @@ def test_pfl_torques_invert_the_symbolic_models(deriv, paper, samples, extra):
     f = D.lambdify_accelerations(deriv if extra else paper)
     thdd, _, aldd = f(st, np.stack([tr, tl], axis=-1), p)
     _close(np.stack([thdd, aldd]), np.stack([u[:, 0], u[:, 1]]))
+
+
+def test_push_jump_kernel_equals_the_symbolic_jump(deriv):
+    """The velocity jump of a push (Δq̇ = M⁻¹ Jᵀ P̂ from the derived kinetic energy)."""
+    from mipctl._kernels import dynamics as KD
+
+    jump = D.impulse_jump(deriv)
+    S = D.symbols()
+    F, h, Y = sp.symbols("F h Y", real=True)
+    fn = sp.lambdify([S["alpha"], F, h, Y, *(S[n] for n in D.PARAM_NAMES)], list(jump))
+    P0 = Params.paper()
+    PV = P0.as_array()
+    vals = [float(getattr(P0, n)) for n in D.PARAM_NAMES]
+    for al, imp, height, yaw in [(0.0, 1.0, 0.3, 0.0), (0.4, -2.0, 0.05, 0.7), (-1.2, 0.5, 0.0, -0.2)]:
+        want = fn(al, imp, height, yaw, *vals)
+        got = KD.push_jump(al, imp, height, yaw, PV)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)

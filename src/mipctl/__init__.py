@@ -11,7 +11,7 @@ from .controllers import HeldTorque, PaperController, PaperGains, get_controller
 from .controllers.lqr import LQRController
 from .controllers.pathak import PathakController
 from .controllers.posture import PostureController
-from .engine import BatchInterrupted, BatchResult, ClosedLoop, Plant, Result, RunOptions
+from .engine import BatchInterrupted, BatchResult, ClosedLoop, GoalChange, Plant, Push, Result, RunOptions
 from .errors import *  # noqa: F403  (the error family, mipctl.errors.__all__)
 from .errors import __all__ as _ERRORS
 from .models import STATE_NAMES, TORQUE_NAMES, FullModel, Model, PaperModel, get_model
@@ -32,6 +32,7 @@ __all__ = [
     "PaperController", "PaperGains", "PostureController", "LQRController", "PathakController", "HeldTorque",
     "get_controller",
     "ClosedLoop", "RunOptions", "Plant", "simulate", "simulate_batch", "Result", "BatchResult", "BatchInterrupted",
+    "Push", "GoalChange",
     "Realism", "Sampler", "Delay", "SensorNoise", "Saturation", "WheelFriction", "ParamMismatch", "REALISTIC",
     "FrictionPlant", "perturb_params", "Sensors", "IMU", "Encoders", "DCMotor", "Motors", "Estimator",
     "min_time", "t_star", "random_set",  # noqa: F405  (imported on first use: __getattr__)

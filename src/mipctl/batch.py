@@ -65,6 +65,7 @@ def simulate_batch(
     controller_params: "Params | Sequence[Params] | None" = None,
     run_ids=None,
     options: RunOptions | None = None,
+    events=None,
     **run: Any,
 ) -> BatchResult:
     """Simulate N closed-loop runs from the rows of ``X0`` (the loop of :func:`mipctl.simulate`).
@@ -95,6 +96,11 @@ def simulate_batch(
         :class:`~mipctl.BatchInterrupted` after the current chunk, with the runs finished
         before it in its ``partial``).
 
+    events : list, optional
+        :class:`~mipctl.Push` / :class:`~mipctl.GoalChange` events (as :func:`mipctl.simulate`):
+        one list of events for every row, or a list of N lists (one per row, each possibly
+        empty).
+
     Returns
     -------
     BatchResult
@@ -103,4 +109,4 @@ def simulate_batch(
     X = check_states(X0)
     plant, ctrl, plant_params, cparams = _per_row(model, controller, goal, params, controller_params, X.shape[0])
     loop = ClosedLoop(plant, ctrl, realism, params=plant_params, controller_params=cparams)
-    return loop.response(X, opts, goal=goal, run_ids=run_ids)
+    return loop.response(X, opts, goal=goal, run_ids=run_ids, events=events)

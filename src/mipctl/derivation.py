@@ -65,6 +65,7 @@ __all__ = [
     "derive",
     "paper_symbolic",
     "b_constants",
+    "impulse_jump",
     "lambdify_accelerations",
     "lambdify_energy",
     "difference_terms",
@@ -575,3 +576,24 @@ def lambdify_energy(deriv: Derivation | None = None) -> Callable[..., np.ndarray
         return np.broadcast_to(np.asarray(out, dtype=float), s.shape[:-1])
 
     return energy
+
+
+def impulse_jump(deriv: Derivation | None = None) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
+    """The jump (Δα̇, Δv, Δθ̇) of an impulsive push, symbolic: Δq̇ = M⁻¹ Jᵀ P̂.
+
+    M is the Hessian of the derived kinetic energy in the speeds (α̇, v, θ̇) (rolling without
+    slip); the push is a horizontal impulse ``F`` [N s] along the heading at the point ``h``
+    [m] above the axle on the body's axis, whose forward position is s + h sin α (so
+    J = ∂(forward velocity)/∂q̇ = (h cos α, 1, 0)), plus a yaw impulse ``Y`` [N m s].  Free
+    symbols: ``F``, ``h``, ``Y``, α and the :data:`PARAM_NAMES` (the numeric formula:
+    :func:`mipctl._kernels.dynamics.push_jump`).
+    """
+    deriv = derive() if deriv is None else deriv
+    S = symbols()
+    speeds = (S["alpha_dot"], S["v"], S["theta_dot"])
+    M = sp.hessian(deriv.kinetic, speeds)
+    F, h, Y = sp.symbols("F h Y", real=True)
+    forward = S["v"] + sp.diff(h * sp.sin(S["alpha"]), S["alpha"]) * S["alpha_dot"]   # d/dt (s + h sin α)
+    P_gen = sp.Matrix([F * sp.diff(forward, u) for u in speeds]) + sp.Matrix([0, 0, Y])
+    jump = M.LUsolve(P_gen)
+    return tuple(jump)

@@ -31,6 +31,7 @@ def simulate(
     params: Params | None = None,
     controller_params: Params | None = None,
     options: RunOptions | None = None,
+    events=None,
     **run: Any,
 ) -> Result:
     """Simulate the closed loop from ``x0``.
@@ -57,6 +58,10 @@ def simulate(
         Parameters a controller given by name is built on (default ``params``).
     options : RunOptions, optional
         How to run; or its fields as keywords (below), not both.
+    events : list of Push and GoalChange, optional
+        What happens during the run (:mod:`mipctl.engine.events`): a :class:`~mipctl.Push`
+        (an impulse on the plant) or a :class:`~mipctl.GoalChange` (a new goal), each at the
+        first step whose time is ≥ its ``t``; recorded in ``Result.meta["events"]``.
     **run
         Fields of :class:`~mipctl.RunOptions`: ``duration`` [s] (default 20), ``dt`` [s]
         (1e-3), ``control_period`` [s], ``method`` ("rk4" or "adaptive"), ``record_every``,
@@ -82,4 +87,4 @@ def simulate(
     if isinstance(model, (list, tuple)):
         raise SimulationError("model: one run takes one plant (lists are for simulate_batch)")
     loop = ClosedLoop(model, controller, realism, params=params, controller_params=controller_params)
-    return loop.response(check_state(x0), opts, goal=goal)
+    return loop.response(check_state(x0), opts, goal=goal, events=events)

@@ -75,6 +75,38 @@ def energy(al, ald, v, thd, P):
     return kin + b5 * g * c
 
 
+def push_jump(al, impulse, height, yaw, P):
+    """(Δα̇, Δv, Δθ̇) of an impulsive push [rad/s, m/s, rad/s]: the horizontal impulse
+    ``impulse`` [N s] along the heading at ``height`` [m] above the axle on the body's axis,
+    and the yaw impulse ``yaw`` [N m s].
+
+    The jump of the velocities q̇ = (α̇, v, θ̇) at fixed q is Δq̇ = M(q)⁻¹ Jᵀ P̂, with M the mass
+    matrix of the kinetic energy of :func:`energy` (rolling without slip)::
+
+        M = [[b2, b5 c, 0], [b5 c, b3, 0], [0, 0, b4 + b1 s²]]
+
+    and the generalized impulse Jᵀ P̂ = (impulse · height · c, impulse, yaw): the point pushed
+    moves forward at v + height · c · α̇ (``docs/model.md``, "Impulses").
+    """
+    return impulse_jump(al, impulse, impulse * height, yaw, P)
+
+
+def impulse_jump(al, impulse, moment, yaw, P):
+    """:func:`push_jump` of the generalized impulse (moment · cos α, impulse, yaw): ``moment``
+    [N m s] = Σ impulse · height of the pushes at one instant (the sum of several pushes is one)."""
+    b1 = P[0]
+    b2 = P[1]
+    b3 = P[2]
+    b4 = P[3]
+    b5 = P[4]
+    s = np.sin(al)
+    c = np.cos(al)
+    T1 = b2 * b3 - b5 * b5 * c * c
+    d_ald = c * (b3 * moment - b5 * impulse) / T1
+    d_v = (b2 * impulse - b5 * moment * c * c) / T1
+    return d_ald, d_v, yaw / (b4 + b1 * s * s)
+
+
 def pfl_torques(al, ald, v, thd, u1, u2, P, extra):
     """Torques (τ_r, τ_l) that give θ̈ = u1 and α̈ = u2 exactly.
 

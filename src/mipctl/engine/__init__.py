@@ -12,6 +12,7 @@ Gymnasium environment, the reproduction) runs on it.
 """
 
 from ..limits import run_length
+from .events import GoalChange, Push
 from .loop import ClosedLoop, run_spec
 from .options import RunOptions
 from .plants import Plant
@@ -20,4 +21,4 @@ from .spec import SimulationError, check_state, check_states
 
 __all__ = ["ClosedLoop", "RunOptions", "Plant", "run_spec", "Result", "BatchResult", "BatchInterrupted",
            "ResultFileError", "SimulationError", "check_state", "check_states", "run_length", "CSV_COLUMNS",
-           "STATUS_NAMES"]
+           "STATUS_NAMES", "Push", "GoalChange"]

@@ -39,18 +39,18 @@ from numba import prange
 from .._kernels.robot import NSS
 from .bound import NPZ, ROBOT
 from .layout import (
-    BLOCK, I_ENC_HOLD, I_IMU_HOLD, LANE_GROUP, M_A, M_GO, NC, NM, NOUT, NZ, O_LAST_POSE, O_REACH_POSE, unpack_cfg,
-    unpack_icfg)
+    BLOCK, EV_GI, EV_NEVER, EV_STEP, EV_TI, I_ENC_HOLD, I_IMU_HOLD, LANE_GROUP, M_A, M_GO, NC, NM, NOUT, NZ,
+    O_LAST_POSE, O_REACH_POSE, unpack_cfg, unpack_icfg)
 from .passes import (
     axpy_pass, deriv_friction_pass, deriv_pass, init_pass, law_pass, noise_pass, stage_pass, status_pass,
-    tolerance_pass, update_pass)
+    tolerance_pass, update_pass, event_pass)
 from .robot_passes import (
     axpy_aux_pass, robot_deriv_pass, robot_pipe_pass, robot_sense_pass, robot_start_pass, sensor_clocks,
     update_aux_pass)
 from .row import run_row
 
 
-def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
+def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """Trajectories g0 .. g0+nb-1: the closed loop of :mod:`mipctl.engine.numpy_loop`."""
     B = BLOCK
     # the lanes computed: the block's rows rounded up to a multiple of LANE_GROUP (a whole
@@ -77,6 +77,11 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
     RE = np.full(ntol * B, -1.0)
     LA = np.full(ntol * B, -1.0)
     RING = np.zeros(max(cap, 1) * 2 * B)
+    # the events: the block's next column of the table (the same steps for all its rows) and its step
+    kb = 0
+    nxt = int(EV[g0, 0, EV_STEP]) if EV.shape[1] > 0 else EV_NEVER
+    gi = int(EV[g0, 0, EV_GI]) if EV.shape[1] > 0 else 0
+    ti = int(EV[g0, 0, EV_TI]) if EV.shape[1] > 0 else 0
     for j in range(B):
         jj = g0 + min(j, nb - 1)   # a short block is padded with copies of its last trajectory
         for i in range(7):
@@ -114,6 +119,10 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
     to_rec = 0
     for step in range(n_steps + 1):
         t = step * dt
+        if step == nxt:   # ---- the events of this step, before anything else
+            event_pass(S, QC, G, QP, M, EV, kb, gi, ti, g0, nb, L)
+            kb += 1
+            nxt = int(EV[g0, kb, EV_STEP])
         if ROBOT:   # ---- the sensors' samples of this step
             if to_imu == 0 or to_enc == 0:
                 robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, to_imu == 0, to_enc == 0, m_imu, L)
@@ -233,25 +242,25 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
             LAST[k, gj] = LA[k * B + j]
 
 
-def run_rows(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
+def run_rows(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """All trajectories one by one, fused (single runs and very small batches)."""
     for jj in range(X.shape[1]):
-        run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST)
+        run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ, TTRQ, TEST)
 
 
-def run_serial(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
+def run_serial(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """All trajectories, block after block (SIMD within a block)."""
     N = X.shape[1]
     for b in range((N + BLOCK - 1) // BLOCK):
         g0 = b * BLOCK
-        run_block(g0, min(BLOCK, N - g0), X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ,
-                  TEST)
+        run_block(g0, min(BLOCK, N - g0), X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ,
+                  TTRQ, TEST)
 
 
-def run_parallel(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
+def run_parallel(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """All trajectories, blocks in parallel (numba threads)."""
     N = X.shape[1]
     for b in prange((N + BLOCK - 1) // BLOCK):
         g0 = b * BLOCK
-        run_block(g0, min(BLOCK, N - g0), X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ,
-                  TEST)
+        run_block(g0, min(BLOCK, N - g0), X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ,
+                  TTRQ, TEST)

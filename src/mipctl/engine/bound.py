@@ -27,6 +27,7 @@ from ..errors import CompileError
 
 __all__ = ["BuildKernels", "LAW", "LAW_INIT", "ROBOT", "NPZ", "PIPE_INIT", "PIPE_STEP", "derivative",
            "derivative_friction", "saturate", "state_noise", "status_step", "tolerance_step", "goal_trig",
+           "impulse_jump",
            "observation", "reward_end", "robot_derivative", "sensors_start", "imu_read", "encoders_read"]
 
 
@@ -81,6 +82,11 @@ def tolerance_step(d2, tol2, alive, fstep, reach, last):
 def goal_trig(th_d):
     """:func:`mipctl._kernels.laws.goal_trig` in the build: (cos θ_d, sin θ_d)."""
     raise _unbound("goal_trig")
+
+
+def impulse_jump(al, impulse, moment, yaw, P):
+    """:func:`mipctl._kernels.dynamics.impulse_jump` in the build: the velocity jump of the pushes of a step."""
+    raise _unbound("impulse_jump")
 
 
 def observation(x, y, th, al, ald, v, thd, gx, gy, gth, arena):
@@ -145,6 +151,7 @@ class BuildKernels(NamedTuple):
     status_step: Any = status_step
     tolerance_step: Any = tolerance_step
     goal_trig: Any = goal_trig
+    impulse_jump: Any = impulse_jump
     observation: Any = observation
     reward_end: Any = reward_end
     ROBOT: bool = ROBOT

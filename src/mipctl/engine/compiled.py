@@ -99,8 +99,9 @@ SOURCE_TAG = hashlib.sha256(b"".join(p.read_bytes() for p in _SOURCES)).hexdiges
 
 _LOOP_HELPERS = ("ld7", "st7", "ldZ", "stZ", "ldC", "ldP", "col7", "col10", "colC", "ax7", "unpack_icfg",
                  "unpack_cfg", "ld4", "st4", "ldSS", "stSS", "ax4", "kx7", "kx4")
-_LOOP_SHARED = ("goal_trig_pass", "noise_pass", "deriv_pass", "deriv_friction_pass", "axpy_pass", "update_pass",
-                "status_pass", "tolerance_pass", "observation_pass", "reward_pass")
+_LOOP_SHARED = ("goal_trig_pass", "event_pass", "row_event", "noise_pass", "deriv_pass",
+                "deriv_friction_pass", "axpy_pass", "update_pass", "status_pass", "tolerance_pass", "observation_pass",
+                "reward_pass")
 _LOOP_PER_LAW = ("init_pass", "law_pass", "stage_pass", "deriv", "row_stage", "row_later_stages", "run_block",
                  "run_row", "run_rows", "run_serial")
 #: the robot chain's parts of the loop, compiled in the robot builds only
@@ -111,12 +112,12 @@ _LOOP_ROBOT = ("rderiv", "sense", "sensor_clocks", "pipe_start", "pipe", "robot_
 #: for each): the drivers (their loops call the block or the row out of line) and three passes
 #: whose loop over lanes vectorises only once inlined into the block; and the environment's passes
 _AUTO_WIDTH = frozenset({"run_rows", "run_serial", "run_parallel", "deriv_pass", "deriv_friction_pass",
-                         "update_pass", "observation_pass", "reward_pass"})
+                         "update_pass", "observation_pass", "reward_pass", "event_pass", "row_event"})
 _ROBOT_KERNELS = ("robot_derivative", "sensors_start", "imu_read", "encoders_read")
 #: the robot builds: estimator -> (pipeline init, pipeline step, pipeline state size)
 ROBOT_BUILDS = {"ekf": ("init_ekf", "step_ekf", "NP_EKF"), "cf": ("init_cf", "step_cf", "NP_CF")}
 _KERNEL_NAMES = ("derivative", "derivative_friction", "saturate", "state_noise", "status_step", "tolerance_step",
-                 "goal_trig", "observation", "reward_end")
+                 "goal_trig", "observation", "reward_end", "impulse_jump")
 
 _lock = threading.RLock()
 

@@ -1,7 +1,7 @@
 """The arguments of the compiled loop's kernels, made in one place, and the choice of kernel.
 
 Every kernel of a compiled loop (``rows``, ``serial``, ``parallel``: ``row.run_rows``,
-``block.run_serial``, ``block.run_parallel``) takes the sixteen arrays of :class:`KernelArgs`,
+``block.run_serial``, ``block.run_parallel``) takes the seventeen arrays of :class:`KernelArgs`,
 in that order.  :meth:`KernelArgs.from_spec` makes them from a
 :class:`~mipctl.engine.spec.LoopSpec` (single runs, batches, the environment's
 :class:`~mipctl.engine.stepper.Stepper`), :meth:`KernelArgs.blank` the two-row problem that
@@ -38,6 +38,7 @@ class KernelArgs(NamedTuple):
     cfg: np.ndarray    #: (NCFG,) the float configuration (``layout.F_*``)
     icfg: np.ndarray   #: (NICFG,) the integer configuration (``layout.I_*``)
     RV: np.ndarray     #: (NRV,) the robot chain's vector (zeros without one)
+    EV: np.ndarray     #: (N, K, NEV) the events' table (``engine/events.py``; K = 0: none); goals written into QC
     F: np.ndarray      #: out (7, N): the state where each run stopped
     O: np.ndarray      #: out (NOUT, N): status and metrics (``layout.O_*``)
     RE: np.ndarray     #: out (T, N): first step inside each tolerance (-1: never)
@@ -66,7 +67,8 @@ class KernelArgs(NamedTuple):
         TEST = np.full(TRAJ.shape, np.nan) if rb is not None and spec.record else np.empty((0, 0, 7))
         return cls(_c(spec.X.T), np.array(spec.C.T, order="C"), _c(spec.QP.T), _c(spec.G.T), _c(spec.keys),
                    _c(spec.tol2), cfg, icfg, robot_vector(rb) if rb is not None else np.zeros(B.NRV),
-                   np.empty((7, n)), np.empty((B.NOUT, n)), np.empty((T, n)), np.empty((T, n)), TRAJ, TTRQ, TEST)
+                   np.zeros((n, 0, B.NEV)) if spec.events is None else _c(spec.events.copy()), np.empty((7, n)),
+                   np.empty((B.NOUT, n)), np.empty((T, n)), np.empty((T, n)), TRAJ, TTRQ, TEST)
 
     @classmethod
     def blank(cls, n: int = 2) -> KernelArgs:
@@ -79,15 +81,16 @@ class KernelArgs(NamedTuple):
         rv[B.RV_IND] = 0.0
         T = np.empty((0, 0, 7))
         return cls(np.zeros((7, n)), np.zeros((B.NC, n)), np.ones((10, n)), np.zeros((3, n)),
-                   np.zeros(n, dtype=np.uint64), np.array([1e-4]), cfg, icfg, rv, np.empty((7, n)),
-                   np.empty((B.NOUT, n)), np.empty((1, n)), np.empty((1, n)), T, np.empty((0, 0, 2)), T.copy())
+                   np.zeros(n, dtype=np.uint64), np.array([1e-4]), cfg, icfg, rv, np.zeros((n, 0, B.NEV)),
+                   np.empty((7, n)), np.empty((B.NOUT, n)), np.empty((1, n)), np.empty((1, n)), T, np.empty((0, 0, 2)),
+                   T.copy())
 
     def rows(self, a: int, b: int) -> KernelArgs:
         """The arguments of rows ``a`` to ``b - 1`` (copies of the inputs, fresh outputs, views of
         the recorded samples): a chunk of a batch."""
         k = b - a
         return self._replace(X=_c(self.X[:, a:b]), QC=_c(self.QC[:, a:b]), QP=_c(self.QP[:, a:b]),
-                             G=_c(self.G[:, a:b]), keys=_c(self.keys[a:b]), F=np.empty((7, k)),
+                             G=_c(self.G[:, a:b]), keys=_c(self.keys[a:b]), EV=_c(self.EV[a:b]), F=np.empty((7, k)),
                              O=np.empty((self.O.shape[0], k)), RE=np.empty((self.RE.shape[0], k)),
                              LA=np.empty((self.LA.shape[0], k)),
                              **{f: getattr(self, f)[a:b] if getattr(self, f).shape[0] else getattr(self, f)

@@ -47,6 +47,16 @@ NOUT = 10
 M_A, M_A0, M_GO, M_PR, M_PL, M_D2 = range(6)
 NM = 6
 
+# EV columns: the events' table (N, K, NEV) of a run (:func:`mipctl.engine.events.event_table`),
+# one entry per row and step with events, the last of each row EV_NEVER: the step, whether it
+# has a push (1/0) and the pushes' sums (impulse, impulse · height, yaw), whether it has a goal
+# change (1/0) and its goal (x_d, y_d, θ_d), the law's goal slots (GOAL_SLOTS: the goal's, its
+# heading's cos and sin)
+EV_STEP, EV_PUSH, EV_F, EV_FH, EV_YAW, EV_GOAL, EV_G, EV_GI, EV_TI = 0, 1, 2, 3, 4, 5, 6, 9, 10
+NEV = 11
+#: the step of "no more events" (no run has that many steps)
+EV_NEVER = 2 ** 62
+
 # RV layout (filled by :func:`mipctl.engine.robot.robot_vector`): what the pipeline believes
 # (parameters P 10, motor 7, sensors 22, estimator tuning 20, zero-padded), the true motor (7)
 # and sensors (22), battery voltage, law selector, inductance switch

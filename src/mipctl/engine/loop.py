@@ -27,6 +27,7 @@ from ..realism import Realism
 from . import layout as B
 from . import numpy_loop
 from .results import STATUS_NAMES, BatchInterrupted, BatchResult, Result
+from .events import final_goals
 from .kernel_args import KernelArgs, choose_kernel, kernels_to_load
 from .options import RunOptions, resolve_options
 from .spec import LoopSpec, SimulationError, build, check_parts, check_state, check_states
@@ -67,7 +68,7 @@ class ClosedLoop:
     def __repr__(self) -> str:
         return f"ClosedLoop({self.plant!r}, {self.controller!r}, {self.realism!r})"
 
-    def response(self, X0, options: RunOptions | None = None, *, goal=None, run_ids=None,
+    def response(self, X0, options: RunOptions | None = None, *, goal=None, run_ids=None, events=None,
                  **run: Any) -> Result | BatchResult:
         """Simulate from one state (7,) → :class:`Result`, or from N states (N, 7) →
         :class:`BatchResult`.
@@ -84,6 +85,9 @@ class ClosedLoop:
             built-in controller) and the reference of the metrics.
         run_ids : array_like of int, (N,), optional
             The runs' ids (default 0..N−1): they seed each run's noise and mismatch.
+        events : list, optional
+            :class:`~mipctl.Push` and :class:`~mipctl.GoalChange` events (:mod:`mipctl.engine.events`):
+            one list (every row), or for N states a list of N lists (one per row).
         **run
             Fields of :class:`RunOptions`.
 
@@ -107,7 +111,7 @@ class ClosedLoop:
         else:
             opts.check_batch()
         spec = build(self.plant, self.controller, self.realism, X, opts, goal=goal, run_ids=run_ids, single=single,
-                     params=self.params, controller_params=self.controller_params)
+                     params=self.params, controller_params=self.controller_params, events=events)
         if opts.method == "adaptive":
             from .adaptive import run_adaptive
 
@@ -117,7 +121,8 @@ class ClosedLoop:
                                          progress=False if single else opts.progress)
         except _Partial as stop:
             meta = {**spec.meta, "method": "rk4", "engine": stop.engine, "interrupted": True}
-            part = dataclasses.replace(spec, G=spec.G[:stop.rows], meta=meta)
+            part = dataclasses.replace(spec, G=spec.G[:stop.rows], meta=meta,
+                                       events=None if spec.events is None else spec.events[:stop.rows])
             raise BatchInterrupted(_batch_result(part, stop.outputs, float("nan")), spec.n) from None
         spec = dataclasses.replace(spec, meta={**spec.meta, "method": "rk4", "engine": engine})
         if single:
@@ -191,10 +196,10 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
             if done == 0:
                 raise
             # Ctrl-C (acted on between two chunks: numba does not stop inside one): keep what finished
-            raise _Partial(_outputs(spec, done, fused, *args[9:]), done, f"compiled-{variant}") from None
+            raise _Partial(_outputs(spec, done, fused, *args[10:]), done, f"compiled-{variant}") from None
         finally:
             stop.restore()
-    return _outputs(spec, n, fused, *args[9:])
+    return _outputs(spec, n, fused, *args[10:])
 
 
 def _outputs(spec: LoopSpec, k: int, fused: bool, F, O, RE, LA, TRAJ, TTRQ, TEST) -> numpy_loop.Outputs:
@@ -317,10 +322,11 @@ def _times(spec: LoopSpec, out) -> dict[str, np.ndarray]:
 def _batch_result(spec: LoopSpec, out, wall: float) -> BatchResult:
     tm = _times(spec, out)
     O = out.O
+    G = final_goals(spec.events, spec.G, O[B.O_TE])   # (the goal in force at the end)
     t = None
     if out.traj is not None:
         t = np.arange(out.traj.shape[1]) * spec.dt * spec.record_every
-    return BatchResult(out.final, tm["code"].astype(np.int8), tm["t_end"], O[B.O_CONV] > 0.5, spec.G,
+    return BatchResult(out.final, tm["code"].astype(np.int8), tm["t_end"], O[B.O_CONV] > 0.5, G,
                        spec.tolerances, tm["t_reach"], tm["t_settle"], spec.pose_tol, tm["t_reach_pose"],
                        tm["t_settle_pose"], O[B.O_PEAK_A].copy(), O[B.O_PEAK_T].copy(), O[B.O_INT_T2].copy(),
                        np.maximum(O[B.O_TV_R], O[B.O_TV_L]), t, out.traj, out.ttrq, spec.meta, wall, out.test)

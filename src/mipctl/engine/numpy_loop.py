@@ -4,6 +4,8 @@
 (:mod:`mipctl.engine.block`) performs the same operations on a block of rows, and a test holds
 the two equal.  At step k (t = k·dt), for every row still running:
 
+0. **events** of the step (:mod:`mipctl.engine.events`: a push's velocity jump, a new goal
+   into the law's parameters and the metrics), before anything else;
 1. **control sample** (every ``hold`` steps; every step and every RK4 stage when
    ``hold = 0``, the continuous-time loop): the controller sees the state (plus sensor noise
    drawn for this sample), its internal state Z is initialised at the first sample, the torque
@@ -51,6 +53,7 @@ from .._kernels import robot as KRB
 from ..integrators import rk4_step
 from . import layout as B
 from . import libm
+from .events import apply_events
 from ..errors import ControllerOutputError
 
 __all__ = ["run_rows", "run_stepped", "Outputs", "controller_of", "plant_derivative", "ControllerOutputError"]
@@ -170,8 +173,11 @@ def _robot_deriv(spec, y, duty):
     return _rows_of(k[:11], n).T, _rows_of(k[11:13], n).T
 
 
-def controller_of(spec, n):
-    return _Law(spec.law, spec.C.T) if spec.law is not None else _Callable(spec.controller, n, spec.single)
+def controller_of(spec, n, C=None):
+    """The controller of ``spec`` on ``n`` rows (a kernel law on the parameter rows ``C`` (N, nC),
+    ``spec.C`` by default, or the Python callable)."""
+    C = spec.C if C is None else C
+    return _Law(spec.law, C.T) if spec.law is not None else _Callable(spec.controller, n, spec.single)
 
 
 def plant_derivative(spec, y, tau):
@@ -216,7 +222,11 @@ def _run(spec, advance, report=None) -> Outputs:
     n = spec.X.shape[0]
     S = spec.X.copy()
     rb = spec.robot
-    ctrl = controller_of(spec, n) if rb is None else None
+    EV = spec.events
+    # with events the law's parameters and the metrics' goals change during the run: copies
+    Cw = spec.C.copy() if EV is not None and spec.C is not None else spec.C
+    G = spec.G.copy() if EV is not None else spec.G
+    ctrl = controller_of(spec, n, Cw) if rb is None else None
     ntol = spec.tol2.shape[0]
     O = np.zeros((B.NOUT, n))
     O[B.O_REACH_POSE] = O[B.O_LAST_POSE] = -1.0
@@ -233,7 +243,6 @@ def _run(spec, advance, report=None) -> Outputs:
     tau = np.zeros((n, 2))
     prev = np.zeros((n, 2))
     ring = np.zeros((max(spec.cap, 1), n, 2))
-    G = spec.G
     dt, hold, nd, limit = spec.dt, spec.hold, spec.n_delay, spec.limit
     cont = hold == 0
     keys = spec.keys
@@ -246,7 +255,7 @@ def _run(spec, advance, report=None) -> Outputs:
         A[:, 0] = A[:, 1] = S[:, 3]
         LK = libm.kernels().robot   # (the robot chain: C-library elementary functions, see libm)
         SS = _rows_of(LK.sensors_start(A[:, 0], A[:, 1], S[:, 3], keys, np.zeros(n, dtype=np.uint64), rb.ST), n)
-        pipe = _Onboard(rb, spec.C.T, n) if rb.pipeline is None else _External(rb.pipeline, rb.vbat)
+        pipe = _Onboard(rb, Cw.T, n) if rb.pipeline is None else _External(rb.pipeline, rb.vbat)
         pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1])
         est = S.copy()
         dprev = np.zeros((n, 2))
@@ -257,6 +266,8 @@ def _run(spec, advance, report=None) -> Outputs:
             report(step)
         t = step * dt
         fstep = float(step)
+        if EV is not None:   # ---- the events of this step (a push, a new goal), before anything else
+            apply_events(EV, step, S, Cw, G, alive, spec.QP, spec.law)
         if rb is not None:   # ---- the sensors' samples (before the control sample)
             if step % rb.imu_hold == 0:
                 k, _ = _robot_deriv(spec, np.hstack([S, A]), dprev)

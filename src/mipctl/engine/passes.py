@@ -6,11 +6,12 @@ from __future__ import annotations
 import numpy as np  # BuildKernels.np of the build (mipctl.engine.bound)
 
 from .bound import (
-    LAW, LAW_INIT, derivative, derivative_friction, goal_trig, observation, reward_end, saturate, state_noise,
-    status_step, tolerance_step)
+    LAW, LAW_INIT, derivative, derivative_friction, goal_trig, impulse_jump, observation, reward_end, saturate,
+    state_noise, status_step, tolerance_step)
 from .layout import (
-    BLOCK, F_CONV_POS, F_CONV_TOL, F_DT, F_POSE_ANG, F_POSE_POS, M_A, M_A0, M_D2, M_GO, M_PL, M_PR, O_CONV, O_INT_T2,
-    O_LAST_POSE, O_PEAK_A, O_PEAK_T, O_REACH_POSE, O_STATUS, O_TE, O_TV_L, O_TV_R, ax7, ld7, ldC, ldP, ldZ, st7, stZ)
+    BLOCK, EV_F, EV_FH, EV_G, EV_GI, EV_GOAL, EV_PUSH, EV_TI, EV_YAW, F_CONV_POS, F_CONV_TOL, F_DT,
+    F_POSE_ANG, F_POSE_POS, M_A, M_A0, M_D2, M_GO, M_PL, M_PR, O_CONV, O_INT_T2, O_LAST_POSE, O_PEAK_A, O_PEAK_T,
+    O_REACH_POSE, O_STATUS, O_TE, O_TV_L, O_TV_R, ax7, ld7, ldC, ldP, ldZ, st7, stZ)
 
 
 def goal_trig_pass(QC, th_row, trig_row):
@@ -21,6 +22,57 @@ def goal_trig_pass(QC, th_row, trig_row):
         c, s = goal_trig(QC[th_row, j])
         QC[trig_row, j] = c
         QC[trig_row + 1, j] = s
+
+
+def event_pass(S, QC, G, QP, M, EV, kb, gi, ti, g0, nb, L):
+    """The events of a step (:mod:`mipctl.engine.events`) on the block's running lanes, from
+    column ``kb`` of the events' table ``EV`` (the block's column of that step; a padded lane
+    reads the row it copies): the pushes' jump of (α̇, v, θ̇), the goal into the law's goal
+    slots ``gi``, ``ti`` of ``QC`` and the metrics' ``G``."""
+    B = BLOCK
+    for j in range(L):
+        jj = g0 + min(j, nb - 1)
+        run = M[M_A * B + j] > 0.5
+        push = run & (EV[jj, kb, EV_PUSH] > 0.5)
+        goal = run & (EV[jj, kb, EV_GOAL] > 0.5)
+        d = impulse_jump(S[3 * B + j], EV[jj, kb, EV_F], EV[jj, kb, EV_FH], EV[jj, kb, EV_YAW], ldP(QP, j))
+        S[4 * B + j] = S[4 * B + j] + d[0] if push else S[4 * B + j]
+        S[5 * B + j] = S[5 * B + j] + d[1] if push else S[5 * B + j]
+        S[6 * B + j] = S[6 * B + j] + d[2] if push else S[6 * B + j]
+        gx = EV[jj, kb, EV_G]
+        gy = EV[jj, kb, EV_G + 1]
+        gth = EV[jj, kb, EV_G + 2]
+        c, sn = goal_trig(gth)
+        QC[gi * B + j] = gx if goal else QC[gi * B + j]
+        QC[(gi + 1) * B + j] = gy if goal else QC[(gi + 1) * B + j]
+        QC[(gi + 2) * B + j] = gth if goal else QC[(gi + 2) * B + j]
+        QC[ti * B + j] = c if goal else QC[ti * B + j]
+        QC[(ti + 1) * B + j] = sn if goal else QC[(ti + 1) * B + j]
+        G[j] = gx if goal else G[j]
+        G[B + j] = gy if goal else G[B + j]
+        G[2 * B + j] = gth if goal else G[2 * B + j]
+
+
+def row_event(k, s, g, jj, EV, QCg, P):
+    """The entry ``k`` of row ``jj``'s events (due now; one without push or goal does nothing),
+    as :func:`event_pass` (a goal written
+    into the row's column of ``QCg``): (state, goal of the metrics, whether the law's
+    parameters changed)."""
+    if EV[jj, k, EV_PUSH] > 0.5:
+        d = impulse_jump(s[3], EV[jj, k, EV_F], EV[jj, k, EV_FH], EV[jj, k, EV_YAW], P)
+        s = (s[0], s[1], s[2], s[3], s[4] + d[0], s[5] + d[1], s[6] + d[2])
+    goal = EV[jj, k, EV_GOAL] > 0.5
+    if goal:
+        gi = int(EV[jj, k, EV_GI])
+        ti = int(EV[jj, k, EV_TI])
+        g = (EV[jj, k, EV_G], EV[jj, k, EV_G + 1], EV[jj, k, EV_G + 2])
+        QCg[gi, jj] = g[0]
+        QCg[gi + 1, jj] = g[1]
+        QCg[gi + 2, jj] = g[2]
+        c, sn = goal_trig(g[2])
+        QCg[ti, jj] = c
+        QCg[ti + 1, jj] = sn
+    return s, g, goal
 
 
 def init_pass(t, IN, QC, ZZ, nb):

@@ -20,6 +20,7 @@ from ..params import Params, ParamsError
 from ..transforms import to_z
 from ..errors import ResultFileError
 from ..fileio import DATA_SHA256, Writer, read_with_sidecar, write_npz, write_with_sidecar
+from .events import events_of
 
 __all__ = ["Result", "BatchResult", "BatchInterrupted", "ResultFileError", "CSV_COLUMNS", "STATUS_NAMES",
            "time_problem", "tolerance_column"]
@@ -140,6 +141,12 @@ class Result:
         """The state where the run ended (also when that is between two recorded samples)."""
         f = self.metrics.get("final_state")
         return np.asarray(f, dtype=float) if f is not None else self.states[-1]
+
+    @property
+    def events(self) -> tuple:
+        """The run's events (:class:`~mipctl.Push`, :class:`~mipctl.GoalChange`), from its
+        metadata (a loaded run's too); () if none."""
+        return events_of(self.meta)
 
     def __getitem__(self, label: str) -> np.ndarray:
         if label == "t":
@@ -297,6 +304,11 @@ class BatchResult:
     @property
     def status(self) -> np.ndarray:
         return np.asarray(STATUS_NAMES, dtype=object)[self.status_code].astype(str)
+
+    @property
+    def events(self) -> tuple:
+        """The batch's events from its metadata: a tuple of events (every row), or of one tuple per row."""
+        return events_of(self.meta)
 
     @property
     def n(self) -> int:

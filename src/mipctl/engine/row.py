@@ -10,8 +10,9 @@ from .bound import (
     LAW, LAW_INIT, NPZ, ROBOT, derivative, derivative_friction, saturate, sensors_start, state_noise, status_step,
     tolerance_step)
 from .layout import (
-    F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD, O_LAST_POSE, O_REACH_POSE, RV_ST, ax4,
-    ax7, col10, colC, col7, kx4, kx7, unpack_cfg, unpack_icfg)
+    EV_NEVER, EV_STEP, F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD, O_LAST_POSE,
+    O_REACH_POSE, RV_ST, ax4, ax7, col10, colC, col7, kx4, kx7, unpack_cfg, unpack_icfg)
+from .passes import row_event
 from .robot_passes import pipe, pipe_start, rderiv, sense, sensor_clocks
 
 
@@ -49,7 +50,7 @@ def row_later_stages(t, s, h, dt, k1, a, ka1, C, Z, law, tr, tl, P, RV, extra, f
     return ax7(ax7(ax7(k1, 2.0, k2), 2.0, k3), 1.0, k4), ax4(ax4(ax4(ka1, 2.0, ka2), 2.0, ka3), 1.0, ka4), Z
 
 
-def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
+def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """Trajectory ``jj`` alone, every quantity in registers: the latency-bound single run.
     The same operations as :func:`run_block` (and :func:`mipctl.engine.numpy_loop.run_rows`)."""
     ntol = TOL2.shape[0]
@@ -78,6 +79,8 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
     to_rec = 0
     rec_row = 0
     alive = True
+    ke = 0   # the row's events: its next entry, and that entry's step (EV_NEVER: none left)
+    nxt = int(EV[jj, 0, EV_STEP]) if EV.shape[1] > 0 else EV_NEVER
     a = (0.0, 0.0, 0.0, 0.0)   # the robot's auxiliary states (unused in the other builds)
     ka = a
     if ROBOT:
@@ -98,6 +101,15 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
         kr = rderiv(s, a, 0.0, 0.0, P, RV, extra, fv, fc, fs)
     for step in range(n_steps + 1):
         t = step * dt
+        if step == nxt:   # ---- the events of this step, before anything else
+            s, g, changed = row_event(ke, s, (gx, gy, gth), jj, EV, QCg, P)
+            gx = g[0]
+            gy = g[1]
+            gth = g[2]
+            if changed:
+                C = colC(QCg, jj)
+            ke += 1
+            nxt = int(EV[jj, ke, EV_STEP])
         due = cont or to_hold == 0
         if due:
             to_hold = hold

@@ -26,6 +26,7 @@ from . import layout as B
 from . import robot as RB
 from .chain import resolve_chain
 from .control import check_controller, resolve_controller
+from .events import check_applicable, check_events, describe_events, event_table
 from .options import RunOptions
 from .plants import check_plant_name, resolve_plant
 
@@ -124,6 +125,7 @@ class LoopSpec:
     meta: dict                    # what the result's metadata says of the set-up
     single: bool = False          # one run (a Python controller then gets states of shape (7,))
     robot: RB.RobotChain | None = None   # the robot as built (realism sensors, motors, estimator)
+    events: np.ndarray | None = None     # (N, K, NEV) the events' table (engine/events.py), None: none
 
     @property
     def n(self) -> int:
@@ -188,21 +190,27 @@ def _run_ids(run_ids, n: int) -> np.ndarray:
 
 
 def build(plant, controller, realism, X: np.ndarray, options: RunOptions, *, goal=None, run_ids=None,
-          single: bool = False, params: Params | None = None, controller_params: Params | None = None) -> LoopSpec:
+          single: bool = False, params: Params | None = None, controller_params: Params | None = None,
+          events=None) -> LoopSpec:
     """A validated :class:`LoopSpec` of the closed loop (``plant``, ``controller``,
     ``realism``) from the initial states ``X`` (N, 7) under ``options``; ``goal`` (3,) or
     (N, 3), ``run_ids`` (N,) the runs' ids (they seed the draws), ``single`` one run (its
-    samples recorded).  Raises a :class:`~mipctl.MipctlError` naming the field."""
+    samples recorded), ``events`` the run's events (:func:`~mipctl.engine.events.check_events`).
+    Raises a :class:`~mipctl.MipctlError` naming the field."""
     rl = check_parts(plant, controller, realism, params, controller_params)
     n = X.shape[0]
     dt, n_steps = options.dt, options.n_steps
     ids = _run_ids(run_ids, n)
+    ev_rows = check_events(events, n, options.duration)
     goals_given = goal is not None
     G = _rows((0.0, 0.0, 0.0) if goal is None else goal, n, 3, "goal")
     ps = resolve_plant(plant, params, rl, ids, dt)
     cs = resolve_controller(controller, G, goals_given, controller_params or ps.params)
     chain = resolve_chain(rl, ids, dt, options.hold_steps, stepped=ps.stepped is not None, controller=controller,
                           law=cs.law, believed=controller_params or ps.params)
+    check_applicable(ev_rows, law=cs.law, has_params=ps.QP is not None, stepped=ps.stepped is not None,
+                     external=chain.robot is not None and chain.robot.pipeline is not None,
+                     adaptive=options.method == "adaptive")
     record = single or options.mode == "trajectories"
     record_every = options.record_every or (1 if n == 1 else max(1, -(-n_steps // 1000)))
     if record:
@@ -214,9 +222,12 @@ def build(plant, controller, realism, X: np.ndarray, options: RunOptions, *, goa
             "controller": cs.describe, "dt": dt, "duration": options.duration, "n_steps": n_steps,
             "control_period": chain.hold * dt if chain.hold else None,
             "realism": None if realism is None else rl.describe(), "record_every": record_every if record else None}
+    if ev_rows is not None:
+        meta["events"] = describe_events(ev_rows)
     return LoopSpec(X=X, dt=dt, n_steps=n_steps, law=cs.law, C=cs.C, controller=cs.python, QP=ps.QP, extra=ps.extra,
                     friction=ps.friction, plant_fn=ps.derivative, stepped=ps.stepped, hold=chain.hold,
                     n_delay=chain.n_delay, cap=chain.cap, limit=chain.limit, noise=chain.noise, keys=chain.keys,
                     G=cs.G, tolerances=options.tolerances, pose_tol=options.pose_tolerance,
                     conv_tol=options.convergence_tol if options.stop_at_convergence else -1.0, record=record,
-                    record_every=record_every, meta=meta, single=single, robot=chain.robot)
+                    record_every=record_every, meta=meta, single=single, robot=chain.robot,
+                    events=None if ev_rows is None else event_table(ev_rows, dt, ps.QP, cs.law))
