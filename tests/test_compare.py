@@ -49,7 +49,7 @@ def test_success_mask_and_settle_bookkeeping():
 def test_compare_writes_table_json_and_figures(tmp_path):
     lines = []
     res = compare(tmp_path, controllers=("posture", "paper"), n_random=2, duration=2.0, by=1.0,
-                  progress=lines.append)
+                  progress=lines.append, push=False)   # (the push scenario: tests/test_events.py)
     assert lines[0].startswith("mipctl compare: 1/6 groups ( 17 %)") and "ETA" in lines[0]
     assert lines[0].endswith("posture / nominal: 9 runs in " + lines[0].split(" runs in ")[1])
     data = json.loads((tmp_path / "comparison.json").read_text())

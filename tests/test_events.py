@@ -7,6 +7,7 @@ the events' checks; runs without events unchanged; ``mipctl simulate --events``.
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -193,3 +194,69 @@ def test_compiled_equals_numpy_with_events_and_the_new_goal_is_reached():
     # the pushes happened: without them row 0 tilts otherwise on its way
     assert ref.peak_alpha[0] != mipctl.simulate(X[0], events=EVENTS[0][1:2], compiled=False, **RUN).metrics[
         "peak_alpha"]
+
+
+def test_cli_simulate_events_good_and_bad_files(tmp_path, capsys):
+    from mipctl.cli import main
+
+    good = tmp_path / "ev.json"
+    good.write_text(json.dumps([{"type": "push", "t": 0.1, "impulse": 0.5, "height": None, "yaw": 0.1},
+                                {"type": "goal", "t": 0.2, "goal": [0.05, 0.0, 0.0]}]))
+    out = tmp_path / "run.npz"
+    assert main(["simulate", "--controller", "posture", "--duration", "0.5", "--x0", "0,0,0,0,0,0,0",
+                 "--events", str(good), "--out", str(out)]) == 0
+    run = mipctl.Result.load(out)
+    assert run.events == (mipctl.Push(0.1, 0.5, None, 0.1), mipctl.GoalChange(0.2, (0.05, 0.0, 0.0)))
+    dv = np.diff(run.states[98:101, 5])   # the jump at step 100
+    assert abs(dv[1]) > 10 * abs(dv[0]) and abs(dv[1]) > 0.05
+    capsys.readouterr()
+    bad = {"[{\"type\": \"push\", \"t\": 0.1, \"impulse\": 1, \"force\": 2}]": "events[0].force: not a field",
+           "[{\"type\": \"push\", \"t\": 0.1, \"impulse\": NaN}]": "events[0]: push.impulse = nan: must be finite",
+           "[{\"type\": \"goal\", \"t\": 0.7, \"goal\": [0, 0, 0]}]": "events[0].t = 0.7: must be in [0, duration",
+           "[{\"type\": \"kick\", \"t\": 0.1}]": "events[0].type = 'kick'",
+           "{\"type\": \"push\"}": "events: must be a JSON list",
+           "[{\"type\": \"push\", \"t\": 0.1,": "not JSON"}
+    for i, (text, msg) in enumerate(bad.items()):
+        f = tmp_path / f"bad{i}.json"
+        f.write_text(text)
+        assert main(["simulate", "--controller", "posture", "--duration", "0.5", "--events", str(f)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert msg in err and str(f) in err and "\n" not in err, err
+    assert main(["simulate", "--duration", "0.5", "--events", str(tmp_path / "missing.json")]) == 2
+    assert "missing.json" in capsys.readouterr().err
+
+
+def test_largest_survived_by_hand():
+    """Survival up to 3.217 N s: the grid brackets [2, 4]; k-section with 7 points: [3, 3.25],
+    then [3.1875, 3.21875], which is within 1 % of 3.1875 — three batches."""
+    from mipctl.compare import largest_survived
+
+    calls = []
+
+    def survives(x):
+        calls.append(len(x))
+        return np.asarray(x) <= 3.217
+
+    assert largest_survived(survives, (0.25, 0.5, 1.0, 2.0, 4.0, 8.0), 0.01, 7) == (3.1875, 3.21875, 3)
+    assert calls == [6, 7, 7]
+    assert largest_survived(lambda x: np.asarray(x) <= 0.1, (0.25, 0.5), 0.01, 7) == (0.0, 0.25, 1)
+    assert largest_survived(lambda x: np.asarray(x) <= 9.0, (0.25, 0.5), 0.01, 7) == (0.5, math.inf, 1)
+
+
+def test_push_recovery_real_case():
+    """posture, nominal, a short scenario: the impulse found survives, the failure found within
+    5 % above it does not (each checked by a run of its own)."""
+    from mipctl.compare import push_recovery
+
+    sc = {"t": 0.1, "horizon": 3.0, "pos_m": 0.05, "ang_deg": 5.0, "grid": (1.0, 2.0, 4.0, 8.0), "rel": 0.05,
+          "points": 3}
+    got = push_recovery("posture", "nominal", sc)
+    j = got["impulse_Ns"]
+    assert 1.0 <= j < got["fails_Ns"] <= 1.05 * j and not got["at_grid_max"] and got["batches"] >= 2
+
+    def survived(imp):
+        r = mipctl.simulate(REST, controller="posture", duration=3.0, events=[mipctl.Push(0.1, imp)])
+        return r.status == "ok" and r.metrics["final_pos_err"] <= 0.05 and np.degrees(
+            r.metrics["final_ang_err"]) <= 5.0
+
+    assert survived(j) and not survived(got["fails_Ns"])

@@ -26,7 +26,7 @@ from .actuators import DCMotor
 from .batch import simulate_batch
 from .compare_report import render_markdown
 from .controllers import get_controller
-from .engine import BatchResult
+from .engine import BatchResult, Push
 from .fileio import write_file
 from .params import PAPER_X0, Params
 from .plan import Bounds
@@ -36,7 +36,7 @@ from .taskpool import Task, execute, terminate_on_signals
 from .errors import CompareError
 
 __all__ = ["random_set", "scenarios", "compare", "render_markdown", "success_mask", "TOL_POS", "TOL_ANG",
-           "LIMIT_TAU", "LIMIT_ALPHA", "CONTROLLERS"]
+           "LIMIT_TAU", "LIMIT_ALPHA", "CONTROLLERS", "largest_survived", "push_recovery", "PUSH"]
 
 
 def success_mask(r: BatchResult, by: float, limit_tau: float = LIMIT_TAU,
@@ -75,7 +75,8 @@ PARTIAL = "comparison.partial.json"
 #: rough wall seconds of the tasks of a full run (the order on a pool: the longest first)
 _COST = {("nmpc", "nominal"): 110.0, ("nmpc", "realism"): 110.0, ("plan", "nominal"): 27.0,
          ("plan", "realism"): 27.0, ("posture", "robot"): 5.0, ("lqr", "robot"): 4.0, ("pathak", "robot"): 4.0,
-         ("paper", "robot"): 4.0, "tstar": 4.0}
+         ("paper", "robot"): 4.0, "tstar": 4.0, ("push", "nominal"): 3.0, ("push", "realism"): 3.0,
+         ("push", "robot"): 3.0}
 #: the bounds of T* (:func:`mipctl.plan.t_star`): the success rule's torque and tilt limits and the
 #: posture controller's cruise limits (the defaults of :class:`mipctl.plan.Bounds`)
 T_STAR_BOUNDS = {k: v for k, v in Bounds(torque_limit=LIMIT_TAU, alpha_limit=LIMIT_ALPHA).to_dict().items()
@@ -108,6 +109,64 @@ def scenarios() -> dict[str, tuple[tuple[float, ...], tuple[float, float, float]
         "sideways 1 m": ((0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
         "turn 180°": ((0.0, 0.0, math.pi, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
     }
+
+
+# ---------------------------------------------------------------------------- push recovery
+#: the push scenario: from standstill at the goal (the origin), a horizontal impulse along the
+#: heading at the body's centre of mass at ``t`` [s]; survived = no fall and, at the end of the
+#: ``horizon`` [s], within ``pos_m`` / ``ang_deg`` of the goal; the largest survived impulse
+#: [N s] found from a ``grid`` bracket to ``rel`` (1 %) by k-section (``points`` a batch)
+PUSH = {"t": 0.2, "horizon": 6.0, "pos_m": 0.05, "ang_deg": 5.0, "grid": (0.25, 0.5, 1.0, 2.0, 4.0, 8.0),
+        "rel": 0.01, "points": 7}
+
+
+def largest_survived(survives: Callable[[np.ndarray], np.ndarray], grid: Sequence[float], rel: float = 0.01,
+                     points: int = 7) -> tuple[float, float, int]:
+    """The largest value that ``survives`` (a batch of values (k,) → survived (k,) bool; taken
+    monotone: survival up to a threshold), to ``rel``: the grid's values in one call, then the
+    bracket (the last survivor, the next value) cut into ``points`` + 1 parts per call until
+    (hi − lo) ≤ rel · lo.  Returns (the value: 0 if the grid's first fails, the grid's last if
+    that survives; the smallest failure above it, inf if none; the number of calls)."""
+    g = np.asarray(grid, dtype=float)
+    ok = np.asarray(survives(g), dtype=bool)
+    calls = 1
+    if not ok[0]:
+        return 0.0, float(g[0]), calls
+    i = int(np.argmin(ok)) - 1 if not ok.all() else len(g) - 1
+    if i == len(g) - 1:
+        return float(g[-1]), math.inf, calls
+    lo, hi = float(g[i]), float(g[i + 1])
+    while hi - lo > rel * lo:
+        x = lo + (hi - lo) * np.arange(1, points + 1) / (points + 1)
+        ok = np.asarray(survives(x), dtype=bool)
+        calls += 1
+        lo = float(x[ok].max()) if ok.any() else lo   # (a survivor past a failure: the largest one)
+        above = x[(~ok) & (x > lo)]
+        hi = float(above.min()) if above.size else hi
+    return lo, hi, calls
+
+
+def push_recovery(name: str, label: str, scenario: dict[str, Any] = PUSH) -> dict[str, Any]:
+    """The largest push (``scenario``, :data:`PUSH`) controller ``name`` survives in case
+    ``label`` (nominal, realism, robot): each step of the search one batch of pushes, every row
+    with the noise and mismatch of run 0."""
+    realism = {"nominal": None, "realism": REALISTIC, "robot": ROBOT}[label]
+    believed = Params.paper() if label != "robot" else DCMotor().reflected_params(Params.paper())
+    ctrl = get_controller(name, params=believed, goal=(0.0, 0.0, 0.0))
+    t0 = time.perf_counter()
+
+    def survives(impulses: np.ndarray) -> np.ndarray:
+        n = len(impulses)
+        r = simulate_batch(np.zeros((n, 7)), controller=ctrl, goal=(0.0, 0.0, 0.0), duration=scenario["horizon"],
+                           realism=realism, run_ids=np.zeros(n, dtype=np.int64), progress=False,
+                           events=[[Push(scenario["t"], float(j))] for j in impulses])
+        return ((r.status_code == 0) & (r.final_pos_err <= scenario["pos_m"])
+                & (np.degrees(r.final_ang_err) <= scenario["ang_deg"]))
+
+    value, fails, calls = largest_survived(survives, scenario["grid"], scenario["rel"], scenario["points"])
+    return {"impulse_Ns": value, "fails_Ns": fails if math.isfinite(fails) else None,
+            "at_grid_max": value == scenario["grid"][-1], "batches": calls,
+            "wall_s": time.perf_counter() - t0}
 
 
 def compute_time(name: str, n_calls: int = 200, period: float = 0.005) -> dict[str, float]:
@@ -148,7 +207,8 @@ def _agg_metrics(r: BatchResult, idx: np.ndarray, by: float) -> dict[str, Any]:
 
 def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int | None = None,
             controllers: Sequence[str] = CONTROLLERS, duration: float = 25.0, by: float = 20.0,
-            progress: Callable[[str], None] | None = None, figures: bool = True, jobs: int = 1) -> dict[str, Any]:
+            progress: Callable[[str], None] | None = None, figures: bool = True, jobs: int = 1,
+            push: bool | None = None) -> dict[str, Any]:
     """Run the comparison and write ``comparison.json``, ``comparison.md`` and figures to ``out``.
 
     Every controller runs the named scenarios and the random set (:func:`random_set`, seed 0;
@@ -162,11 +222,13 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     stderr).  ``jobs``: worker processes for the groups and the T* solves (1: all in this
     process, in order); the numbers do not depend on it.  A task that fails does not stop the
     others; its error is raised at the end, and what finished (or, interrupted, what had
-    finished) is written to :data:`PARTIAL` in ``out``.
+    finished) is written to :data:`PARTIAL` in ``out``.  ``push`` (default: not ``quick``): the
+    push scenario (:data:`PUSH`, :func:`push_recovery`) for every controller but NMPC and plan.
     """
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
         raise CompareError(f"jobs = {jobs!r}: must be an integer >= 1")
     out = Path(out)
+    push = not quick if push is None else bool(push)
     n_random = n_random if n_random is not None else (20 if quick else 200)
     sc = scenarios()
     names = list(sc)
@@ -209,6 +271,9 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
         for label in labels(name):
             tasks.append(Task("group", f"{name} / {label}", priority=cost((name, label)),
                               payload=(_run_group, (name, label, X, G, subset, duration, by))))
+            if push and name not in NAMED_ONLY:   # (NMPC and plan-and-track: the named scenarios only)
+                tasks.append(Task("push", f"push {name} / {label}", priority=cost(("push", label)),
+                                  payload=(push_recovery, (name, label))))
     if "skipped" not in tstar:
         for k, (x0, goal) in sc.items():
             tasks.append(Task("tstar", f"T* {k}", priority=cost("tstar"),
@@ -249,8 +314,13 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
                 entry["real_time_factor_" + label] = rtf
             entry["runs"][label] = run
             traces[(name, label)] = r
+        pushes = {label: done[f"push {name} / {label}"] for label in labels(name) if f"push {name} / {label}" in done}
+        if pushes:
+            entry["push_survived"] = pushes
         entry["compute_time_per_step"] = compute_time(name)
         results["controllers"][name] = entry
+    if push:
+        results["push"] = {**PUSH, "grid": list(PUSH["grid"])}
     results["wall_s"] = time.perf_counter() - t0
     results["jobs"] = jobs
     results["t_star"] = _t_star_column(results, tstar, {k: done.get(f"T* {k}") for k in sc}, say)
@@ -260,6 +330,8 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     figs = report.figures(traces, names, out / "figures", CONTROLLERS) if figures else []
     if figures and "seconds" in results["t_star"]:
         figs.append(report.t_star_figure(results, out / "figures"))
+    if figures and any("push_survived" in e for e in results["controllers"].values()):
+        figs.append(report.push_figure(results, out / "figures"))
     write_file(out / "comparison.md", report.markdown(results, figs, out))
     say(f"mipctl compare: wrote {out / 'comparison.json'}, {out / 'comparison.md'}"
         + (f" and {len(figs)} figures" if figs else ""))
@@ -275,12 +347,15 @@ def _write_partial(out: Path, results: dict[str, Any], tasks: list[Task], done: 
     part["interrupted"] = interrupted
     part["groups"] = {}
     part["t_star_seconds"] = {}
+    part["push_survived"] = {}
     for t in tasks:
         if t.name not in done:
             continue
         if t.kind == "group":
             run, _, rtf = done[t.name]
             part["groups"][t.name] = {**run, **({"real_time_factor": rtf} if rtf is not None else {})}
+        elif t.kind == "push":
+            part["push_survived"][t.name.removeprefix("push ")] = done[t.name]
         else:
             part["t_star_seconds"][t.name.removeprefix("T* ")] = done[t.name]
     part["failed"] = {name: f"{type(exc).__name__}: {exc}" for name, exc in errors}

@@ -11,15 +11,16 @@ from typing import Any, Callable, Sequence
 from ._kernels.metrics import LIMIT_ALPHA, LIMIT_TAU
 from .fileio import write_figure, write_file
 
-__all__ = ["figures", "t_star_figure", "markdown", "render_markdown", "CASES", "FIGURE_FILES"]
+__all__ = ["figures", "t_star_figure", "push_figure", "markdown", "render_markdown", "CASES", "FIGURE_FILES"]
 
 #: the cases of a comparison, in the order of its tables and figures
 CASES = ("nominal", "realism", "robot")
 _PATHS = "comparison_paths_{}.png"
 _PAPER_X0 = "comparison_paper_x0.png"
 _T_STAR = "comparison_t_star.png"
+_PUSH = "comparison_push.png"
 #: every figure file compare writes, in the order it writes them (and comparison.md shows them)
-FIGURE_FILES = (*(_PATHS.format(c) for c in CASES), _PAPER_X0, _T_STAR)
+FIGURE_FILES = (*(_PATHS.format(c) for c in CASES), _PAPER_X0, _T_STAR, _PUSH)
 
 
 def _fmt(x, spec=".3g", none="—"):
@@ -142,6 +143,43 @@ def t_star_figure(results: dict[str, Any], fig_dir: Path) -> str:
     return f.name
 
 
+def _push_cell(e: dict[str, Any], label: str) -> str:
+    p = e.get("push_survived", {}).get(label)
+    if p is None:
+        return "—"
+    return f"{p['impulse_Ns']:.3g}" + ("+" if p["at_grid_max"] else "")
+
+
+def push_figure(results: dict[str, Any], fig_dir: Path) -> str:
+    """Bars of the largest push each controller survives, per case."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    ctrls = [c for c, e in results["controllers"].items() if "push_survived" in e]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    w = 0.8 / len(CASES)
+    for k, case in enumerate(CASES):
+        have = [(i, results["controllers"][c]["push_survived"].get(case)) for i, c in enumerate(ctrls)]
+        xs = [i - 0.4 + (k + 0.5) * w for i, p in have if p is not None]
+        hs = [p["impulse_Ns"] for _, p in have if p is not None]
+        ax.bar(xs, hs, w, label=case, color=f"C{k}")
+    p = results["push"]
+    ax.set_xticks(range(len(ctrls)), ctrls)
+    ax.set_ylabel("largest push survived [N s]")
+    ax.set_title(f"push at the centre of mass at t = {p['t']:g} s from rest at the goal: no fall, within "
+                 f"{100 * p['pos_m']:g} cm / {p['ang_deg']:g}° at {p['horizon']:g} s", fontsize=9)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=9)
+    fig.tight_layout()
+    f = fig_dir / _PUSH
+    write_figure(f, fig, dpi=90)
+    plt.close(fig)
+    return f.name
+
+
 def render_markdown(out: str | Path = "docs") -> Path:
     """Rewrite ``comparison.md`` from the ``comparison.json`` in ``out`` (no new runs)."""
     out = Path(out)
@@ -203,8 +241,8 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
              "|α̇0|, |v0|, |θ̇0| ≤ 0.5, random goals in the same box)\n")
     L.append("| controller | switching | case | success | t 1 cm/1° median / max [s] | final pos err median [m] | "
              "final ang err median [°] | peak abs τ [N m] | ∫τ² dt median [N² m² s] | peak abs α [rad] | "
-             "TV median [N m] | fell | compute/step [ms] |")
-    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+             "TV median [N m] | fell | compute/step [ms] | push survived [N·s] |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for c, e in res["controllers"].items():
         if "skipped" in e:
             continue
@@ -217,8 +255,16 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
                      f"{_fmt(a['final_pos_err_median'], '.2e')} | {_fmt(a['final_ang_err_deg_median'], '.2g')} | "
                      f"{a['peak_tau_max']:.2f} | {_fmt(a['int_tau2_median'], '.3g')} | {a['peak_alpha_max']:.3f} | "
                      f"{_fmt(a['tv_tau_median'], '.3g')} | {a['fell']} | "
-                     f"{1e3 * e['compute_time_per_step']['mean_s']:.3f} |")
+                     f"{1e3 * e['compute_time_per_step']['mean_s']:.3f} | {_push_cell(e, label)} |")
     L.append("")
+    if "push" in res:
+        p = res["push"]
+        L.append(f"*Push survived*: from rest at the goal, a horizontal impulse along the heading at the body's "
+                 f"centre of mass at t = {p['t']:g} s (`mipctl.Push`); survived = no fall and within "
+                 f"{100 * p['pos_m']:g} cm / {p['ang_deg']:g}° of the goal at {p['horizon']:g} s; the largest "
+                 f"survived impulse to {100 * p['rel']:g} % (a bracket from the grid {p['grid']} N·s, then "
+                 f"{p['points']} pushes a batch; + : the grid's largest survived; each case's noise and "
+                 "mismatch those of run 0).\n")
     # scenario table
     L.append("## Named scenarios\n")
     L.append("Paper's x(0) = (1, −5, 0.3, −0.25, 0.25, 0.25, 0.25); quadrant starts (±3, ±3) with the "

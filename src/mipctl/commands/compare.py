@@ -18,7 +18,8 @@ def add_parser(sub):
                                    "comparison.json and figures/ to --out. The repository's docs are "
                                    "regenerated with 'mipctl compare --out docs'.")
     p.add_argument("--out", default="compare_out", help="output directory (created if missing)")
-    p.add_argument("--quick", action="store_true", help="small random set (20 runs) and NMPC on 3 scenarios")
+    p.add_argument("--quick", action="store_true",
+                   help="small random set (20 runs), NMPC on 3 scenarios, no push scenario")
     p.add_argument("--n-random", type=integer(1), default=None,
                    help="size of the random set (default: 200; 20 with --quick)")
     p.add_argument("--controllers", default=None,

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 
 from . import UsageError
+from ..engine.events import GoalChange
 from .._kernels import metrics as KM
 from .common import (CONTROLLERS, PAPER_X0_TEXT, PLOT_SUFFIXES, STATE_BOUND, add_gain_options, available_memory,
                      check_controller_options, check_memory, check_out_file, check_steps, floats, gains_from_args,
@@ -51,6 +53,11 @@ def add_parser(sub):
                    help="integrator: rk4 (fixed step --dt) or adaptive (SciPy DOP853, the accuracy reference; "
                         "continuous control only)")
     p.add_argument("--params", default=None, help="TOML file of physical parameters (default: Table 2)")
+    p.add_argument("--events", default=None, metavar="FILE",
+                   help="JSON list of events during the run: {\"type\": \"push\", \"t\": s, \"impulse\": N s, "
+                        "\"height\": m above the axle (default: the centre of mass), \"yaw\": N m s} or "
+                        "{\"type\": \"goal\", \"t\": s, \"goal\": [x, y, theta]}; each at the first step whose "
+                        "time is >= t")
     add_gain_options(p)
     p.add_argument("--out", default=None, help="write the run to a .csv (with .csv.meta.json beside it) or .npz "
                                                "file (default: not written)")
@@ -80,6 +87,26 @@ def _title(args, realism, goal) -> str:
     return f"{ctrl} controller to goal ({g}) on the {args.model} model; realism: {realism_text(realism)}"
 
 
+def _events(path: str | None, duration: float) -> list | None:
+    """The events of the JSON file ``path`` (``--events``), every entry and field checked, and
+    their times in [0, duration]: one line naming the file, the entry and the field."""
+    if path is None:
+        return None
+    from ..engine.events import check_events, events_from_json
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except json.JSONDecodeError as exc:
+        raise UsageError(f"--events {path}: not JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
+    except UnicodeDecodeError:
+        raise UsageError(f"--events {path}: not a UTF-8 text file") from None
+    name = f"--events {path}: events"
+    events = events_from_json(data, name)
+    check_events(events, 1, duration, name)
+    return events
+
+
 def run(args) -> int:
     from ..controllers import get_controller
     from ..simulate import simulate
@@ -105,6 +132,7 @@ def run(args) -> int:
     check_memory(n_rec * _BYTES_PER_SAMPLE, f"--duration {args.duration:g} with --dt {args.dt:g} "
                  f"({n_rec:.3g} recorded samples)", f"record fewer with --record-every {every} or more")
     params = load_params(args.params)
+    events = _events(args.events, args.duration)
     robot = realism is not None and realism.is_robot
     if args.controller is None:
         args.controller = "posture" if robot else "paper"
@@ -122,13 +150,16 @@ def run(args) -> int:
         opts["stage"] = args.stage or "integrated"
     ctrl = get_controller(args.controller, **opts)
     res = simulate(x0, model=args.model, controller=ctrl, duration=args.duration, dt=args.dt, params=params,
-                   method=args.method, record_every=args.record_every, realism=realism)
+                   method=args.method, record_every=args.record_every, realism=realism, events=events)
     if args.out:
         res.save(args.out)
     if args.plot:
         from ..plots import plot_run
 
         plot_run(res, args.plot, title=_title(args, realism, goal))
+    for e in sorted(events or [], key=lambda e: e.t):   # the goal in force at the end
+        if isinstance(e, GoalChange) and e.t <= res.t_end:
+            goal = list(e.goal)
     s = res.final_state
     print(f"status={res.status} {_goal_text(res, goal)} t_end={res.t_end:.3f} final x={s[0]:.4f} y={s[1]:.4f} "
           f"theta={s[2]:.4f} alpha={s[3]:.2e} v={s[5]:.2e}", file=sys.stdout)

@@ -37,7 +37,7 @@ import numpy as np  # BuildKernels.np of the build (mipctl.engine.bound)
 from numba import prange
 
 from .._kernels.robot import NSS
-from .bound import NPZ, ROBOT
+from .bound import EVENTS, NPZ, ROBOT
 from .layout import (
     BLOCK, EV_GI, EV_NEVER, EV_STEP, EV_TI, I_ENC_HOLD, I_IMU_HOLD, LANE_GROUP, M_A, M_GO, NC, NM, NOUT, NZ,
     O_LAST_POSE, O_REACH_POSE, unpack_cfg, unpack_icfg)
@@ -78,10 +78,11 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REAC
     LA = np.full(ntol * B, -1.0)
     RING = np.zeros(max(cap, 1) * 2 * B)
     # the events: the block's next column of the table (the same steps for all its rows) and its step
-    kb = 0
-    nxt = int(EV[g0, 0, EV_STEP]) if EV.shape[1] > 0 else EV_NEVER
-    gi = int(EV[g0, 0, EV_GI]) if EV.shape[1] > 0 else 0
-    ti = int(EV[g0, 0, EV_TI]) if EV.shape[1] > 0 else 0
+    if EVENTS:
+        kb = 0
+        nxt = int(EV[g0, 0, EV_STEP]) if EV.shape[1] > 0 else EV_NEVER
+        gi = int(EV[g0, 0, EV_GI]) if EV.shape[1] > 0 else 0
+        ti = int(EV[g0, 0, EV_TI]) if EV.shape[1] > 0 else 0
     for j in range(B):
         jj = g0 + min(j, nb - 1)   # a short block is padded with copies of its last trajectory
         for i in range(7):
@@ -119,10 +120,11 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REAC
     to_rec = 0
     for step in range(n_steps + 1):
         t = step * dt
-        if step == nxt:   # ---- the events of this step, before anything else
-            event_pass(S, QC, G, QP, M, EV, kb, gi, ti, g0, nb, L)
-            kb += 1
-            nxt = int(EV[g0, kb, EV_STEP])
+        if EVENTS:   # ---- the events of this step, before anything else (pruned from loops without)
+            if step == nxt:
+                event_pass(S, QC, G, QP, M, EV, kb, gi, ti, g0, nb, L)
+                kb += 1
+                nxt = int(EV[g0, kb, EV_STEP])
         if ROBOT:   # ---- the sensors' samples of this step
             if to_imu == 0 or to_enc == 0:
                 robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, to_imu == 0, to_enc == 0, m_imu, L)

@@ -25,10 +25,10 @@ import numpy
 
 from ..errors import CompileError
 
-__all__ = ["BuildKernels", "LAW", "LAW_INIT", "ROBOT", "NPZ", "PIPE_INIT", "PIPE_STEP", "derivative",
+__all__ = ["BuildKernels", "LAW", "LAW_INIT", "ROBOT", "EVENTS", "NPZ", "PIPE_INIT", "PIPE_STEP", "derivative",
            "derivative_friction", "saturate", "state_noise", "status_step", "tolerance_step", "goal_trig",
-           "impulse_jump",
-           "observation", "reward_end", "robot_derivative", "sensors_start", "imu_read", "encoders_read"]
+           "impulse_jump", "observation", "reward_end", "robot_derivative", "sensors_start", "imu_read",
+           "encoders_read"]
 
 
 def _unbound(name: str) -> CompileError:
@@ -100,6 +100,10 @@ def reward_end(x, y, th, al, ald, v, thd, gx, gy, gth, tau_r, tau_l, W):
 
 
 # ---- the robot chain (``realism="robot"``): true in the robot builds, which bind the rest
+#: True in the loops with the events' code (``law_loop("posture+events")``, ...), False (and
+#: pruned) in all others
+EVENTS = False
+
 #: True in the robot builds (``law_loop("robot-ekf")``, ``"robot-cf"``), False (and pruned) in all others
 ROBOT = False
 #: the on-board pipeline's state size of the robot build (``_kernels.onboard.NP_EKF``, ``NP_CF``)
@@ -155,6 +159,7 @@ class BuildKernels(NamedTuple):
     observation: Any = observation
     reward_end: Any = reward_end
     ROBOT: bool = ROBOT
+    EVENTS: bool = EVENTS
     NPZ: int = NPZ
     PIPE_INIT: Any = PIPE_INIT
     PIPE_STEP: Any = PIPE_STEP

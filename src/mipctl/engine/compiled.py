@@ -119,6 +119,11 @@ ROBOT_BUILDS = {"ekf": ("init_ekf", "step_ekf", "NP_EKF"), "cf": ("init_cf", "st
 _KERNEL_NAMES = ("derivative", "derivative_friction", "saturate", "state_noise", "status_step", "tolerance_step",
                  "goal_trig", "observation", "reward_end", "impulse_jump")
 
+#: a law's name + this: its loop with the code of the events (:mod:`mipctl.engine.events`),
+#: which every other loop prunes (``bound.EVENTS`` false): a run without events runs the same
+#: machine code as before events existed, and pays nothing for them
+EVENTS_SUFFIX = "+events"
+
 _lock = threading.RLock()
 
 
@@ -244,14 +249,16 @@ def law_loop(law: str, name: str = "fast") -> Loop:
     with _lock:
         if law in v.loops:
             return v.loops[law]
-        robot = law[6:] if law.startswith("robot-") else None
-        if robot is None and law not in _laws_py.LAWS:
+        events = law.endswith(EVENTS_SUFFIX)   # the loop with the events' code (else pruned)
+        base = law[:-len(EVENTS_SUFFIX)] if events else law
+        robot = base[6:] if base.startswith("robot-") else None
+        if robot is None and base not in _laws_py.LAWS:
             raise SimulationError(f"law {law!r}: must be one of {sorted(_laws_py.LAWS)} or robot-ekf, robot-cf")
         if robot is not None and robot not in ROBOT_BUILDS:
             raise SimulationError(f"law {law!r}: the robot builds are robot-ekf, robot-cf")
-        fn_law, fn_init, _ = _laws_py.LAWS["held" if robot else law]
-        kernels = v.bound._replace(LAW=v.compiled[fn_law], LAW_INIT=v.compiled[fn_init])
-        tag = f"{law.replace('-', '_')}_{v.tag}"
+        fn_law, fn_init, _ = _laws_py.LAWS["held" if robot else base]
+        kernels = v.bound._replace(LAW=v.compiled[fn_law], LAW_INIT=v.compiled[fn_init], EVENTS=events)
+        tag = f"{base.replace('-', '_')}{'_ev' if events else ''}_{v.tag}"
         names = (*_LOOP_PER_LAW, "run_parallel")
         if robot is not None:
             fi, fs, npz = ROBOT_BUILDS[robot]
@@ -343,8 +350,9 @@ def prepare(law: str, name: str = "fast", kernels=("serial", "parallel"), quiet:
     def notice():
         nonlocal msg_shown
         if not quiet:
-            what = (f"the robot chain's ({law[6:]}) closed loop" if law.startswith("robot-")
-                    else f"the {law} controller's closed loop")
+            base = law.removesuffix(EVENTS_SUFFIX)
+            what = (f"the robot chain's ({base[6:]}) closed loop" if base.startswith("robot-")
+                    else f"the {base} controller's closed loop") + (" with events" if base != law else "")
             print(f"mipctl: compiling {what} ({name} build) — once, then cached", file=sys.stderr, flush=True)
         msg_shown = True
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np  # BuildKernels.np of the build (mipctl.engine.bound)
 
 from .bound import (
-    LAW, LAW_INIT, NPZ, ROBOT, derivative, derivative_friction, saturate, sensors_start, state_noise, status_step,
-    tolerance_step)
+    EVENTS, LAW, LAW_INIT, NPZ, ROBOT, derivative, derivative_friction, saturate, sensors_start, state_noise,
+    status_step, tolerance_step)
 from .layout import (
     EV_NEVER, EV_STEP, F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD, O_LAST_POSE,
     O_REACH_POSE, RV_ST, ax4, ax7, col10, colC, col7, kx4, kx7, unpack_cfg, unpack_icfg)
@@ -79,8 +79,9 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAS
     to_rec = 0
     rec_row = 0
     alive = True
-    ke = 0   # the row's events: its next entry, and that entry's step (EV_NEVER: none left)
-    nxt = int(EV[jj, 0, EV_STEP]) if EV.shape[1] > 0 else EV_NEVER
+    if EVENTS:   # the row's events: its next entry, and that entry's step (EV_NEVER: none left)
+        ke = 0
+        nxt = int(EV[jj, 0, EV_STEP]) if EV.shape[1] > 0 else EV_NEVER
     a = (0.0, 0.0, 0.0, 0.0)   # the robot's auxiliary states (unused in the other builds)
     ka = a
     if ROBOT:
@@ -101,15 +102,16 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAS
         kr = rderiv(s, a, 0.0, 0.0, P, RV, extra, fv, fc, fs)
     for step in range(n_steps + 1):
         t = step * dt
-        if step == nxt:   # ---- the events of this step, before anything else
-            s, g, changed = row_event(ke, s, (gx, gy, gth), jj, EV, QCg, P)
-            gx = g[0]
-            gy = g[1]
-            gth = g[2]
-            if changed:
-                C = colC(QCg, jj)
-            ke += 1
-            nxt = int(EV[jj, ke, EV_STEP])
+        if EVENTS:   # ---- the events of this step, before anything else (pruned from loops without)
+            if step == nxt:
+                s, g, changed = row_event(ke, s, (gx, gy, gth), jj, EV, QCg, P)
+                gx = g[0]
+                gy = g[1]
+                gth = g[2]
+                if changed:
+                    C = colC(QCg, jj)
+                ke += 1
+                nxt = int(EV[jj, ke, EV_STEP])
         due = cont or to_hold == 0
         if due:
             to_hold = hold
