@@ -229,7 +229,7 @@ def test_cli_simulate_events_good_and_bad_files(tmp_path, capsys):
 def test_largest_survived_by_hand():
     """Survival up to 3.217 N s: the grid brackets [2, 4]; k-section with 7 points: [3, 3.25],
     then [3.1875, 3.21875], which is within 1 % of 3.1875 — three batches."""
-    from mipctl.compare import largest_survived
+    from mipctl.compare_scenarios import largest_survived
 
     calls = []
 
@@ -246,7 +246,7 @@ def test_largest_survived_by_hand():
 def test_push_recovery_real_case():
     """posture, nominal, a short scenario: the impulse found survives, the failure found within
     5 % above it does not (each checked by a run of its own)."""
-    from mipctl.compare import push_recovery
+    from mipctl.compare_scenarios import push_recovery
 
     sc = {"t": 0.1, "horizon": 3.0, "pos_m": 0.05, "ang_deg": 5.0, "grid": (1.0, 2.0, 4.0, 8.0), "rel": 0.05,
           "points": 3}

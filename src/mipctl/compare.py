@@ -24,19 +24,20 @@ from . import compare_report as report
 from ._kernels.metrics import LIMIT_ALPHA, LIMIT_TAU, TOL_ANG, TOL_POS
 from .actuators import DCMotor
 from .batch import simulate_batch
+from .compare_scenarios import PUSH, QUADRANT_RADIUS, push_entry, push_tasks, random_set, scenarios
 from .compare_report import render_markdown
 from .controllers import get_controller
-from .engine import BatchResult, Push
+from .engine import BatchResult
 from .fileio import write_file
 from .params import PAPER_X0, Params
 from .plan import Bounds
-from .progress import Progress
+from .progress import Progress, cpu_share
 from .realism import REALISTIC, Realism
 from .taskpool import Task, execute, terminate_on_signals
 from .errors import CompareError
 
 __all__ = ["random_set", "scenarios", "compare", "render_markdown", "success_mask", "TOL_POS", "TOL_ANG",
-           "LIMIT_TAU", "LIMIT_ALPHA", "CONTROLLERS", "largest_survived", "push_recovery", "PUSH"]
+           "LIMIT_TAU", "LIMIT_ALPHA", "CONTROLLERS", "QUADRANT_RADIUS"]
 
 
 def success_mask(r: BatchResult, by: float, limit_tau: float = LIMIT_TAU,
@@ -45,38 +46,21 @@ def success_mask(r: BatchResult, by: float, limit_tau: float = LIMIT_TAU,
     return r.success(by, limit_tau, limit_alpha)
 
 
-def random_set(n: int = 1000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """The seeded random set: (x0 (n, 7), goals (n, 3)).
-
-    |x0|, |y0| ≤ 5 m, θ0 ∈ [−π, π), |α0| ≤ 0.25 rad, |α̇0|, |v0|, |θ̇0| ≤ 0.5; goals
-    uniform in |x_d|, |y_d| ≤ 5 m, θ_d ∈ [−π, π).  The first k runs of a set of n are the set
-    of k.
-    """
-    u = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(n, 10))   # row i = run i, any n
-    x0 = np.empty((n, 7))
-    x0[:, 0:2] = 5.0 * u[:, 0:2]
-    x0[:, 2] = np.pi * u[:, 2]
-    x0[:, 3] = 0.25 * u[:, 3]
-    x0[:, 4:7] = 0.5 * u[:, 4:7]
-    goals = np.empty((n, 3))
-    goals[:, 0:2] = 5.0 * u[:, 7:9]
-    goals[:, 2] = np.pi * u[:, 9]
-    return x0, goals
-
-
 # ---------------------------------------------------------------------------- scenarios
-#: the paper's quadrant starts (as in :mod:`mipctl.reproduce`): (±3, ±3) with the rest of x(0)
-QUADRANT_RADIUS = 3.0
 CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc")
 #: the controllers that run the named scenarios only (each row solves or plans on its own)
 NAMED_ONLY = ("nmpc", "plan")
 #: what a run that failed or was interrupted leaves in its output directory (the finished tasks)
 PARTIAL = "comparison.partial.json"
-#: rough wall seconds of the tasks of a full run (the order on a pool: the longest first)
-_COST = {("nmpc", "nominal"): 110.0, ("nmpc", "realism"): 110.0, ("plan", "nominal"): 27.0,
-         ("plan", "realism"): 27.0, ("posture", "robot"): 5.0, ("lqr", "robot"): 4.0, ("pathak", "robot"): 4.0,
-         ("paper", "robot"): 4.0, "tstar": 4.0, ("push", "nominal"): 3.0, ("push", "realism"): 3.0,
-         ("push", "robot"): 3.0}
+#: estimated seconds on an idle core (the tasks' work in the progress lines, and their order on a
+#: pool: the longest first; measured on 2 cores, CPython 3.11): a group's per run and simulated
+#: second, and its overhead; T* of a scenario; the report's compute time per controller (plus
+#: NMPC's solves, the plan's planning) and figures
+_COST = {"nmpc": 0.63, "plan": 0.27, "robot": 2e-3, "realism": 3e-4, "nominal": 2e-4, "group": 0.5}
+_T_STAR_COST = {1: 2.0, 3: 4.0}
+_REPORT_COST = {"controller": 0.5, "nmpc": 3.0, "plan": 5.0, "figures": 4.0}
+#: the progress lines' longest silence [s]
+TICK = 10.0
 #: the bounds of T* (:func:`mipctl.plan.t_star`): the success rule's torque and tilt limits and the
 #: posture controller's cruise limits (the defaults of :class:`mipctl.plan.Bounds`)
 T_STAR_BOUNDS = {k: v for k, v in Bounds(torque_limit=LIMIT_TAU, alpha_limit=LIMIT_ALPHA).to_dict().items()
@@ -94,79 +78,6 @@ def labels(name: str) -> tuple[str, ...]:
 SWITCHING = {"posture": "no (one smooth law + observers)", "lqr": "yes (2 modes)",
              "pathak": "yes (2 modes)", "paper": "sign terms", "nmpc": "no",
              "plan": "no (time-varying LQR along a plan, then an LQR hold)"}
-
-
-def scenarios() -> dict[str, tuple[tuple[float, ...], tuple[float, float, float]]]:
-    """name -> (x0, goal) of the named scenarios."""
-    rest = tuple(PAPER_X0[2:])
-    r = QUADRANT_RADIUS
-    return {
-        "paper x(0)": (tuple(PAPER_X0), (0.0, 0.0, 0.0)),
-        "quadrant I": ((r, r) + rest, (0.0, 0.0, 0.0)),
-        "quadrant II": ((-r, r) + rest, (0.0, 0.0, 0.0)),
-        "quadrant III": ((-r, -r) + rest, (0.0, 0.0, 0.0)),
-        "quadrant IV": ((r, -r) + rest, (0.0, 0.0, 0.0)),
-        "sideways 1 m": ((0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
-        "turn 180°": ((0.0, 0.0, math.pi, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
-    }
-
-
-# ---------------------------------------------------------------------------- push recovery
-#: the push scenario: from standstill at the goal (the origin), a horizontal impulse along the
-#: heading at the body's centre of mass at ``t`` [s]; survived = no fall and, at the end of the
-#: ``horizon`` [s], within ``pos_m`` / ``ang_deg`` of the goal; the largest survived impulse
-#: [N s] found from a ``grid`` bracket to ``rel`` (1 %) by k-section (``points`` a batch)
-PUSH = {"t": 0.2, "horizon": 6.0, "pos_m": 0.05, "ang_deg": 5.0, "grid": (0.25, 0.5, 1.0, 2.0, 4.0, 8.0),
-        "rel": 0.01, "points": 7}
-
-
-def largest_survived(survives: Callable[[np.ndarray], np.ndarray], grid: Sequence[float], rel: float = 0.01,
-                     points: int = 7) -> tuple[float, float, int]:
-    """The largest value that ``survives`` (a batch of values (k,) → survived (k,) bool; taken
-    monotone: survival up to a threshold), to ``rel``: the grid's values in one call, then the
-    bracket (the last survivor, the next value) cut into ``points`` + 1 parts per call until
-    (hi − lo) ≤ rel · lo.  Returns (the value: 0 if the grid's first fails, the grid's last if
-    that survives; the smallest failure above it, inf if none; the number of calls)."""
-    g = np.asarray(grid, dtype=float)
-    ok = np.asarray(survives(g), dtype=bool)
-    calls = 1
-    if not ok[0]:
-        return 0.0, float(g[0]), calls
-    i = int(np.argmin(ok)) - 1 if not ok.all() else len(g) - 1
-    if i == len(g) - 1:
-        return float(g[-1]), math.inf, calls
-    lo, hi = float(g[i]), float(g[i + 1])
-    while hi - lo > rel * lo:
-        x = lo + (hi - lo) * np.arange(1, points + 1) / (points + 1)
-        ok = np.asarray(survives(x), dtype=bool)
-        calls += 1
-        lo = float(x[ok].max()) if ok.any() else lo   # (a survivor past a failure: the largest one)
-        above = x[(~ok) & (x > lo)]
-        hi = float(above.min()) if above.size else hi
-    return lo, hi, calls
-
-
-def push_recovery(name: str, label: str, scenario: dict[str, Any] = PUSH) -> dict[str, Any]:
-    """The largest push (``scenario``, :data:`PUSH`) controller ``name`` survives in case
-    ``label`` (nominal, realism, robot): each step of the search one batch of pushes, every row
-    with the noise and mismatch of run 0."""
-    realism = {"nominal": None, "realism": REALISTIC, "robot": ROBOT}[label]
-    believed = Params.paper() if label != "robot" else DCMotor().reflected_params(Params.paper())
-    ctrl = get_controller(name, params=believed, goal=(0.0, 0.0, 0.0))
-    t0 = time.perf_counter()
-
-    def survives(impulses: np.ndarray) -> np.ndarray:
-        n = len(impulses)
-        r = simulate_batch(np.zeros((n, 7)), controller=ctrl, goal=(0.0, 0.0, 0.0), duration=scenario["horizon"],
-                           realism=realism, run_ids=np.zeros(n, dtype=np.int64), progress=False,
-                           events=[[Push(scenario["t"], float(j))] for j in impulses])
-        return ((r.status_code == 0) & (r.final_pos_err <= scenario["pos_m"])
-                & (np.degrees(r.final_ang_err) <= scenario["ang_deg"]))
-
-    value, fails, calls = largest_survived(survives, scenario["grid"], scenario["rel"], scenario["points"])
-    return {"impulse_Ns": value, "fails_Ns": fails if math.isfinite(fails) else None,
-            "at_grid_max": value == scenario["grid"][-1], "batches": calls,
-            "wall_s": time.perf_counter() - t0}
 
 
 def compute_time(name: str, n_calls: int = 200, period: float = 0.005) -> dict[str, float]:
@@ -222,13 +133,12 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     stderr).  ``jobs``: worker processes for the groups and the T* solves (1: all in this
     process, in order); the numbers do not depend on it.  A task that fails does not stop the
     others; its error is raised at the end, and what finished (or, interrupted, what had
-    finished) is written to :data:`PARTIAL` in ``out``.  ``push`` (default: not ``quick``): the
-    push scenario (:data:`PUSH`, :func:`push_recovery`) for every controller but NMPC and plan.
+    finished) is written to :data:`PARTIAL` in ``out``.  ``push`` (default: not ``quick``): the push
+    scenario (:mod:`mipctl.compare_push`) for each controller but NMPC and plan, in every case.
     """
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
         raise CompareError(f"jobs = {jobs!r}: must be an integer >= 1")
     out = Path(out)
-    push = not quick if push is None else bool(push)
     n_random = n_random if n_random is not None else (20 if quick else 200)
     sc = scenarios()
     names = list(sc)
@@ -256,86 +166,128 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
             continue
         ran.append(name)
     tstar = _t_star_needed(quick, say)
-    # every group and T* of every scenario is a task of its own: in this process in this order
-    # (jobs = 1) or on a pool, the longest first; the compute times are measured afterwards,
-    # in this process alone (a busy core would inflate them)
-    cost = (lambda key: _COST.get(key, 1.0)) if jobs > 1 else (lambda key: 0.0)
-    tasks = []
-    for name in ran:
-        subset = names[:3] if (name in NAMED_ONLY and quick) else names
-        n_sc = len(subset)
-        if name in NAMED_ONLY:
-            X, G = X_sc[:n_sc], G_sc[:n_sc]
-        else:
-            X, G = np.vstack([X_sc, x_r]), np.vstack([G_sc, g_r])
-        for label in labels(name):
-            tasks.append(Task("group", f"{name} / {label}", priority=cost((name, label)),
-                              payload=(_run_group, (name, label, X, G, subset, duration, by))))
-            if push and name not in NAMED_ONLY:   # (NMPC and plan-and-track: the named scenarios only)
-                tasks.append(Task("push", f"push {name} / {label}", priority=cost(("push", label)),
-                                  payload=(push_recovery, (name, label))))
-    if "skipped" not in tstar:
-        for k, (x0, goal) in sc.items():
-            tasks.append(Task("tstar", f"T* {k}", priority=cost("tstar"),
-                              payload=(t_star_of, (x0, goal, tstar["starts"]))))
-    bar = Progress(sum(t.kind == "group" for t in tasks), "mipctl compare", "groups", enabled=False)
-    done: dict[str, Any] = {}
-    errors: list[tuple[str, BaseException]] = []
-
-    def on_done(t: Task, out, exc) -> None:
-        if exc is not None:
-            errors.append((t.name, exc))
-            return
-        out, caught = out
-        for category, message in caught:   # a worker's warnings, raised again here
-            warnings.warn(message, category, stacklevel=2)
-        done[t.name] = out
-        if t.kind == "group":
-            bar.done += 1
-            say(bar.line(f"{t.name}: {out[1].n} runs in {out[1].wall_time:.1f} s"))
-
+    tasks = _tasks(ran, names, np.vstack([X_sc, x_r]), np.vstack([G_sc, g_r]), quick, duration, by, tstar, jobs)
+    tasks += push_tasks(tasks, NAMED_ONLY, jobs) if (not quick if push is None else push) else []
+    work = {t.name: t.payload[2] for t in tasks}
+    counted = [t for t in tasks if t.kind != "compile"]
+    rest = sum(_REPORT_COST["controller"] + _REPORT_COST.get(c, 0.0) for c in ran) + figures * _REPORT_COST["figures"]
+    bar = Progress(len(counted), "mipctl compare", "tasks", work=sum(work.values()) + rest, workers=jobs,
+                   rate=cpu_share(jobs), every=0.0, sink=say)
+    pool = _Pool(bar, work)
+    done, errors = pool.done, pool.errors
     t0 = time.perf_counter()
     try:
-        with terminate_on_signals():
-            execute(tasks, jobs, lambda t: (_task, t.payload), on_done, name="mipctl compare")
-    except BaseException:   # interrupted: keep what finished
-        _write_partial(out, results, tasks, done, errors, say, interrupted=True)
+        with terminate_on_signals(), bar.ticking(TICK):
+            execute(tasks, jobs, lambda t: (_task, t.payload[:2]), pool.finish, name="mipctl compare",
+                    on_start=pool.start)
+            bar.status = "measuring each controller's compute time per step"
+            if not errors:
+                for name in ran:
+                    entry: dict[str, Any] = {"switching": SWITCHING.get(name, "?"), "runs": {}}
+                    for label in labels(name):
+                        run, r, rtf = done[f"{name} / {label}"]
+                        if rtf is not None:
+                            entry["real_time_factor_" + label] = rtf
+                        entry["runs"][label] = run
+                        traces[(name, label)] = r
+                    entry.update(push_entry(done, name, labels(name)))
+                    entry["compute_time_per_step"] = compute_time(name)
+                    results["controllers"][name] = entry
+    except BaseException as exc:   # interrupted (or a bug): keep what finished
+        _write_partial(out, results, tasks, done, errors, say, interrupted=isinstance(exc, KeyboardInterrupt))
         raise
     if errors:   # the first failure, as raised (the others ran to the end and are kept)
         path = _write_partial(out, results, tasks, done, errors, say)
         name, exc = errors[0]
         exc.add_note(f"mipctl compare: in {name}; the finished tasks are in {path}")
         raise exc
-    for name in ran:
-        entry: dict[str, Any] = {"switching": SWITCHING.get(name, "?"), "runs": {}}
-        for label in labels(name):
-            run, r, rtf = done[f"{name} / {label}"]
-            if rtf is not None:
-                entry["real_time_factor_" + label] = rtf
-            entry["runs"][label] = run
-            traces[(name, label)] = r
-        pushes = {label: done[f"push {name} / {label}"] for label in labels(name) if f"push {name} / {label}" in done}
-        if pushes:
-            entry["push_survived"] = pushes
-        entry["compute_time_per_step"] = compute_time(name)
-        results["controllers"][name] = entry
-    if push:
-        results["push"] = {**PUSH, "grid": list(PUSH["grid"])}
     results["wall_s"] = time.perf_counter() - t0
+    results.update({"push": {**PUSH, "grid": list(PUSH["grid"])}} if any(t.kind == "push" for t in tasks) else {})
     results["jobs"] = jobs
     results["t_star"] = _t_star_column(results, tstar, {k: done.get(f"T* {k}") for k in sc}, say)
     out.mkdir(parents=True, exist_ok=True)
     write_file(out / "comparison.json", json.dumps(results, indent=1))
     (out / PARTIAL).unlink(missing_ok=True)
-    figs = report.figures(traces, names, out / "figures", CONTROLLERS) if figures else []
-    if figures and "seconds" in results["t_star"]:
-        figs.append(report.t_star_figure(results, out / "figures"))
-    if figures and any("push_survived" in e for e in results["controllers"].values()):
-        figs.append(report.push_figure(results, out / "figures"))
+    with bar.ticking(TICK):
+        bar.status = "drawing the figures"
+        figs = report.figures(traces, names, out / "figures", CONTROLLERS) if figures else []
+        if figures and "seconds" in results["t_star"]:
+            figs.append(report.t_star_figure(results, out / "figures"))
+        figs += [report.push_figure(results, out / "figures")] if figures and "push" in results else []
     write_file(out / "comparison.md", report.markdown(results, figs, out))
-    say(f"mipctl compare: wrote {out / 'comparison.json'}, {out / 'comparison.md'}"
-        + (f" and {len(figs)} figures" if figs else ""))
+    bar.update(0, work=rest, label=f"wrote {out / 'comparison.json'}, {out / 'comparison.md'}"
+               + (f" and {len(figs)} figures" if figs else ""))
     return results
+
+
+def _tasks(ran: Sequence[str], names: list[str], X: np.ndarray, G: np.ndarray, quick: bool, duration: float,
+           by: float, tstar: dict[str, Any], jobs: int) -> list[Task]:
+    """Every group and T* of every scenario, a task of its own, and before the groups of a
+    compiled law the compile of its loop (once per build, by a worker: numba's threads must not
+    start before the pool forks).  Payload: (function, args, estimated seconds).  In this
+    process (``jobs`` = 1) in this order, on a pool the compiles first, then the longest first."""
+    sc = scenarios()
+    tasks, compiles = [], {}
+
+    def compiled(name: str, label: str) -> frozenset:   # (the planner's warm start is a posture run)
+        name = name if name in ROBOT_CONTROLLERS else "posture"
+        key = "compile the robot chain" if label == "robot" else f"compile {name}"
+        compiles.setdefault(key, Task("compile", key, priority=math.inf, payload=(_compile, (name, label), 0.0)))
+        return frozenset({key})
+
+    for name in ran:
+        n_sc = 3 if (name in NAMED_ONLY and quick) else len(names)
+        rows = slice(0, n_sc) if name in NAMED_ONLY else slice(None)
+        for label in labels(name):
+            cost = _COST["group"] + len(X[rows]) * duration * _COST[name if name in NAMED_ONLY else label]
+            tasks.append(Task("group", f"{name} / {label}", compiled(name, label), cost if jobs > 1 else 0.0,
+                              (_run_group, (name, label, X[rows], G[rows], names[:n_sc], duration, by), cost)))
+    if "skipped" not in tstar:
+        cost = _T_STAR_COST.get(tstar["starts"], 4.0)
+        for k, (x0, goal) in sc.items():
+            tasks.append(Task("tstar", f"T* {k}", compiled("plan", "nominal"), cost if jobs > 1 else 0.0,
+                              (t_star_of, (x0, goal, tstar["starts"]), cost)))
+    return [*compiles.values(), *tasks]
+
+
+class _Pool:
+    """The pool's ``on_start`` and ``on_done`` of a comparison: each task's start and end on the
+    progress lines (the compiles as their status), its result (a worker's warnings raised again
+    here) or its error."""
+
+    def __init__(self, bar: Progress, work: dict[str, float]) -> None:
+        self.bar, self.work = bar, work
+        self.done: dict[str, Any] = {}
+        self.errors: list[tuple[str, BaseException]] = []
+        self.compiling: list[str] = []
+
+    def _status(self) -> None:
+        self.bar.status = (f"compiling or loading the closed loop of {', '.join(self.compiling)} (numba compiles "
+                           "once, then caches; not in the ETA)" if self.compiling else None)
+
+    def start(self, t: Task) -> None:
+        self.bar.start(t.name, self.work[t.name])
+        if t.kind == "compile":
+            self.compiling.append(t.name.removeprefix("compile "))
+            self._status()
+
+    def finish(self, t: Task, out, exc) -> None:
+        if exc is not None:
+            self.errors.append((t.name, exc))
+            label = f"{t.name} FAILED ({type(exc).__name__})"
+        else:
+            out, caught = out
+            for category, message in caught:
+                warnings.warn(message, category, stacklevel=2)
+            self.done[t.name] = out
+            label = (f"{t.name}: {out[1].n} runs in {out[1].wall_time:.1f} s" if t.kind == "group"
+                     else f"{t.name}: {'no plan' if out is None else f'{out:.3f} s'}" if t.kind == "tstar"
+                     else f"{t.name}: {out['impulse_Ns']:.3g} N s" if t.kind == "push"
+                     else f"compiled {t.name.removeprefix('compile ')}'s closed loop")
+        if t.kind == "compile":
+            self.compiling.remove(t.name.removeprefix("compile "))
+            self._status()
+        self.bar.update(0 if t.kind == "compile" else 1, label, work=self.work[t.name], key=t.name)
 
 
 def _write_partial(out: Path, results: dict[str, Any], tasks: list[Task], done: dict[str, Any],
@@ -347,19 +299,19 @@ def _write_partial(out: Path, results: dict[str, Any], tasks: list[Task], done: 
     part["interrupted"] = interrupted
     part["groups"] = {}
     part["t_star_seconds"] = {}
-    part["push_survived"] = {}
     for t in tasks:
-        if t.name not in done:
+        if t.name not in done or t.kind == "compile":
             continue
         if t.kind == "group":
             run, _, rtf = done[t.name]
             part["groups"][t.name] = {**run, **({"real_time_factor": rtf} if rtf is not None else {})}
         elif t.kind == "push":
-            part["push_survived"][t.name.removeprefix("push ")] = done[t.name]
+            part.setdefault("push_survived", {})[t.name.removeprefix("push ")] = done[t.name]
         else:
             part["t_star_seconds"][t.name.removeprefix("T* ")] = done[t.name]
     part["failed"] = {name: f"{type(exc).__name__}: {exc}" for name, exc in errors}
-    part["not_run"] = [t.name for t in tasks if t.name not in done and t.name not in part["failed"]]
+    part["not_run"] = [t.name for t in tasks if t.name not in done and t.name not in part["failed"]
+                       and t.kind != "compile"]
     out.mkdir(parents=True, exist_ok=True)
     path = out / PARTIAL
     write_file(path, json.dumps(part, indent=1))
@@ -416,15 +368,37 @@ def _t_star_column(results: dict[str, Any], tstar: dict, ts: dict[str, float | N
     return {"bounds": dict(T_STAR_BOUNDS), "starts": tstar["starts"], "seconds": ts}
 
 
+def case_parts(name: str, label: str):
+    """(controller, realism) of controller ``name`` in case ``label`` (nominal, realism, robot)."""
+    believed = Params.paper() if label != "robot" else DCMotor().reflected_params(Params.paper())
+    return (get_controller(name, params=believed, goal=(0.0, 0.0, 0.0)),
+            {"nominal": None, "realism": REALISTIC, "robot": ROBOT}[label])
+
+
+def _batch(name: str, label: str, X: np.ndarray, G: np.ndarray, duration: float):
+    """The batch of a group (a controller in one case) and its controller."""
+    ctrl, realism = case_parts(name, label)
+    r = simulate_batch(X, controller=ctrl, goal=G, duration=duration, realism=realism,
+                       mode="trajectories", record_every=20, progress=False)   # (compare reports its groups)
+    return r, ctrl
+
+
+def _compile(name: str, label: str) -> None:
+    """Compile (or load from numba's cache) the compiled loops of ``name`` in case ``label``: a
+    batch of two runs of 20 steps (every nominal and realism group of a law runs one build, the
+    robot's groups another) and, for the posture law, a single run (the planner's warm start)."""
+    _batch(name, label, np.tile(np.asarray(PAPER_X0, dtype=float), (2, 1)), np.zeros((2, 3)), 0.02)
+    if name == "posture" and label != "robot":
+        from .simulate import simulate
+
+        simulate(PAPER_X0, model="full", controller=get_controller("posture"), duration=0.02)
+
+
 def _run_group(name: str, label: str, X: np.ndarray, G: np.ndarray, subset: list[str], duration: float,
                by: float) -> tuple[dict[str, Any], BatchResult, float | None]:
     """One group (a controller in one case): its run entry, the batch (for the figures) and
     NMPC's real-time factor (None for the others)."""
-    realism = {"nominal": None, "realism": REALISTIC, "robot": ROBOT}[label]
-    believed = Params.paper() if label != "robot" else DCMotor().reflected_params(Params.paper())
-    ctrl = get_controller(name, params=believed, goal=(0.0, 0.0, 0.0))
-    r = simulate_batch(X, controller=ctrl, goal=G, duration=duration, realism=realism,
-                       mode="trajectories", record_every=20, progress=False)   # (compare reports its groups)
+    r, ctrl = _batch(name, label, X, G, duration)
     rtf = ctrl.real_time_factor() if name == "nmpc" else None
     n_sc = len(subset)
     run = {"wall_s": r.wall_time, "engine": r.meta.get("engine"),
