@@ -180,10 +180,10 @@ def test_compiled_equals_numpy_with_events_and_the_new_goal_is_reached():
     metrics then measure against."""
     X = np.zeros((3, 7))
     ref = mipctl.simulate_batch(X, events=EVENTS, compiled=False, **RUN)
-    blk = mipctl.simulate_batch(X, events=EVENTS, fastmath="exact", **RUN)
+    blk = mipctl.simulate_batch(X, events=EVENTS, **RUN)
     np.testing.assert_allclose(blk.final_states, ref.final_states, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(blk.t_settle_pose, ref.t_settle_pose)
-    one = mipctl.simulate(X[0], events=EVENTS[0], fastmath="exact", **RUN)
+    one = mipctl.simulate(X[0], events=EVENTS[0], **RUN)
     np.testing.assert_allclose(one.final_state, ref.final_states[0], rtol=0, atol=1e-12)
     assert ref.meta["events"][0][1] == {"type": "goal", "t": 0.5, "goal": [0.3, 0.1, 0.2]}
     assert blk.events[2] == tuple(EVENTS[2]) and one.events == tuple(EVENTS[0])
@@ -260,3 +260,18 @@ def test_push_recovery_real_case():
             r.metrics["final_ang_err"]) <= 5.0
 
     assert survived(j) and not survived(got["fails_Ns"])
+
+
+def test_robot_chain_with_events_exact_build_equals_numpy_bit_for_bit():
+    """realism="robot": a push acts on the true plant (the on-board estimate learns of it from
+    the sensors), a goal change reaches the on-board law; the exact build = NumPy, bit for bit."""
+    ev = [mipctl.Push(0.1, 0.4, height=0.05, yaw=0.05), mipctl.GoalChange(0.2, (0.05, 0.02, 0.1))]
+    kw = dict(controller="posture", realism="robot", duration=0.4, events=ev)
+    a = mipctl.simulate(REST, fastmath="exact", **kw)
+    b = mipctl.simulate(REST, compiled=False, **kw)
+    np.testing.assert_array_equal(a.states, b.states)
+    np.testing.assert_array_equal(a.estimates, b.estimates)
+    k = event_step(0.1, 1e-3)
+    assert a.states[k, 5] - a.states[k - 1, 5] > 0.05          # the true plant jumped at once
+    assert abs(a.estimates[k, 5] - a.estimates[k - 1, 5]) < 0.05   # the estimate did not (yet)
+    assert a.metrics["final_pos_err"] == pytest.approx(math.hypot(*(a.final_state[:2] - (0.05, 0.02))))

@@ -82,7 +82,7 @@ def scenarios() -> dict[str, tuple[tuple[float, ...], tuple[float, float, float]
 #: heading at the body's centre of mass at ``t`` [s]; survived = no fall and, at the end of the
 #: ``horizon`` [s], within ``pos_m`` / ``ang_deg`` of the goal; the largest survived impulse
 #: [N s] found from a ``grid`` bracket to ``rel`` (1 %) by k-section (``points`` a batch)
-PUSH = {"t": 0.2, "horizon": 6.0, "pos_m": 0.05, "ang_deg": 5.0, "grid": (0.25, 0.5, 1.0, 2.0, 4.0, 8.0),
+PUSH = {"t": 0.2, "horizon": 6.0, "pos_m": 0.05, "ang_deg": 5.0, "grid": (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0),
         "rel": 0.01, "points": 7}
 
 

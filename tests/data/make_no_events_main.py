@@ -1,4 +1,4 @@
-"""Numbers of runs without events, saved from main (d535c07) before the events change: the
+"""Numbers of runs without events, saved from main (d535c07; 52f8c9c gives the same) before the events change: the
 reference of tests/test_events.py::test_runs_without_events_are_unchanged."""
 from pathlib import Path
 
