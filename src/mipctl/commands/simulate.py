@@ -58,7 +58,7 @@ def add_parser(sub):
                    help="JSON list of events during the run: {\"type\": \"push\", \"t\": s, \"impulse\": N s, "
                         "\"height\": m above the axle (default: the centre of mass), \"yaw\": N m s} or "
                         "{\"type\": \"goal\", \"t\": s, \"goal\": [x, y, theta]}; each at the first step whose "
-                        "time is >= t")
+                        "time is >= t (default: none)")
     add_gain_options(p)
     p.add_argument("--out", default=None, help="write the run to a .csv (with .csv.meta.json beside it) or .npz "
                                                "file (default: not written)")
