@@ -64,7 +64,7 @@ def test_compare_writes_table_json_and_figures(tmp_path, monkeypatch):
     monkeypatch.setattr(C, "TICK", 0.1)
     lines = []
     res = compare(tmp_path, controllers=("posture", "paper"), n_random=2, duration=2.0, by=1.0,
-                  progress=lines.append)
+                  progress=lines.append, push=False)   # (the push scenario: tests/test_events.py)
     assert len(drawn) == 5   # paths nominal, realism, robot; paper x(0); T*
     for fig in drawn:   # every panel names its axes (x [m], y [m], t [s], ...)
         assert not unlabelled_axes(fig), unlabelled_axes(fig)

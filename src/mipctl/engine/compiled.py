@@ -99,8 +99,9 @@ SOURCE_TAG = hashlib.sha256(b"".join(p.read_bytes() for p in _SOURCES)).hexdiges
 
 _LOOP_HELPERS = ("ld7", "st7", "ldZ", "stZ", "ldC", "ldP", "col7", "col10", "colC", "ax7", "unpack_icfg",
                  "unpack_cfg", "ld4", "st4", "ldSS", "stSS", "ax4", "kx7", "kx4")
-_LOOP_SHARED = ("goal_trig_pass", "noise_pass", "deriv_pass", "deriv_friction_pass", "axpy_pass", "update_pass",
-                "status_pass", "tolerance_pass", "observation_pass", "reward_pass")
+_LOOP_SHARED = ("goal_trig_pass", "event_pass", "row_event", "noise_pass", "deriv_pass",
+                "deriv_friction_pass", "axpy_pass", "update_pass", "status_pass", "tolerance_pass", "observation_pass",
+                "reward_pass")
 _LOOP_PER_LAW = ("init_pass", "law_pass", "stage_pass", "deriv", "row_stage", "row_later_stages", "run_block",
                  "run_row", "run_rows", "run_serial")
 #: the robot chain's parts of the loop, compiled in the robot builds only
@@ -111,12 +112,17 @@ _LOOP_ROBOT = ("rderiv", "sense", "sensor_clocks", "pipe_start", "pipe", "robot_
 #: for each): the drivers (their loops call the block or the row out of line) and three passes
 #: whose loop over lanes vectorises only once inlined into the block; and the environment's passes
 _AUTO_WIDTH = frozenset({"run_rows", "run_serial", "run_parallel", "deriv_pass", "deriv_friction_pass",
-                         "update_pass", "observation_pass", "reward_pass"})
+                         "update_pass", "observation_pass", "reward_pass", "event_pass", "row_event"})
 _ROBOT_KERNELS = ("robot_derivative", "sensors_start", "imu_read", "encoders_read")
 #: the robot builds: estimator -> (pipeline init, pipeline step, pipeline state size)
 ROBOT_BUILDS = {"ekf": ("init_ekf", "step_ekf", "NP_EKF"), "cf": ("init_cf", "step_cf", "NP_CF")}
 _KERNEL_NAMES = ("derivative", "derivative_friction", "saturate", "state_noise", "status_step", "tolerance_step",
-                 "goal_trig", "observation", "reward_end")
+                 "goal_trig", "observation", "reward_end", "impulse_jump")
+
+#: a law's name + this: its loop with the code of the events (:mod:`mipctl.engine.events`),
+#: which every other loop prunes (``bound.EVENTS`` false): a run without events runs the same
+#: machine code as before events existed, and pays nothing for them
+EVENTS_SUFFIX = "+events"
 
 _lock = threading.RLock()
 
@@ -243,14 +249,16 @@ def law_loop(law: str, name: str = "fast") -> Loop:
     with _lock:
         if law in v.loops:
             return v.loops[law]
-        robot = law[6:] if law.startswith("robot-") else None
-        if robot is None and law not in _laws_py.LAWS:
+        events = law.endswith(EVENTS_SUFFIX)   # the loop with the events' code (else pruned)
+        base = law[:-len(EVENTS_SUFFIX)] if events else law
+        robot = base[6:] if base.startswith("robot-") else None
+        if robot is None and base not in _laws_py.LAWS:
             raise SimulationError(f"law {law!r}: must be one of {sorted(_laws_py.LAWS)} or robot-ekf, robot-cf")
         if robot is not None and robot not in ROBOT_BUILDS:
             raise SimulationError(f"law {law!r}: the robot builds are robot-ekf, robot-cf")
-        fn_law, fn_init, _ = _laws_py.LAWS["held" if robot else law]
-        kernels = v.bound._replace(LAW=v.compiled[fn_law], LAW_INIT=v.compiled[fn_init])
-        tag = f"{law.replace('-', '_')}_{v.tag}"
+        fn_law, fn_init, _ = _laws_py.LAWS["held" if robot else base]
+        kernels = v.bound._replace(LAW=v.compiled[fn_law], LAW_INIT=v.compiled[fn_init], EVENTS=events)
+        tag = f"{base.replace('-', '_')}{'_ev' if events else ''}_{v.tag}"
         names = (*_LOOP_PER_LAW, "run_parallel")
         if robot is not None:
             fi, fs, npz = ROBOT_BUILDS[robot]
@@ -342,8 +350,9 @@ def prepare(law: str, name: str = "fast", kernels=("serial", "parallel"), quiet:
     def notice():
         nonlocal msg_shown
         if not quiet:
-            what = (f"the robot chain's ({law[6:]}) closed loop" if law.startswith("robot-")
-                    else f"the {law} controller's closed loop")
+            base = law.removesuffix(EVENTS_SUFFIX)
+            what = (f"the robot chain's ({base[6:]}) closed loop" if base.startswith("robot-")
+                    else f"the {base} controller's closed loop") + (" with events" if base != law else "")
             print(f"mipctl: compiling {what} ({name} build) — once, then cached", file=sys.stderr, flush=True)
         msg_shown = True
 
