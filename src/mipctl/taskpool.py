@@ -39,6 +39,50 @@ class Task:
     payload: Any = None
 
 
+class _Schedule:
+    """The tasks not yet run, those finished and those failed; which are ready, the highest
+    priority first."""
+
+    def __init__(self, tasks: list[Task], on_done: Callable[[Task, Any, BaseException | None], None],
+                 on_start: Callable[[Task], None] | None) -> None:
+        self.todo = {t.name: t for t in tasks}
+        self.finished: set[str] = set()
+        self.failed: set[str] = set()
+        self.on_done = on_done
+        self.started = on_start or (lambda t: None)
+
+    def finish(self, t: Task, out, exc) -> None:
+        self.on_done(t, out, exc)
+        (self.failed if exc is not None else self.finished).add(t.name)
+
+    def ready(self) -> list[Task]:
+        for t in [t for t in self.todo.values() if t.deps & self.failed]:
+            self.todo.pop(t.name)
+            self.finish(t, None, RuntimeError(f"needs {', '.join(sorted(t.deps & self.failed))}, which failed"))
+        r = [t for t in self.todo.values() if t.deps <= self.finished]
+        return sorted(r, key=lambda t: -t.priority)
+
+    def run_serial(self, submit_args: Callable[[Task], tuple]) -> None:
+        """Run what is left in this process, one task at a time."""
+        while self.todo:
+            r = self.ready()
+            if not r:
+                for t in list(self.todo.values()):  # unknown dependencies: cannot run
+                    self.todo.pop(t.name)
+                    self.finish(t, None, RuntimeError(f"unmet dependencies {sorted(t.deps - self.finished)}"))
+                return
+            t = r[0]
+            self.todo.pop(t.name)
+            fn, args = submit_args(t)
+            self.started(t)
+            try:
+                out = fn(*args)
+            except Exception as exc:  # keep going: report the failure
+                self.finish(t, None, exc)
+            else:
+                self.finish(t, out, None)
+
+
 def execute(tasks: list[Task], jobs: int, submit_args: Callable[[Task], tuple],
             on_done: Callable[[Task, Any, BaseException | None], None], name: str = "mipctl",
             on_start: Callable[[Task], None] | None = None) -> None:
@@ -53,74 +97,45 @@ def execute(tasks: list[Task], jobs: int, submit_args: Callable[[Task], tuple],
     :class:`terminate_on_signals`) kill the workers at once (what they were computing is lost;
     what finished was reported) and the ``KeyboardInterrupt`` propagates.
     """
-    todo = {t.name: t for t in tasks}
-    finished: set[str] = set()
-    failed: set[str] = set()
-    started = on_start or (lambda t: None)
+    sched = _Schedule(tasks, on_done, on_start)
+    if jobs > 1:
+        _run_pool(sched, jobs, submit_args, name)
+    sched.run_serial(submit_args)
 
-    def finish(t: Task, out, exc) -> None:
-        on_done(t, out, exc)
-        (failed if exc is not None else finished).add(t.name)
 
-    def ready() -> list[Task]:
-        for t in [t for t in todo.values() if t.deps & failed]:
-            todo.pop(t.name)
-            finish(t, None, RuntimeError(f"needs {', '.join(sorted(t.deps & failed))}, which failed"))
-        r = [t for t in todo.values() if t.deps <= finished]
-        return sorted(r, key=lambda t: -t.priority)
-
-    def run_serial() -> None:
-        while todo:
-            r = ready()
-            if not r:
-                for t in list(todo.values()):  # unknown dependencies: cannot run
-                    todo.pop(t.name)
-                    finish(t, None, RuntimeError(f"unmet dependencies {sorted(t.deps - finished)}"))
-                return
-            t = r[0]
-            todo.pop(t.name)
-            fn, args = submit_args(t)
-            started(t)
-            try:
-                out = fn(*args)
-            except Exception as exc:  # keep going: report the failure
-                finish(t, None, exc)
-            else:
-                finish(t, out, None)
-
-    if jobs <= 1:
-        run_serial()
-        return
+def _run_pool(sched: _Schedule, jobs: int, submit_args: Callable[[Task], tuple], name: str) -> None:
+    """Run the schedule on ``jobs`` worker processes until nothing is runnable there; a broken
+    pool puts its tasks back for :meth:`_Schedule.run_serial`."""
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
     in_flight: dict[Any, Task] = {}
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=worker_init, initargs=(os.getpid(),))
     try:
-        while todo or in_flight:
-            for t in ready():
+        while sched.todo or in_flight:
+            for t in sched.ready():
                 if len(in_flight) >= jobs:
                     break
-                todo.pop(t.name)
+                sched.todo.pop(t.name)
                 fn, args = submit_args(t)
                 in_flight[pool.submit(fn, *args)] = t
-                started(t)
+                sched.started(t)
             if not in_flight:
-                break  # nothing runnable: handled by run_serial below
+                break  # nothing runnable: handled by run_serial
             done, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
             for fut in done:
                 t = in_flight.pop(fut)
                 try:
                     out = fut.result()
                 except BrokenProcessPool:
-                    todo[t.name] = t
+                    sched.todo[t.name] = t
                     raise
                 except Exception as exc:
-                    finish(t, None, exc)
+                    sched.finish(t, None, exc)
                 else:
-                    finish(t, out, None)
+                    sched.finish(t, out, None)
     except BrokenProcessPool:
         print(f"{name}: worker pool broke; running the rest in this process", file=sys.stderr)
         for t in in_flight.values():
-            todo[t.name] = t
+            sched.todo[t.name] = t
         in_flight.clear()
         _stop_pool(pool)
     except BaseException:  # KeyboardInterrupt (SIGINT, SIGTERM), ...: no worker outlives us
@@ -128,7 +143,6 @@ def execute(tasks: list[Task], jobs: int, submit_args: Callable[[Task], tuple],
         raise
     else:
         pool.shutdown(wait=True)
-    run_serial()
 
 
 #: seconds a worker has to exit after SIGTERM before SIGKILL (its default action is to exit at once)
