@@ -31,15 +31,8 @@ def _f(x: float) -> str:
     return repr(float(x))
 
 
-def mjcf(params: Params | None = None, **settings: Any) -> str:
-    """MJCF text of the MIP built from ``params`` (Table 2 by default).
-
-    ``settings`` override :data:`DEFAULTS` (timestep, integrator, friction, wheel_geom,
-    cone, impratio, noslip_iterations, solref, solimp, wheel_width, imu).  ``imu=(x, y, z)``
-    adds a site ``imu`` at that point of the chassis frame with a ``gyro`` and an
-    ``accelerometer`` sensor (site axes = chassis axes; read by :meth:`MujocoPlant.imu`).
-    """
-    p = params if params is not None else Params.paper()
+def _settings(p: Params, settings: dict[str, Any]) -> dict[str, Any]:
+    """:data:`DEFAULTS` overridden by ``settings``, each checked (and ``p``'s inertias)."""
     unknown = sorted(set(settings) - set(DEFAULTS))
     if unknown:
         raise MjcfError(f"setting {unknown[0]!r}: must be one of {sorted(DEFAULTS)}")
@@ -52,14 +45,56 @@ def mjcf(params: Params | None = None, **settings: Any) -> str:
         if a + b_ < c or b_ + c < a or a + c < b_:
             raise MjcfError(f"{body} inertia {(a, b_, c)!r}: principal inertias of a rigid body must satisfy "
                              "the triangle inequality (each at most the sum of the other two)")
-    R, b, w = p.R, p.b, float(s["wheel_width"])
-    imu_site = sensors = ""
-    if s["imu"] is not None:
-        pos = tuple(float(v) for v in s["imu"])
-        if len(pos) != 3 or not all(math.isfinite(v) for v in pos):
-            raise MjcfError(f"imu = {s['imu']!r}: must be 3 finite numbers (forward, lateral, height)")
-        imu_site = f'<site name="imu" pos="{" ".join(_f(v) for v in pos)}" size="0.005"/>'
-        sensors = '<sensor><gyro name="gyro" site="imu"/><accelerometer name="accel" site="imu"/></sensor>'
+    return s
+
+
+def _imu(imu) -> tuple[str, str]:
+    """The IMU's site and its sensors (two empty strings without an IMU)."""
+    if imu is None:
+        return "", ""
+    pos = tuple(float(v) for v in imu)
+    if len(pos) != 3 or not all(math.isfinite(v) for v in pos):
+        raise MjcfError(f"imu = {imu!r}: must be 3 finite numbers (forward, lateral, height)")
+    return (f'<site name="imu" pos="{" ".join(_f(v) for v in pos)}" size="0.005"/>',
+            '<sensor><gyro name="gyro" site="imu"/><accelerometer name="accel" site="imu"/></sensor>')
+
+
+def _wheel(name: str, side: float, p: Params, s: dict[str, Any], contact: str) -> str:
+    """The body of one wheel (``side`` −1: right, +1: left): its hinge, inertia, contact geom
+    (a sphere or a cylinder), tyre and spoke."""
+    R, w = p.R, float(s["wheel_width"])
+    if s["wheel_geom"] == "sphere":
+        coll = f'<geom name="{name}_contact" type="sphere" size="{_f(R)}" rgba="0 0 0 0" {contact}/>'
+        vis = (f'<geom name="{name}_tyre" type="cylinder" size="{_f(R)} {_f(w / 2)}" zaxis="0 1 0" '
+               f'contype="0" conaffinity="0" rgba="0.15 0.15 0.15 1"/>')
+    else:
+        coll = (f'<geom name="{name}_contact" type="cylinder" size="{_f(R)} {_f(w / 2)}" zaxis="0 1 0" '
+                f'rgba="0.15 0.15 0.15 1" {contact}/>')
+        vis = ""
+    spoke = (f'<geom name="{name}_spoke" type="box" size="{_f(0.8 * R)} {_f(w / 2 + 0.002)} {_f(0.01)}" '
+             f'contype="0" conaffinity="0" rgba="0.9 0.6 0.1 1"/>')
+    return f"""
+      <body name="{name}" pos="0 {_f(side * p.b)} 0">
+        <joint name="{name}" type="hinge" axis="0 1 0" damping="0" armature="0"/>
+        <inertial pos="0 0 0" mass="{_f(p.M_w)}" diaginertia="{_f(p.I_wd)} {_f(p.I_wa)} {_f(p.I_wd)}"/>
+        {coll}
+        {vis}
+        {spoke}
+      </body>"""
+
+
+def mjcf(params: Params | None = None, **settings: Any) -> str:
+    """MJCF text of the MIP built from ``params`` (Table 2 by default).
+
+    ``settings`` override :data:`DEFAULTS` (timestep, integrator, friction, wheel_geom,
+    cone, impratio, noslip_iterations, solref, solimp, wheel_width, imu).  ``imu=(x, y, z)``
+    adds a site ``imu`` at that point of the chassis frame with a ``gyro`` and an
+    ``accelerometer`` sensor (site axes = chassis axes; read by :meth:`MujocoPlant.imu`).
+    """
+    p = params if params is not None else Params.paper()
+    s = _settings(p, settings)
+    R, b = p.R, p.b
+    imu_site, sensors = _imu(s["imu"])
     solref = " ".join(_f(v) for v in s["solref"])
     solimp = " ".join(_f(v) for v in s["solimp"])
     mu = _f(s["friction"])
@@ -69,26 +104,6 @@ def mjcf(params: Params | None = None, **settings: Any) -> str:
     box = f'size="{_f(0.04)} {_f(0.8 * b)} {_f(h / 2)}" pos="0 0 {_f(h / 2)}"'
     nose = (f'<geom name="nose" type="box" size="0.03 0.01 0.01" pos="0.07 0 {_f(h)}" contype="0" conaffinity="0" '
             'rgba="1 0.2 0.2 1"/>')
-
-    def wheel(name: str, side: float) -> str:
-        if s["wheel_geom"] == "sphere":
-            coll = f'<geom name="{name}_contact" type="sphere" size="{_f(R)}" rgba="0 0 0 0" {contact}/>'
-            vis = (f'<geom name="{name}_tyre" type="cylinder" size="{_f(R)} {_f(w / 2)}" zaxis="0 1 0" '
-                   f'contype="0" conaffinity="0" rgba="0.15 0.15 0.15 1"/>')
-        else:
-            coll = (f'<geom name="{name}_contact" type="cylinder" size="{_f(R)} {_f(w / 2)}" zaxis="0 1 0" '
-                    f'rgba="0.15 0.15 0.15 1" {contact}/>')
-            vis = ""
-        spoke = (f'<geom name="{name}_spoke" type="box" size="{_f(0.8 * R)} {_f(w / 2 + 0.002)} {_f(0.01)}" '
-                 f'contype="0" conaffinity="0" rgba="0.9 0.6 0.1 1"/>')
-        return f"""
-      <body name="{name}" pos="0 {_f(side * b)} 0">
-        <joint name="{name}" type="hinge" axis="0 1 0" damping="0" armature="0"/>
-        <inertial pos="0 0 0" mass="{_f(p.M_w)}" diaginertia="{_f(p.I_wd)} {_f(p.I_wa)} {_f(p.I_wd)}"/>
-        {coll}
-        {vis}
-        {spoke}
-      </body>"""
 
     return f"""<mujoco model="mipctl_mip">
   <compiler angle="radian" autolimits="true"/>
@@ -109,8 +124,8 @@ def mjcf(params: Params | None = None, **settings: Any) -> str:
       <geom name="com" type="sphere" size="0.015" pos="0 0 {_f(p.c_z)}" contype="0" conaffinity="0" rgba="1 0.2 0.2 1"/>
       {nose}
       {imu_site}
-      {wheel("wheel_r", -1.0)}
-      {wheel("wheel_l", 1.0)}
+      {_wheel("wheel_r", -1.0, p, s, contact)}
+      {_wheel("wheel_l", 1.0, p, s, contact)}
     </body>
   </worldbody>
   <actuator>
