@@ -225,6 +225,43 @@ def relay_switches(z2, z5, k5: float, k6: float) -> int:
 
 
 # --------------------------------------------------------------------------- all of them
+def _goal_and_gains(result, goal, gains) -> tuple[np.ndarray, list[float]]:
+    """The goal (x_d, y_d, θ_d) and the gains k1..k6 of a run: as given, else the controller's
+    in ``result.meta``."""
+    ctrl = (getattr(result, "meta", None) or {}).get("controller")
+    ctrl = ctrl if isinstance(ctrl, dict) else {}
+    goal = np.asarray(goal if goal is not None else ctrl.get("goal", (0.0, 0.0, 0.0)), dtype=float)
+    if gains is None:
+        g = ctrl.get("gains") or {}
+        gains = [g.get(k, 0.0) for k in ("k1", "k2", "k3", "k4", "k5", "k6")]
+    return goal, gains
+
+
+def _after_arrival(t, d, s, z, t_near, gains) -> dict[str, Any]:
+    """The motion after the first entry within ``near`` (at ``t_near``; None: never): how far it
+    comes back out, and the oscillation it settles into (the second half of the time after that
+    first entry)."""
+    if t_near is None:
+        return {"max_distance_after_5cm": None, "relay_switches_after_5cm": None, "settled_window_start": None,
+                "settled_amplitude": None, "settled_speed_max": None}
+    after = t >= t_near
+    late = t >= t_near + 0.5 * (t[-1] - t_near)
+    return {"max_distance_after_5cm": _f(d[after].max()),
+            "relay_switches_after_5cm": relay_switches(z[after, 1], z[after, 4], gains[4], gains[5]),
+            "settled_window_start": _f(t[late][0]),
+            "settled_amplitude": _f(d[late].max()),
+            "settled_speed_max": _f(np.abs(s[late, 5]).max())}
+
+
+def _at_alignment(t, d, z, t_align) -> dict[str, Any]:
+    """At the alignment time: is the robot facing the target (z2 < 0: the target lies ahead),
+    and how far from it."""
+    if t_align is None:
+        return {"align_facing_target": None, "align_distance": None}
+    ia = int(np.searchsorted(t, t_align))
+    return {"align_facing_target": bool(z[ia, 1] < 0), "align_distance": _f(d[ia])}
+
+
 def summarize(result, goal=None, gains=None, **thresholds) -> dict[str, Any]:
     """Every metric of one run (a :class:`~mipctl.simulate.Result` or anything with ``t``,
     ``states``, ``torques``, ``status``, ``t_end`` and ``meta``).
@@ -237,12 +274,7 @@ def summarize(result, goal=None, gains=None, **thresholds) -> dict[str, Any]:
     unknown = set(thresholds) - set(DEFAULTS)
     if unknown:
         raise SimulationError(f"unknown threshold {sorted(unknown)[0]!r}: expected one of {sorted(DEFAULTS)}")
-    ctrl = (getattr(result, "meta", None) or {}).get("controller")
-    ctrl = ctrl if isinstance(ctrl, dict) else {}
-    goal = np.asarray(goal if goal is not None else ctrl.get("goal", (0.0, 0.0, 0.0)), dtype=float)
-    if gains is None:
-        g = ctrl.get("gains") or {}
-        gains = [g.get(k, 0.0) for k in ("k1", "k2", "k3", "k4", "k5", "k6")]
+    goal, gains = _goal_and_gains(result, goal, gains)
     t = np.asarray(result.t, dtype=float)
     s = np.asarray(result.states, dtype=float)
     tau = np.asarray(result.torques, dtype=float)
@@ -285,28 +317,8 @@ def summarize(result, goal=None, gains=None, **thresholds) -> dict[str, Any]:
         "lyapunov_V0": _f(0.5 * (z[0, 0] ** 2 + z[0, 1] ** 2 + z[0, 4] ** 2)),
         "lyapunov_Vend": _f(0.5 * (z[-1, 0] ** 2 + z[-1, 1] ** 2 + z[-1, 4] ** 2)),
     }
-    # motion after the first entry within `near`: how far does it come back out,
-    # and the oscillation it settles into: the second half of the time after that first entry
-    if t_near is not None:
-        after = t >= t_near
-        out["max_distance_after_5cm"] = _f(d[after].max())
-        out["relay_switches_after_5cm"] = relay_switches(z[after, 1], z[after, 4], gains[4], gains[5])
-        late = t >= t_near + 0.5 * (t[-1] - t_near)
-        out["settled_window_start"] = _f(t[late][0])
-        out["settled_amplitude"] = _f(d[late].max())
-        out["settled_speed_max"] = _f(np.abs(s[late, 5]).max())
-    else:
-        out["max_distance_after_5cm"] = None
-        out["relay_switches_after_5cm"] = None
-        out["settled_window_start"] = out["settled_amplitude"] = out["settled_speed_max"] = None
-    # at the alignment time: is the robot facing the target (z2 < 0: the target lies ahead)?
-    if out["t_align"] is not None:
-        ia = int(np.searchsorted(t, out["t_align"]))
-        out["align_facing_target"] = bool(z[ia, 1] < 0)
-        out["align_distance"] = _f(d[ia])
-    else:
-        out["align_facing_target"] = None
-        out["align_distance"] = None
+    out.update(_after_arrival(t, d, s, z, t_near, gains))
+    out.update(_at_alignment(t, d, z, out["t_align"]))
     # at the end: does the heading point at the target (z2 < 0), and d(distance)/dt = v z2 / d
     out["final_facing_target"] = bool(z[-1, 1] < 0)
     out["final_radial_speed"] = _f(z[-1, 4] * z[-1, 1] / d[-1]) if d[-1] > 0 else 0.0
