@@ -101,106 +101,140 @@ def _stay(m: dict[str, Any]) -> str:
     return f"{stays(m['t_stay_5cm'], 'within 5 cm')} and {stays(m['t_stay_1cm'], 'within 1 cm')}"
 
 
+def _c1(ms: dict[str, dict], R: dict[str, float]) -> tuple[str, list[str], dict]:
+    """C1, homing orients the robot: the verdict, one sentence per quadrant, the numbers."""
+    aligned = [q for q in QUADRANTS if ms[q]["t_align"] is not None]
+    late = [q for q in aligned if (ms[q]["align_distance"] or 0.0) < R["near"]
+            or (ms[q]["t_first_5cm"] is not None and ms[q]["t_first_5cm"] < ms[q]["t_align"])]
+    verdict = _v(len(aligned) == 4 and not late, len(aligned) > 0)
+    parts = []
+    for q in QUADRANTS:
+        mq = ms[q]
+        if mq["t_align"] is None:
+            parts.append(f"{QUADRANT_NAME[q]}: not aligned by the end ({fmt(mq['t_end'], ' s')})")
+            continue
+        txt = (f"{QUADRANT_NAME[q]}: aligned at {fmt_t(mq['t_align'])}, "
+               f"{'facing' if mq['align_facing_target'] else 'with its back to'} the target "
+               f"{fmt(mq['align_distance'], ' m')} away")
+        if mq["t_first_5cm"] is not None:
+            txt += f", passes within {fmt(mq['min_distance'], ' m')} of it at {fmt_t(mq['t_min_distance'])}"
+        txt += (", ends "
+                f"{'moving away from' if (mq['final_radial_speed'] or 0) > 0 else 'moving toward'} it at "
+                f"{fmt(abs(mq['final_radial_speed'] or 0.0), ' m/s')}")
+        parts.append(txt)
+    numbers = {q: {k: ms[q][k] for k in ("t_align", "align_facing_target", "align_distance", "min_distance",
+                                         "t_min_distance", "final_radial_speed")} for q in QUADRANTS}
+    return verdict, parts, numbers
+
+
+def _c2(ms: dict[str, dict], R: dict[str, float]) -> tuple[str, list[str], dict]:
+    """C2, moving toward the target reaches it: the verdict, one sentence per quadrant, the numbers."""
+    reached = [q for q in QUADRANTS if ms[q]["t_first_5cm"] is not None]
+    far = [q for q in QUADRANTS if ms[q]["max_distance"] > R["excursion"] * ms[q]["initial_distance"]]
+    verdict = _v(len(reached) == 4 and not far, len(reached) > 0)
+    parts = [f"{QUADRANT_NAME[q]}: {_reach(ms[q])}, closest {fmt(ms[q]['min_distance'], ' m')}, farthest "
+             f"{fmt(ms[q]['max_distance'], ' m')} (start {fmt(ms[q]['initial_distance'], ' m')})"
+             for q in QUADRANTS]
+    numbers = {q: {k: ms[q][k] for k in ("t_first_5cm", "t_first_1cm", "min_distance", "max_distance",
+                                         "initial_distance", "max_distance_after_5cm")} for q in QUADRANTS}
+    return verdict, parts, numbers
+
+
+def _c3(m: dict, res: dict, ok_run: bool, R: dict[str, float]) -> tuple[str, str, dict]:
+    """C3, the integrated controller moves the robot toward the origin."""
+    reached = m["t_first_5cm"] is not None
+    far = m["max_distance"] > R["excursion"] * m["initial_distance"]
+    why = (f"{_reach(m)}; starts "
+           f"{fmt(m['initial_distance'], ' m')} away and goes out to {fmt(m['max_distance'], ' m')} first.")
+    return (_v(reached and not far, reached), why,
+            {k: m[k] for k in ("t_first_5cm", "t_first_1cm", "initial_distance", "max_distance")})
+
+
+def _c4(m: dict, res: dict, ok_run: bool, R: dict[str, float]) -> tuple[str, str, dict]:
+    """C4, it stops the robot at the target."""
+    stop = m["t_stay_1cm"] is not None and res["speed_max"] < R["stop_speed"]
+    why = (f"{_stay(m)}; over the "
+           f"last {round(100 * R['fraction'])} % the distance reaches {fmt(res['amplitude'], ' m')} and the speed "
+           f"{fmt(res['speed_max'], ' m/s')} (rms {fmt(res['speed_rms'], ' m/s')}); final error "
+           f"{fmt(m['final_position_error'], ' m')}; peak |τ_r|, |τ_l| = {fmt(m['peak_tau_r'], ' N m')}, "
+           f"{fmt(m['peak_tau_l'], ' N m')}.")
+    numbers = {"t_stay_5cm": m["t_stay_5cm"], "t_stay_1cm": m["t_stay_1cm"], "residual_amplitude": res["amplitude"],
+               "residual_speed_max": res["speed_max"], "residual_speed_rms": res["speed_rms"],
+               "final_position_error": m["final_position_error"]}
+    return _v(stop, m["t_stay_5cm"] is not None), why, numbers
+
+
+def _c5(m: dict, res: dict, ok_run: bool, R: dict[str, float]) -> tuple[str, str, dict]:
+    """C5, it ends in the required orientation."""
+    e = abs(m["final_heading_error"])
+    verdict = _v(e < R["heading_tol"] and res["theta_dot_max"] < R["turn_rate_tol"], e < R["heading_loose"])
+    why = (f"θ(T) = {fmt(m['final_heading'], ' rad')} against θ_d = {fmt(m['goal'][2], ' rad')}: error "
+           f"{fmt(m['final_heading_error'], ' rad')} ({fmt(math.degrees(m['final_heading_error']), '°')}); "
+           f"residual |θ̇| {fmt(res['theta_dot_max'], ' rad/s')}.")
+    numbers = {"final_heading": m["final_heading"], "final_heading_error": m["final_heading_error"],
+               "residual_theta_dot_max": res["theta_dot_max"]}
+    return verdict, why, numbers
+
+
+def _c6(m: dict, res: dict, ok_run: bool, R: dict[str, float]) -> tuple[str, str, dict]:
+    """C6, all four configuration variables are stabilised (those that are not are named)."""
+    e = abs(m["final_heading_error"])
+    c4 = m["t_stay_1cm"] is not None and res["speed_max"] < R["stop_speed"]
+    c5 = e < R["heading_tol"] and res["theta_dot_max"] < R["turn_rate_tol"]
+    fails = []
+    if not res["amplitude"] < R["near"]:
+        fails.append("x, y")
+    if not e < R["heading_loose"]:
+        fails.append("θ")
+    if not res["alpha_max"] < R["alpha_loose"]:
+        fails.append("α")
+    verdict = _v(c4 and c5 and res["alpha_max"] < R["alpha_tol"] and ok_run, not fails and ok_run)
+    why = (f"last {round(100 * R['fraction'])} %: distance ≤ {fmt(res['amplitude'], ' m')}, |θ − θ_d| = "
+           f"{fmt(e, ' rad')}, |α| ≤ {fmt(res['alpha_max'], ' rad')}; peak |α| {fmt(m['peak_alpha'], ' rad')}"
+           + (f"; not stabilised: {', '.join(fails)}" if fails else "") + ".")
+    numbers = {"residual_amplitude": res["amplitude"], "final_heading_error": m["final_heading_error"],
+               "residual_alpha_max": res["alpha_max"], "peak_alpha": m["peak_alpha"], "not_stabilised": fails}
+    return verdict, why, numbers
+
+
+def _c7(m: dict, res: dict, ok_run: bool, R: dict[str, float]) -> tuple[str, str, dict]:
+    """C7, the internal dynamics (z2, z5) are stable."""
+    z2, z5 = res["z2_amplitude"], res["speed_max"]
+    verdict = _v(z2 < R["close"] and z5 < R["stop_speed"], z2 < R["near"] and z5 < R["speed_loose"])
+    why = (f"last {round(100 * R['fraction'])} %: |z2| ≤ {fmt(z2, ' m')}, |z5| ≤ {fmt(z5, ' m/s')}; "
+           f"V = (z1² + z2² + z5²)/2 of (33) goes from {fmt(m['lyapunov_V0'])} to {fmt(m['lyapunov_Vend'])}.")
+    numbers = {"residual_z2_amplitude": z2, "residual_z5_max": z5, "V0": m["lyapunov_V0"],
+               "Vend": m["lyapunov_Vend"]}
+    return verdict, why, numbers
+
+
+def _c8(m: dict, res: dict, ok_run: bool, R: dict[str, float]) -> tuple[str, str, dict]:
+    """C8, no switching between controllers is needed."""
+    reached = m["t_first_5cm"] is not None
+    after = m["relay_switches_after_5cm"]
+    verdict = _v(ok_run and reached and after == 0, ok_run and reached)
+    why = (f"one law throughout (run status {m['status']}); its sign terms switch {m['relay_switches']} times in "
+           "the run, " + (f"{after} of them after first coming within 5 cm" if after is not None
+                          else "and it never comes within 5 cm")
+           + f" (recorded every {fmt(m['record_interval'], ' s')}).")
+    numbers = {"status": m["status"], "relay_switches": m["relay_switches"], "relay_switches_after_5cm": after}
+    return verdict, why, numbers
+
+
+#: the claims judged on the four quadrant runs of a group, and the group
+_QUADRANT_CLAIMS = {"C1": ("homing", _c1), "C2": ("toward", _c2)}
+#: the claims judged on the integrated run
+_INTEGRATED_CLAIMS = {"C3": _c3, "C4": _c4, "C5": _c5, "C6": _c6, "C7": _c7, "C8": _c8}
+
+
 def _judge(cid: str, model: str, runs, idx, R) -> dict[str, Any]:
-    if cid in ("C1", "C2"):
-        group = "homing" if cid == "C1" else "toward"
+    if cid in _QUADRANT_CLAIMS:
+        group, judge = _QUADRANT_CLAIMS[cid]
         ms = {q: _m(runs, idx[group][q][model]) for q in QUADRANTS}
-        if cid == "C1":
-            aligned = [q for q in QUADRANTS if ms[q]["t_align"] is not None]
-            late = [q for q in aligned if (ms[q]["align_distance"] or 0.0) < R["near"]
-                    or (ms[q]["t_first_5cm"] is not None and ms[q]["t_first_5cm"] < ms[q]["t_align"])]
-            verdict = _v(len(aligned) == 4 and not late, len(aligned) > 0)
-            parts = []
-            for q in QUADRANTS:
-                mq = ms[q]
-                if mq["t_align"] is None:
-                    parts.append(f"{QUADRANT_NAME[q]}: not aligned by the end ({fmt(mq['t_end'], ' s')})")
-                    continue
-                txt = (f"{QUADRANT_NAME[q]}: aligned at {fmt_t(mq['t_align'])}, "
-                       f"{'facing' if mq['align_facing_target'] else 'with its back to'} the target "
-                       f"{fmt(mq['align_distance'], ' m')} away")
-                if mq["t_first_5cm"] is not None:
-                    txt += f", passes within {fmt(mq['min_distance'], ' m')} of it at {fmt_t(mq['t_min_distance'])}"
-                txt += (", ends "
-                        f"{'moving away from' if (mq['final_radial_speed'] or 0) > 0 else 'moving toward'} it at "
-                        f"{fmt(abs(mq['final_radial_speed'] or 0.0), ' m/s')}")
-                parts.append(txt)
-            numbers = {q: {k: ms[q][k] for k in ("t_align", "align_facing_target", "align_distance", "min_distance",
-                                                 "t_min_distance", "final_radial_speed")} for q in QUADRANTS}
-        else:
-            reached = [q for q in QUADRANTS if ms[q]["t_first_5cm"] is not None]
-            far = [q for q in QUADRANTS if ms[q]["max_distance"] > R["excursion"] * ms[q]["initial_distance"]]
-            verdict = _v(len(reached) == 4 and not far, len(reached) > 0)
-            parts = [f"{QUADRANT_NAME[q]}: {_reach(ms[q])}, closest {fmt(ms[q]['min_distance'], ' m')}, farthest "
-                     f"{fmt(ms[q]['max_distance'], ' m')} (start {fmt(ms[q]['initial_distance'], ' m')})"
-                     for q in QUADRANTS]
-            numbers = {q: {k: ms[q][k] for k in ("t_first_5cm", "t_first_1cm", "min_distance", "max_distance",
-                                                 "initial_distance", "max_distance_after_5cm")} for q in QUADRANTS}
+        verdict, parts, numbers = judge(ms, R)
         return {"verdict": verdict, "why": "; ".join(parts) + ".", "numbers": numbers}
     m = _m(runs, idx["integrated"][model])
-    res = m["residual"]
-    ok_run = m["status"] == "ok"
-    if cid == "C3":
-        reached = m["t_first_5cm"] is not None
-        far = m["max_distance"] > R["excursion"] * m["initial_distance"]
-        verdict = _v(reached and not far, reached)
-        why = (f"{_reach(m)}; starts "
-               f"{fmt(m['initial_distance'], ' m')} away and goes out to {fmt(m['max_distance'], ' m')} first.")
-        numbers = {k: m[k] for k in ("t_first_5cm", "t_first_1cm", "initial_distance", "max_distance")}
-    elif cid == "C4":
-        stop = m["t_stay_1cm"] is not None and res["speed_max"] < R["stop_speed"]
-        verdict = _v(stop, m["t_stay_5cm"] is not None)
-        why = (f"{_stay(m)}; over the "
-               f"last {round(100 * R['fraction'])} % the distance reaches {fmt(res['amplitude'], ' m')} and the speed "
-               f"{fmt(res['speed_max'], ' m/s')} (rms {fmt(res['speed_rms'], ' m/s')}); final error "
-               f"{fmt(m['final_position_error'], ' m')}; peak |τ_r|, |τ_l| = {fmt(m['peak_tau_r'], ' N m')}, "
-               f"{fmt(m['peak_tau_l'], ' N m')}.")
-        numbers = {"t_stay_5cm": m["t_stay_5cm"], "t_stay_1cm": m["t_stay_1cm"], "residual_amplitude": res["amplitude"],
-                   "residual_speed_max": res["speed_max"], "residual_speed_rms": res["speed_rms"],
-                   "final_position_error": m["final_position_error"]}
-    elif cid == "C5":
-        e = abs(m["final_heading_error"])
-        verdict = _v(e < R["heading_tol"] and res["theta_dot_max"] < R["turn_rate_tol"], e < R["heading_loose"])
-        why = (f"θ(T) = {fmt(m['final_heading'], ' rad')} against θ_d = {fmt(m['goal'][2], ' rad')}: error "
-               f"{fmt(m['final_heading_error'], ' rad')} ({fmt(math.degrees(m['final_heading_error']), '°')}); "
-               f"residual |θ̇| {fmt(res['theta_dot_max'], ' rad/s')}.")
-        numbers = {"final_heading": m["final_heading"], "final_heading_error": m["final_heading_error"],
-                   "residual_theta_dot_max": res["theta_dot_max"]}
-    elif cid == "C6":
-        e = abs(m["final_heading_error"])
-        c4 = m["t_stay_1cm"] is not None and res["speed_max"] < R["stop_speed"]
-        c5 = e < R["heading_tol"] and res["theta_dot_max"] < R["turn_rate_tol"]
-        fails = []
-        if not res["amplitude"] < R["near"]:
-            fails.append("x, y")
-        if not e < R["heading_loose"]:
-            fails.append("θ")
-        if not res["alpha_max"] < R["alpha_loose"]:
-            fails.append("α")
-        verdict = _v(c4 and c5 and res["alpha_max"] < R["alpha_tol"] and ok_run, not fails and ok_run)
-        why = (f"last {round(100 * R['fraction'])} %: distance ≤ {fmt(res['amplitude'], ' m')}, |θ − θ_d| = "
-               f"{fmt(e, ' rad')}, |α| ≤ {fmt(res['alpha_max'], ' rad')}; peak |α| {fmt(m['peak_alpha'], ' rad')}"
-               + (f"; not stabilised: {', '.join(fails)}" if fails else "") + ".")
-        numbers = {"residual_amplitude": res["amplitude"], "final_heading_error": m["final_heading_error"],
-                   "residual_alpha_max": res["alpha_max"], "peak_alpha": m["peak_alpha"], "not_stabilised": fails}
-    elif cid == "C7":
-        z2, z5 = res["z2_amplitude"], res["speed_max"]
-        verdict = _v(z2 < R["close"] and z5 < R["stop_speed"], z2 < R["near"] and z5 < R["speed_loose"])
-        why = (f"last {round(100 * R['fraction'])} %: |z2| ≤ {fmt(z2, ' m')}, |z5| ≤ {fmt(z5, ' m/s')}; "
-               f"V = (z1² + z2² + z5²)/2 of (33) goes from {fmt(m['lyapunov_V0'])} to {fmt(m['lyapunov_Vend'])}.")
-        numbers = {"residual_z2_amplitude": z2, "residual_z5_max": z5, "V0": m["lyapunov_V0"],
-                   "Vend": m["lyapunov_Vend"]}
-    elif cid == "C8":
-        reached = m["t_first_5cm"] is not None
-        after = m["relay_switches_after_5cm"]
-        verdict = _v(ok_run and reached and after == 0, ok_run and reached)
-        why = (f"one law throughout (run status {m['status']}); its sign terms switch {m['relay_switches']} times in "
-               "the run, " + (f"{after} of them after first coming within 5 cm" if after is not None
-                              else "and it never comes within 5 cm")
-               + f" (recorded every {fmt(m['record_interval'], ' s')}).")
-        numbers = {"status": m["status"], "relay_switches": m["relay_switches"], "relay_switches_after_5cm": after}
-    else:  # pragma: no cover
+    if cid not in _INTEGRATED_CLAIMS:  # pragma: no cover
         raise ValueError(cid)
+    verdict, why, numbers = _INTEGRATED_CLAIMS[cid](m, m["residual"], m["status"] == "ok", R)
     return {"verdict": verdict, "why": why, "numbers": numbers}
-
-
