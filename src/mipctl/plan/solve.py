@@ -110,77 +110,110 @@ def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: f
     >>> p.success, round(p.T, 2), p.consistency_error() < 1e-4
     (True, 0.55, True)
     """
-    bounds = Bounds(torque_limit, alpha_limit, v_max, omega_max, alpha_dot_max)
-    if motor is not None:
-        from ..actuators import DCMotor
-
-        if not isinstance(motor, DCMotor):
-            raise PlanError(f"motor {motor!r}: must be a mipctl.actuators.DCMotor or None")
-        bounds = bounds.with_motor(motor)
+    bounds = _bounds(Bounds(torque_limit, alpha_limit, v_max, omega_max, alpha_dot_max), motor)
     params = params if params is not None else Params.paper()
     if not isinstance(params, Params):
         raise PlanError(f"params {params!r}: must be a mipctl.Params")
     N = _positive_int(N, "N", 4)
     substeps = _positive_int(substeps, "substeps", 1)
     check_size(N, substeps)
-    for name, val in (("reg", reg), ("reg_omega", reg_omega)):
-        if isinstance(val, bool) or not (isinstance(val, (int, float)) and np.isfinite(val) and val >= 0):
-            raise PlanError(f"{name} = {val!r}: must be a finite number >= 0")
+    _check_weights(reg=reg, reg_omega=reg_omega)
     alpha_ramp = _positive_int(alpha_ramp, "alpha_ramp", 0)
-    if alpha_ramp > N:
-        raise PlanError(f"alpha_ramp = {alpha_ramp}: must be at most N = {N}")
-    alpha_nodes = None
-    if alpha_ramp:
-        from dataclasses import replace
-
-        s0 = check_x0(x0, replace(bounds, alpha_limit=math.pi / 2 - 1e-9))
-        extra = max(0.0, 1.02 * abs(float(s0[3])) - bounds.alpha_limit)
-        alpha_nodes = bounds.alpha_limit + extra * np.clip(1.0 - np.arange(N + 1) / alpha_ramp, 0.0, 1.0)
-    else:
-        s0 = check_x0(x0, bounds)
+    s0, alpha_nodes = _start(x0, bounds, N, alpha_ramp)
     xf = goal_state(goal, float(s0[2]), wrap=bool(wrap))
-    if isinstance(warm_start, Plan):
-        if starts != 1:
-            raise PlanError(f"starts = {starts!r}: only with warm_start='posture'")
-        guesses = [("plan", lambda: resample_plan(warm_start, N))]
-    elif isinstance(warm_start, str) and warm_start == "posture":
-        starts = _positive_int(starts, "starts", 1)
-        if starts > len(POSTURE_STARTS):
-            raise PlanError(f"starts = {starts}: must be at most {len(POSTURE_STARTS)}")
-        guesses = [(f"posture{'' if g is None else ' ' + str(g)}",
-                    lambda g=g: posture_guess(s0, np.asarray(goal, dtype=float), xf, N, params, g))
-                   for g in POSTURE_STARTS[:starts]]
-    else:
-        raise PlanError(f"warm_start {warm_start!r}: must be 'posture' or a Plan")
+    guesses = _guesses(warm_start, starts, s0, goal, xf, N, params)
     t_all = time.perf_counter()
     nlp = transcription(params, N, substeps, motor=bool(np.isfinite(bounds.motor_stall)))
-    best, tried = None, []
-    for source, make in guesses:
-        t_start = time.perf_counter()
-        T0, X0, U0 = make()
-        t_guess = time.perf_counter() - t_start
-        out = nlp.solve(s0, xf, bounds, T0, X0, U0, max_iter=max_iter, max_wall_time=max_wall_time,
-                        tol=tol, verbose=verbose, alpha_nodes=alpha_nodes, reg=reg,
-                        reg_omega=reg_omega)
-        plan = Plan(out.T, np.linspace(0.0, out.T, N + 1), out.states, out.torques, s0,
-                    np.asarray(goal, dtype=float), bounds, substeps, params, out.status, out.success,
-                    {"iterations": out.iterations, "solve_time_s": out.solve_time, "guess_time_s": t_guess,
-                     "wall_time_s": time.perf_counter() - t_start, "warm_start": source, "T_guess": T0,
-                     "reg": reg, "reg_omega": reg_omega, "wrap": bool(wrap), "max_defect": out.max_defect,
-                     "alpha_ramp": alpha_ramp})
-        if plan.success:
-            err = plan.consistency_error()
-            plan.meta["consistency_error"] = err
-            if not err <= CONSISTENCY_TOL:
-                plan.success = False
-                plan.status = f"consistency check failed ({err:.2e} > {CONSISTENCY_TOL:g})"
-        tried.append({"warm_start": source, "T": plan.T, "status": plan.status, "success": plan.success})
-        if best is None or (plan.success and (not best.success or plan.T < best.T)):
-            best = plan
-    plan = best
-    plan.meta["starts"] = tried
+    plan = _best_plan(nlp, guesses, s0, xf, np.asarray(goal, dtype=float), bounds, substeps, params,
+                      dict(max_iter=max_iter, max_wall_time=max_wall_time, tol=tol, verbose=verbose,
+                           alpha_nodes=alpha_nodes, reg=reg, reg_omega=reg_omega), bool(wrap), alpha_ramp)
     plan.meta["total_wall_time_s"] = time.perf_counter() - t_all
     if not plan.success and raise_on_failure:
         raise PlanFailed(f"min_time: no plan from x0 = {np.round(s0, 4).tolist()} to goal = "
                          f"{np.asarray(goal, float).round(4).tolist()}: {plan.status}", plan)
     return plan
+
+
+def _best_plan(nlp, guesses: list, s0: np.ndarray, xf: np.ndarray, goal: np.ndarray, bounds: Bounds,
+               substeps: int, params: Params, solve: dict, wrap: bool, alpha_ramp: int) -> Plan:
+    """Solve the NLP from each warm start; the plan of least T among the successful ones (else
+    the first), with every start's outcome in ``meta["starts"]``."""
+    best, tried = None, []
+    for source, make in guesses:
+        t_start = time.perf_counter()
+        T0, X0, U0 = make()
+        t_guess = time.perf_counter() - t_start
+        out = nlp.solve(s0, xf, bounds, T0, X0, U0, **solve)
+        plan = Plan(out.T, np.linspace(0.0, out.T, nlp.N + 1), out.states, out.torques, s0,
+                    goal, bounds, substeps, params, out.status, out.success,
+                    {"iterations": out.iterations, "solve_time_s": out.solve_time, "guess_time_s": t_guess,
+                     "wall_time_s": time.perf_counter() - t_start, "warm_start": source, "T_guess": T0,
+                     "reg": solve["reg"], "reg_omega": solve["reg_omega"], "wrap": wrap,
+                     "max_defect": out.max_defect, "alpha_ramp": alpha_ramp})
+        _check_consistency(plan)
+        tried.append({"warm_start": source, "T": plan.T, "status": plan.status, "success": plan.success})
+        if best is None or (plan.success and (not best.success or plan.T < best.T)):
+            best = plan
+    best.meta["starts"] = tried
+    return best
+
+
+def _check_weights(**weights: float) -> None:
+    """Refuse a weight of the cost that is not a finite number >= 0."""
+    for name, val in weights.items():
+        if isinstance(val, bool) or not (isinstance(val, (int, float)) and np.isfinite(val) and val >= 0):
+            raise PlanError(f"{name} = {val!r}: must be a finite number >= 0")
+
+
+def _bounds(bounds: Bounds, motor) -> Bounds:
+    """``bounds`` with the limits of ``motor`` (a :class:`~mipctl.actuators.DCMotor`) on top, if any."""
+    if motor is None:
+        return bounds
+    from ..actuators import DCMotor
+
+    if not isinstance(motor, DCMotor):
+        raise PlanError(f"motor {motor!r}: must be a mipctl.actuators.DCMotor or None")
+    return bounds.with_motor(motor)
+
+
+def _start(x0, bounds: Bounds, N: int, alpha_ramp: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """The checked start state and the tilt bound of each node (None: ``bounds.alpha_limit``
+    throughout; with ``alpha_ramp`` = k > 0, relaxed at the first k intervals, linearly from
+    1.02 |α0| down to the limit)."""
+    if alpha_ramp > N:
+        raise PlanError(f"alpha_ramp = {alpha_ramp}: must be at most N = {N}")
+    if not alpha_ramp:
+        return check_x0(x0, bounds), None
+    from dataclasses import replace
+
+    s0 = check_x0(x0, replace(bounds, alpha_limit=math.pi / 2 - 1e-9))
+    extra = max(0.0, 1.02 * abs(float(s0[3])) - bounds.alpha_limit)
+    return s0, bounds.alpha_limit + extra * np.clip(1.0 - np.arange(N + 1) / alpha_ramp, 0.0, 1.0)
+
+
+def _guesses(warm_start, starts, s0: np.ndarray, goal, xf: np.ndarray, N: int, params: Params) -> list:
+    """The warm starts to solve from: (name, function returning (T0, X0, U0)) pairs."""
+    if isinstance(warm_start, Plan):
+        if starts != 1:
+            raise PlanError(f"starts = {starts!r}: only with warm_start='posture'")
+        return [("plan", lambda: resample_plan(warm_start, N))]
+    if isinstance(warm_start, str) and warm_start == "posture":
+        starts = _positive_int(starts, "starts", 1)
+        if starts > len(POSTURE_STARTS):
+            raise PlanError(f"starts = {starts}: must be at most {len(POSTURE_STARTS)}")
+        return [(f"posture{'' if g is None else ' ' + str(g)}",
+                 lambda g=g: posture_guess(s0, np.asarray(goal, dtype=float), xf, N, params, g))
+                for g in POSTURE_STARTS[:starts]]
+    raise PlanError(f"warm_start {warm_start!r}: must be 'posture' or a Plan")
+
+
+def _check_consistency(plan: Plan) -> None:
+    """A successful solve passes only if re-integration reproduces each next node within
+    :data:`CONSISTENCY_TOL`; else it is marked failed, with the error in its status."""
+    if not plan.success:
+        return
+    err = plan.consistency_error()
+    plan.meta["consistency_error"] = err
+    if not err <= CONSISTENCY_TOL:
+        plan.success = False
+        plan.status = f"consistency check failed ({err:.2e} > {CONSISTENCY_TOL:g})"
