@@ -131,41 +131,13 @@ class Analyser:
                 self._err(info, node, f"literal {node.value!r}: only numbers")
             return "cint" if isinstance(node.value, int) else "lit"
         if isinstance(node, ast.Name):
-            if node.id in loops:
-                return INT
-            if node.id in info.local_kinds:
-                return info.local_kinds[node.id]
-            if node.id in info.param_kinds:
-                return info.param_kinds[node.id]
-            consts = self.mods[info.module].constants
-            if node.id in consts:
-                return "cint" if isinstance(consts[node.id], int) else "lit"
-            self._err(info, node, f"name {node.id!r} is not defined before use")
+            return self._kind_name(info, node, loops)
         if isinstance(node, ast.Attribute):
             if isinstance(node.value, ast.Name) and node.value.id == "np" and node.attr == "pi":
                 return "lit"
             self._err(info, node, "attribute access other than np.pi")
         if isinstance(node, ast.BinOp):
-            a = self._kind(info, node.left, loops)
-            b = self._kind(info, node.right, loops)
-            if isinstance(node.op, (ast.BitAnd, ast.BitOr)):
-                if a != BOOL or b != BOOL:
-                    self._err(info, node, "& and | combine comparisons only")
-                return BOOL
-            if isinstance(node.op, ast.Mult) and isinstance(node.left, ast.List):
-                return ("array", self.const_int(info, node.right))
-            if type(node.op) not in (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow):
-                self._err(info, node, f"operator {type(node.op).__name__} is not in the subset")
-            for k in (a, b):
-                if k not in (T, INT, "lit", "cint"):
-                    self._err(info, node, "arithmetic on a vector or a comparison")
-            if isinstance(node.op, ast.Div) and a == INT and b == INT:
-                self._err(info, node, "division of two integers (write a float literal)")
-            if isinstance(node.op, (ast.Add, ast.Sub, ast.Mult)) and INT in (a, b) and {a, b} <= {INT, "cint"}:
-                return INT
-            if {a, b} <= {"cint"}:
-                return "cint"
-            return T
+            return self._kind_binop(info, node, loops)
         if isinstance(node, ast.UnaryOp):
             k = self._kind(info, node.operand, loops)
             if isinstance(node.op, ast.Invert):
@@ -182,46 +154,90 @@ class Analyser:
             self._kind(info, node.comparators[0], loops)
             return BOOL
         if isinstance(node, ast.Call):
-            f = node.func
-            if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "np":
-                n_args = {"where": 3, "minimum": 2, "maximum": 2, "arctan2": 2}.get(f.attr, 1)
-                if f.attr not in MATH and f.attr not in HELPERS and f.attr not in ("where", "isfinite"):
-                    self._err(info, node, f"np.{f.attr} is not in the subset")
-                if len(node.args) != n_args or node.keywords:
-                    self._err(info, node, f"np.{f.attr} takes {n_args} positional arguments")
-                kinds = [self._kind(info, x, loops) for x in node.args]
-                if f.attr == "where" and kinds[0] != BOOL:
-                    self._err(info, node, "np.where needs a comparison as its condition")
-                if f.attr == "where" and kinds[1] == BOOL and kinds[2] == BOOL:
-                    return BOOL
-                return BOOL if f.attr == "isfinite" else T
-            if isinstance(f, ast.Name):
-                tgt = self.resolve(info.module, f.id)
-                if tgt is None:
-                    self._err(info, node, f"call of {f.id!r}: not a kernel function")
-                callee = self.info(*tgt)
-                for x in node.args:
-                    self._kind(info, x, loops)
-                if callee.scalar_return:
-                    return T
-                return ("tuple", list(callee.outputs))
-            self._err(info, node, "only np.<function> and kernel functions may be called")
+            return self._kind_call(info, node, loops)
         if isinstance(node, ast.Subscript):
-            if not isinstance(node.value, ast.Name):
-                self._err(info, node, "subscript of a name only")
-            k = self._kind(info, node.value, loops)
-            if k != VEC and not (isinstance(k, tuple) and k[0] in ("array", "tuple")):
-                self._err(info, node, "subscript of something that is not a vector")
-            ik = self._kind(info, node.slice, loops)
-            if ik not in (INT, "cint") and not is_int_literal(node.slice):
-                self._err(info, node, "index must be an integer expression (constants, loop variables)")
-            return T
+            return self._kind_subscript(info, node, loops)
         if isinstance(node, (ast.List, ast.Tuple)):
             for x in node.elts:
                 if self._kind(info, x, loops) not in (T, INT, "lit", "cint"):
                     self._err(info, x, "list elements must be scalars")
             return ("array", len(node.elts))
         self._err(info, node, f"{type(node).__name__} is not in the subset")
+
+    def _kind_name(self, info: FunctionInfo, node: ast.Name, loops: set[str]):
+        """Kind of a name: a loop counter, a local, a parameter or a module constant."""
+        if node.id in loops:
+            return INT
+        if node.id in info.local_kinds:
+            return info.local_kinds[node.id]
+        if node.id in info.param_kinds:
+            return info.param_kinds[node.id]
+        consts = self.mods[info.module].constants
+        if node.id in consts:
+            return "cint" if isinstance(consts[node.id], int) else "lit"
+        self._err(info, node, f"name {node.id!r} is not defined before use")
+
+    def _kind_binop(self, info: FunctionInfo, node: ast.BinOp, loops: set[str]):
+        """Kind of a binary operation: & and | of comparisons, ``[x] * n``, or arithmetic on scalars."""
+        a = self._kind(info, node.left, loops)
+        b = self._kind(info, node.right, loops)
+        if isinstance(node.op, (ast.BitAnd, ast.BitOr)):
+            if a != BOOL or b != BOOL:
+                self._err(info, node, "& and | combine comparisons only")
+            return BOOL
+        if isinstance(node.op, ast.Mult) and isinstance(node.left, ast.List):
+            return ("array", self.const_int(info, node.right))
+        if type(node.op) not in (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow):
+            self._err(info, node, f"operator {type(node.op).__name__} is not in the subset")
+        for k in (a, b):
+            if k not in (T, INT, "lit", "cint"):
+                self._err(info, node, "arithmetic on a vector or a comparison")
+        if isinstance(node.op, ast.Div) and a == INT and b == INT:
+            self._err(info, node, "division of two integers (write a float literal)")
+        if isinstance(node.op, (ast.Add, ast.Sub, ast.Mult)) and INT in (a, b) and {a, b} <= {INT, "cint"}:
+            return INT
+        if {a, b} <= {"cint"}:
+            return "cint"
+        return T
+
+    def _kind_call(self, info: FunctionInfo, node: ast.Call, loops: set[str]):
+        """Kind of a call: of an ``np.<function>`` of the subset or of a kernel function."""
+        f = node.func
+        if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "np":
+            n_args = {"where": 3, "minimum": 2, "maximum": 2, "arctan2": 2}.get(f.attr, 1)
+            if f.attr not in MATH and f.attr not in HELPERS and f.attr not in ("where", "isfinite"):
+                self._err(info, node, f"np.{f.attr} is not in the subset")
+            if len(node.args) != n_args or node.keywords:
+                self._err(info, node, f"np.{f.attr} takes {n_args} positional arguments")
+            kinds = [self._kind(info, x, loops) for x in node.args]
+            if f.attr == "where" and kinds[0] != BOOL:
+                self._err(info, node, "np.where needs a comparison as its condition")
+            if f.attr == "where" and kinds[1] == BOOL and kinds[2] == BOOL:
+                return BOOL
+            return BOOL if f.attr == "isfinite" else T
+        if isinstance(f, ast.Name):
+            tgt = self.resolve(info.module, f.id)
+            if tgt is None:
+                self._err(info, node, f"call of {f.id!r}: not a kernel function")
+            callee = self.info(*tgt)
+            for x in node.args:
+                self._kind(info, x, loops)
+            if callee.scalar_return:
+                return T
+            return ("tuple", list(callee.outputs))
+        self._err(info, node, "only np.<function> and kernel functions may be called")
+
+    def _kind_subscript(self, info: FunctionInfo, node: ast.Subscript, loops: set[str]):
+        """Kind of ``name[index]``: a scalar of a vector, array or tuple, at an integer index."""
+        if not isinstance(node.value, ast.Name):
+            self._err(info, node, "subscript of a name only")
+        k = self._kind(info, node.value, loops)
+        if k != VEC and not (isinstance(k, tuple) and k[0] in ("array", "tuple")):
+            self._err(info, node, "subscript of something that is not a vector")
+        ik = self._kind(info, node.slice, loops)
+        if ik not in (INT, "cint") and not is_int_literal(node.slice):
+            self._err(info, node, "index must be an integer expression (constants, loop variables)")
+        return T
 
     def const_int(self, info: FunctionInfo, node: ast.AST) -> int:
         """The value of a constant non-negative integer expression (the size of a list)."""
