@@ -89,13 +89,7 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
         raise ReproduceError(f"keep_runs = {keep_runs!r}: must be one of {', '.join(KEEP)}")
     t_start = time.perf_counter()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    runs_dir = out / "runs"
-    runs_dir.mkdir(exist_ok=True)
-    stage = out / PARTIAL
-    shutil.rmtree(stage, ignore_errors=True)
-    stage.mkdir()
-    remove_temps(runs_dir)   # leftovers of a killed run
+    runs_dir, stage = _directories(out)
     cfg = config or make_config(quick)
     quick = cfg.quick
     specs, idx = plan_runs(cfg)
@@ -104,21 +98,9 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
     if unknown:
         raise ReproduceError(f"figures: unknown figure {unknown[0]!r}")
     cmd, where = (command, None) if command else command_line(out, quick, jobs, keep_runs)
-    data: dict[str, Any] = {
-        "command": cmd, "command_run_in": where, "version": package_version(), "quick": quick, "complete": False,
-        "keep_runs": keep_runs, "setup": setup(cfg, specs, idx), "index": idx,
-        "runs": {k: {"spec": s.to_dict()} for k, s in specs.items()},
-        "figures": {}, "claims": [], "studies": {},
-        "timing": {"jobs": jobs, "cpus": os.cpu_count()},
-    }
+    data = _start_data(cmd, where, cfg, specs, idx, keep_runs, jobs)
     metrics_stage = stage / "metrics.json"
-
-    reused = 0
-    for k, s in specs.items():
-        rec = reusable(s, runs_dir, keep_runs)
-        if rec is not None:
-            data["runs"][k].update(rec, reused=True)
-            reused += 1
+    reused = _reuse(data["runs"], specs, runs_dir, keep_runs)
     sim_tasks = [Task("sim", k, frozenset(), s.cost, s) for k, s in specs.items() if "metrics" not in data["runs"][k]]
     # a figure runs as soon as its runs are done, before any further run (the highest priority)
     fig_tasks = [Task("fig", n, frozenset(FIGURES[n]["deps"](idx)) & {t.name for t in sim_tasks}, math.inf)
@@ -130,35 +112,15 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
         bar.say(f"mipctl reproduce: {reused} of {len(specs)} runs reused from {_shown(runs_dir)}/ "
                 "(same set-up hash)")
 
-    def context() -> dict[str, Any]:
-        return {"runs_dir": str(runs_dir), "idx": idx, "runs": data["runs"], "config": dataclasses.asdict(cfg),
-                "studies": studies(data["runs"], idx, specs)}
-
     def submit_args(t: Task):
         if t.kind == "sim":
             return sim_task, (t.payload, str(runs_dir), keep_runs)
-        return fig_task, (t.name, str(stage), context())
+        context = {"runs_dir": str(runs_dir), "idx": idx, "runs": data["runs"], "config": dataclasses.asdict(cfg),
+                   "studies": studies(data["runs"], idx, specs)}
+        return fig_task, (t.name, str(stage), context)
 
     def on_done(t: Task, res: dict | None, exc: BaseException | None) -> None:
-        if t.kind == "sim":
-            entry = data["runs"][t.name]
-            if exc is not None:
-                entry["error"] = f"{type(exc).__name__}: {exc}"
-                label = f"{specs[t.name].label} FAILED: {entry['error']}"
-            else:
-                entry.update(res)
-                extra = "" if res["status"] == "ok" else f" ({res['status']} at t = {res['metrics']['t_end']:.1f} s)"
-                label = f"{specs[t.name].label} {res['wall_s']:.1f} s{extra}"
-        else:
-            f = FIGURES[t.name]
-            entry = {"caption": f["caption"], "number": f["number"]}
-            if exc is not None:
-                entry["error"] = f"{type(exc).__name__}: {exc}"
-                label = f"figure {t.name} FAILED: {entry['error']}"
-            else:
-                entry.update(res)
-                label = f"figure {t.name} {res['wall_s']:.1f} s"
-            data["figures"][t.name] = entry
+        label = _record(data, specs, t, res, exc)
         bar.update(label=label, work=work[t.name], key=t.name)
         write_json(metrics_stage, data)
 
@@ -166,37 +128,108 @@ def reproduce(out_dir: str | Path, quick: bool = False, jobs: int = 2, command: 
         bar.start(t.name, work[t.name], specs[t.name].label if t.kind == "sim" else f"figure {t.name}")
 
     with terminate_on_signals(), bar.ticking(TICK):
-        t0 = time.perf_counter()
-        if sim_tasks:   # compile (or load from numba's cache) the compiled loop once, before the workers fork
-            with bar.phase("compiling the closed loop (numba: once, then cached; not in the ETA)"):
-                warm_up()
-        data["timing"]["warmup_s"] = time.perf_counter() - t0
-        if sim_tasks:
-            bar.say(f"mipctl reproduce: compiled loop ready in {data['timing']['warmup_s']:.1f} s "
-                    "(numba compiles it after any change of the kernels, else loads it from its cache)")
+        data["timing"]["warmup_s"] = _warm_up(bar, bool(sim_tasks))
         execute(sim_tasks + fig_tasks, jobs, submit_args, on_done, name="mipctl reproduce", on_start=on_start)
         bar.status = "writing the report"
-        data["claims"] = evaluate_claims(data["runs"], idx)
-        data["studies"] = studies(data["runs"], idx, specs)
-        data["findings"] = findings(data)
-        tp = transcription_path()
-        data["transcription"] = {"path": TRANSCRIPTION_NAME, "text": tp.read_text() if tp.is_file() else None}
-        data["timing"]["runs_wall_s_sum"] = sum(r.get("wall_s", 0.0) for r in data["runs"].values())
-        data["timing"]["total_wall_s"] = time.perf_counter() - t_start
-        data["complete"] = not any(r.get("error") for r in data["runs"].values())
-        if keep_runs == "none":
-            for r in data["runs"].values():
-                r["file"] = None
-        md = build_report(data)
-        write_file(stage / "report.md", md)
-        write_file(stage / "report.html", markdown_to_html(md, stage, title="mipctl reproduce — report"))
-        write_json(metrics_stage, data)
+        _judge_and_report(data, specs, stage, t_start)
         _publish(stage, out)
     if keep_runs == "none":
         shutil.rmtree(runs_dir, ignore_errors=True)
     bar.update(0, work=REPORT_SECONDS, label=f"wrote {out / 'report.html'}, {out / 'report.md'}, "
                f"{out / 'metrics.json'} in {data['timing']['total_wall_s']:.1f} s")
     return data
+
+
+def _start_data(cmd: str, where: str | None, cfg: Config, specs: dict, idx: dict[str, Any], keep_runs: str,
+                jobs: int) -> dict[str, Any]:
+    """The metrics dict before any task ran: the command, the set-up, every run's spec."""
+    return {
+        "command": cmd, "command_run_in": where, "version": package_version(), "quick": cfg.quick, "complete": False,
+        "keep_runs": keep_runs, "setup": setup(cfg, specs, idx), "index": idx,
+        "runs": {k: {"spec": s.to_dict()} for k, s in specs.items()},
+        "figures": {}, "claims": [], "studies": {},
+        "timing": {"jobs": jobs, "cpus": os.cpu_count()},
+    }
+
+
+def _warm_up(bar, compile_loop: bool) -> float:
+    """Compile (or load from numba's cache) the compiled loop once, before the workers fork, if
+    any run is to be made; the seconds this step took."""
+    t0 = time.perf_counter()
+    if compile_loop:
+        with bar.phase("compiling the closed loop (numba: once, then cached; not in the ETA)"):
+            warm_up()
+    seconds = time.perf_counter() - t0
+    if compile_loop:
+        bar.say(f"mipctl reproduce: compiled loop ready in {seconds:.1f} s "
+                "(numba compiles it after any change of the kernels, else loads it from its cache)")
+    return seconds
+
+
+def _directories(out: Path) -> tuple[Path, Path]:
+    """Create ``out`` and ``out/runs`` (removing a killed run's leftovers there) and a fresh
+    staging directory ``out/.partial``; return (runs directory, staging directory)."""
+    out.mkdir(parents=True, exist_ok=True)
+    runs_dir = out / "runs"
+    runs_dir.mkdir(exist_ok=True)
+    stage = out / PARTIAL
+    shutil.rmtree(stage, ignore_errors=True)
+    stage.mkdir()
+    remove_temps(runs_dir)   # leftovers of a killed run
+    return runs_dir, stage
+
+
+def _reuse(runs: dict[str, dict], specs: dict, runs_dir: Path, keep_runs: str) -> int:
+    """Fill ``runs`` with the finished runs of ``runs_dir`` that have the same set-up; their number."""
+    reused = 0
+    for k, s in specs.items():
+        rec = reusable(s, runs_dir, keep_runs)
+        if rec is not None:
+            runs[k].update(rec, reused=True)
+            reused += 1
+    return reused
+
+
+def _record(data: dict[str, Any], specs: dict, t: Task, res: dict | None, exc: BaseException | None) -> str:
+    """Enter a finished task (a run or a figure, or its error) in ``data``; its progress label."""
+    if t.kind == "sim":
+        entry = data["runs"][t.name]
+        if exc is not None:
+            entry["error"] = f"{type(exc).__name__}: {exc}"
+            return f"{specs[t.name].label} FAILED: {entry['error']}"
+        entry.update(res)
+        extra = "" if res["status"] == "ok" else f" ({res['status']} at t = {res['metrics']['t_end']:.1f} s)"
+        return f"{specs[t.name].label} {res['wall_s']:.1f} s{extra}"
+    f = FIGURES[t.name]
+    entry = {"caption": f["caption"], "number": f["number"]}
+    if exc is not None:
+        entry["error"] = f"{type(exc).__name__}: {exc}"
+        label = f"figure {t.name} FAILED: {entry['error']}"
+    else:
+        entry.update(res)
+        label = f"figure {t.name} {res['wall_s']:.1f} s"
+    data["figures"][t.name] = entry
+    return label
+
+
+def _judge_and_report(data: dict[str, Any], specs: dict, stage: Path, t_start: float) -> None:
+    """Claims, studies, findings and timing into ``data``; ``report.md``, ``report.html`` and
+    ``metrics.json`` written to ``stage``."""
+    data["claims"] = evaluate_claims(data["runs"], data["index"])
+    data["studies"] = studies(data["runs"], data["index"], specs)
+    data["findings"] = findings(data)
+    tp = transcription_path()
+    data["transcription"] = {"path": TRANSCRIPTION_NAME, "text": tp.read_text() if tp.is_file() else None}
+    data["timing"]["runs_wall_s_sum"] = sum(r.get("wall_s", 0.0) for r in data["runs"].values())
+    data["timing"]["total_wall_s"] = time.perf_counter() - t_start
+    data["complete"] = not any(r.get("error") for r in data["runs"].values())
+    if data["keep_runs"] == "none":
+        for r in data["runs"].values():
+            r["file"] = None
+    md = build_report(data)
+    write_file(stage / "report.md", md)
+    write_file(stage / "report.html", markdown_to_html(md, stage, title="mipctl reproduce — report"))
+    write_json(stage / "metrics.json", data)
 
 
 def _publish(stage: Path, out: Path) -> None:
