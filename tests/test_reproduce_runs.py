@@ -249,6 +249,7 @@ def test_transcription_notes_are_package_data():
 @pytest.fixture
 def drawn(full_runs, monkeypatch):
     """Draw a figure of the tiny runs and hand back the matplotlib Figure (not saved)."""
+    import mipctl.reproduce.fig_common as common
     import mipctl.reproduce.figures as F
 
     root, specs, idx = full_runs
@@ -256,7 +257,7 @@ def drawn(full_runs, monkeypatch):
     ctx = {"runs_dir": str(root / "full" / "runs"), "idx": idx, "runs": data["runs"],
            "config": data["setup"]["config"], "studies": data["studies"]}
     figs = []
-    monkeypatch.setattr(F, "_save", lambda fig, out_dir, stem: figs.append(fig) or [])
+    monkeypatch.setattr(common, "save", lambda fig, out_dir, stem: figs.append(fig) or [])
 
     def draw(name, **override):
         F.FIGURES[name]["draw"](root, {**ctx, **override})
@@ -343,19 +344,19 @@ def test_floor_on_rounding_noise():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    import mipctl.reproduce.figures as F
+    import mipctl.reproduce.fig_integrated as F
 
     rng = np.random.default_rng(0)
     noise = rng.standard_normal(2000) * 1e-11
     noise[700] = -1.35e-9
     fig, (a, b) = plt.subplots(1, 2)
     a.plot(noise)
-    F._floor(a, [noise], "u1 [rad/s²]", run_peak=1.9)
+    F.noise_floor(a, [noise], "u1 [rad/s²]", run_peak=1.9)
     assert a.get_ylim() == pytest.approx((-1.9e-8, 1.9e-8)) and "zero up to rounding" in a.texts[0].get_text()
     motion = 0.024 * np.sin(np.linspace(0, 60, 2000))
     b.plot(motion)
     before = b.get_ylim()
-    F._floor(b, [motion], "x [m]", run_peak=5.0)
+    F.noise_floor(b, [motion], "x [m]", run_peak=5.0)
     assert b.get_ylim() == before and not b.texts
     plt.close(fig)
 
