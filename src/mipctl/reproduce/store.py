@@ -29,7 +29,7 @@ __all__ = ["KEEP", "engine_fingerprint", "setup_hash", "write_run", "load_run", 
 
 KEEP = ("none", "compact", "full")
 #: modules that present results and cannot change a run or its metrics (left out of the hash)
-_PRESENTATION = ("reproduce", "commands", "cli.py", "plots.py", "animate.py", "roa.py", "sweep", "fileio.py",
+_PRESENTATION = ("reproduce", "commands", "cli.py", "plots.py", "animate", "roa.py", "sweep", "fileio.py",
                  "compare.py", "envs", "progress.py")
 
 
