@@ -147,3 +147,50 @@ def test_every_exception_of_the_package_is_one_family():
     missing = sorted({c.__name__ for c in public} - set(mipctl.__all__))
     assert not missing, missing
     assert all(getattr(mipctl, c.__name__) is c for c in public)
+
+
+#: the size limits of docs/CONTRIBUTING.md, so that a newcomer can read a module and a function
+MAX_MODULE_LINES = 450
+MAX_FUNCTION_LINES = 80
+#: modules of src/mipctl over MAX_MODULE_LINES (path -> the reason): none
+LONG_MODULES: dict[str, str] = {}
+#: functions over MAX_FUNCTION_LINES, (path in src/mipctl, name) -> the reason
+LONG_FUNCTIONS = {
+    # numba-forced: the hot loop is one function so that LLVM sees the whole loop
+    ("engine/block.py", "run_block"): "numba kernel",
+    ("engine/row.py", "run_row"): "numba kernel",
+    # to be split (being changed now; listed so that the list is honest)
+    ("engine/numpy_loop.py", "_run"): "to be split",
+    ("compare.py", "compare"): "to be split",
+    ("compare_report.py", "markdown"): "to be split",
+}
+
+
+def _sources():
+    return [(p.relative_to(SRC).as_posix(), p.read_text(encoding="utf-8")) for p in sorted(SRC.rglob("*.py"))]
+
+
+def test_no_module_of_src_above_450_lines():
+    lines = {path: len(text.splitlines()) for path, text in _sources()}
+    assert len(lines) > 100 and max(lines.values()) > MAX_MODULE_LINES / 2     # the scan sees the package
+    over = sorted(f"{path}: {n} lines" for path, n in lines.items()
+                  if n > MAX_MODULE_LINES and path not in LONG_MODULES)
+    assert not over, "\n".join(over)
+    stale = sorted(path for path in LONG_MODULES if lines.get(path, 0) <= MAX_MODULE_LINES)
+    assert not stale, f"no longer over the limit, remove from LONG_MODULES: {stale}"
+
+
+def test_no_function_of_src_above_80_lines():
+    """Every def (functions, methods, nested functions), from its ``def`` line to its last line."""
+    length = {}
+    for path, text in _sources():
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                key = (path, node.name)
+                length[key] = max(length.get(key, 0), node.end_lineno - node.lineno + 1)
+    assert len(length) > 1000 and max(length.values()) > MAX_FUNCTION_LINES     # the scan sees the package
+    over = sorted(f"{path} {name}: {n} lines" for (path, name), n in length.items()
+                  if n > MAX_FUNCTION_LINES and (path, name) not in LONG_FUNCTIONS)
+    assert not over, "\n".join(over)
+    stale = sorted(k for k in LONG_FUNCTIONS if length.get(k, 0) <= MAX_FUNCTION_LINES)
+    assert not stale, f"no longer over the limit, remove from LONG_FUNCTIONS: {stale}"
