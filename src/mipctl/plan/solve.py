@@ -124,7 +124,7 @@ def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: f
     guesses = _guesses(warm_start, starts, s0, goal, xf, N, params)
     t_all = time.perf_counter()
     nlp = transcription(params, N, substeps, motor=bool(np.isfinite(bounds.motor_stall)))
-    plan = _best_plan(nlp, guesses, s0, xf, np.asarray(goal, dtype=float), bounds, substeps, params,
+    plan = _best_plan(nlp, guesses, s0, xf, np.asarray(goal, dtype=float), bounds, N, substeps, params,
                       dict(max_iter=max_iter, max_wall_time=max_wall_time, tol=tol, verbose=verbose,
                            alpha_nodes=alpha_nodes, reg=reg, reg_omega=reg_omega), bool(wrap), alpha_ramp)
     plan.meta["total_wall_time_s"] = time.perf_counter() - t_all
@@ -134,7 +134,7 @@ def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: f
     return plan
 
 
-def _best_plan(nlp, guesses: list, s0: np.ndarray, xf: np.ndarray, goal: np.ndarray, bounds: Bounds,
+def _best_plan(nlp, guesses: list, s0: np.ndarray, xf: np.ndarray, goal: np.ndarray, bounds: Bounds, N: int,
                substeps: int, params: Params, solve: dict, wrap: bool, alpha_ramp: int) -> Plan:
     """Solve the NLP from each warm start; the plan of least T among the successful ones (else
     the first), with every start's outcome in ``meta["starts"]``."""
@@ -144,7 +144,7 @@ def _best_plan(nlp, guesses: list, s0: np.ndarray, xf: np.ndarray, goal: np.ndar
         T0, X0, U0 = make()
         t_guess = time.perf_counter() - t_start
         out = nlp.solve(s0, xf, bounds, T0, X0, U0, **solve)
-        plan = Plan(out.T, np.linspace(0.0, out.T, nlp.N + 1), out.states, out.torques, s0,
+        plan = Plan(out.T, np.linspace(0.0, out.T, N + 1), out.states, out.torques, s0,
                     goal, bounds, substeps, params, out.status, out.success,
                     {"iterations": out.iterations, "solve_time_s": out.solve_time, "guess_time_s": t_guess,
                      "wall_time_s": time.perf_counter() - t_start, "warm_start": source, "T_guess": T0,
