@@ -15,7 +15,7 @@ the rate), :mod:`~mipctl.animate.video` (the writing of the video files).
 Layer: analysis/plots (reads :class:`mipctl.Result`, knows no plant or controller).
 """
 
-from ..errors import RenderUnavailable
+from ..errors import AnimationError, OutputError, RenderUnavailable  # noqa: F401  (importable here as before)
 from .scene import Scene, goal_of, params_of, sample_run, wheel_angles  # noqa: F401  (params_of: as before)
 from .timing import GIF_MIN_FPS, check_fps, frame_bytes, frame_count, frame_times
 from .video import VIDEO_SUFFIXES, WRITE_FRAMES, animate, render_mujoco  # noqa: F401  (importable as before)
