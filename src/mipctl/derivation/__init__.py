@@ -1,6 +1,6 @@
 """Equations of motion of the MIP derived from first principles (Kane's method).
 
-This module is the single source of truth for the physics of :mod:`mipctl`: the numeric
+This package is the single source of truth for the physics of :mod:`mipctl`: the numeric
 kernel :func:`mipctl._kernels.accelerations` (``extra=1``, the "complete" model) is tested
 against :func:`derive`, and the paper's model, eq. (1)-(3) as printed in the paper (its
 section 2), is available symbolically from :func:`paper_symbolic`.

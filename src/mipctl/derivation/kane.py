@@ -252,7 +252,8 @@ def derive(simplify: bool = True) -> Derivation:
 
     Notes
     -----
-    Coordinates, speeds, constraints, bodies and loads are listed in the module docstring.
+    Coordinates, speeds, constraints, bodies and loads are listed in the docstring of
+    :mod:`mipctl.derivation`.
     Nothing of the paper's model (1)-(3) is used: the b-constants of eq. (3) appear in the
     result only because the derived mass matrix turns out to be
     ``[[b2, b5 c, 0], [b5 c, b3, 0], [0, 0, b4 + b1 s²]]``.
