@@ -53,8 +53,9 @@ def check_size(N: int, substeps: int, names: tuple[str, str] = ("N", "substeps")
                  "the plan's NLP", f"use fewer {names[0]} or {names[1]}", error)
 
 
-def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = 1.5, alpha_limit: float = 0.35,
-             v_max: float = 1.5, omega_max: float = 3.0, *, alpha_dot_max: float = math.inf,
+def min_time(x0, goal=(0.0, 0.0, 0.0), torque_limit: float = Bounds.torque_limit,
+             alpha_limit: float = Bounds.alpha_limit, v_max: float = Bounds.v_max,
+             omega_max: float = Bounds.omega_max, *, alpha_dot_max: float = Bounds.alpha_dot_max,
              motor=None, params: Params | None = None,
              N: int = 60, substeps: int = 6, wrap: bool = True, warm_start="posture", starts: int = 1,
              alpha_ramp: int = 0,
