@@ -147,8 +147,8 @@ class _Estimator:
         self.sensors = sensors if sensors is not None else Sensors()
         self.motor = motor if motor is not None else DCMotor()
         self.tuning = tuning
-        self.vectors = {"P": self.params.as_array(), "M": self.motor.as_array(), "S": self.sensors.as_array(),
-                        "E": tuning.as_array(self.sensors)}
+        self.vectors = {"P": self.params.as_array(wheels=True), "M": self.motor.as_array(),
+                        "S": self.sensors.as_array(), "E": tuning.as_array(self.sensors)}
         self.Z: np.ndarray | None = None
         self.estimate: np.ndarray | None = None
 
@@ -354,7 +354,7 @@ def ekf_consistency(q_theta: float = 1e-4, s0_theta_dot: float = 1e-3, steps: in
 
     rng = np.random.default_rng(seed)
     p = Params.paper()
-    P, motor = p.as_array(), DCMotor()
+    P, motor = p.as_array(wheels=True), DCMotor()
     M = motor.as_array()
     sens = Sensors(imu=IMU(position=(0.02, 0.0, 0.15)))
     S = sens.as_array()

@@ -61,7 +61,7 @@ def number(where: str, val: Any, error: type[MipctlError], rule: str = "> 0") ->
 
 def check_fields(obj: Any, prefix: str, error: type[MipctlError], *, zero_ok: Iterable[str] = (),
                  free: Iterable[str] = (), integers: Iterable[str] = (), vectors: Mapping[str, int] | None = None,
-                 skip: Iterable[str] = ()) -> None:
+                 skip: Iterable[str] = (), ranges: Mapping[str, tuple[float, float]] | None = None) -> None:
     """Validate and normalise the fields of the frozen dataclass ``obj`` (in place).
 
     Parameters
@@ -75,9 +75,11 @@ def check_fields(obj: Any, prefix: str, error: type[MipctlError], *, zero_ok: It
     vectors : field -> length: fields that are that many finite numbers (a tuple)
     skip : fields left to the caller (strings, choices); a field whose default is None may
         stay None
+    ranges : field -> (low, high): fields that must lie in [low, high] as well
     """
     zero_ok, free, integers, skip = set(zero_ok), set(free), set(integers), set(skip)
     vectors = dict(vectors or {})
+    ranges = dict(ranges or {})
     for f in fields(obj):
         name = f.name
         val = getattr(obj, name)
@@ -102,3 +104,5 @@ def check_fields(obj: Any, prefix: str, error: type[MipctlError], *, zero_ok: It
             object.__setattr__(obj, name, int(fval))
         else:
             object.__setattr__(obj, name, fval)
+        if name in ranges and not ranges[name][0] <= fval <= ranges[name][1]:
+            raise error(f"{where} = {_shown(val)}: must be within [{ranges[name][0]}, {ranges[name][1]}]")

@@ -16,10 +16,14 @@ import numpy as np
 from .errors import ParamsError
 from .fields import check_fields
 
-__all__ = ["Params", "ParamsError", "PAPER_X0"]
+__all__ = ["Params", "ParamsError", "PAPER_X0", "WHEEL_RATIO_RANGE", "NP_ROBOT"]
 
 #: the paper's initial condition of Figs 14-25, in the state order (x, y, θ, α, α̇, v, θ̇)
 PAPER_X0 = (1.0, -5.0, 0.3, -0.25, 0.25, 0.25, 0.25)
+#: the range a wheel-diameter ratio E_d = D_R/D_L may take (a wheel pair 10 % apart is broken)
+WHEEL_RATIO_RANGE = (0.9, 1.1)
+#: length of the robot chain's parameter vector (:meth:`Params.as_array` with ``wheels=True``)
+NP_ROBOT = 11
 
 
 def _shown(val: Any) -> str:
@@ -43,6 +47,11 @@ class Params:
         x forward, y along the axle (pitch), z up the pendulum
     I_wd : inertia of each wheel about a diameter [kg m^2] (Table 2's "I_w")
     I_wa : inertia of each wheel about its axle [kg m^2]
+    E_d : wheel-diameter ratio D_R/D_L of the right to the left wheel [-] (Borenstein & Feng
+        1996), 1 by default; ``R`` is then the mean radius, R_r = 2R E_d/(1 + E_d) and
+        R_l = 2R/(1 + E_d) (:meth:`wheel_radii`).  Only the robot chain reads it (the plant's
+        wheel kinematics and ground forces, the on-board odometry); the models' inertial terms
+        use the mean radius (``docs/robot.md``)
 
     Examples
     --------
@@ -66,10 +75,11 @@ class Params:
     I_z: float
     I_wd: float
     I_wa: float
+    E_d: float = 1.0
 
     # ------------------------------------------------------------------ construction
     def __post_init__(self) -> None:
-        check_fields(self, "", ParamsError)
+        check_fields(self, "", ParamsError, ranges={"E_d": WHEEL_RATIO_RANGE})
         try:
             with np.errstate(over="raise"):
                 derived = (self.b1, self.b2, self.b3, self.b4, self.b5)
@@ -160,6 +170,16 @@ class Params:
     def to_dict(self) -> dict[str, float]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
+    def to_toml(self, comment: str = "") -> str:
+        """The parameters as a TOML ``[params]`` table (what :meth:`from_toml` reads), every
+        float written exactly (``repr``); ``comment`` lines first, each prefixed with ``#``.
+
+        >>> Params.from_dict(tomllib.loads(Params.paper().to_toml())["params"]) == Params.paper()
+        True
+        """
+        head = "".join(f"# {line}\n" for line in comment.splitlines())
+        return head + "[params]\n" + "".join(f"{k} = {float(v)!r}\n" for k, v in self.to_dict().items())
+
     # ------------------------------------------------------------------ eq. (3)
     @property
     def b1(self) -> float:
@@ -187,13 +207,23 @@ class Params:
         """b5 = M_b c_z (eq. 3): first moment of the body about the axle."""
         return self.M_b * self.c_z
 
-    def as_array(self) -> np.ndarray:
-        """Packed vector used by the compiled kernels: (b1, b2, b3, b4, b5, R, b, g, M_b, c_z).
+    def as_array(self, wheels: bool = False) -> np.ndarray:
+        """Packed vector used by the compiled kernels: (b1, b2, b3, b4, b5, R, b, g, M_b, c_z),
+        and with ``wheels`` the wheel-diameter ratio E_d after them (the robot chain's vector of
+        :data:`NP_ROBOT` entries, read by :func:`mipctl._kernels.sensors.wheel_factors`).
 
         The layout is defined once here and read by :mod:`mipctl._kernels`.
         """
-        return np.array([self.b1, self.b2, self.b3, self.b4, self.b5,
-                         self.R, self.b, self.g, self.M_b, self.c_z], dtype=float)
+        base = [self.b1, self.b2, self.b3, self.b4, self.b5, self.R, self.b, self.g, self.M_b, self.c_z]
+        return np.array(base + [self.E_d] if wheels else base, dtype=float)
+
+    def wheel_radii(self) -> tuple[float, float]:
+        """(R_r, R_l) [m]: the right and left wheel radii of mean ``R`` and ratio ``E_d``.
+
+        >>> [round(r, 6) for r in Params.paper().replace(E_d=1.01).wheel_radii()]
+        [0.10301, 0.10199]
+        """
+        return 2.0 * self.R * self.E_d / (1.0 + self.E_d), 2.0 * self.R / (1.0 + self.E_d)
 
 
 @functools.cache

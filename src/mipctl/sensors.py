@@ -284,5 +284,5 @@ def wheel_angle_rates(state, params) -> np.ndarray:
     [10.0, 10.0]
     """
     s = np.asarray(state, dtype=float)
-    out = KS.wheel_angle_rates(s[..., 5], s[..., 6], params.as_array())
+    out = KS.wheel_angle_rates(s[..., 5], s[..., 6], params.as_array(wheels=True))
     return np.stack(np.broadcast_arrays(*out), axis=-1)

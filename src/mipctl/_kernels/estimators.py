@@ -6,9 +6,12 @@ Both turn one sample of readings — gyro (gx, gy, gz) [rad/s], accelerometer (a
 passed in and the next one returned (``init`` + ``step`` functions).
 
 Odometry, common to both: the encoders give the wheel angles relative to the chassis,
-φ − α; hence the heading θ = θ_0 + R (φ_r − φ_l)/(2b) = θ_0 + R (e_r − e_l)/(2b) (the pitch
-cancels) and the path s = R (φ_r + φ_l)/2, integrated along the mean heading of the step
-into (x, y).
+φ − α; hence the heading θ = θ_0 + (R_r φ_r − R_l φ_l)/(2b) (with equal wheels the pitch
+cancels: R (e_r − e_l)/(2b)) and the path s = (R_r φ_r + R_l φ_l)/2, integrated along the
+mean heading of the step into (x, y).  R_r, R_l, b are what the robot believes: ``P`` is the
+robot chain's parameter vector (:meth:`mipctl.Params.as_array` with ``wheels=True``: the
+wheel-diameter ratio E_d at P[10], :func:`~mipctl._kernels.sensors.wheel_factors`), which a
+calibration (:func:`mipctl.calibrate.umbmark`) corrects.
 
 Complementary filter (the hobbyist standard)
     α_k = k (α_{k−1} + T ω_y) + (1 − k) atan2(−a_x, a_z),  k = τ/(τ + T): the gyro's
@@ -47,9 +50,10 @@ indices ``E_*`` below.
 import numpy as np
 
 from .dynamics import accelerations
-from .motors import motor_torques, wheel_speeds
-from .realism import friction_torques
-from .sensors import S_RX, S_RY, S_RZ, encoder_angles, specific_force, wheel_angle_rates, body_rates
+from .motors import motor_torques
+from .realism import friction_of_speeds
+from .sensors import (S_RX, S_RY, S_RZ, body_rates, encoder_angles, specific_force, wheel_angle_rates, wheel_factors,
+                      wheel_rates)
 
 #: central-difference step of the Jacobians (rad, rad/s, m/s, rad/s)
 FD_H = 1e-4
@@ -104,9 +108,19 @@ NE_CF = 6
 
 
 # ===================================================================== odometry
-def heading(th0, e_r, e_l, P):
-    """θ = θ_0 + R (e_r − e_l)/(2b) from wheel angles (relative or absolute: the same)."""
-    return th0 + P[5] * (e_r - e_l) / (2.0 * P[6])
+def heading(th0, e_r, e_l, al, P):
+    """θ = θ_0 + (R_r φ_r − R_l φ_l)/(2b) from the wheel angles relative to the chassis
+    ``e_*`` and the tilt ``al`` (φ = e + α; absolute angles with ``al`` = 0); the radii of
+    :func:`~.sensors.wheel_factors` (with equal wheels the tilt cancels)."""
+    kr, kl = wheel_factors(P)
+    return th0 + P[5] * (kr * e_r - kl * e_l + (kr - kl) * al) / (2.0 * P[6])
+
+
+def path_length(e_r, e_l, al, P):
+    """s = (R_r φ_r + R_l φ_l)/2: the path of the axle midpoint from the wheel angles relative
+    to the chassis ``e_*`` and the tilt (φ = e + α)."""
+    kr, kl = wheel_factors(P)
+    return P[5] * (0.5 * (kr * e_r + kl * e_l) + 0.5 * (kr + kl) * al)
 
 
 def odometry(x, y, th_old, th_new, ds):
@@ -119,8 +133,8 @@ def odometry(x, y, th_old, th_new, ds):
 def cf_init(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E):
     """Filter state of the complementary filter from a guess of the state and the counts."""
     e_r, e_l = encoder_angles(cnt_r, cnt_l, S)
-    s = P[5] * (0.5 * (e_r + e_l) + al)
-    th0 = th - heading(0.0, e_r, e_l, P)
+    s = path_length(e_r, e_l, al, P)
+    th0 = th - heading(0.0, e_r, e_l, al, P)
     return [al, v, s, th, x, y, th0]
 
 
@@ -135,8 +149,8 @@ def cf_step(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E):
     wz = gz - E[F_BZ]
     al = k * (Z[C_AL] + T * wy) + (1.0 - k) * np.arctan2(-ax, az)
     e_r, e_l = encoder_angles(cnt_r, cnt_l, S)
-    s = P[5] * (0.5 * (e_r + e_l) + al)
-    th = heading(Z[C_TH0], e_r, e_l, P)
+    s = path_length(e_r, e_l, al, P)
+    th = heading(Z[C_TH0], e_r, e_l, al, P)
     ds = s - Z[C_S]
     x, y = odometry(Z[C_PX], Z[C_PY], Z[C_TH], th, ds)
     v = Z[C_V] + T / (E[F_TAU_V] + T) * (ds / T - Z[C_V])
@@ -150,10 +164,11 @@ def model_outputs(al, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E):
     (α̈, v̇, θ̈, φ̇_r, φ̇_l, ω_x, ω_y, ω_z, f_x, f_y, f_z) — accelerations, wheel-angle rates,
     unbiased body rates and the specific force at the IMU.  The wheels' torque is the motors'
     plus the friction the model assumes (``E[E_FV]``, ``E[E_FC]``, ``E[E_FS]``: zero for none)."""
-    w_r, w_l = wheel_speeds(ald, v, thd, P)
+    w_r, w_l = wheel_rates(ald, v, thd, P)
     tau_r, tau_l = motor_torques(duty_r, duty_l, w_r, w_l, vbat, M)
-    fr, fl = friction_torques(ald, v, thd, P, E[E_FV], E[E_FC], E[E_FS])
-    thdd, vd, aldd = accelerations(al, ald, v, thd, tau_r + fr, tau_l + fl, P, 1.0)
+    fr, fl = friction_of_speeds(w_r, w_l, E[E_FV], E[E_FC], E[E_FS])
+    kr, kl = wheel_factors(P)
+    thdd, vd, aldd = accelerations(al, ald, v, thd, (tau_r + fr) / kr, (tau_l + fl) / kl, P, 1.0)
     pr, pl = wheel_angle_rates(v, thd, P)
     wx, wy, wz = body_rates(al, ald, thd)
     fx, fy, fz = specific_force(al, ald, v, thd, aldd, vd, thdd, S[S_RX], S[S_RY], S[S_RZ], P[7])
@@ -253,7 +268,7 @@ def ekf_init(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E):
         Z[Z_P + 10 * i] = s0[i] * s0[i]
     Z[Z_PX] = x
     Z[Z_PY] = y
-    Z[Z_TH0] = th - heading(0.0, e_r, e_l, P)
+    Z[Z_TH0] = th - heading(0.0, e_r, e_l, al, P)
     Z[Z_TH] = th
     return Z
 
@@ -313,9 +328,10 @@ def ekf_step(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E):
     Xn, Pn = kalman_update(Xp, Pp, H, Y, Yh, Rv)
     gyro = E[E_HEAD] > 0.5
     th_g = Z[Z_TH] + 0.5 * E[E_T] * (Z[3] + Xn[3])
-    th_old = np.where(gyro, Z[Z_TH], heading(Z[Z_TH0], Z[4], Z[5], P))
-    th = np.where(gyro, th_g, heading(Z[Z_TH0], Xn[4], Xn[5], P))
-    ds = 0.5 * P[5] * ((Xn[4] - Z[4]) + (Xn[5] - Z[5]))
+    th_old = np.where(gyro, Z[Z_TH], heading(Z[Z_TH0], Z[4], Z[5], 0.0, P))
+    th = np.where(gyro, th_g, heading(Z[Z_TH0], Xn[4], Xn[5], 0.0, P))
+    kr, kl = wheel_factors(P)
+    ds = 0.5 * P[5] * (kr * (Xn[4] - Z[4]) + kl * (Xn[5] - Z[5]))
     x, y = odometry(Z[Z_PX], Z[Z_PY], th_old, th, ds)
     Zn = [0.0] * NZ_EKF
     for i in range(9):

@@ -26,7 +26,8 @@ compensation from the estimated relative wheel speeds and the measured battery v
 from .estimators import E_T, F_T, NZ_CF, NZ_EKF, Z_DL, Z_DR, cf_init, cf_step, ekf_init, ekf_step
 from .laws import (NZ, lqr_controller, lqr_init, paper_controller, paper_init, pathak_controller, pathak_init,
                    posture_controller, posture_init)
-from .motors import duty_for_torques, wheel_speeds
+from .motors import duty_for_torques
+from .sensors import wheel_rates
 
 #: values of the ``law`` selector
 LAW_PAPER, LAW_POSTURE, LAW_LQR, LAW_PATHAK = 0, 1, 2, 3
@@ -71,7 +72,7 @@ def law_step(law, t, x, y, th, al, ald, v, thd, C, Z):
 
 def torque_command(tau_r, tau_l, ald, v, thd, vbat, P, M):
     """Duty cycles for the torques (τ_r, τ_l) at the estimated state (back-EMF compensation)."""
-    w_r, w_l = wheel_speeds(ald, v, thd, P)
+    w_r, w_l = wheel_rates(ald, v, thd, P)
     return duty_for_torques(tau_r, tau_l, w_r, w_l, vbat, M)
 
 

@@ -69,6 +69,12 @@ def friction_torques(ald, v, thd, P, viscous, coulomb, smoothing):
     ω relative to the body (:func:`~mipctl._kernels.motors.wheel_speeds`), acting between the
     wheel and the body like the motor torque (``docs/validation.md``)."""
     wr, wl = wheel_speeds(ald, v, thd, P)
+    return friction_of_speeds(wr, wl, viscous, coulomb, smoothing)
+
+
+def friction_of_speeds(wr, wl, viscous, coulomb, smoothing):
+    """:func:`friction_torques` at given relative wheel speeds ``wr``, ``wl`` [rad/s] (the robot
+    chain's, :func:`~mipctl._kernels.sensors.wheel_rates`): (τ_f,r, τ_f,l) [N m]."""
     return (0.0 - viscous * wr - coulomb * np.tanh(wr / smoothing),
             0.0 - viscous * wl - coulomb * np.tanh(wl / smoothing))
 

@@ -20,9 +20,10 @@ readings depend on its key and the sample index only.
 import numpy as np
 
 from .dynamics import accelerations
-from .motors import motor_current_rates, motor_torques, torques_from_currents, wheel_speeds
-from .realism import friction_torques, state_noise
-from .sensors import encoder_counts, imu_bias_init, imu_bias_step, imu_sample, imu_true, wheel_angle_rates
+from .motors import motor_current_rates, motor_torques, torques_from_currents
+from .realism import friction_of_speeds, state_noise
+from .sensors import (encoder_counts, imu_bias_init, imu_bias_step, imu_sample, imu_true, wheel_angle_rates,
+                      wheel_factors, wheel_rates)
 
 #: sensor state SS: biases 0..5, IMU readings 6..11 (gx, gy, gz, ax, ay, az), counts 12, 13
 SS_B, SS_IMU, SS_CNT, NSS = 0, 6, 12, 14
@@ -35,12 +36,15 @@ def robot_derivative(x, y, th, al, ald, v, thd, phi_r, phi_l, i_r, i_l, duty_r, 
     """Derivative of the plant driven by the duty cycles: (ẋ, ẏ, θ̇, α̇, α̈, v̇, θ̈, φ̇_r, φ̇_l,
     di_r/dt, di_l/dt) and the motor torques (τ_r, τ_l) on the wheels (friction not included).
 
-    ``P`` the true parameters, ``M`` the motor vector, ``vbat`` the battery voltage, ``extra``
+    ``P`` the true parameters (the robot chain's 11: :meth:`mipctl.Params.as_array` with
+    ``wheels=True``; the wheel radii R_r, R_l of :func:`~.sensors.wheel_factors` in the wheel
+    speeds, the wheel angles and the ground forces τ_i/R_i, the mean radius in the model's
+    inertia), ``M`` the motor vector, ``vbat`` the battery voltage, ``extra``
     1 for the complete model, (``fv``, ``fc``, ``fs``) the wheel friction; ``inductive`` = 1:
     the torques come from the currents (i_r, i_l), which integrate
     :func:`~.motors.motor_current_rates`; 0: the current settles within a step
     (:func:`~.motors.motor_torques`) and (i_r, i_l) stay 0."""
-    w_r, w_l = wheel_speeds(ald, v, thd, P)
+    w_r, w_l = wheel_rates(ald, v, thd, P)
     if inductive > 0.5:
         tr, tl = torques_from_currents(i_r, i_l, M)
         di_r, di_l = motor_current_rates(duty_r, duty_l, w_r, w_l, i_r, i_l, vbat, M)
@@ -48,8 +52,10 @@ def robot_derivative(x, y, th, al, ald, v, thd, phi_r, phi_l, i_r, i_l, duty_r, 
         tr, tl = motor_torques(duty_r, duty_l, w_r, w_l, vbat, M)
         di_r = 0.0 * i_r
         di_l = 0.0 * i_l
-    fr, fl = friction_torques(ald, v, thd, P, fv, fc, fs)
-    thdd, vd, aldd = accelerations(al, ald, v, thd, tr + fr, tl + fl, P, extra)
+    fr, fl = friction_of_speeds(w_r, w_l, fv, fc, fs)
+    kr, kl = wheel_factors(P)
+    # a wheel of radius R_i = k_i R pushes the ground with τ_i/R_i: the torque τ_i/k_i at the mean radius
+    thdd, vd, aldd = accelerations(al, ald, v, thd, (tr + fr) / kr, (tl + fl) / kl, P, extra)
     pr, pl = wheel_angle_rates(v, thd, P)
     return v * np.cos(th), v * np.sin(th), thd, ald, aldd, vd, thdd, pr, pl, di_r, di_l, tr, tl
 

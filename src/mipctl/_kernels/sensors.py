@@ -18,8 +18,9 @@ Kinematics (derived in ``docs/robot.md``, checked against ``sympy.physics.mechan
 (A.x = (c, 0, s) and Z = A.z = (−s, 0, c) in ``B``; O moves at v A.x, no side-slip.)
 
 Wheel angles: the absolute angles φ_r, φ_l of the wheels (about A.y, from the vertical) are
-auxiliary states of the plant, with φ̇_r = (v + bθ̇)/R, φ̇_l = (v − bθ̇)/R (rolling without
-slip; :func:`wheel_angle_rates`).  An encoder on the motor shaft sees the wheel turn relative
+auxiliary states of the plant, with φ̇_r = (v + bθ̇)/R_r, φ̇_l = (v − bθ̇)/R_l (rolling
+without slip; :func:`wheel_angle_rates`; the radii R_r, R_l of the wheel-diameter ratio E_d,
+:func:`wheel_factors`).  An encoder on the motor shaft sees the wheel turn relative
 to the chassis, φ − α; the counts are that angle quantised to ``cpr`` counts per wheel turn,
 times a polarity ±1 (mirror-mounted motors count backwards).
 
@@ -53,6 +54,8 @@ S_BG_STD = 17       # std of the gyro constant bias drawn per run [rad/s]
 S_BA = 18           # 18..20 accelerometer constant bias, mean [m/s²]
 S_BA_STD = 21       # std of the accelerometer constant bias drawn per run [m/s²]
 NS = 22
+#: index of the wheel-diameter ratio E_d in the robot chain's parameter vector P (11 entries)
+P_ED = 10
 
 
 def body_rates(al, ald, thd):
@@ -84,10 +87,30 @@ def specific_force(al, ald, v, thd, aldd, vd, thdd, rx, ry, rz, g):
     return fx, fy, fz
 
 
+def wheel_factors(P):
+    """(k_r, k_l) = (2E_d/(1 + E_d), 2/(1 + E_d)): the wheel radii over their mean R = P[5],
+    R_r = k_r R, R_l = k_l R, from the wheel-diameter ratio E_d = D_R/D_L = P[10] of the robot
+    chain's parameter vector (:meth:`mipctl.Params.as_array` with ``wheels=True``).  Both are
+    exactly 1 for E_d = 1 (equal wheels: every formula below then gives today's numbers)."""
+    e = P[P_ED]
+    return 2.0 * e / (1.0 + e), 2.0 / (1.0 + e)
+
+
 def wheel_angle_rates(v, thd, P):
-    """(φ̇_r, φ̇_l) = ((v + bθ̇)/R, (v − bθ̇)/R) with R = P[5], b = P[6]: the derivative of the
-    auxiliary plant state (φ_r, φ_l), the absolute wheel angles about the axle [rad/s]."""
-    return (v + P[6] * thd) / P[5], (v - P[6] * thd) / P[5]
+    """(φ̇_r, φ̇_l) = ((v + bθ̇)/R_r, (v − bθ̇)/R_l) with b = P[6] and the wheel radii R_r, R_l
+    of :func:`wheel_factors`: the derivative of the auxiliary plant state (φ_r, φ_l), the
+    absolute wheel angles about the axle [rad/s] (a wheel of radius R_i turning at φ̇_i moves
+    its contact point at R_i φ̇_i)."""
+    kr, kl = wheel_factors(P)
+    return (v + P[6] * thd) / (P[5] * kr), (v - P[6] * thd) / (P[5] * kl)
+
+
+def wheel_rates(ald, v, thd, P):
+    """Speeds of the right and left wheel relative to the chassis, (v ± bθ̇)/R_i − α̇ [rad/s]
+    (:func:`wheel_angle_rates` less the pitch rate; :func:`mipctl._kernels.motors.wheel_speeds`
+    with the two radii of :func:`wheel_factors`)."""
+    pr, pl = wheel_angle_rates(v, thd, P)
+    return pr - ald, pl - ald
 
 
 def quantise(x, lsb, cmax):

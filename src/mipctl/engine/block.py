@@ -67,7 +67,7 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
     CMD = np.zeros(2 * B)
     ZZ = np.zeros(NZ * B)
     QC = np.zeros(NC * B)
-    QP = np.zeros(10 * B)
+    QP = np.zeros(QPg.shape[0] * B)   # 10 parameters, 11 in the robot builds (with E_d)
     G = np.zeros(3 * B)
     KB = np.zeros(B, dtype=np.uint64)
     M = np.zeros(NM * B)
@@ -81,7 +81,7 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
             S[i * B + j] = X[i, jj]
         for i in range(NC):
             QC[i * B + j] = QCg[i, jj]
-        for i in range(10):
+        for i in range(QPg.shape[0]):
             QP[i * B + j] = QPg[i, jj]
         for i in range(3):
             G[i * B + j] = Gg[i, jj]

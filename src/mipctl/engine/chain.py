@@ -60,7 +60,7 @@ def _robot_chain(rl: Realism, controller, law, dt: float, believed: Params, exte
             believed = params
     S = rl.sensors.as_array()
     M = motor.as_array()
-    return RB.RobotChain(estimator=kind, law=law_id, PB=believed.as_array(), MB=M, SB=S,
+    return RB.RobotChain(estimator=kind, law=law_id, PB=believed.as_array(wheels=True), MB=M, SB=S,
                          EB=rl.estimator.vector(rl.sensors), MT=M.copy(), ST=S.copy(), vbat=motor.battery_voltage,
                          inductive=motor.inductance > 0.0, imu_hold=holds["imu"], enc_hold=holds["encoders"],
                          pipeline=external)

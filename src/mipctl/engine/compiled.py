@@ -84,8 +84,8 @@ _SOURCES = [*(_KDIR / f"{m}.py" for m in KERNEL_MODULES), *(Path(m.__file__) for
 #: hash of every source the compiled code is built from (part of every compiled name)
 SOURCE_TAG = hashlib.sha256(b"".join(p.read_bytes() for p in _SOURCES)).hexdigest()[:12]
 
-_LOOP_HELPERS = ("ld7", "st7", "ldZ", "stZ", "ldC", "ldP", "col7", "col10", "colC", "ax7", "unpack_icfg",
-                 "unpack_cfg", "ld4", "st4", "ldSS", "stSS", "ax4", "kx7", "kx4")
+_LOOP_HELPERS = ("ld7", "st7", "ldZ", "stZ", "ldC", "ldP", "ldPR", "col7", "col10", "col11", "colC", "ax7",
+                 "unpack_icfg", "unpack_cfg", "ld4", "st4", "ldSS", "stSS", "ax4", "kx7", "kx4")
 _LOOP_SHARED = ("goal_trig_pass", "noise_pass", "deriv_pass", "deriv_friction_pass", "axpy_pass", "update_pass",
                 "status_pass", "tolerance_pass", "observation_pass", "reward_pass")
 _LOOP_PER_LAW = ("init_pass", "law_pass", "stage_pass", "deriv", "row_stage", "row_later_stages", "run_block",
@@ -366,7 +366,7 @@ def _tiny_call(loop, which: str) -> None:
     n = 2
     X = np.zeros((7, n))
     QC = np.zeros((B.NC, n))
-    QP = np.ones((10, n))
+    QP = np.ones((B.NPR, n))   # (the robot builds read 11 rows, the others the first 10)
     G = np.zeros((3, n))
     keys = np.zeros(n, dtype=np.uint64)
     tol2 = np.array([1e-4])

@@ -48,10 +48,13 @@ M_A, M_A0, M_GO, M_PR, M_PL, M_D2 = range(6)
 NM = 6
 
 # RV layout (filled by :func:`mipctl.engine.robot.robot_vector`): what the pipeline believes
-# (parameters P 10, motor 7, sensors 22, estimator tuning 20, zero-padded), the true motor (7)
-# and sensors (22), battery voltage, law selector, inductance switch
-RV_PB, RV_MB, RV_SB, RV_EB, RV_MT, RV_ST, RV_VBAT, RV_LAW, RV_IND = 0, 10, 17, 39, 59, 66, 88, 89, 90
-NRV = 91
+# (parameters P 11 with the wheel-diameter ratio, motor 7, sensors 22, estimator tuning 20,
+# zero-padded), the true motor (7) and sensors (22), battery voltage, law selector, inductance switch
+RV_PB, RV_MB, RV_SB, RV_EB, RV_MT, RV_ST, RV_VBAT, RV_LAW, RV_IND = 0, 11, 18, 40, 60, 67, 89, 90, 91
+NRV = 92
+#: the robot chain's parameter vector (:meth:`mipctl.Params.as_array` with ``wheels=True``):
+#: the rows of QP in the robot builds and the believed P in RV
+NPR = 11
 NE = RV_MT - RV_EB
 
 # bound per build (placeholders so that the plain module imports)
@@ -154,6 +157,17 @@ def ldP(Q, j):
     B = BLOCK
     return (Q[j], Q[B + j], Q[2 * B + j], Q[3 * B + j], Q[4 * B + j], Q[5 * B + j], Q[6 * B + j],
             Q[7 * B + j], Q[8 * B + j], Q[9 * B + j])
+
+
+def ldPR(Q, j):
+    """The robot chain's parameter vector of lane ``j`` (:data:`NPR` entries)."""
+    B = BLOCK
+    return (Q[j], Q[B + j], Q[2 * B + j], Q[3 * B + j], Q[4 * B + j], Q[5 * B + j], Q[6 * B + j],
+            Q[7 * B + j], Q[8 * B + j], Q[9 * B + j], Q[10 * B + j])
+
+
+def col11(A, j):
+    return (A[0, j], A[1, j], A[2, j], A[3, j], A[4, j], A[5, j], A[6, j], A[7, j], A[8, j], A[9, j], A[10, j])
 
 
 def col7(A, j):

@@ -153,7 +153,7 @@ def resolve_plant(plant, params: Params | None, rl: Realism, ids: np.ndarray, dt
         base = obj.params
         if robot:   # the plant the motors drive: the rotor inertia on the wheel axle
             base = rl.motors.motor.reflected_params(base)
-        QP = np.stack([p.as_array() for p in rl.plant_params(base, ids)])
+        QP = np.stack([p.as_array(wheels=robot) for p in rl.plant_params(base, ids)])
         return PlantSpec(name, base, QP, float(obj.extra), friction, None, None)
     if kind == "stepped":
         return _stepped(obj, plant, params, rl, ids, n, dt, name, friction)

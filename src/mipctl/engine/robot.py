@@ -49,7 +49,7 @@ class RobotChain:
 
     estimator: str               # "ekf" or "cf"
     law: float                   # law selector (LAW_IDS), -1 with an external pipeline
-    PB: np.ndarray               # (10,) parameters the pipeline believes
+    PB: np.ndarray               # (11,) parameters the pipeline believes (with the wheel-diameter ratio)
     MB: np.ndarray               # (7,) motor vector the pipeline believes
     SB: np.ndarray               # (22,) sensor vector the pipeline believes
     EB: np.ndarray               # (15,) estimator tuning (zero-padded)
@@ -73,7 +73,7 @@ class RobotChain:
 def robot_vector(rb: RobotChain) -> np.ndarray:
     """The configuration vector RV of the compiled loop."""
     RV = np.zeros(NRV)
-    RV[RV_PB:RV_PB + 10] = rb.PB
+    RV[RV_PB:RV_PB + len(rb.PB)] = rb.PB
     RV[RV_MB:RV_MB + 7] = rb.MB
     RV[RV_SB:RV_SB + 22] = rb.SB
     RV[RV_EB:RV_EB + len(rb.EB)] = rb.EB

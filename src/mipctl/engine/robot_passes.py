@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np  # rebound per build
 
 from .layout import (
-    BLOCK, M_GO, NE, NPZ, PIPE_INIT, PIPE_STEP, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_ST, RV_VBAT, ax4,
-    ax7, encoders_read, imu_read, kx4, kx7, ld4, ld7, ldC, ldP, ldSS, robot_derivative, sensors_start, st4,
+    BLOCK, M_GO, NE, NPR, NPZ, PIPE_INIT, PIPE_STEP, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_ST, RV_VBAT,
+    ax4, ax7, encoders_read, imu_read, kx4, kx7, ld4, ld7, ldC, ldPR, ldSS, robot_derivative, sensors_start, st4,
     st7, stSS)
 
 
@@ -31,7 +31,7 @@ def sense(s, a, ss, dr, dl, P, RV, extra, fv, fc, fs, key, imu, enc, m):
 
 def pipe_start(s, ss, C, RV, ZP):
     """ZP = the pipeline state at the start (from the state and the counts)."""
-    z = PIPE_INIT(s[0], s[1], s[2], s[3], s[4], s[5], s[6], ss[12], ss[13], RV[RV_PB:RV_PB + 10],
+    z = PIPE_INIT(s[0], s[1], s[2], s[3], s[4], s[5], s[6], ss[12], ss[13], RV[RV_PB:RV_PB + NPR],
                   RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], C, RV[RV_LAW])
     for i in range(NPZ):
         ZP[i] = z[i]
@@ -40,7 +40,7 @@ def pipe_start(s, ss, C, RV, ZP):
 def pipe(ss, C, RV, ZP):
     """One sample of the on-board pipeline (ZP updated): (duty_r, duty_l, estimate (7))."""
     out = PIPE_STEP(ZP, ss[6], ss[7], ss[8], ss[9], ss[10], ss[11], ss[12], ss[13], RV[RV_VBAT],
-                    RV[RV_PB:RV_PB + 10], RV[RV_MB:RV_MB + 7], RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], C,
+                    RV[RV_PB:RV_PB + NPR], RV[RV_MB:RV_MB + 7], RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], C,
                     RV[RV_LAW])
     zn = out[0]
     for i in range(NPZ):
@@ -75,7 +75,7 @@ def robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, imu, enc, m,
     """This step's sensor samples."""
     B = BLOCK
     for j in range(nb):
-        ss = sense(ld7(S, j), ld4(A, j), ldSS(SSB, j), DPR[j], DPR[B + j], ldP(QP, j), RV, extra, fv, fc, fs,
+        ss = sense(ld7(S, j), ld4(A, j), ldSS(SSB, j), DPR[j], DPR[B + j], ldPR(QP, j), RV, extra, fv, fc, fs,
                     KB[j], imu, enc, m)
         stSS(SSB, j, ss)
 
@@ -94,7 +94,7 @@ def robot_deriv_pass(Y, YA, DUTY, QP, RV, extra, fv, fc, fs, KK, KA, AC, ACA, TQ
     """The robot's RK4 stage: KK, KA = f(Y, YA, DUTY); AC, ACA accumulate; TQ = motor torques."""
     B = BLOCK
     for j in range(nb):
-        k = rderiv(ld7(Y, j), ld4(YA, j), DUTY[j], DUTY[B + j], ldP(QP, j), RV, extra, fv, fc, fs)
+        k = rderiv(ld7(Y, j), ld4(YA, j), DUTY[j], DUTY[B + j], ldPR(QP, j), RV, extra, fv, fc, fs)
         k7 = kx7(k)
         k4 = kx4(k)
         st7(KK, j, k7)

@@ -8,7 +8,7 @@ import numpy as np  # rebound per build
 
 from .layout import (
     F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD, LAW, LAW_INIT, NPZ, O_LAST_POSE,
-    O_REACH_POSE, ROBOT, RV_ST, ax4, ax7, col10, colC, col7, derivative, derivative_friction, kx4, kx7, saturate,
+    O_REACH_POSE, ROBOT, RV_ST, ax4, ax7, col10, col11, colC, col7, derivative, derivative_friction, kx4, kx7, saturate,
     sensors_start, state_noise, status_step, tolerance_step, unpack_cfg, unpack_icfg)
 from .robot_passes import pipe, pipe_start, rderiv, sense, sensor_clocks
 
@@ -57,7 +57,10 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
     cont = hold == 0
     s = col7(X, jj)
     C = colC(QCg, jj)
-    P = col10(QPg, jj)
+    if ROBOT:
+        P = col11(QPg, jj)    # (with the wheel-diameter ratio)
+    else:
+        P = col10(QPg, jj)
     gx = Gg[0, jj]
     gy = Gg[1, jj]
     gth = Gg[2, jj]

@@ -14,7 +14,7 @@ from ..fields import number
 from ..limits import whole_steps
 
 __all__ = ["Sampler", "Delay", "SensorNoise", "Saturation", "WheelFriction", "ParamMismatch", "DEFAULT_NOISE_STD",
-           "PERTURBED"]
+           "PERTURBED", "MISMATCH_FIELDS"]
 
 #: default sensor noise std per state (x, y, θ, α, α̇, v, θ̇): 1 mm, 1 mm, 0.1°, 0.06°,
 #: 0.01 rad/s, 5 mm/s, 0.01 rad/s — a motion-capture/odometry pose, an IMU pitch and rates,
@@ -22,6 +22,9 @@ __all__ = ["Sampler", "Delay", "SensorNoise", "Saturation", "WheelFriction", "Pa
 DEFAULT_NOISE_STD = (1e-3, 1e-3, 1.75e-3, 1e-3, 1e-2, 5e-3, 1e-2)
 #: the fields perturbed by :func:`perturb_params` (gravity is not a robot parameter)
 PERTURBED = ("M_b", "M_w", "R", "c_z", "b", "I_x", "I_y", "I_z", "I_wd", "I_wa")
+#: the fields a per-field mismatch may name: :data:`PERTURBED` and the wheel-diameter ratio E_d
+#: (D_R/D_L, 1 nominally: drawn within 1 ± rel; the robot chain's plant only)
+MISMATCH_FIELDS = PERTURBED + ("E_d",)
 
 
 def _number(where: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -120,7 +123,7 @@ class ParamMismatch:
     >>> ParamMismatch({"g": 0.1})
     Traceback (most recent call last):
     ...
-    mipctl.errors.RealismError: mismatch.rel['g']: must be one of M_b, M_w, R, c_z, b, I_x, I_y, I_z, I_wd, I_wa
+    mipctl.errors.RealismError: mismatch.rel['g']: must be one of M_b, M_w, R, c_z, b, I_x, I_y, I_z, I_wd, I_wa, E_d
     """
 
     rel: Any = 0.2
@@ -133,8 +136,8 @@ class ParamMismatch:
                 raise RealismError("mismatch.rel = {}: name at least one field")
             out = []
             for name, r in items:
-                if name not in PERTURBED:
-                    raise RealismError(f"mismatch.rel[{name!r}]: must be one of {', '.join(PERTURBED)}")
+                if name not in MISMATCH_FIELDS:
+                    raise RealismError(f"mismatch.rel[{name!r}]: must be one of {', '.join(MISMATCH_FIELDS)}")
                 v = _number(f"mismatch.rel[{name!r}]", r)
                 if not 0.0 < v < 1.0:
                     raise RealismError(f"mismatch.rel[{name!r}] = {r!r}: must be in (0, 1)")
