@@ -94,7 +94,8 @@ def test_umbmark_recovers_a_known_robot():
     u = umbmark(Realism.robot(mismatch=None), side=1.0, runs=1, plant=plant, tape_std=0.0)
     believed = DCMotor().reflected_params(Params.paper())
     assert abs(u.E_d - 1.01) < 1e-3 and abs(u.E_b - 0.992) < 1e-3
-    assert u.corrected[0] / u.corrected[1] == pytest.approx(u.E_d) and u.corrected[2] == pytest.approx(u.E_b * believed.b)
+    assert u.corrected[0] / u.corrected[1] == pytest.approx(u.E_d)
+    assert u.corrected[2] == pytest.approx(u.E_b * believed.b)
     assert u.e_max_before > 0.02 and u.e_max_after < u.e_max_before / 10
 
 
@@ -136,9 +137,9 @@ def test_unequal_wheels_compiled_equals_numpy():
     b = simulate_batch(X0, compiled=True, fastmath="exact", **kw)
     np.testing.assert_array_equal(a.states, b.states)
     np.testing.assert_array_equal(a.estimates, b.estimates)
-    s = simulate(X0[1], controller="posture", goal=(0.5, 0.2, 0.1), realism=R.replace(seed=4), compiled=True,
-                 fastmath="exact", controller_params=believed, duration=0.3)
-    np.testing.assert_array_equal(s.states[::10], a.states[1])
+    s = simulate(X0[0], controller="posture", goal=(0.5, 0.2, 0.1), realism=R, compiled=True, fastmath="exact",
+                 controller_params=believed, duration=0.3)          # run 0: the batch's first row
+    np.testing.assert_array_equal(s.states[::10], a.states[0])
     c = simulate_batch(X0, compiled=False, **{**kw, "realism": Realism.robot(seed=4, mismatch={"b": 0.01}),
                                               "controller_params": believed.replace(E_d=1.0)})
     assert np.max(np.abs(c.states - a.states)) > 1e-6

@@ -64,6 +64,21 @@ def test_double_c_equals_the_python_pipeline_for_every_law(tmp_path, rec, law):
     np.testing.assert_array_equal(zc, zpy)
 
 
+def test_double_c_equals_the_python_pipeline_with_unequal_wheels(tmp_path, rec):
+    """A calibrated belief (wheel-diameter ratio E_d ≠ 1, another track) reaches the C: bit for
+    bit with the Python pipeline, and the odometry differs from the equal wheels'."""
+    base = mipctl.DCMotor().reflected_params(mipctl.Params.paper())
+    pipe = Pipeline("posture", "ekf", params=base.replace(E_d=1.004, b=0.1605), goal=(0.2, -0.1, 0.3))
+    c = load_c(export_c(pipe, tmp_path, precision="double"))
+    py, zpy = _outputs(pipe, rec.states[0], rec.readings[0, 6:], rec.readings[1:301])
+    cc, zc = _outputs(c, rec.states[0], rec.readings[0, 6:], rec.readings[1:301])
+    np.testing.assert_array_equal(cc, py)
+    np.testing.assert_array_equal(zc, zpy)
+    eq, _ = _outputs(Pipeline("posture", "ekf", params=base.replace(b=0.1605), goal=(0.2, -0.1, 0.3)),
+                     rec.states[0], rec.readings[0, 6:], rec.readings[1:301])
+    assert np.max(np.abs(eq[:, 4:7] - py[:, 4:7])) > 1e-5      # x, y, θ of the estimate
+
+
 def test_closed_loop_through_load_c_equals_the_python_pipeline(tmp_path):
     """The same robot (seed, sensors, motors, plant draw) with the exported C as its on-board
     software and with the Python pipeline: the same readings, the same run, bit for bit."""

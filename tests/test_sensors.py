@@ -206,7 +206,8 @@ def test_sensor_kernels_agree_under_numba():
         ("sensor_readings", (*x[:9], *x[9:15], *x[15:21], S, 9.8)),
         ("imu_bias_init", (*x[:6], S)),
         ("imu_bias_step", (*x[:12], S)),
-        ("wheel_angle_rates", (x[0], x[1], Params.paper().as_array())),
+        ("wheel_angle_rates", (x[0], x[1], Params.paper().as_array(wheels=True))),
+        ("wheel_angle_rates", (x[0], x[1], Params.paper().replace(E_d=1.01).as_array(wheels=True))),
         ("encoder_angles", (3.0, -7.0, S)),
     ]:
         want = as_float_tuple(getattr(KS, name)(*args))

@@ -52,8 +52,8 @@ import numpy as np
 from .dynamics import accelerations
 from .motors import motor_torques
 from .realism import friction_of_speeds
-from .sensors import (S_RX, S_RY, S_RZ, body_rates, encoder_angles, specific_force, wheel_angle_rates, wheel_factors,
-                      wheel_rates)
+from .sensors import (S_RX, S_RY, S_RZ, body_rates, encoder_angles, ground_torques, specific_force,
+                      wheel_angle_rates, wheel_factors, wheel_rates)
 
 #: central-difference step of the Jacobians (rad, rad/s, m/s, rad/s)
 FD_H = 1e-4
@@ -167,8 +167,8 @@ def model_outputs(al, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E):
     w_r, w_l = wheel_rates(ald, v, thd, P)
     tau_r, tau_l = motor_torques(duty_r, duty_l, w_r, w_l, vbat, M)
     fr, fl = friction_of_speeds(w_r, w_l, E[E_FV], E[E_FC], E[E_FS])
-    kr, kl = wheel_factors(P)
-    thdd, vd, aldd = accelerations(al, ald, v, thd, (tau_r + fr) / kr, (tau_l + fl) / kl, P, 1.0)
+    gr, gl = ground_torques(tau_r + fr, tau_l + fl, P)
+    thdd, vd, aldd = accelerations(al, ald, v, thd, gr, gl, P, 1.0)
     pr, pl = wheel_angle_rates(v, thd, P)
     wx, wy, wz = body_rates(al, ald, thd)
     fx, fy, fz = specific_force(al, ald, v, thd, aldd, vd, thdd, S[S_RX], S[S_RY], S[S_RZ], P[7])

@@ -22,8 +22,8 @@ import numpy as np
 from .dynamics import accelerations
 from .motors import motor_current_rates, motor_torques, torques_from_currents
 from .realism import friction_of_speeds, state_noise
-from .sensors import (encoder_counts, imu_bias_init, imu_bias_step, imu_sample, imu_true, wheel_angle_rates,
-                      wheel_factors, wheel_rates)
+from .sensors import (encoder_counts, ground_torques, imu_bias_init, imu_bias_step, imu_sample, imu_true,
+                      wheel_angle_rates, wheel_rates)
 
 #: sensor state SS: biases 0..5, IMU readings 6..11 (gx, gy, gz, ax, ay, az), counts 12, 13
 SS_B, SS_IMU, SS_CNT, NSS = 0, 6, 12, 14
@@ -53,9 +53,8 @@ def robot_derivative(x, y, th, al, ald, v, thd, phi_r, phi_l, i_r, i_l, duty_r, 
         di_r = 0.0 * i_r
         di_l = 0.0 * i_l
     fr, fl = friction_of_speeds(w_r, w_l, fv, fc, fs)
-    kr, kl = wheel_factors(P)
-    # a wheel of radius R_i = k_i R pushes the ground with τ_i/R_i: the torque τ_i/k_i at the mean radius
-    thdd, vd, aldd = accelerations(al, ald, v, thd, (tr + fr) / kr, (tl + fl) / kl, P, extra)
+    gr, gl = ground_torques(tr + fr, tl + fl, P)
+    thdd, vd, aldd = accelerations(al, ald, v, thd, gr, gl, P, extra)
     pr, pl = wheel_angle_rates(v, thd, P)
     return v * np.cos(th), v * np.sin(th), thd, ald, aldd, vd, thdd, pr, pl, di_r, di_l, tr, tl
 

@@ -32,6 +32,8 @@ Sensor vector ``S`` (built by :meth:`mipctl.sensors.Sensors.as_array`); indices 
 
 import numpy as np
 
+from .motors import wheel_speeds
+
 TWO_PI = 2.0 * np.pi
 
 # ---------------------------------------------------------------- layout of S
@@ -90,8 +92,8 @@ def specific_force(al, ald, v, thd, aldd, vd, thdd, rx, ry, rz, g):
 def wheel_factors(P):
     """(k_r, k_l) = (2E_d/(1 + E_d), 2/(1 + E_d)): the wheel radii over their mean R = P[5],
     R_r = k_r R, R_l = k_l R, from the wheel-diameter ratio E_d = D_R/D_L = P[10] of the robot
-    chain's parameter vector (:meth:`mipctl.Params.as_array` with ``wheels=True``).  Both are
-    exactly 1 for E_d = 1 (equal wheels: every formula below then gives today's numbers)."""
+    chain's parameter vector (:meth:`mipctl.Params.as_array` with ``wheels=True``); both are
+    exactly 1 for E_d = 1."""
     e = P[P_ED]
     return 2.0 * e / (1.0 + e), 2.0 / (1.0 + e)
 
@@ -100,17 +102,35 @@ def wheel_angle_rates(v, thd, P):
     """(φ̇_r, φ̇_l) = ((v + bθ̇)/R_r, (v − bθ̇)/R_l) with b = P[6] and the wheel radii R_r, R_l
     of :func:`wheel_factors`: the derivative of the auxiliary plant state (φ_r, φ_l), the
     absolute wheel angles about the axle [rad/s] (a wheel of radius R_i turning at φ̇_i moves
-    its contact point at R_i φ̇_i)."""
+    its contact point at R_i φ̇_i).  Equal wheels (E_d = 1) select the one-radius formula
+    (v ± bθ̇)/R: the same operations as before the radii were split, so that every build
+    (fast-math contraction and reciprocals included) gives the numbers it gave."""
     kr, kl = wheel_factors(P)
-    return (v + P[6] * thd) / (P[5] * kr), (v - P[6] * thd) / (P[5] * kl)
+    one = P[P_ED] == 1.0
+    a = v + P[6] * thd
+    d = v - P[6] * thd
+    return np.where(one, a / P[5], a / (P[5] * kr)), np.where(one, d / P[5], d / (P[5] * kl))
 
 
 def wheel_rates(ald, v, thd, P):
-    """Speeds of the right and left wheel relative to the chassis, (v ± bθ̇)/R_i − α̇ [rad/s]
-    (:func:`wheel_angle_rates` less the pitch rate; :func:`mipctl._kernels.motors.wheel_speeds`
-    with the two radii of :func:`wheel_factors`)."""
+    """Speeds of the right and left wheel relative to the chassis, (v ± bθ̇)/R_i − α̇ [rad/s]:
+    :func:`wheel_angle_rates` less the pitch rate (with equal wheels the one-radius
+    :func:`mipctl._kernels.motors.wheel_speeds` itself)."""
+    wr, wl = wheel_speeds(ald, v, thd, P)
     pr, pl = wheel_angle_rates(v, thd, P)
-    return pr - ald, pl - ald
+    one = P[P_ED] == 1.0
+    return np.where(one, wr, pr - ald), np.where(one, wl, pl - ald)
+
+
+def ground_torques(tau_r, tau_l, P):
+    """The wheel torques (τ_r, τ_l) as the torques at the mean radius R that push the ground as
+    they do: a wheel of radius R_i = k_i R pushes with τ_i/R_i = (τ_i/k_i)/R (what the model's
+    :func:`~mipctl._kernels.dynamics.accelerations` takes); with equal wheels the torques
+    themselves.  The model's reaction on the body then reads Σ τ_i/k_i instead of Σ τ_i: off by
+    (E_d − 1)(τ_l − τ_r)/2 to first order (``docs/robot.md``)."""
+    kr, kl = wheel_factors(P)
+    one = P[P_ED] == 1.0
+    return np.where(one, tau_r, tau_r / kr), np.where(one, tau_l, tau_l / kl)
 
 
 def quantise(x, lsb, cmax):

@@ -43,8 +43,9 @@ from ..sensors import Sensors
 from .parts import (DEFAULT_NOISE_STD, PERTURBED, Delay, ParamMismatch, Sampler, Saturation, SensorNoise,
                     WheelFriction)
 from .plant import FrictionPlant, perturb_params, wheel_speeds
-from .preset import REALISTIC, ROBOT_MISMATCH, ROBOT_PARTS, Realism, run_keys
+from .preset import REALISTIC, ROBOT_MISMATCH, ROBOT_MISMATCH_UNCALIBRATED, ROBOT_PARTS, Realism, run_keys
 
 __all__ = ["Realism", "RealismError", "Sampler", "Delay", "SensorNoise", "Saturation", "WheelFriction",
            "ParamMismatch", "Sensors", "Motors", "Estimator", "FrictionPlant", "perturb_params", "run_keys",
-           "wheel_speeds", "DEFAULT_NOISE_STD", "REALISTIC", "PERTURBED", "ROBOT_MISMATCH", "ROBOT_PARTS"]
+           "wheel_speeds", "DEFAULT_NOISE_STD", "REALISTIC", "PERTURBED", "ROBOT_MISMATCH",
+           "ROBOT_MISMATCH_UNCALIBRATED", "ROBOT_PARTS"]

@@ -17,7 +17,7 @@ from ..sensors import IMU, Encoders, Sensors
 from .parts import Delay, ParamMismatch, Sampler, Saturation, SensorNoise, WheelFriction
 from .plant import perturb_params
 
-__all__ = ["Realism", "REALISTIC", "ROBOT_PARTS", "ROBOT_MISMATCH", "run_keys"]
+__all__ = ["Realism", "REALISTIC", "ROBOT_PARTS", "ROBOT_MISMATCH", "ROBOT_MISMATCH_UNCALIBRATED", "run_keys"]
 
 #: SeedSequence streams of a run
 _STREAM_NOISE, _STREAM_MISMATCH, _STREAM_SENSORS = 0, 1, 2
@@ -28,10 +28,17 @@ _PARTS = {"sampling": Sampler, "delay": Delay, "noise": SensorNoise, "saturation
           "estimator": Estimator}
 #: the parts of the robot as built (they go together: :meth:`Realism.robot`)
 ROBOT_PARTS = ("sensors", "motors", "estimator")
-#: the robot preset's mismatch: ±20 % of masses and inertias, ±0.5 % of wheel radius and track
-#: (what a builder weighs or estimates, and what they calibrate)
-ROBOT_MISMATCH = {"M_b": 0.2, "M_w": 0.2, "R": 0.005, "b": 0.005, "I_x": 0.2, "I_y": 0.2, "I_z": 0.2,
-                  "I_wd": 0.2, "I_wa": 0.2}
+#: masses and inertias of the robot preset: ±20 % (what a builder weighs or estimates)
+_INERTIAL = {"M_b": 0.2, "M_w": 0.2, "I_x": 0.2, "I_y": 0.2, "I_z": 0.2, "I_wd": 0.2, "I_wa": 0.2}
+#: the uncalibrated robot's geometry: the mean wheel radius R, the wheel-diameter ratio E_d and
+#: the track each within ±1 % of what the software believes (``Realism.robot(calibrated=False)``)
+ROBOT_MISMATCH_UNCALIBRATED = {"M_b": 0.2, "M_w": 0.2, "R": 0.01, "b": 0.01, "I_x": 0.2, "I_y": 0.2, "I_z": 0.2,
+                               "I_wd": 0.2, "I_wa": 0.2, "E_d": 0.01}
+#: what odometry calibration (UMBmark, :func:`mipctl.calibrate.umbmark`) leaves of that over 100
+#: uncalibrated robots — the ranges of R, E_d and b that cover the residuals' 90th percentile
+#: (``python benchmarks/bench_umbmark.py``, ``docs/robot.md``): the preset, a calibrated robot
+ROBOT_MISMATCH = {"M_b": 0.2, "M_w": 0.2, "R": 0.0005, "b": 0.0005, "I_x": 0.2, "I_y": 0.2, "I_z": 0.2,
+                  "I_wd": 0.2, "I_wa": 0.2, "E_d": 0.0005}
 
 
 def _coerce(name: str, value):
@@ -141,20 +148,27 @@ class Realism:
                                    f"{self.sampling.period!r} (the filter runs once per pipeline sample)")
 
     @classmethod
-    def robot(cls, estimator: "str | Estimator" = "ekf", **changes: Any) -> "Realism":
+    def robot(cls, estimator: "str | Estimator" = "ekf", calibrated: bool = True, **changes: Any) -> "Realism":
         """The robot as built: IMU and encoders (:class:`~mipctl.sensors.Sensors` defaults), the
         on-board pipeline at 200 Hz (``estimator`` → controller → torque to duty), DC motors
         (:class:`~mipctl.actuators.DCMotor` defaults), wheel friction, and the mismatch
-        :data:`ROBOT_MISMATCH`; ``changes`` replace parts (e.g. ``seed=3``).
+        :data:`ROBOT_MISMATCH` — a robot after its odometry calibration (what UMBmark leaves of
+        the wheel radii and track) — or, ``calibrated=False``, :data:`ROBOT_MISMATCH_UNCALIBRATED`
+        (±1 %); ``changes`` replace parts (e.g. ``seed=3``).
 
         >>> r = Realism.robot()
-        >>> r.estimator.kind, r.sampling.period, r.mismatch.ranges()["R"], r.noise is None
-        ('ekf', 0.005, 0.005, True)
+        >>> r.estimator.kind, r.sampling.period, r.mismatch.ranges()["E_d"], r.noise is None
+        ('ekf', 0.005, 0.0005, True)
+        >>> Realism.robot(calibrated=False).mismatch.ranges()["E_d"]
+        0.01
         >>> Realism.robot("cf").estimator.kind
         'cf'
         """
+        if not isinstance(calibrated, bool):
+            raise RealismError(f"calibrated = {calibrated!r}: must be True or False")
         base = cls(sampling=Sampler(0.005), delay=None, noise=None, saturation=None, friction=WheelFriction(),
-                   mismatch=ParamMismatch(ROBOT_MISMATCH), sensors=Sensors(), motors=Motors(),
+                   mismatch=ParamMismatch(ROBOT_MISMATCH if calibrated else ROBOT_MISMATCH_UNCALIBRATED),
+                   sensors=Sensors(), motors=Motors(),
                    estimator=_coerce("estimator", estimator))
         return base.replace(**changes) if changes else base
 
