@@ -22,6 +22,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -30,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import write  # noqa: E402
+from _common import RESULTS, write  # noqa: E402
 
 import mipctl  # noqa: E402
 from mipctl.actuators import DCMotor  # noqa: E402
@@ -39,6 +40,9 @@ from mipctl.compare import random_set  # noqa: E402
 
 DURATION, BY, TOL_POS, TOL_ANG, ALPHA_MAX = 25.0, 20.0, 0.02, math.radians(2.0), 0.35
 TABLE2 = mipctl.Params.paper()
+#: the robot preset before the calibration (one radius, ±0.5 % of R and b): the runs of bench_robot.json
+OLD_PRESET = {"M_b": 0.2, "M_w": 0.2, "R": 0.005, "b": 0.005, "I_x": 0.2, "I_y": 0.2, "I_z": 0.2, "I_wd": 0.2,
+              "I_wa": 0.2}
 
 
 def stats(a) -> dict:
@@ -69,9 +73,10 @@ def calibrations(n: int) -> dict:
             "abs_residual_E_s": stats([abs(r["residual_E_s"] - 1) for r in rows]), "rows": rows}
 
 
-def random_case(n: int, calibrated: bool) -> dict:
+def random_case(n: int, calibrated: bool, mismatch=None) -> dict:
     X, G = random_set(n, seed=0)
     R = mipctl.Realism.robot(calibrated=calibrated)
+    R = R.replace(mismatch=mismatch) if mismatch is not None else R
     mipctl.simulate_batch(X[:64], controller="posture", goal=G[:64], realism=R, duration=0.1)  # compile / load
     t0 = time.perf_counter()
     b = mipctl.simulate_batch(X, controller="posture", goal=G, realism=R, duration=DURATION,
@@ -81,7 +86,8 @@ def random_case(n: int, calibrated: bool) -> dict:
     ok = (b.status_code == 0) & (b.t_settle_pose <= BY) & (b.peak_alpha <= ALPHA_MAX)
     err = np.hypot(b.final_states[:, 0] - G[:, 0], b.final_states[:, 1] - G[:, 1])
     drift = np.hypot(b.estimates[:, -1, 0] - b.states[:, -1, 0], b.estimates[:, -1, 1] - b.states[:, -1, 1])
-    return {"n": n, "calibrated": calibrated, "success_rate": float(ok.mean()), "fell": int((b.status_code != 0).sum()),
+    return {"n": n, "calibrated": calibrated, "mismatch": R.mismatch.describe(), "success_rate": float(ok.mean()),
+            "fell": int((b.status_code != 0).sum()),
             "within_2cm_at_end": float((err < TOL_POS).mean()), "final_position_error_mm": stats(1e3 * err),
             "odometry_drift_mm": stats(1e3 * drift), "peak_alpha_max": float(b.peak_alpha.max()),
             "alpha_over_limit": int((b.peak_alpha > ALPHA_MAX).sum()), "wall_s": wall}
@@ -99,13 +105,20 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robots", type=int, default=100, help="uncalibrated robots calibrated (default 100)")
     ap.add_argument("--n", type=int, default=1000, help="size of the random set (default 1000)")
-    ap.add_argument("--skip-calibration", action="store_true", help="only the random set")
+    ap.add_argument("--skip-calibration", action="store_true", help="only the random set (keeps the last UMBmark part)")
+    ap.add_argument("--skip-random", action="store_true", help="only UMBmark (keeps the last random-set part)")
     args = ap.parse_args(argv)
-    out = {"neglected_inertia": neglected_inertia()}
+    last = RESULTS / "bench_umbmark.json"
+    out = json.loads(last.read_text()) if last.exists() else {}
+    out.pop("benchmark", None)
+    out.pop("machine", None)
+    out["neglected_inertia"] = neglected_inertia()
     if not args.skip_calibration:
         out["umbmark"] = calibrations(args.robots)
-    out["random_set"] = {"calibrated": random_case(args.n, True), "uncalibrated": random_case(args.n, False)}
-    for k, v in out["random_set"].items():
+    if not args.skip_random:
+        out["random_set"] = {"calibrated": random_case(args.n, True), "uncalibrated": random_case(args.n, False),
+                             "preset_before": random_case(args.n, True, OLD_PRESET)}
+    for k, v in out.get("random_set", {}).items():
         print(f"{k}: success {100 * v['success_rate']:.1f} % of {v['n']}, within 2 cm at the end "
               f"{100 * v['within_2cm_at_end']:.1f} %, {v['wall_s']:.0f} s", file=sys.stderr)
     write("bench_umbmark", out)

@@ -91,7 +91,7 @@ def test_umbmark_recovers_a_known_robot():
     on the simulated robot (1 m squares, one run each way) finds both and the corrected
     odometry cuts E_max,syst by more than 10×."""
     plant = Params.paper().replace(E_d=1.01, b=0.162 * 0.992)
-    u = umbmark(Realism.robot(mismatch=None), side=1.0, runs=1, plant=plant, tape_std=0.0)
+    u = umbmark(Realism.robot(mismatch=None), side=1.0, runs=1, plant=plant, tape_std=0.0, passes=1)
     believed = DCMotor().reflected_params(Params.paper())
     assert abs(u.E_d - 1.01) < 1e-3 and abs(u.E_b - 0.992) < 1e-3
     assert u.corrected[0] / u.corrected[1] == pytest.approx(u.E_d)

@@ -16,6 +16,7 @@ from mipctl._kernels import sensors as KS
 from mipctl.actuators import DCMotor
 from mipctl.compare import random_set
 from mipctl.engine import spec as SP
+from mipctl.realism import ROBOT_MISMATCH
 from mipctl.estimators import Estimator, EstimatorError
 from mipctl.export import Pipeline
 from mipctl.realism import WheelFriction
@@ -165,7 +166,7 @@ def test_realism_robot_by_name_and_in_batches():
     b = simulate(PAPER_X0, controller="posture", realism=Realism.robot(), duration=0.3)
     assert a.meta["controller"]["name"] == "posture"
     np.testing.assert_array_equal(a.states, b.states)
-    assert a.meta["realism"]["estimator"]["kind"] == "ekf" and a.meta["realism"]["mismatch"]["R"] == 0.005
+    assert a.meta["realism"]["estimator"]["kind"] == "ekf" and a.meta["realism"]["mismatch"]["R"] == ROBOT_MISMATCH["R"]
     X, G = random_set(4, seed=1)
     m = simulate_batch(X, controller="posture", goal=G, realism="robot", duration=0.3)
     t = simulate_batch(X, controller="posture", goal=G, realism="robot", duration=0.3, mode="trajectories")
@@ -219,16 +220,17 @@ def test_per_field_mismatch_draws_only_the_named_fields():
     R = Realism.robot(seed=3)
     base = DCMotor().reflected_params(Params.paper())
     draws = R.plant_params(base, range(50))
-    for name in ("R", "b"):
+    for name in ("R", "b", "E_d"):     # the calibrated robot's geometry (benchmarks/bench_umbmark.py)
+        r = ROBOT_MISMATCH[name]
         rel = np.array([getattr(p, name) / getattr(base, name) - 1 for p in draws])
-        assert np.abs(rel).max() <= 0.005 and np.abs(rel).max() > 0.004
+        assert np.abs(rel).max() <= r and np.abs(rel).max() > 0.8 * r
     rel = np.array([p.M_b / base.M_b - 1 for p in draws])
     assert np.abs(rel).max() <= 0.2 and np.abs(rel).max() > 0.15
     assert all(p.c_z == base.c_z and p.g == base.g for p in draws)
     # the plant of run i is that draw (the spec's rows)
     spec = SP.build("full", "posture", R, np.zeros((3, 7)), mipctl.RunOptions(duration=0.1, dt=1e-3))
-    np.testing.assert_array_equal(spec.QP, np.stack([p.as_array() for p in draws[:3]]))
-    assert spec.robot.PB.tolist() == base.as_array().tolist()   # the pipeline believes the nominal
+    np.testing.assert_array_equal(spec.QP, np.stack([p.as_array(wheels=True) for p in draws[:3]]))
+    assert spec.robot.PB.tolist() == base.as_array(wheels=True).tolist()   # the pipeline believes the nominal
 
 
 def test_cli_realism_robot(tmp_path, capsys):

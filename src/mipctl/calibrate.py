@@ -49,14 +49,15 @@ _SIDE_TIME, _SIDE_MIN, _TURN_TIME = 2.0, 6.0, 6.0
 @dataclass(frozen=True)
 class UMBmarkSetup:
     """The procedure's numbers, checked once: ``side`` [m] > 0, ``runs`` ≥ 1 per direction,
-    ``tape_std`` [m] ≥ 0 (the tape's reading noise per coordinate)."""
+    ``tape_std`` [m] ≥ 0 (the tape's reading noise per coordinate), ``passes`` ≥ 1 corrections."""
 
     side: float = 4.0
     runs: int = 5
     tape_std: float = TAPE_STD
+    passes: int = 2
 
     def __post_init__(self) -> None:
-        check_fields(self, "umbmark", ParamsError, integers=("runs",), zero_ok=("tape_std",))
+        check_fields(self, "umbmark", ParamsError, integers=("runs", "passes"), zero_ok=("tape_std",))
 
 
 @dataclass(frozen=True)
@@ -137,15 +138,16 @@ def correction(cw, ccw, side: float, params: Params, sides=None) -> Correction:
     if not abs(alpha) < 0.5 * math.pi:
         raise ParamsError(f"cw, ccw: the turn error α = {alpha:.3g} rad is not a small angle (check the signs and "
                           "units of the return errors)")
-    E_b = 0.5 * math.pi / (0.5 * math.pi - alpha)
-    q = 2.0 * params.b * math.sin(0.5 * beta) / L       # (B/2)/R_c, B = 2b the wheelbase
-    E_d = (1.0 + q) / (1.0 - q) if abs(q) < 1.0 else math.inf
     E_s = 1.0
     if sides is not None:
         s = np.asarray(sides, dtype=float).reshape(-1)
         if s.size < 1 or not np.all(np.isfinite(s)) or np.any(s <= 0):
             raise ParamsError("sides: must be one or more finite lengths > 0 [m]")
         E_s = float(s.mean()) / L
+    # a turn measured by the wheels scales with R/b: 90°/(90° − α) is (b/R)_true/(b/R)_believed
+    E_b = 0.5 * math.pi / (0.5 * math.pi - alpha) * E_s
+    q = 2.0 * params.b * E_b * math.sin(0.5 * beta) / L     # (B/2)/R_c, B = 2b the true wheelbase
+    E_d = (1.0 + q) / (1.0 - q) if abs(q) < 1.0 else math.inf
     e_max = max(math.hypot(xcw, ycw), math.hypot(xccw, yccw))
     lo, hi = WHEEL_RATIO_RANGE
     if not lo <= E_d * params.E_d <= hi:
@@ -184,7 +186,7 @@ def _relative(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _drive(realism: Realism, plant: Params, believed: Params, setup: UMBmarkSetup, seed: int):
     """The squares (``runs`` clockwise, then ``runs`` counter-clockwise, one batch row each):
-    (true end poses (2 runs, 3), true pose after the first side (2 runs, 3)).
+    the true and the believed poses (2 runs, 3) at the end and after the first side.
 
     Each leg is one batch run from the true state where the last one stopped.  The on-board
     pipeline starts each run from the state it is given, so the leg's goal is moved with the
@@ -213,15 +215,18 @@ def _drive(realism: Realism, plant: Params, believed: Params, setup: UMBmarkSetu
         belief = _compose(belief, _relative(T, est))
         X = b.final_states.copy()
         if k == 0:
-            first = X[:, :3].copy()
-    return X[:, :3], first
+            first = (X[:, :3].copy(), belief.copy())
+    return X[:, :3], belief, first[0], first[1]
 
 
-def _measure(setup: UMBmarkSetup, ends: np.ndarray, firsts: np.ndarray, rng) -> tuple:
-    """What the tape reads: the return errors (cw, ccw) and the first sides' lengths."""
-    e = ends[:, :2] + setup.tape_std * rng.standard_normal((ends.shape[0], 2))
+def _measure(setup: UMBmarkSetup, ends, believed_ends, firsts, believed_firsts, rng) -> tuple:
+    """What the tape reads against what the odometry says (Borenstein's ε = x_abs − x_calc):
+    the return errors (cw, ccw) and the first sides' lengths, scaled to sides of ``side`` as
+    believed (the tape's noise on every true coordinate)."""
+    e = ends[:, :2] + setup.tape_std * rng.standard_normal((ends.shape[0], 2)) - believed_ends[:, :2]
     f = firsts[:, :2] + setup.tape_std * rng.standard_normal((firsts.shape[0], 2))
-    return e[:setup.runs], e[setup.runs:], np.hypot(f[:, 0], f[:, 1])
+    sides = np.hypot(f[:, 0], f[:, 1]) * setup.side / np.hypot(believed_firsts[:, 0], believed_firsts[:, 1])
+    return e[:setup.runs], e[setup.runs:], sides
 
 
 @dataclass(frozen=True)
@@ -232,11 +237,12 @@ class UMBmark:
     ----------
     e_max_before, e_max_after : Borenstein's E_max,syst [m] before and after the correction
         (the second from the procedure run again with the corrected on-board geometry)
-    E_d, E_b, E_s : the estimated wheel-diameter ratio, track ratio and radius scale [-]
+    E_d, E_b, E_s : the estimated wheel-diameter ratio, track ratio and radius scale [-] (every
+        pass's correction together: the corrected belief over the one before)
     corrected : (R_r, R_l, b) [m] the on-board odometry should use
     params : the corrected parameters the robot believes (give them as ``controller_params``)
     plant : the robot's true parameters (its E_d, R, b: what the estimates aim at)
-    before, after : the :class:`Correction` of each procedure
+    before, after : the :class:`Correction` of the first and of the final procedure
     """
 
     e_max_before: float
@@ -263,7 +269,7 @@ class UMBmark:
 
 def umbmark(realism: "Realism | str" = "robot", side: float = 4.0, runs: int = 5, seed: int | None = None, *,
             robot: int = 0, plant: Params | None = None, believed: Params | None = None,
-            tape_std: float = TAPE_STD) -> UMBmark:
+            tape_std: float = TAPE_STD, passes: int = 2) -> UMBmark:
     """UMBmark on a simulated robot: squares of ``side`` metres, ``runs`` each way, measured with
     a tape, Borenstein's correction, then the procedure again with the corrected geometry.
 
@@ -286,6 +292,11 @@ def umbmark(realism: "Realism | str" = "robot", side: float = 4.0, runs: int = 5
         rotor inertia on the wheel axle, as the robot preset's controllers).
     tape_std : float
         Standard deviation of the tape's reading of each coordinate [m].
+    passes : int
+        How many times the procedure is run and its correction applied before the final run
+        that measures ``e_max_after`` (Borenstein's formulas are first order in α and β: with
+        wheels 1 % apart a 4 m side curves by 0.1 rad, and one correction leaves up to a few
+        tenths of a per cent of the track; a second pass measures and removes that).
 
     Returns
     -------
@@ -294,7 +305,7 @@ def umbmark(realism: "Realism | str" = "robot", side: float = 4.0, runs: int = 5
     rl = Realism.preset(realism) if isinstance(realism, str) else realism
     if not isinstance(rl, Realism) or not rl.is_robot:
         raise SimulationError("realism: umbmark needs the robot chain (Realism.robot())")
-    setup = UMBmarkSetup(side=side, runs=runs, tape_std=tape_std)
+    setup = UMBmarkSetup(side=side, runs=runs, tape_std=tape_std, passes=passes)
     seed = rl.seed if seed is None else seed
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParamsError(f"umbmark.seed = {seed!r}: must be an integer >= 0")
@@ -304,12 +315,11 @@ def umbmark(realism: "Realism | str" = "robot", side: float = 4.0, runs: int = 5
     if plant is None:
         plant = rl.plant_params(Params.paper(), [robot])[0] if rl.mismatch is not None else Params.paper()
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7]))
-    result = []
-    for phase, belief in enumerate((believed, None)):
-        belief = belief if belief is not None else result[0].params
-        ends, firsts = _drive(rl, plant, belief, setup, 2 * int(seed) + phase)
-        cw, ccw, sides = _measure(setup, ends, firsts, rng)
+    result, belief = [], believed
+    for phase in range(setup.passes + 1):    # the corrections, then the procedure once more to measure
+        cw, ccw, sides = _measure(setup, *_drive(rl, plant, belief, setup, 16 * int(seed) + phase), rng)
         result.append(correction(cw, ccw, setup.side, belief, sides))
-    c = result[0]
-    return UMBmark(e_max_before=c.e_max, e_max_after=result[1].e_max, E_d=c.E_d, E_b=c.E_b, E_s=c.E_s,
-                   corrected=c.corrected, params=c.params, plant=plant, before=c, after=result[1])
+        belief = result[-1].params if phase < setup.passes else belief
+    return UMBmark(e_max_before=result[0].e_max, e_max_after=result[-1].e_max, E_d=belief.E_d / believed.E_d,
+                   E_b=belief.b / believed.b, E_s=belief.R / believed.R, corrected=(*belief.wheel_radii(), belief.b),
+                   params=belief, plant=plant, before=result[0], after=result[-1])
