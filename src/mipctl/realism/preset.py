@@ -35,10 +35,10 @@ _INERTIAL = {"M_b": 0.2, "M_w": 0.2, "I_x": 0.2, "I_y": 0.2, "I_z": 0.2, "I_wd":
 ROBOT_MISMATCH_UNCALIBRATED = {"M_b": 0.2, "M_w": 0.2, "R": 0.01, "b": 0.01, "I_x": 0.2, "I_y": 0.2, "I_z": 0.2,
                                "I_wd": 0.2, "I_wa": 0.2, "E_d": 0.01}
 #: what odometry calibration (UMBmark, :func:`mipctl.calibrate.umbmark`) leaves of that over 100
-#: uncalibrated robots — the ranges of R, E_d and b that cover the residuals' 90th percentile
+#: uncalibrated robots — ranges of R, E_d and b that cover the residuals' 90th percentile
 #: (``python benchmarks/bench_umbmark.py``, ``docs/robot.md``): the preset, a calibrated robot
 ROBOT_MISMATCH = {"M_b": 0.2, "M_w": 0.2, "R": 0.0005, "b": 0.0005, "I_x": 0.2, "I_y": 0.2, "I_z": 0.2,
-                  "I_wd": 0.2, "I_wa": 0.2, "E_d": 0.0005}
+                  "I_wd": 0.2, "I_wa": 0.2, "E_d": 0.00005}
 
 
 def _coerce(name: str, value):
@@ -158,7 +158,7 @@ class Realism:
 
         >>> r = Realism.robot()
         >>> r.estimator.kind, r.sampling.period, r.mismatch.ranges()["E_d"], r.noise is None
-        ('ekf', 0.005, 0.0005, True)
+        ('ekf', 0.005, 5e-05, True)
         >>> Realism.robot(calibrated=False).mismatch.ranges()["E_d"]
         0.01
         >>> Realism.robot("cf").estimator.kind
