@@ -57,8 +57,8 @@ def test_formulas_give_back_a_hand_solved_square(e_d, e_b):
     h = correction([[-0.08, -0.08]], [[0.0, 0.0]], 4.0, p)
     assert (h.alpha, h.beta) == pytest.approx((0.005, 0.005), abs=1e-15)
     assert h.E_b == pytest.approx(0.5 * math.pi / (0.5 * math.pi - 0.005), rel=1e-14)
-    rc = 2.0 / math.sin(0.0025)
-    assert h.E_d == pytest.approx((rc + p.b) / (rc - p.b), rel=1e-14)
+    rc, half = 2.0 / math.sin(0.0025), p.b * 0.5 * math.pi / (0.5 * math.pi - 0.005)   # R_c, B/2 (the true track)
+    assert h.E_d == pytest.approx((rc + half) / (rc - half), rel=1e-14)
 
 
 @pytest.mark.parametrize("kw, msg", [
@@ -163,7 +163,8 @@ def test_cli_calibrate_odometry_writes_the_corrected_params(tmp_path, capsys):
     assert code == 0 and "wrote" in capsys.readouterr().out
     q = Params.from_toml(out)
     # (first order in α, β: a 4 m side curves by β = 0.05 rad here, the turns are off by 0.016 rad)
-    assert abs(q.E_d - 1.004) < 2e-3 and abs(q.b / p.b - 0.99) < 2e-3 and q.R == pytest.approx(p.R * 1.005)
+    # the sides 0.5 % long: R 0.5 % larger, and the turns (which scale with R/b) then say b is too
+    assert abs(q.E_d - 1.004) < 2e-3 and abs(q.b / p.b - 0.99 * 1.005) < 2e-3 and q.R == pytest.approx(p.R * 1.005)
     assert q.M_b == p.M_b and q.I_wa == p.I_wa
 
 
