@@ -97,8 +97,8 @@ _SOURCES = [*(_KDIR / f"{m}.py" for m in KERNEL_MODULES), *(Path(m.__file__) for
 #: hash of every source the compiled code is built from (part of every compiled name)
 SOURCE_TAG = hashlib.sha256(b"".join(p.read_bytes() for p in _SOURCES)).hexdigest()[:12]
 
-_LOOP_HELPERS = ("ld7", "st7", "ldZ", "stZ", "ldC", "ldP", "col7", "col10", "colC", "ax7", "unpack_icfg",
-                 "unpack_cfg", "ld4", "st4", "ldSS", "stSS", "ax4", "kx7", "kx4")
+_LOOP_HELPERS = ("ld7", "st7", "ldZ", "stZ", "ldC", "ldP", "ldPR", "col7", "col10", "col11", "colC", "ax7",
+                 "unpack_icfg", "unpack_cfg", "ld4", "st4", "ldSS", "stSS", "ax4", "kx7", "kx4")
 _LOOP_SHARED = ("goal_trig_pass", "event_pass", "row_event", "noise_pass", "deriv_pass",
                 "deriv_friction_pass", "axpy_pass", "update_pass", "status_pass", "tolerance_pass", "observation_pass",
                 "reward_pass")

@@ -31,7 +31,7 @@ class KernelArgs(NamedTuple):
 
     X: np.ndarray      #: (7, N) initial states
     QC: np.ndarray     #: (NC, N) law parameters (the loop's goal pass writes cos θ_d, sin θ_d into it)
-    QP: np.ndarray     #: (10, N) plant parameters
+    QP: np.ndarray     #: (10, N) plant parameters (11 with the robot chain: the wheel-diameter ratio)
     G: np.ndarray      #: (3, N) goals of the metrics
     keys: np.ndarray   #: (N,) uint64 keys of the noise (or of the robot's sensors)
     tol2: np.ndarray   #: (T,) squared position tolerances
@@ -80,7 +80,7 @@ class KernelArgs(NamedTuple):
         rv = np.ones(B.NRV)
         rv[B.RV_IND] = 0.0
         T = np.empty((0, 0, 7))
-        return cls(np.zeros((7, n)), np.zeros((B.NC, n)), np.ones((10, n)), np.zeros((3, n)),
+        return cls(np.zeros((7, n)), np.zeros((B.NC, n)), np.ones((B.NPR, n)), np.zeros((3, n)),   # (11: the robot's)
                    np.zeros(n, dtype=np.uint64), np.array([1e-4]), cfg, icfg, rv, np.zeros((n, 0, B.NEV)),
                    np.empty((7, n)), np.empty((B.NOUT, n)), np.empty((1, n)), np.empty((1, n)), T, np.empty((0, 0, 2)),
                    T.copy())

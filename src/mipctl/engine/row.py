@@ -11,7 +11,7 @@ from .bound import (
     status_step, tolerance_step)
 from .layout import (
     EV_NEVER, EV_STEP, F_AWAY_D2, F_AWAY_V, F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD,
-    O_LAST_POSE, O_REACH_POSE, RV_ST, ax4, ax7, col10, colC, col7, kx4, kx7, unpack_cfg, unpack_icfg)
+    O_LAST_POSE, O_REACH_POSE, RV_ST, ax4, ax7, col10, col11, colC, col7, kx4, kx7, unpack_cfg, unpack_icfg)
 from .passes import row_event
 from .robot_passes import pipe, pipe_start, rderiv, sense, sensor_clocks
 
@@ -61,7 +61,10 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAS
     cont = hold == 0
     s = col7(X, jj)
     C = colC(QCg, jj)
-    P = col10(QPg, jj)
+    if ROBOT:
+        P = col11(QPg, jj)    # (with the wheel-diameter ratio)
+    else:
+        P = col10(QPg, jj)
     gx = Gg[0, jj]
     gy = Gg[1, jj]
     gth = Gg[2, jj]
