@@ -15,6 +15,7 @@ LAYER = {
     "_version": 0, "errors": 0, "limits": 0, "params": 0, "_kernels": 0, "integrators": 0, "progress": 0,
     "fileio": 0, "taskpool": 0, "fields": 0,
     "derivation": 1, "models": 1, "transforms": 1, "sensors": 1, "actuators": 1, "symbolic": 1, "metrics": 1,
+    "safety": 1,
     "estimators": 2,
     "controllers": 3,
     "realism": 4,

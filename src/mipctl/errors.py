@@ -26,7 +26,7 @@ from __future__ import annotations
 
 __all__ = [
     "MipctlError", "MipctlWarning", "SweepWarning", "ParamsError", "SensorError", "ActuatorError", "EstimatorError",
-    "ModelError",
+    "SafetyError", "ModelError",
     "ControllerError", "RealismError", "SimulationError", "ControllerOutputError", "ResultFileError", "SweepError",
     "PlanError", "PlanFailed", "ExportError", "KernelSyntaxError", "MjcfError", "RenderUnavailable", "AnimationError",
     "EnvError", "CompareError", "ReproduceError", "CompileError", "UsageError", "OutputError", "Terminated",
@@ -62,6 +62,10 @@ class ActuatorError(ParamsError):
 
 class EstimatorError(ParamsError):
     """A bad estimator parameter (:mod:`mipctl.estimators`)."""
+
+
+class SafetyError(ParamsError):
+    """A bad threshold of the on-board safety machine (:mod:`mipctl.safety`)."""
 
 
 class ModelError(MipctlError, ValueError):

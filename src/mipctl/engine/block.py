@@ -37,7 +37,8 @@ from numba import prange
 
 from .._kernels.robot import NSS
 from .layout import (
-    BLOCK, I_ENC_HOLD, I_IMU_HOLD, LANE_GROUP, M_A, M_GO, NC, NM, NOUT, NPZ, NZ, O_LAST_POSE, O_REACH_POSE, ROBOT,
+    BLOCK, I_ENC_HOLD, I_IMU_HOLD, LANE_GROUP, M_A, M_GO, NC, NM, NOUT, NPZ, NQ, NZ, O_DIS_K, O_DIS_WHY, O_LAST_POSE,
+    O_REACH_POSE, Q_KD, Q_WHY, ROBOT,
     unpack_cfg, unpack_icfg)
 from .passes import (
     axpy_pass, deriv_friction_pass, deriv_pass, init_pass, law_pass, noise_pass, stage_pass, status_pass,
@@ -99,9 +100,10 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
         SSB = np.zeros(NSS * B)
         ZPB = np.zeros((B, NPZ))
         ESTB = np.zeros(7 * B)
+        SAFB = np.zeros(B)
         DPR = np.zeros(2 * B)
         TQ = np.zeros(2 * B)
-        robot_start_pass(S, A, SSB, ZPB, ESTB, QC, KB, RV, L)
+        robot_start_pass(S, A, SSB, ZPB, ESTB, SAFB, QC, KB, RV, L)
         m_imu = 0
         to_imu = 0
         to_enc = 0
@@ -123,7 +125,7 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
         if due:
             if ROBOT:   # the on-board pipeline (zero duty until its first step)
                 if step > 0:
-                    robot_pipe_pass(SSB, QC, RV, ZPB, CMD, ESTB, L)
+                    robot_pipe_pass(SSB, QC, RV, ZPB, CMD, ESTB, SAFB, L)
                 else:
                     for j in range(2 * B):
                         CMD[j] = 0.0
@@ -172,6 +174,9 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
                         TTRQ[g0 + j, r, 1] = TQ[B + j]
                         for i in range(7):
                             TEST[g0 + j, r, i] = ESTB[i * B + j]
+                        TEST[g0 + j, r, 7] = TAU[j]
+                        TEST[g0 + j, r, 8] = TAU[B + j]
+                        TEST[g0 + j, r, 9] = SAFB[j]
                     else:
                         TTRQ[g0 + j, r, 0] = TAU[j]
                         TTRQ[g0 + j, r, 1] = TAU[B + j]
@@ -224,6 +229,9 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
         gj = g0 + j
         for i in range(7):
             F[i, gj] = S[i * B + j]
+        if ROBOT:   # the safety machine's last disarm (the end of the pipeline state)
+            OB[O_DIS_K * B + j] = ZPB[j, NPZ - NQ + Q_KD]
+            OB[O_DIS_WHY * B + j] = ZPB[j, NPZ - NQ + Q_WHY]
         for i in range(NOUT):
             O[i, gj] = OB[i * B + j]
         for k in range(ntol):

@@ -16,6 +16,7 @@ import numpy as np
 from ..errors import SimulationError
 from ..params import Params
 from ..realism import Realism
+from ..safety import Safety
 from . import robot as RB
 
 __all__ = ["ChainSpec", "resolve_chain"]
@@ -63,7 +64,7 @@ def _robot_chain(rl: Realism, controller, law, dt: float, believed: Params, exte
     return RB.RobotChain(estimator=kind, law=law_id, PB=believed.as_array(), MB=M, SB=S,
                          EB=rl.estimator.vector(rl.sensors), MT=M.copy(), ST=S.copy(), vbat=motor.battery_voltage,
                          inductive=motor.inductance > 0.0, imu_hold=holds["imu"], enc_hold=holds["encoders"],
-                         pipeline=external)
+                         pipeline=external, SF=Safety(arm=rl.arm).vector())
 
 
 def resolve_chain(rl: Realism, ids: np.ndarray, dt: float, hold_steps: int, *, stepped: bool, controller=None,

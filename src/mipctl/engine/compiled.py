@@ -70,8 +70,8 @@ __all__ = ["variant", "law_loop", "shared_pass", "prepare", "VARIANTS", "FAST_FL
 FAST_FLAGS = frozenset({"nsz", "arcp", "contract", "afn"})
 VARIANTS = ("exact", "poly", "fast")
 #: kernel modules in dependency order
-KERNEL_MODULES = ("dynamics", "motors", "laws", "realism", "metrics", "task", "sensors", "estimators", "onboard",
-                  "robot")
+KERNEL_MODULES = ("dynamics", "motors", "laws", "realism", "metrics", "task", "sensors", "estimators", "safety",
+                  "onboard", "robot")
 
 _KDIR = Path(_kernels.__file__).parent
 #: the loop's modules (their functions call each other by global name, rebound per build)

@@ -15,6 +15,7 @@ on-board pipeline of one estimator).
 from __future__ import annotations
 
 from .._kernels.robot import NSS
+from .._kernels.safety import NQ, NSF, Q_KD, Q_ST, Q_WHY
 
 BLOCK = 64
 #: a short block computes its rows rounded up to a multiple of this many lanes: whole
@@ -42,16 +43,23 @@ NCFG = F_STD + 7
 NICFG = 11
 # OUT rows (per trajectory)
 O_STATUS, O_TE, O_CONV, O_PEAK_A, O_PEAK_T, O_INT_T2, O_TV_R, O_TV_L, O_REACH_POSE, O_LAST_POSE = range(10)
-NOUT = 10
+# the robot chain's: sample number and reason code of the safety machine's last disarm (-1, 0: none)
+O_DIS_K, O_DIS_WHY = 10, 11
+NOUT = 12
+#: columns of the robot chain's recorded samples (TEST): the estimate (7), the duty applied (2),
+#: the safety machine's state (1)
+NREC_ROBOT = 10
 # M rows of the block's running bookkeeping
 M_A, M_A0, M_GO, M_PR, M_PL, M_D2 = range(6)
 NM = 6
 
 # RV layout (filled by :func:`mipctl.engine.robot.robot_vector`): what the pipeline believes
 # (parameters P 10, motor 7, sensors 22, estimator tuning 20, zero-padded), the true motor (7)
-# and sensors (22), battery voltage, law selector, inductance switch
-RV_PB, RV_MB, RV_SB, RV_EB, RV_MT, RV_ST, RV_VBAT, RV_LAW, RV_IND = 0, 10, 17, 39, 59, 66, 88, 89, 90
-NRV = 91
+# and sensors (22), battery voltage, law selector, inductance switch, the safety thresholds
+RV_PB, RV_MB, RV_SB, RV_EB, RV_MT, RV_ST, RV_VBAT, RV_LAW, RV_IND, RV_SF = 0, 10, 17, 39, 59, 66, 88, 89, 90, 91
+NRV = RV_SF + NSF
+#: the pipeline state ends with the safety state (NQ entries: Q_KD, Q_WHY read at a run's end)
+assert NQ > max(Q_KD, Q_ST, Q_WHY)
 NE = RV_MT - RV_EB
 
 # bound per build (placeholders so that the plain module imports)

@@ -24,6 +24,7 @@ from .._kernels.laws import GOAL_SLOTS
 from ..params import Params
 from ..progress import Progress
 from ..realism import Realism
+from ..safety import reason_name
 from . import layout as B
 from . import numpy_loop
 from .results import STATUS_NAMES, BatchInterrupted, BatchResult, Result
@@ -202,7 +203,8 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
     else:
         TRAJ = np.empty((0, 0, 7))
         TTRQ = np.empty((0, 0, 2))
-    TEST = np.full(TRAJ.shape, np.nan) if rb is not None and spec.record else np.empty((0, 0, 7))
+    TEST = (np.full(TRAJ.shape[:2] + (B.NREC_ROBOT,), np.nan) if rb is not None and spec.record
+            else np.empty((0, 0, 7)))
     # C-contiguous and writeable (a read-only array would be another signature: another compile)
     QC = np.array(spec.C.T, order="C")   # a copy: the loop writes the goal heading's cos and sin into it
     if spec.law in GOAL_SLOTS:
@@ -371,16 +373,28 @@ def _times(spec: LoopSpec, out) -> dict[str, np.ndarray]:
             "t_reach_pose": t_reach_pose, "t_settle_pose": t_settle_pose}
 
 
+def _disarm(spec: LoopSpec, O) -> dict[str, np.ndarray] | None:
+    """The robot's last disarm per run: time [s] (NaN: none) and reason name."""
+    if spec.robot is None:
+        return None
+    k = O[B.O_DIS_K]
+    t = np.where(k >= 0, k * spec.dt * spec.hold, np.nan)
+    return {"t": t, "reason": np.array([reason_name(c) for c in O[B.O_DIS_WHY]], dtype=object).astype(str)}
+
+
 def _batch_result(spec: LoopSpec, out, wall: float) -> BatchResult:
     tm = _times(spec, out)
     O = out.O
     t = None
     if out.traj is not None:
         t = np.arange(out.traj.shape[1]) * spec.dt * spec.record_every
+    test = out.test
     return BatchResult(out.final, tm["code"].astype(np.int8), tm["t_end"], O[B.O_CONV] > 0.5, spec.G,
                        spec.tolerances, tm["t_reach"], tm["t_settle"], spec.pose_tol, tm["t_reach_pose"],
                        tm["t_settle_pose"], O[B.O_PEAK_A].copy(), O[B.O_PEAK_T].copy(), O[B.O_INT_T2].copy(),
-                       np.maximum(O[B.O_TV_R], O[B.O_TV_L]), t, out.traj, out.ttrq, spec.meta, wall, out.test)
+                       np.maximum(O[B.O_TV_R], O[B.O_TV_L]), t, out.traj, out.ttrq, spec.meta, wall,
+                       None if test is None else test[..., :7], None if test is None else test[..., 7:9],
+                       None if test is None else test[..., 9], _disarm(spec, O))
 
 
 def _result(spec: LoopSpec, out, wall: float) -> Result:
@@ -392,14 +406,21 @@ def _result(spec: LoopSpec, out, wall: float) -> Result:
     t = np.arange(n_rec) * spec.dt * spec.record_every
     states = out.traj[0, :n_rec]          # views of the loop's fresh buffers
     torques = out.ttrq[0, :n_rec]
-    est = None if out.test is None else out.test[0, :n_rec]
+    rec = None if out.test is None else out.test[0, :n_rec]   # estimate, duty, safety state
     if status != "ok" and te_step % spec.record_every:
         # keep the state at which the run stopped (between two records)
         t = np.append(t, te_step * spec.dt)
         states = np.vstack([states, out.final[0]])
         torques = np.vstack([torques, [np.nan, np.nan]])
-        if est is not None:
-            est = np.vstack([est, np.full(7, np.nan)])
+        if rec is not None:
+            rec = np.vstack([rec, np.full(rec.shape[1], np.nan)])
     metrics = b.row(0)
     metrics["final_state"] = out.final[0].tolist()
-    return Result(t, states, torques, None, None, status, float(b.t_end[0]), spec.meta, metrics, est)
+    meta = spec.meta
+    if b.disarm is not None:
+        dis = {"t": float(b.disarm["t"][0]), "reason": str(b.disarm["reason"][0])}
+        meta = {**meta, "disarm": dis if np.isfinite(dis["t"]) else None}
+    if rec is None:
+        return Result(t, states, torques, None, None, status, float(b.t_end[0]), meta, metrics)
+    return Result(t, states, torques, None, None, status, float(b.t_end[0]), meta, metrics, rec[:, :7], rec[:, 7:9],
+                  rec[:, 9])

@@ -51,6 +51,7 @@ from .._kernels import robot as KRB
 from ..integrators import rk4_step
 from . import layout as B
 from . import libm
+from .robot import last_disarm
 from ..errors import ControllerOutputError
 
 __all__ = ["run_rows", "run_stepped", "Outputs", "controller_of", "plant_derivative", "ControllerOutputError"]
@@ -59,7 +60,8 @@ __all__ = ["run_rows", "run_stepped", "Outputs", "controller_of", "plant_derivat
 class Outputs:
     """Raw results of a loop: ``final`` (N, 7), ``O`` (NOUT, N) (rows :mod:`.block` ``O_*``),
     ``reach``/``last`` (T, N) steps (−1: never), ``traj`` (N, R, 7) / ``ttrq`` (N, R, 2) or None,
-    ``test`` (N, R, 7) the on-board estimates (the robot chain) or None."""
+    ``test`` (N, R, 10) the robot chain's samples (the on-board estimate (7), the duty applied
+    (2), the safety machine's state) or None."""
 
     def __init__(self, final, O, reach, last, traj, ttrq, test=None):
         self.final, self.O, self.reach, self.last, self.traj, self.ttrq = final, O, reach, last, traj, ttrq
@@ -136,14 +138,20 @@ class _Onboard:
 
     def init(self, s, cnt_r, cnt_l):
         rb = self.rb
-        self.Z = _rows_of(self.init_fn(*_cols(s), cnt_r, cnt_l, rb.PB, rb.SB, rb.EB, self.C, rb.law), self.n)
+        self.Z = _rows_of(self.init_fn(*_cols(s), cnt_r, cnt_l, rb.PB, rb.SB, rb.EB, rb.SF, self.C, rb.law), self.n)
+        return self.Z[self.Z.shape[0] - B.NQ + B.Q_ST]
 
     def step(self, SS):
+        """(duty (N, 2), estimate (N, 7), the safety machine's state (N,)); no overrun in simulation."""
         rb = self.rb
-        out = self.step_fn(self.Z, *(SS[KRB.SS_IMU + i] for i in range(8)), rb.vbat, rb.PB, rb.MB, rb.SB, rb.EB,
-                           self.C, rb.law)
+        out = self.step_fn(self.Z, *(SS[KRB.SS_IMU + i] for i in range(8)), rb.vbat, 0.0, rb.PB, rb.MB, rb.SB,
+                           rb.EB, rb.SF, self.C, rb.law)
         self.Z = _rows_of(out[0], self.n)
-        return _rows_of(out[1:3], self.n).T, _rows_of(out[5:12], self.n).T
+        return _rows_of(out[1:3], self.n).T, _rows_of(out[5:12], self.n).T, _rows_of(out[12:13], self.n)[0]
+
+    def disarm(self):
+        """(sample number, reason code) of each row's last disarm."""
+        return last_disarm(self.Z.T)
 
 
 class _External:
@@ -154,10 +162,17 @@ class _External:
 
     def init(self, s, cnt_r, cnt_l):
         self.pipe.reset(np.asarray(s[0], dtype=float), (float(cnt_r[0]), float(cnt_l[0])))
+        Z = np.asarray(self.pipe.Z, dtype=float).reshape(-1)
+        return Z[Z.size - B.NQ + B.Q_ST:][:1]
 
     def step(self, SS):
         out = self.pipe.step([float(SS[KRB.SS_IMU + i][0]) for i in range(8)], self.vbat)
-        return (np.asarray(out.duty, dtype=float).reshape(1, 2), np.asarray(out.estimate, dtype=float).reshape(1, 7))
+        return (np.asarray(out.duty, dtype=float).reshape(1, 2), np.asarray(out.estimate, dtype=float).reshape(1, 7),
+                np.asarray(out.state, dtype=float).reshape(1))
+
+    def disarm(self):
+        k, why = last_disarm(np.asarray(self.pipe.Z, dtype=float).reshape(1, -1))
+        return k, why
 
 
 def _robot_deriv(spec, y, duty):
@@ -219,7 +234,7 @@ def _run(spec, advance, report=None) -> Outputs:
     ctrl = controller_of(spec, n) if rb is None else None
     ntol = spec.tol2.shape[0]
     O = np.zeros((B.NOUT, n))
-    O[B.O_REACH_POSE] = O[B.O_LAST_POSE] = -1.0
+    O[B.O_REACH_POSE] = O[B.O_LAST_POSE] = O[B.O_DIS_K] = -1.0
     reach = np.full((ntol, n), -1.0)
     last = np.full((ntol, n), -1.0)
     traj = ttrq = test = None
@@ -228,7 +243,7 @@ def _run(spec, advance, report=None) -> Outputs:
         traj = np.full((n, R, 7), np.nan)
         ttrq = np.full((n, R, 2), np.nan)
         if rb is not None:
-            test = np.full((n, R, 7), np.nan)
+            test = np.full((n, R, B.NREC_ROBOT), np.nan)
     alive = np.ones(n, dtype=bool)
     tau = np.zeros((n, 2))
     prev = np.zeros((n, 2))
@@ -247,7 +262,7 @@ def _run(spec, advance, report=None) -> Outputs:
         LK = libm.kernels().robot   # (the robot chain: C-library elementary functions, see libm)
         SS = _rows_of(LK.sensors_start(A[:, 0], A[:, 1], S[:, 3], keys, np.zeros(n, dtype=np.uint64), rb.ST), n)
         pipe = _Onboard(rb, spec.C.T, n) if rb.pipeline is None else _External(rb.pipeline, rb.vbat)
-        pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1])
+        saf = pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1])
         est = S.copy()
         dprev = np.zeros((n, 2))
         m_imu = 0
@@ -270,7 +285,7 @@ def _run(spec, advance, report=None) -> Outputs:
             if rb is not None:   # the on-board pipeline on the readings (zero duty until its first step)
                 cmd = np.zeros((n, 2))
                 if step > 0:
-                    cmd, est = pipe.step(SS)
+                    cmd, est, saf = pipe.step(SS)
             else:
                 seen = S
                 if spec.noise is not None:
@@ -292,8 +307,8 @@ def _run(spec, advance, report=None) -> Outputs:
             r = step // spec.record_every
             traj[alive, r] = S[alive]
             ttrq[alive, r] = trq[alive]
-            if test is not None:
-                test[alive, r] = est[alive]
+            if test is not None:   # the estimate, the duty applied, the safety machine's state
+                test[alive, r] = np.hstack([est, tau, saf[:, None]])[alive]
         # ---- status and metrics of the state at the step start
         cfg = (spec.conv_tol >= 0.0, spec.conv_pos, spec.conv_tol, spec.pose_tol[0], spec.pose_tol[1], dt)
         m = (O[B.O_STATUS], O[B.O_TE], O[B.O_CONV], O[B.O_PEAK_A], O[B.O_PEAK_T], O[B.O_INT_T2], O[B.O_TV_R],
@@ -323,4 +338,6 @@ def _run(spec, advance, report=None) -> Outputs:
         S = np.where(alive[:, None], rk4_step(lambda y, u: plant_derivative(spec, y, u), S, tau, dt, command, t), S)
     if report is not None:
         report(spec.n_steps + 1)
+    if rb is not None:
+        O[B.O_DIS_K], O[B.O_DIS_WHY] = pipe.disarm()
     return Outputs(S, O, reach, last, traj, ttrq, test)

@@ -99,15 +99,24 @@ class Result:
     estimates : (N, 7) with the robot chain (``realism="robot"``): what the controller saw,
         the on-board pipeline's estimate (x, y, θ, α, α̇, v, θ̇) held from its latest sample
         (NaN where the run stopped between records); else None
+    duty : (N, 2) the duty cycles (right, left) applied over the step that starts at ``t``
+        (the robot chain; NaN outside it and where the run stopped between records)
+    safety : (N,) with the robot chain: the on-board safety machine's state (0 DISARMED,
+        1 ARMING, 2 ARMED, :mod:`mipctl.safety`) after its latest sample; else None.  With it
+        ``meta["disarm"]`` is ``{"t": time [s], "reason": "tip-over" ...}`` of the last disarm,
+        or None
 
     Signals by label: ``result["alpha"]``, ``result["tau_r"]``, ``result["u1"]``, ``result["z3"]``.
     """
 
     def __init__(self, t, states, torques, u=None, z=None, status: str = "ok", t_end: float = 0.0,
                  meta: dict[str, Any] | None = None, metrics: dict[str, Any] | None = None,
-                 estimates: np.ndarray | None = None) -> None:
+                 estimates: np.ndarray | None = None, duty: np.ndarray | None = None,
+                 safety: np.ndarray | None = None) -> None:
         self.t = t
         self.estimates = estimates
+        self.duty = duty if duty is not None else np.full((np.shape(t)[0], 2), np.nan)
+        self.safety = safety
         self.states = states
         self.torques = torques
         self._u = u
@@ -160,7 +169,8 @@ class Result:
     def subset(self, idx) -> "Result":
         """The samples ``idx`` of the run (same status and metadata)."""
         return Result(self.t[idx], self.states[idx], self.torques[idx], None, None, self.status, self.t_end,
-                      self.meta, self.metrics, None if self.estimates is None else self.estimates[idx])
+                      self.meta, self.metrics, None if self.estimates is None else self.estimates[idx],
+                      self.duty[idx], None if self.safety is None else self.safety[idx])
 
     def table(self) -> np.ndarray:
         """(N, 12) array in the column order of :data:`CSV_COLUMNS`."""
@@ -269,6 +279,10 @@ class BatchResult:
         after a run stopped) in mode "trajectories", else None
     estimates : (N, R, 7) with the robot chain in mode "trajectories": the on-board estimates
         at the same samples (see :class:`Result`), else None
+    duty, safety : (N, R, 2), (N, R) with the robot chain in mode "trajectories": the duty
+        applied and the safety machine's state at the same samples (see :class:`Result`)
+    disarm : with the robot chain: ``{"t": (N,) time of each run's last disarm [s] (NaN:
+        none), "reason": (N,) its reason ("none", "tip-over", ...)}``, else None
     meta : set-up (engine, model, controller, realism, dt, ...); ``wall_time`` [s]
     """
 
@@ -293,6 +307,9 @@ class BatchResult:
     meta: dict[str, Any] = field(default_factory=dict)
     wall_time: float = 0.0
     estimates: np.ndarray | None = None
+    duty: np.ndarray | None = None
+    safety: np.ndarray | None = None
+    disarm: dict[str, np.ndarray] | None = None
 
     @property
     def status(self) -> np.ndarray:

@@ -26,10 +26,10 @@ from .._kernels import estimators as KE
 from .._kernels import onboard as KO
 from .._kernels import robot as KRB
 from .._kernels.sensors import NS as KRB_NS
-from .layout import NRV, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_ST, RV_VBAT
+from .layout import NQ, NRV, Q_KD, Q_WHY, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_SF, RV_ST, RV_VBAT
 
-__all__ = ["RobotChain", "LAW_IDS", "robot_vector", "is_external_pipeline", "NRV",
-           "RV_PB", "RV_MB", "RV_SB", "RV_EB", "RV_MT", "RV_ST", "RV_VBAT", "RV_LAW", "RV_IND"]
+__all__ = ["RobotChain", "LAW_IDS", "robot_vector", "is_external_pipeline", "last_disarm", "NRV",
+           "RV_PB", "RV_MB", "RV_SB", "RV_EB", "RV_MT", "RV_ST", "RV_VBAT", "RV_LAW", "RV_IND", "RV_SF"]
 
 #: the laws the on-board pipeline runs (:func:`mipctl._kernels.onboard.law_step`)
 LAW_IDS = {"paper": KO.LAW_PAPER, "posture": KO.LAW_POSTURE, "lqr": KO.LAW_LQR, "pathak": KO.LAW_PATHAK}
@@ -60,6 +60,7 @@ class RobotChain:
     imu_hold: int                # steps per IMU sample
     enc_hold: int                # steps per encoder sample
     pipeline: Any = None         # an external pipeline, or None (the kernel)
+    SF: np.ndarray | None = None  # (NSF,) the safety machine's thresholds (mipctl.safety.Safety.vector)
 
     @property
     def npz(self) -> int:
@@ -82,4 +83,12 @@ def robot_vector(rb: RobotChain) -> np.ndarray:
     RV[RV_VBAT] = rb.vbat
     RV[RV_LAW] = rb.law
     RV[RV_IND] = 1.0 if rb.inductive else 0.0
+    RV[RV_SF:RV_SF + len(rb.SF)] = rb.SF
     return RV
+
+
+def last_disarm(Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sample number, reason code) of the safety machine's last disarm (-1, 0: none) from
+    pipeline states ``Z`` (..., NPZ): the safety state is its last NQ entries."""
+    Z = np.asarray(Z, dtype=float)
+    return Z[..., Z.shape[-1] - NQ + Q_KD], Z[..., Z.shape[-1] - NQ + Q_WHY]

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np  # rebound per build
 
 from .layout import (
-    BLOCK, M_GO, NE, NPZ, PIPE_INIT, PIPE_STEP, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_ST, RV_VBAT, ax4,
-    ax7, encoders_read, imu_read, kx4, kx7, ld4, ld7, ldC, ldP, ldSS, robot_derivative, sensors_start, st4,
-    st7, stSS)
+    BLOCK, M_GO, NE, NPZ, NQ, NSF, PIPE_INIT, PIPE_STEP, Q_ST, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_SF,
+    RV_ST, RV_VBAT, ax4, ax7, encoders_read, imu_read, kx4, kx7, ld4, ld7, ldC, ldP, ldSS, robot_derivative,
+    sensors_start, st4, st7, stSS)
 
 
 def rderiv(y, a, dr, dl, P, RV, extra, fv, fc, fs):
@@ -32,20 +32,21 @@ def sense(s, a, ss, dr, dl, P, RV, extra, fv, fc, fs, key, imu, enc, m):
 def pipe_start(s, ss, C, RV, ZP):
     """ZP = the pipeline state at the start (from the state and the counts)."""
     z = PIPE_INIT(s[0], s[1], s[2], s[3], s[4], s[5], s[6], ss[12], ss[13], RV[RV_PB:RV_PB + 10],
-                  RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], C, RV[RV_LAW])
+                  RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], RV[RV_SF:RV_SF + NSF], C, RV[RV_LAW])
     for i in range(NPZ):
         ZP[i] = z[i]
 
 
 def pipe(ss, C, RV, ZP):
-    """One sample of the on-board pipeline (ZP updated): (duty_r, duty_l, estimate (7))."""
-    out = PIPE_STEP(ZP, ss[6], ss[7], ss[8], ss[9], ss[10], ss[11], ss[12], ss[13], RV[RV_VBAT],
-                    RV[RV_PB:RV_PB + 10], RV[RV_MB:RV_MB + 7], RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], C,
-                    RV[RV_LAW])
+    """One sample of the on-board pipeline (ZP updated; no overrun in simulation): (duty_r,
+    duty_l, estimate (7), the safety machine's state)."""
+    out = PIPE_STEP(ZP, ss[6], ss[7], ss[8], ss[9], ss[10], ss[11], ss[12], ss[13], RV[RV_VBAT], 0.0,
+                    RV[RV_PB:RV_PB + 10], RV[RV_MB:RV_MB + 7], RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE],
+                    RV[RV_SF:RV_SF + NSF], C, RV[RV_LAW])
     zn = out[0]
     for i in range(NPZ):
         ZP[i] = zn[i]
-    return out[1], out[2], (out[5], out[6], out[7], out[8], out[9], out[10], out[11])
+    return out[1], out[2], (out[5], out[6], out[7], out[8], out[9], out[10], out[11]), out[12]
 
 
 def sensor_clocks(to_imu, to_enc, m_imu, imu_hold, enc_hold):
@@ -59,8 +60,9 @@ def sensor_clocks(to_imu, to_enc, m_imu, imu_hold, enc_hold):
     return to_imu - 1, to_enc - 1, m_imu
 
 
-def robot_start_pass(S, A, SSB, ZPB, ESTB, QC, KB, RV, nb):
-    """Auxiliary states, sensor state, pipeline state and estimate of each trajectory at the start."""
+def robot_start_pass(S, A, SSB, ZPB, ESTB, SAFB, QC, KB, RV, nb):
+    """Auxiliary states, sensor state, pipeline state, estimate and safety state of each
+    trajectory at the start."""
     for j in range(nb):
         s = ld7(S, j)
         a = (s[3], s[3], 0.0, 0.0)
@@ -69,6 +71,7 @@ def robot_start_pass(S, A, SSB, ZPB, ESTB, QC, KB, RV, nb):
         stSS(SSB, j, ss)
         pipe_start(s, ss, ldC(QC, j), RV, ZPB[j])
         st7(ESTB, j, s)
+        SAFB[j] = ZPB[j, NPZ - NQ + Q_ST]
 
 
 def robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, imu, enc, m, nb):
@@ -80,14 +83,16 @@ def robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, imu, enc, m,
         stSS(SSB, j, ss)
 
 
-def robot_pipe_pass(SSB, QC, RV, ZPB, CMD, ESTB, nb):
-    """The on-board pipeline of each trajectory: duty cycles to CMD, estimates to ESTB."""
+def robot_pipe_pass(SSB, QC, RV, ZPB, CMD, ESTB, SAFB, nb):
+    """The on-board pipeline of each trajectory: duty cycles to CMD, estimates to ESTB, the
+    safety machine's state to SAFB."""
     B = BLOCK
     for j in range(nb):
-        dr, dl, est = pipe(ldSS(SSB, j), ldC(QC, j), RV, ZPB[j])
+        dr, dl, est, sf = pipe(ldSS(SSB, j), ldC(QC, j), RV, ZPB[j])
         CMD[j] = dr
         CMD[B + j] = dl
         st7(ESTB, j, est)
+        SAFB[j] = sf
 
 
 def robot_deriv_pass(Y, YA, DUTY, QP, RV, extra, fv, fc, fs, KK, KA, AC, ACA, TQ, wk, first, nb):

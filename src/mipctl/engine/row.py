@@ -7,9 +7,10 @@ from __future__ import annotations
 import numpy as np  # rebound per build
 
 from .layout import (
-    F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD, LAW, LAW_INIT, NPZ, O_LAST_POSE,
-    O_REACH_POSE, ROBOT, RV_ST, ax4, ax7, col10, colC, col7, derivative, derivative_friction, kx4, kx7, saturate,
-    sensors_start, state_noise, status_step, tolerance_step, unpack_cfg, unpack_icfg)
+    F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD, LAW, LAW_INIT, NPZ, NQ, O_DIS_K, O_DIS_WHY,
+    O_LAST_POSE, O_REACH_POSE, Q_KD, Q_ST, Q_WHY, ROBOT, RV_ST, ax4, ax7, col10, colC, col7, derivative,
+    derivative_friction, kx4, kx7, saturate, sensors_start, state_noise, status_step, tolerance_step, unpack_cfg,
+    unpack_icfg)
 from .robot_passes import pipe, pipe_start, rderiv, sense, sensor_clocks
 
 
@@ -88,6 +89,7 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
         ZP = np.zeros(NPZ)
         pipe_start(s, ss, C, RV, ZP)
         est = s
+        saf = ZP[NPZ - NQ + Q_ST]
         dpr = 0.0
         dpl = 0.0
         m_imu = 0
@@ -111,7 +113,7 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
                 cr = 0.0
                 cl = 0.0
                 if step > 0:
-                    cr, cl, est = pipe(ss, C, RV, ZP)
+                    cr, cl, est, saf = pipe(ss, C, RV, ZP)
         elif due:
             seen = s
             if noise:
@@ -159,6 +161,9 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
             if ROBOT:
                 for i in range(7):
                     TEST[jj, r, i] = est[i]
+                TEST[jj, r, 7] = tr
+                TEST[jj, r, 8] = tl
+                TEST[jj, r, 9] = saf
             to_rec = rec_every
         to_rec -= 1
         fstep = float(step)
@@ -200,6 +205,11 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, T
         O[i, jj] = m[i]
     O[O_REACH_POSE, jj] = m[10]
     O[O_LAST_POSE, jj] = m[11]
+    O[O_DIS_K, jj] = -1.0
+    O[O_DIS_WHY, jj] = 0.0
+    if ROBOT:   # the safety machine's last disarm (the end of the pipeline state)
+        O[O_DIS_K, jj] = ZP[NPZ - NQ + Q_KD]
+        O[O_DIS_WHY, jj] = ZP[NPZ - NQ + Q_WHY]
     for k in range(ntol):
         REACH[k, jj] = re[k]
         LAST[k, jj] = la[k]

@@ -211,8 +211,9 @@ def _c_array(ctype: str, name: str, values, fmt) -> str:
 def run_qemu(directory: str | Path, x0, counts0, readings, vbat: float = 14.8, opt: str = "-O2",
              timeout: float = 300.0) -> np.ndarray:
     """Run the exported pipeline on an emulated Cortex-M4 (QEMU ``mps2-an386``): ``mip_init``
-    with ``x0`` and ``counts0``, then one ``mip_step`` per row of ``readings`` (n, 8).
-    Returns (n, 11): duty (2), torque (2), estimate (7), exactly as the target computed them."""
+    with ``x0`` and ``counts0``, then one ``mip_step`` per row of ``readings`` (n, 8), or
+    (n, 9) with the overrun flag last.  Returns (n, 13): duty (2), torque (2), estimate (7),
+    the safety machine's state and reason, exactly as the target computed them."""
     _need_cross()
     if not have_qemu():
         raise ExportError(f"{QEMU}: not on PATH (Debian: apt-get install qemu-system-arm)")
@@ -226,6 +227,7 @@ def run_qemu(directory: str | Path, x0, counts0, readings, vbat: float = 14.8, o
 void put_str(const char *s);
 {_c_array(f"{pre}real", "R", R[:, :6], lit)}
 {_c_array("long", "C", R[:, 6:8], lambda v: str(int(v)) + "L")}
+{_c_array("int", "OV", R[:, 8:9] if R.shape[1] > 8 else np.zeros((len(R), 1)), lambda v: str(int(v != 0)))}
 static {pre}state state;
 static char line[16 * 9 + 2];
 static void hex(unsigned long w, char *p) {{
@@ -240,16 +242,19 @@ int main(void) {{
         for (int i = 0; i < 3; ++i) {{ r.gyro[i] = R[k][i]; r.accel[i] = R[k][3 + i]; }}
         r.counts[0] = C[k][0]; r.counts[1] = C[k][1];
         r.vbat = {lit(vbat)};
+        r.overrun = OV[k][0];
         {pre}step(&state, &r, &out);
-        {pre}real v[11];
+        {pre}real v[13];
         for (int i = 0; i < 2; ++i) {{ v[i] = out.duty[i]; v[2 + i] = out.torque[i]; }}
         for (int i = 0; i < 7; ++i) v[4 + i] = out.estimate[i];
-        for (int i = 0; i < 11; ++i) {{
+        v[11] = ({pre}real)out.state;
+        v[12] = ({pre}real)out.reason;
+        for (int i = 0; i < 13; ++i) {{
             union {{ {pre}real x; unsigned long w[{words}]; }} u;
             u.x = v[i];
             char *p = line;
             for (int j = {words} - 1; j >= 0; --j) {{ hex(u.w[j], p); p += 8; }}
-            *p++ = i == 10 ? '\\n' : ' ';
+            *p++ = i == 12 ? '\\n' : ' ';
             *p = 0;
             put_str(line);
         }}
@@ -268,6 +273,6 @@ int main(void) {{
     code = "<f" if prec == "float" else "<d"
     vals = [[struct.unpack(code, bytes.fromhex(h)[::-1])[0] for h in row] for row in rows]
     res = np.array(vals, dtype=float)
-    if res.shape != (len(R), 11):
-        raise ExportError(f"qemu: expected {len(R)} lines of 11 values, got {res.shape}")
+    if res.shape != (len(R), 13):
+        raise ExportError(f"qemu: expected {len(R)} lines of 13 values, got {res.shape}")
     return res

@@ -22,14 +22,16 @@ from ..controllers import Controller, get_controller
 from ..engine import libm
 from ..estimators import ESTIMATORS, CFTuning, EKFTuning, EstimatorError
 from ..params import Params
+from ..safety import Safety
 from ..sensors import Sensors
 
 __all__ = ["Pipeline", "PipelineOutput", "LAWS", "READINGS", "OUTPUTS"]
 
-#: readings of one sample, in the order of the step kernels' parameters after ``Z``
-READINGS = ("gx", "gy", "gz", "ax", "ay", "az", "cnt_r", "cnt_l", "vbat")
+#: readings of one sample, in the order of the step kernels' parameters after ``Z`` (``ovr``:
+#: the loop-overrun flag the firmware sets when it missed the period)
+READINGS = ("gx", "gy", "gz", "ax", "ay", "az", "cnt_r", "cnt_l", "vbat", "ovr")
 #: results of a step kernel after the new pipeline state
-OUTPUTS = ("duty_r", "duty_l", "tau_r", "tau_l", "x", "y", "th", "al", "ald", "v", "thd")
+OUTPUTS = ("duty_r", "duty_l", "tau_r", "tau_l", "x", "y", "th", "al", "ald", "v", "thd", "state", "reason")
 #: controller laws of the pipeline (:func:`mipctl._kernels.onboard.law_step`) -> selector value
 LAWS = {"paper": KO.LAW_PAPER, "posture": KO.LAW_POSTURE, "lqr": KO.LAW_LQR, "pathak": KO.LAW_PATHAK}
 _NP = {"ekf": KO.NP_EKF, "cf": KO.NP_CF}
@@ -42,6 +44,8 @@ class PipelineOutput:
     duty: np.ndarray        # (..., 2) duty cycles (right, left) to apply until the next sample
     torque: np.ndarray      # (..., 2) torques the law asked for [N m]
     estimate: np.ndarray    # (..., 7) the state the law saw (x, y, θ, α, α̇, v, θ̇)
+    state: np.ndarray | float = 2.0   # the safety machine's state: 0 DISARMED, 1 ARMING, 2 ARMED
+    reason: np.ndarray | float = 0.0  # reason of its last disarm (mipctl.safety.REASON_NAMES)
 
 
 class Pipeline:
@@ -59,6 +63,8 @@ class Pipeline:
     tuning : estimator tuning (:class:`~mipctl.estimators.EKFTuning` /
         :class:`~mipctl.estimators.CFTuning` or a dict of overrides)
     goal : goal pose when ``controller`` is a name
+    safety : the safety machine's thresholds (:class:`~mipctl.safety.Safety`; default
+        ``Safety()``: armed at the start, as the closed loop's robot preset)
 
     The same object is an *on-board pipeline* for the closed loop
     (``simulate(x0, controller=Pipeline(...), realism="robot")``, NumPy path, one row), as
@@ -75,7 +81,8 @@ class Pipeline:
 
     def __init__(self, controller: "str | Controller" = "posture", estimator: str = "ekf",
                  params: Params | None = None, sensors: Sensors | None = None, motor: DCMotor | None = None,
-                 tuning: "EKFTuning | CFTuning | dict | None" = None, goal=(0.0, 0.0, 0.0)) -> None:
+                 tuning: "EKFTuning | CFTuning | dict | None" = None, goal=(0.0, 0.0, 0.0),
+                 safety: Safety | None = None) -> None:
         if isinstance(controller, str):
             if controller not in LAWS:
                 raise EstimatorError(f"controller {controller!r}: the on-board pipeline has the laws "
@@ -97,6 +104,10 @@ class Pipeline:
         self.step_kernel = f"step_{estimator}"
         self.init_kernel = f"init_{estimator}"
         self.vectors: dict[str, np.ndarray] = dict(self.estimator.vectors)
+        if safety is not None and not isinstance(safety, Safety):
+            raise EstimatorError(f"safety {safety!r:.60}: must be a mipctl.safety.Safety")
+        self.safety = safety if safety is not None else Safety()
+        self.vectors["SF"] = self.safety.vector()
         self.vectors["C"] = np.asarray(controller.law_params(), dtype=float)
         self.scalars: dict[str, float] = {"law": float(LAWS[self.law])}
         self.nz = _NP[estimator]
@@ -160,23 +171,27 @@ class Pipeline:
         Z = self._init(*self._args(self.init_kernel, vals))
         self.Z = np.stack(np.broadcast_arrays(*Z), axis=0)
 
-    def step(self, readings, vbat: float | None = None) -> PipelineOutput:
+    def step(self, readings, vbat: float | None = None, overrun=0.0) -> PipelineOutput:
         """One sample: ``readings`` (..., 8) = gyro (3), accelerometer (3), encoder counts (2);
-        ``vbat`` the measured battery voltage (default: the motor's nominal)."""
+        ``vbat`` the measured battery voltage (default: the motor's nominal); ``overrun``
+        non-zero where the loop missed this period."""
         if self.Z is None:
             self.reset()
         r = np.asarray(readings, dtype=float)
         if r.shape[-1:] != (8,):
             raise EstimatorError(f"readings: last dimension must be 8, got shape {r.shape}")
-        vals: dict[str, Any] = {"Z": self.Z, "vbat": self.motor.battery_voltage if vbat is None else vbat}
+        vals: dict[str, Any] = {"Z": self.Z, "vbat": self.motor.battery_voltage if vbat is None else vbat,
+                                "ovr": np.asarray(overrun, dtype=float)}
         vals.update(zip(READINGS[:8], (r[..., i] for i in range(8))))
-        out = self._step(*self._args(self.step_kernel, vals))
+        with np.errstate(all="ignore"):   # non-finite readings: the machine disarms, the duty is 0
+            out = self._step(*self._args(self.step_kernel, vals))
         self.Z = np.stack(np.broadcast_arrays(*out[0]), axis=0)
         res = np.stack(np.broadcast_arrays(*out[1:]), axis=-1)
-        return PipelineOutput(res[..., 0:2], res[..., 2:4], res[..., 4:11])
+        return PipelineOutput(res[..., 0:2], res[..., 2:4], res[..., 4:11], res[..., 11], res[..., 12])
 
     def describe(self) -> dict[str, Any]:
         return {"law": self.law, "estimator": self.estimator.name, "step_kernel": self.step_kernel,
-                "nz": self.nz, "params": self.params.to_dict(), "motor": self.motor.to_dict(),
+                "nz": self.nz, "params": self.params.to_dict(), "safety": self.safety.to_dict(),
+                "motor": self.motor.to_dict(),
                 "sensors": self.sensors.to_dict(), "scalars": dict(self.scalars), "goal": self.goal.tolist(),
                 "period": self.period, "vectors": {k: v.tolist() for k, v in self.vectors.items()}}

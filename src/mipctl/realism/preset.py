@@ -13,6 +13,7 @@ from ..actuators import DCMotor, Motors
 from ..errors import RealismError
 from ..estimators import Estimator
 from ..params import Params
+from ..safety import ARM_MODES
 from ..sensors import IMU, Encoders, Sensors
 from .parts import Delay, ParamMismatch, Sampler, Saturation, SensorNoise, WheelFriction
 from .plant import perturb_params
@@ -89,6 +90,9 @@ class Realism:
         (or a :class:`~mipctl.actuators.DCMotor`), :class:`~mipctl.estimators.Estimator` (or
         "ekf" / "cf"); the controller then runs inside the on-board pipeline and sees only
         the readings, and the plant input is the duty cycle
+    arm : how the on-board safety machine starts (:class:`mipctl.safety.Safety`): "start" —
+        armed at the start, the run started upright counts as held upright; "hold" —
+        DISARMED until held upright (|α̂| < 0.3 rad) for 0.4 s, then a soft start
 
     Noise and delay need a sampled loop: without ``sampling`` the controller is then sampled
     at every step.
@@ -115,6 +119,7 @@ class Realism:
     sensors: Sensors | None = None
     motors: Motors | None = None
     estimator: Estimator | None = None
+    arm: str = "start"
 
     def __post_init__(self) -> None:
         for name in _PARTS:
@@ -123,6 +128,8 @@ class Realism:
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise RealismError(f"seed = {self.seed!r}: must be an integer >= 0")
         object.__setattr__(self, "seed", int(self.seed))
+        if self.arm not in ARM_MODES:
+            raise RealismError(f"arm = {self.arm!r}: must be one of {', '.join(map(repr, ARM_MODES))}")
         given = [p for p in ROBOT_PARTS if getattr(self, p) is not None]
         if given and len(given) < len(ROBOT_PARTS):
             missing = [p for p in ROBOT_PARTS if p not in given]
@@ -201,7 +208,8 @@ class Realism:
                 "friction": list(self.friction.as_tuple()) if self.friction else None,
                 "mismatch": self.mismatch.describe() if self.mismatch else None, "seed": self.seed,
                 **({"sensors": self.sensors.to_dict(), "motors": self.motors.to_dict(),
-                    "estimator": self.estimator.to_dict()} if self.is_robot else {})}
+                    "estimator": self.estimator.to_dict()} if self.is_robot else {}),
+                **({"arm": self.arm} if self.arm != "start" else {})}
 
     # ------------------------------------------------------------------ per-run draws
     def noise_keys(self, run_ids) -> np.ndarray:

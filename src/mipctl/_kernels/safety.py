@@ -1,0 +1,151 @@
+"""The on-board safety state machine of the pipeline, one sample (:mod:`.onboard` calls it).
+
+States: DISARMED (0, duty 0) → ARMING (1, duty 0: held upright, counting) → ARMED (2, the
+law's duty within a limit ramped from 0 to 1 over the soft start).  The rules, per sample
+of period T (counts of samples: a time t is ``floor(t / T + 0.5)`` samples)::
+
+    upright          |α̂| < a_arm and everything finite
+    DISARMED → ARMING  upright and ready (ready: at the start; after a disarm, once the body
+                     has been laid down, |α̂| ≥ a_arm, for t_arm: librobotcontrol's rc_balance)
+    ARMING → ARMED   upright for t_arm samples in a row (the t_arm-th upright sample)
+    ARMING → DISARMED  not upright (no fault recorded)
+    ARMING/ARMED → DISARMED with a reason, duty 0 from this sample:
+        non-finite   a reading, the estimate or the law's duty not finite
+        tip-over     |α̂| ≥ a_tip
+        saturation   |duty| > d_sat on a wheel for more than t_sat samples in a row (ARMED)
+        pick-up      the wheels' mean speed relative to the chassis, from the encoder counts of
+                     two samples, above w_pick for t_pick samples in a row (ARMED)
+        overrun      the overrun input (the firmware missed its period) n_ovr samples in a row
+
+The duty is 0 whenever the state is not ARMED or anything is non-finite; ARMED, it is the
+law's duty clipped to ±min(1, samples since arming / soft-start samples).  Safety vector
+``SF`` (indices ``SF_*``; :class:`mipctl.safety.Safety` builds it); safety state ``Q``
+(indices ``Q_*``, :data:`NQ` numbers, kept at the end of the pipeline state).
+"""
+
+import numpy as np
+
+from .sensors import encoder_angles
+
+#: states
+DISARMED, ARMING, ARMED = 0.0, 1.0, 2.0
+#: reason codes of a disarm
+(WHY_NONE, WHY_TIP, WHY_SAT, WHY_PICK, WHY_NONFINITE, WHY_OVERRUN) = (0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
+# ---------------------------------------------------------------- safety vector SF
+SF_START = 0        # 1: armed at the start (the run started upright counts as held upright); 0: arm by holding
+SF_A_ARM = 1        # |α̂| below which the body counts as upright [rad]
+SF_T_ARM = 2        # time held upright to arm (and laid down to be ready again) [s]
+SF_T_SOFT = 3       # soft start: the output limit ramps from 0 to 1 over this time [s]
+SF_A_TIP = 4        # tip-over cut-off [rad]
+SF_D_SAT = 5        # |duty| above which a wheel counts as saturated
+SF_T_SAT = 6        # saturation timeout [s]
+SF_W_PICK = 7       # wheel speed relative to the chassis above which the wheels spin free [rad/s]
+SF_T_PICK = 8       # time of free spinning that counts as a pick-up [s]
+SF_N_OVR = 9        # loop overruns in a row that disarm
+NSF = 10
+# ---------------------------------------------------------------- safety state Q
+Q_ST = 0            # state (DISARMED, ARMING, ARMED)
+Q_WHY = 1           # reason of the last disarm (WHY_*)
+Q_KD = 2            # sample number of the last disarm (-1: none)
+Q_UP = 3            # upright samples in a row
+Q_DOWN = 4          # laid-down samples in a row
+Q_READY = 5         # 1: may arm
+Q_ON = 6            # samples since arming (capped at the soft-start samples)
+Q_SR = 7            # saturated samples in a row, right
+Q_SL = 8            # ... left
+Q_PK = 9            # free-spinning samples in a row
+Q_OV = 10           # overruns in a row
+Q_NOV = 11          # overruns in all
+Q_ER = 12           # wheel angle relative to the chassis at the previous sample, right [rad]
+Q_EL = 13           # ... left
+NQ = 14
+
+
+def samples(t, per):
+    """A time ``t`` [s] as a whole number of samples of period ``per`` [s]."""
+    return np.floor(t / per + 0.5)
+
+
+def safety_init(al, cnt_r, cnt_l, per, S, SF):
+    """The safety state at the start: ARMED with the soft start done if ``SF[SF_START]`` and
+    the start is upright within the tip-over angle, else DISARMED and ready to arm."""
+    e_r, e_l = encoder_angles(cnt_r, cnt_l, S)
+    start = (SF[SF_START] > 0.5) & (np.abs(al) < SF[SF_A_TIP])
+    z = 0.0 * al
+    Q = [0.0] * NQ
+    Q[Q_ST] = np.where(start, ARMED, DISARMED) + z
+    Q[Q_KD] = z - 1.0
+    Q[Q_READY] = z + 1.0
+    Q[Q_ON] = np.where(start, samples(SF[SF_T_SOFT], per), 0.0) + z
+    Q[Q_ER] = e_r
+    Q[Q_EL] = e_l
+    return Q
+
+
+def safety_fault(ok, a, sr, sl, pk, ov, per, SF):
+    """The reason to disarm at this sample (WHY_NONE if none), by priority (``ok`` 1: finite)."""
+    n_sat = samples(SF[SF_T_SAT], per)
+    return np.where(ok < 0.5, WHY_NONFINITE,
+                    np.where(a >= SF[SF_A_TIP], WHY_TIP,
+                             np.where((sr > n_sat) | (sl > n_sat), WHY_SAT,
+                                      np.where(pk >= samples(SF[SF_T_PICK], per), WHY_PICK,
+                                               np.where(ov >= SF[SF_N_OVR], WHY_OVERRUN, WHY_NONE)))))
+
+
+def safety_step(Q, k, al, ok, dr, dl, e_r, e_l, ovr, per, SF):
+    """One sample of the machine: ``Q`` the safety state, ``k`` the sample number, ``al`` the
+    estimated tilt [rad], ``ok`` 1 where everything is finite (else 0), (``dr``, ``dl``) the
+    law's duty cycles,
+    (``e_r``, ``e_l``) the wheel angles relative to the chassis from the encoders [rad],
+    ``ovr`` the overrun input (non-zero: this period was missed), ``per`` the period [s].
+
+    Returns (the next safety state, the duty cycles to apply, 1 where the machine armed at
+    this sample (the law starts afresh) else 0)."""
+    st = Q[Q_ST]
+    good = ok > 0.5
+    armed = st == ARMED
+    a = np.abs(al)
+    upright = good & (a < SF[SF_A_ARM])
+    n_arm = samples(SF[SF_T_ARM], per)
+    up = np.where(upright, Q[Q_UP] + 1.0, 0.0)
+    down = np.where(good & (a >= SF[SF_A_ARM]), Q[Q_DOWN] + 1.0, 0.0)
+    sr = np.where(armed & (np.abs(dr) > SF[SF_D_SAT]), Q[Q_SR] + 1.0, 0.0)
+    sl = np.where(armed & (np.abs(dl) > SF[SF_D_SAT]), Q[Q_SL] + 1.0, 0.0)
+    fresh = good & np.isfinite(Q[Q_ER]) & np.isfinite(Q[Q_EL])
+    w = 0.5 * (np.abs(e_r - Q[Q_ER]) + np.abs(e_l - Q[Q_EL])) / per
+    pk = np.where(armed & fresh & (w > SF[SF_W_PICK]), Q[Q_PK] + 1.0, 0.0)
+    late = ovr != 0.0
+    ov = np.where(late, Q[Q_OV] + 1.0, 0.0)
+    why = safety_fault(ok, a, sr, sl, pk, ov, per, SF)
+    fault = why > 0.5
+    trip = (st > 0.5) & fault
+    ready = np.where(trip, 0.0, np.where(down >= n_arm, 1.0, Q[Q_READY]))
+    begin = (st == DISARMED) & (Q[Q_READY] > 0.5) & upright & ~fault
+    arming = (st == ARMING) & upright
+    st1 = np.where(trip, DISARMED,
+                   np.where(armed, ARMED,
+                            np.where((begin | arming) & (up >= n_arm), ARMED,
+                                     np.where(begin | arming, ARMING, DISARMED))))
+    n_soft = samples(SF[SF_T_SOFT], per)
+    on = np.where(st1 == ARMED, np.minimum(np.where(armed, Q[Q_ON] + 1.0, 1.0), n_soft), 0.0)
+    lim = np.where(n_soft > 0.5, on / np.maximum(n_soft, 1.0), 1.0)
+    go = (st1 == ARMED) & good
+    duty_r = np.where(go, np.minimum(np.maximum(dr, -lim), lim), 0.0)
+    duty_l = np.where(go, np.minimum(np.maximum(dl, -lim), lim), 0.0)
+    Qn = [0.0] * NQ
+    Qn[Q_ST] = st1
+    Qn[Q_WHY] = np.where(trip, why, Q[Q_WHY])
+    Qn[Q_KD] = np.where(trip, k, Q[Q_KD])
+    Qn[Q_UP] = up
+    Qn[Q_DOWN] = np.where(trip, 0.0, down)
+    Qn[Q_READY] = ready
+    Qn[Q_ON] = on
+    Qn[Q_SR] = np.where(trip, 0.0, sr)
+    Qn[Q_SL] = np.where(trip, 0.0, sl)
+    Qn[Q_PK] = np.where(trip, 0.0, pk)
+    Qn[Q_OV] = np.where(trip, 0.0, ov)
+    Qn[Q_NOV] = np.where(late, Q[Q_NOV] + 1.0, Q[Q_NOV])
+    Qn[Q_ER] = np.where(good, e_r, Q[Q_ER])
+    Qn[Q_EL] = np.where(good, e_l, Q[Q_EL])
+    began = np.where((st1 == ARMED) & ~armed, 1.0, 0.0)
+    return Qn, duty_r, duty_l, began
