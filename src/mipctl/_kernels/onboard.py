@@ -20,9 +20,10 @@ vector (that of the simulator: :meth:`mipctl.controllers.Controller.law_params`,
 included).  Out: the next state, the duty cycles to apply until the next sample (those of the
 safety machine, :func:`~.safety.safety_step`: 0 unless ARMED and finite), the torques the law
 asked for, the estimate it saw, the machine's state (0 DISARMED, 1 ARMING, 2 ARMED) and the
-reason of its last disarm (:data:`~.safety.WHY_NONE` ...).  A sample with a non-finite reading
-leaves the filter state as it was.  ``init`` is called once, one period before the first step, with a guess of the
-state and the encoder counts then.
+reason of its last disarm (:data:`~.safety.WHY_NONE` ...).  A sample with anything non-finite
+(a reading, the estimate, the law's duty) leaves the filter's and the law's state as they
+were.  ``init`` is called once, one period before the first step, with a guess of the state
+and the encoder counts then.
 
 Torque to duty (:func:`torque_command`): the inverse of the motor model with back-EMF
 compensation from the estimated relative wheel speeds and the measured battery voltage.
@@ -95,7 +96,7 @@ def readings_finite(gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat):
 def guarded(rok, k, per, x, y, th, al, ald, v, thd, tau_r, tau_l, vbat, cnt_r, cnt_l, ovr, Q, P, M, S, SF, C, law):
     """The law's torques to duty cycles through the safety machine (:func:`~.safety.safety_step`):
     (next safety state, duty_r, duty_l, the law's state afresh where the machine armed (NZ),
-    1 where it armed)."""
+    1 where it armed, 1 where everything was finite)."""
     raw_r, raw_l = torque_command(tau_r, tau_l, ald, v, thd, vbat, P, M)
     ok = np.where((rok > 0.5) & np.isfinite(x) & np.isfinite(y) & np.isfinite(th) & np.isfinite(al)
                   & np.isfinite(ald) & np.isfinite(v) & np.isfinite(thd) & np.isfinite(raw_r) & np.isfinite(raw_l),
@@ -103,7 +104,7 @@ def guarded(rok, k, per, x, y, th, al, ald, v, thd, tau_r, tau_l, vbat, cnt_r, c
     e_r, e_l = encoder_angles(cnt_r, cnt_l, S)
     Qn, duty_r, duty_l, began = safety_step(Q, k, al, ok, raw_r, raw_l, e_r, e_l, ovr, per, SF)
     LI = law_init(law, k * per, x, y, th, al, ald, v, thd, C)
-    return Qn, duty_r, duty_l, LI, began
+    return Qn, duty_r, duty_l, LI, began, ok
 
 
 def init_ekf(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E, SF, C, law):
@@ -134,15 +135,15 @@ def step_ekf(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, ovr, P, M, S, E, SF,
     for i in range(NQ):
         Q[i] = Z[Q_EKF + i]
     out = law_step(law, k * E[E_T], x, y, th, al, ald, v, thd, C, LZ)
-    Qn, duty_r, duty_l, LI, began = guarded(rok, k, E[E_T], x, y, th, al, ald, v, thd, out[0], out[1], vbat, cnt_r,
-                                            cnt_l, ovr, Q, P, M, S, SF, C, law)
+    Qn, duty_r, duty_l, LI, began, ok = guarded(rok, k, E[E_T], x, y, th, al, ald, v, thd, out[0], out[1], vbat,
+                                                cnt_r, cnt_l, ovr, Q, P, M, S, SF, C, law)
     Zn = [0.0] * NP_EKF
     for i in range(NZ_EKF):
-        Zn[i] = np.where(rok > 0.5, Zf[i], Z[i])
+        Zn[i] = np.where(ok > 0.5, Zf[i], Z[i])
     Zn[Z_DR] = duty_r    # the EKF's model is driven by the duty applied until its next sample
     Zn[Z_DL] = duty_l
     for i in range(NZ):
-        Zn[L_EKF + i] = np.where(began > 0.5, LI[i], out[2 + i])
+        Zn[L_EKF + i] = np.where(began > 0.5, LI[i], np.where(ok > 0.5, out[2 + i], LZ[i]))
     Zn[K_EKF] = k
     for i in range(NQ):
         Zn[Q_EKF + i] = Qn[i]
@@ -176,13 +177,13 @@ def step_cf(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, ovr, P, M, S, E, SF, 
     for i in range(NQ):
         Q[i] = Z[Q_CF + i]
     out = law_step(law, k * E[F_T], x, y, th, al, ald, v, thd, C, LZ)
-    Qn, duty_r, duty_l, LI, began = guarded(rok, k, E[F_T], x, y, th, al, ald, v, thd, out[0], out[1], vbat, cnt_r,
-                                            cnt_l, ovr, Q, P, M, S, SF, C, law)
+    Qn, duty_r, duty_l, LI, began, ok = guarded(rok, k, E[F_T], x, y, th, al, ald, v, thd, out[0], out[1], vbat,
+                                                cnt_r, cnt_l, ovr, Q, P, M, S, SF, C, law)
     Zn = [0.0] * NP_CF
     for i in range(NZ_CF):
-        Zn[i] = np.where(rok > 0.5, Zf[i], Z[i])
+        Zn[i] = np.where(ok > 0.5, Zf[i], Z[i])
     for i in range(NZ):
-        Zn[L_CF + i] = np.where(began > 0.5, LI[i], out[2 + i])
+        Zn[L_CF + i] = np.where(began > 0.5, LI[i], np.where(ok > 0.5, out[2 + i], LZ[i]))
     Zn[K_CF] = k
     for i in range(NQ):
         Zn[Q_CF + i] = Qn[i]

@@ -12,7 +12,8 @@ of period T (counts of samples: a time t is ``floor(t / T + 0.5)`` samples)::
     ARMING/ARMED → DISARMED with a reason, duty 0 from this sample:
         non-finite   a reading, the estimate or the law's duty not finite
         tip-over     |α̂| ≥ a_tip
-        saturation   |duty| > d_sat on a wheel for more than t_sat samples in a row (ARMED)
+        saturation   |duty| > d_sat on a wheel (the law's duty within the soft start's limit)
+                     for more than t_sat samples in a row (ARMED)
         pick-up      the wheels' mean speed relative to the chassis, from the encoder counts of
                      two samples, above w_pick for t_pick samples in a row (ARMED)
         overrun      the overrun input (the firmware missed its period) n_ovr samples in a row
@@ -109,8 +110,12 @@ def safety_step(Q, k, al, ok, dr, dl, e_r, e_l, ovr, per, SF):
     n_arm = samples(SF[SF_T_ARM], per)
     up = np.where(upright, Q[Q_UP] + 1.0, 0.0)
     down = np.where(good & (a >= SF[SF_A_ARM]), Q[Q_DOWN] + 1.0, 0.0)
-    sr = np.where(armed & (np.abs(dr) > SF[SF_D_SAT]), Q[Q_SR] + 1.0, 0.0)
-    sl = np.where(armed & (np.abs(dl) > SF[SF_D_SAT]), Q[Q_SL] + 1.0, 0.0)
+    n_soft = samples(SF[SF_T_SOFT], per)
+    on = np.minimum(np.where(armed, Q[Q_ON] + 1.0, 1.0), n_soft)   # samples since arming, if ARMED now
+    lim = np.where(n_soft > 0.5, on / np.maximum(n_soft, 1.0), 1.0)
+    # saturated: the duty within the soft start's limit (rc_balance counts its output after the ramp)
+    sr = np.where(armed & (np.minimum(np.abs(dr), lim) > SF[SF_D_SAT]), Q[Q_SR] + 1.0, 0.0)
+    sl = np.where(armed & (np.minimum(np.abs(dl), lim) > SF[SF_D_SAT]), Q[Q_SL] + 1.0, 0.0)
     fresh = good & np.isfinite(Q[Q_ER]) & np.isfinite(Q[Q_EL])
     w = 0.5 * (np.abs(e_r - Q[Q_ER]) + np.abs(e_l - Q[Q_EL])) / per
     pk = np.where(armed & fresh & (w > SF[SF_W_PICK]), Q[Q_PK] + 1.0, 0.0)
@@ -126,9 +131,6 @@ def safety_step(Q, k, al, ok, dr, dl, e_r, e_l, ovr, per, SF):
                    np.where(armed, ARMED,
                             np.where((begin | arming) & (up >= n_arm), ARMED,
                                      np.where(begin | arming, ARMING, DISARMED))))
-    n_soft = samples(SF[SF_T_SOFT], per)
-    on = np.where(st1 == ARMED, np.minimum(np.where(armed, Q[Q_ON] + 1.0, 1.0), n_soft), 0.0)
-    lim = np.where(n_soft > 0.5, on / np.maximum(n_soft, 1.0), 1.0)
     go = (st1 == ARMED) & good
     duty_r = np.where(go, np.minimum(np.maximum(dr, -lim), lim), 0.0)
     duty_l = np.where(go, np.minimum(np.maximum(dl, -lim), lim), 0.0)
@@ -139,7 +141,7 @@ def safety_step(Q, k, al, ok, dr, dl, e_r, e_l, ovr, per, SF):
     Qn[Q_UP] = up
     Qn[Q_DOWN] = np.where(trip, 0.0, down)
     Qn[Q_READY] = ready
-    Qn[Q_ON] = on
+    Qn[Q_ON] = np.where(st1 == ARMED, on, 0.0)
     Qn[Q_SR] = np.where(trip, 0.0, sr)
     Qn[Q_SL] = np.where(trip, 0.0, sl)
     Qn[Q_PK] = np.where(trip, 0.0, pk)
