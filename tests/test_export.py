@@ -13,6 +13,7 @@ from mipctl.cli import main
 from mipctl import PostureController
 from mipctl.export import ExportError, KernelSyntaxError, Pipeline, Translator, export_c, load_c
 from mipctl.export import cortexm
+from mipctl.safety import Safety
 
 from _kernel_check import as_float_tuple, compiled_kernels
 from _robot_data import record
@@ -218,7 +219,8 @@ def test_pipeline_kernels_agree_under_numba(rec):
         V = pipe.vectors
         Z = pipe.Z
         for j in (1, 2, 3, 50):
-            args = (Z, *rec.readings[j], 14.8, V["P"], V["M"], V["S"], V["E"], V["C"], pipe.scalars["law"])
+            args = (Z, *rec.readings[j], 14.8, 0.0, V["P"], V["M"], V["S"], V["E"], V["SF"], V["C"],
+                    pipe.scalars["law"])
             from mipctl._kernels import onboard as KO
 
             want = getattr(KO, pipe.step_kernel)(*args)
@@ -233,8 +235,11 @@ needs_qemu = pytest.mark.skipif(not (cortexm.have_cross_compiler() and cortexm.h
 
 
 @needs_cross
-def test_cortex_m4_build_fits_the_targets(tmp_path):
-    d = export_c(Pipeline("posture", "ekf"), tmp_path, precision="float")
+@pytest.mark.parametrize("estimator", ["ekf", "cf"])
+def test_cortex_m4_build_fits_the_targets(tmp_path, estimator):
+    """With the safety machine (armed by holding: what a builder flashes)."""
+    d = export_c(Pipeline("posture", estimator, safety=Safety(arm="hold")), tmp_path, precision="float")
+    assert "/* safety.safety_step */" in (d / "mip_pipeline.c").read_text()
     obj = cortexm.object_sizes(d)
     fw = cortexm.firmware_sizes(d)
     assert fw["flash"] <= 32 * 1024 and obj["code"] < fw["flash"]
@@ -250,8 +255,9 @@ def test_emulated_cortex_m4_matches_the_host_build(tmp_path, rec, precision, tol
     x0, c0, R = rec.states[0], rec.readings[0, 6:], rec.readings[1:201]
     target = cortexm.run_qemu(d, x0, c0, R)
     host, _ = _outputs(load_c(d), x0, c0, R)
-    assert target.shape == host.shape == (200, 11)
-    assert _close(target, host, 1) <= tol
+    assert target.shape == (200, 13) and host.shape == (200, 11)
+    assert _close(target[:, :11], host, 1) <= tol
+    assert np.all(target[:, 11] == 2.0) and np.all(target[:, 12] == 0.0)   # the safety machine: armed
 
 
 def test_cli_export(tmp_path, capsys):

@@ -110,7 +110,7 @@ def test_saturation_timeout_disarms():
 
 def test_pick_up_disarms_when_the_wheels_spin_free():
     p = armed_pipeline(0.02)
-    rate = 30.0 * T * CPR / (2 * np.pi)                      # counts per sample at 30 rad/s (> 25 rad/s)
+    rate = 30.0 * T * CPR / (2 * np.pi)                      # counts per sample at 30 rad/s (> 20 rad/s)
     seq = [still(0.02)] * 20 + [still(0.02, 0.0, (round(i * rate), round(i * rate))) for i in range(1, 40)]
     duty, state, why, _ = run(p, seq)
     n = round(0.1 / T)                                       # spinning free for pickup_time = 0.1 s

@@ -100,7 +100,7 @@ def qemu_check() -> None:
             c.reset(x0, c0)
             host = np.array([np.r_[o.duty, o.torque, o.estimate] for o in (c.step(r) for r in R)])
         print(f"QEMU mps2-an386, EKF + paper law, {prec}, {len(R)} samples: max |target - host| "
-              f"{np.abs(target - host).max():.1e} (build and emulation {secs:.1f} s)")
+              f"{np.abs(target[:, :11] - host).max():.1e} (build and emulation {secs:.1f} s)")
 
 
 def main() -> None:

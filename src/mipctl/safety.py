@@ -54,8 +54,9 @@ class Safety:
     tip_angle : |α̂| at which the motors are cut [rad] (rc_balance TIP_ANGLE)
     saturation_duty : |duty| above which a wheel counts as saturated (rc_balance's 0.95)
     saturation_time : saturated longer than this disarms [s] (rc_balance D1_SATURATION_TIMEOUT)
-    pickup_speed : mean wheel speed relative to the chassis, from the encoders, above which
-        the wheels count as spinning free [rad/s]
+    pickup_speed : rotation rate of a wheel (relative to the chassis from the encoders, plus
+        the estimated pitch rate) above which it counts as spinning free [rad/s] (on the
+        ground it is v/R ± bθ̇/R, which a balancing robot keeps lower: docs/robot.md)
     pickup_time : spinning free this long disarms [s]
     overruns : missed periods in a row that disarm
 
@@ -76,7 +77,7 @@ class Safety:
     tip_angle: float = 0.85
     saturation_duty: float = 0.95
     saturation_time: float = 0.4
-    pickup_speed: float = 25.0
+    pickup_speed: float = 20.0
     pickup_time: float = 0.1
     overruns: int = 3
 

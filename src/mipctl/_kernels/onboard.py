@@ -102,7 +102,7 @@ def guarded(rok, k, per, x, y, th, al, ald, v, thd, tau_r, tau_l, vbat, cnt_r, c
                   & np.isfinite(ald) & np.isfinite(v) & np.isfinite(thd) & np.isfinite(raw_r) & np.isfinite(raw_l),
                   1.0, 0.0)
     e_r, e_l = encoder_angles(cnt_r, cnt_l, S)
-    Qn, duty_r, duty_l, began = safety_step(Q, k, al, ok, raw_r, raw_l, e_r, e_l, ovr, per, SF)
+    Qn, duty_r, duty_l, began = safety_step(Q, k, al, ald, ok, raw_r, raw_l, e_r, e_l, ovr, per, SF)
     LI = law_init(law, k * per, x, y, th, al, ald, v, thd, C)
     return Qn, duty_r, duty_l, LI, began, ok
 

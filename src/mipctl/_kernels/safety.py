@@ -14,8 +14,9 @@ of period T (counts of samples: a time t is ``floor(t / T + 0.5)`` samples)::
         tip-over     |α̂| ≥ a_tip
         saturation   |duty| > d_sat on a wheel (the law's duty within the soft start's limit)
                      for more than t_sat samples in a row (ARMED)
-        pick-up      the wheels' mean speed relative to the chassis, from the encoder counts of
-                     two samples, above w_pick for t_pick samples in a row (ARMED)
+        pick-up      a wheel's rotation rate — relative to the chassis from the encoder counts
+                     of two samples, plus the estimated pitch rate: on the ground v/R ± bθ̇/R —
+                     above w_pick for t_pick samples in a row (ARMED)
         overrun      the overrun input (the firmware missed its period) n_ovr samples in a row
 
 The duty is 0 whenever the state is not ARMED or anything is non-finite; ARMED, it is the
@@ -40,7 +41,7 @@ SF_T_SOFT = 3       # soft start: the output limit ramps from 0 to 1 over this t
 SF_A_TIP = 4        # tip-over cut-off [rad]
 SF_D_SAT = 5        # |duty| above which a wheel counts as saturated
 SF_T_SAT = 6        # saturation timeout [s]
-SF_W_PICK = 7       # wheel speed relative to the chassis above which the wheels spin free [rad/s]
+SF_W_PICK = 7       # wheel rotation rate above which a wheel spins free [rad/s]
 SF_T_PICK = 8       # time of free spinning that counts as a pick-up [s]
 SF_N_OVR = 9        # loop overruns in a row that disarm
 NSF = 10
@@ -93,12 +94,12 @@ def safety_fault(ok, a, sr, sl, pk, ov, per, SF):
                                                np.where(ov >= SF[SF_N_OVR], WHY_OVERRUN, WHY_NONE)))))
 
 
-def safety_step(Q, k, al, ok, dr, dl, e_r, e_l, ovr, per, SF):
-    """One sample of the machine: ``Q`` the safety state, ``k`` the sample number, ``al`` the
-    estimated tilt [rad], ``ok`` 1 where everything is finite (else 0), (``dr``, ``dl``) the
-    law's duty cycles,
-    (``e_r``, ``e_l``) the wheel angles relative to the chassis from the encoders [rad],
-    ``ovr`` the overrun input (non-zero: this period was missed), ``per`` the period [s].
+def safety_step(Q, k, al, ald, ok, dr, dl, e_r, e_l, ovr, per, SF):
+    """One sample of the machine: ``Q`` the safety state, ``k`` the sample number, ``al``,
+    ``ald`` the estimated tilt [rad] and its rate [rad/s], ``ok`` 1 where everything is finite
+    (else 0), (``dr``, ``dl``) the law's duty cycles, (``e_r``, ``e_l``) the wheel angles
+    relative to the chassis from the encoders [rad], ``ovr`` the overrun input (non-zero: this
+    period was missed), ``per`` the period [s].
 
     Returns (the next safety state, the duty cycles to apply, 1 where the machine armed at
     this sample (the law starts afresh) else 0)."""
@@ -117,7 +118,8 @@ def safety_step(Q, k, al, ok, dr, dl, e_r, e_l, ovr, per, SF):
     sr = np.where(armed & (np.minimum(np.abs(dr), lim) > SF[SF_D_SAT]), Q[Q_SR] + 1.0, 0.0)
     sl = np.where(armed & (np.minimum(np.abs(dl), lim) > SF[SF_D_SAT]), Q[Q_SL] + 1.0, 0.0)
     fresh = good & np.isfinite(Q[Q_ER]) & np.isfinite(Q[Q_EL])
-    w = 0.5 * (np.abs(e_r - Q[Q_ER]) + np.abs(e_l - Q[Q_EL])) / per
+    # a wheel's rotation rate: relative to the chassis (encoders) plus the chassis' pitch rate
+    w = np.maximum(np.abs((e_r - Q[Q_ER]) / per + ald), np.abs((e_l - Q[Q_EL]) / per + ald))
     pk = np.where(armed & fresh & (w > SF[SF_W_PICK]), Q[Q_PK] + 1.0, 0.0)
     late = ovr != 0.0
     ov = np.where(late, Q[Q_OV] + 1.0, 0.0)

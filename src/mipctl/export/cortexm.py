@@ -18,6 +18,8 @@ QEMU run with the semihosting call ``SYS_EXIT``.  Memory map of the AN386 image:
 
 from __future__ import annotations
 
+import math
+
 import re
 import shutil
 import struct
@@ -221,9 +223,13 @@ def run_qemu(directory: str | Path, x0, counts0, readings, vbat: float = 14.8, o
     man = read_manifest(d)
     pre, prec = man["prefix"], man["precision"]
     R = np.asarray(readings, dtype=float)
-    lit = (lambda v: repr(float(np.float32(v))) + "f") if prec == "float" else (lambda v: repr(float(v)))
+    fin = (lambda v: repr(float(np.float32(v))) + "f") if prec == "float" else (lambda v: repr(float(v)))
+
+    def lit(v):   # (non-finite readings: the safety machine's tests)
+        return fin(v) if math.isfinite(v) else ("NAN" if math.isnan(v) else ("-INFINITY" if v < 0 else "INFINITY"))
     words = 1 if prec == "float" else 2
-    main_c = f"""#include "{man['header']}"
+    main_c = f"""#include <math.h>
+#include "{man['header']}"
 void put_str(const char *s);
 {_c_array(f"{pre}real", "R", R[:, :6], lit)}
 {_c_array("long", "C", R[:, 6:8], lambda v: str(int(v)) + "L")}
