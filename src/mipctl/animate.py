@@ -290,6 +290,11 @@ class Scene:
 
 
 # ---------------------------------------------------------------------------- videos
+#: the time of writing the file after the last frame, in frames drawn (GIF: encoded at the end;
+#: MP4: streamed), for the progress lines
+WRITE_FRAMES = {".gif": 0.45, ".mp4": 0.0}
+
+
 def _check_run(result) -> np.ndarray:
     """The times of a run to draw: at least one sample, finite, increasing (names the sample)."""
     t = np.asarray(result.t, dtype=float)
@@ -349,7 +354,8 @@ def animate(result, out, speed: float = 1.0, fps: float = 25.0, *, goal=None, pa
     params : robot geometry (default: the parameters in the metadata, else Table 2)
     size, dpi : frame size in pixels (even numbers for MP4) and resolution
     max_frames : refuse runs that would need more frames (raise ``speed`` or lower ``fps``)
-    progress : called as ``progress(frames_done, n_frames)`` after each frame
+    progress : called as ``progress(frames_done, n_frames)``: with 0 once the video is set up, then
+        after each frame (the file is written after the last: :data:`WRITE_FRAMES`)
 
     Returns
     -------
@@ -378,6 +384,8 @@ def animate(result, out, speed: float = 1.0, fps: float = 25.0, *, goal=None, pa
     def frames(tmp: Path) -> None:
         writer = _writer(out, fps)
         with writer.saving(scene.fig, str(tmp), dpi):
+            if progress is not None:
+                progress(0, len(times))
             for k, tk in enumerate(times):
                 n = int(np.searchsorted(t_path, tk, side="right"))
                 trail = np.vstack([path[:n], states[k, :2][None, :]])
