@@ -68,30 +68,30 @@ def past_recovery(n: int) -> dict:
     b = mipctl.simulate_batch(x0, controller="posture", realism="robot", duration=1.0, record_every=5,
                               mode="trajectories")
     wall = time.perf_counter() - t0
-    tipped, bad, lags, zero_after = 0, [], [], True
+    tipped, bad, lags, why = 0, [], [], []
     for i in range(n):
         est, true = np.abs(b.estimates[i, :, 3]), np.abs(b.states[i, :, 3])
         past = np.flatnonzero(est >= TIP)
         if past.size == 0:
             continue
         tipped += 1
-        k = past[0]
-        ok = b.safety[i, k] == 0 and np.all(b.duty[i, k] == 0.0)
+        k = past[0]                       # the first sample whose estimate is past the tip-over angle
         rest = np.isfinite(b.duty[i, k:, 0])
-        zero_after &= bool(np.all(b.duty[i, k:][rest] == 0.0))
-        if not ok or b.disarm["reason"][i] != "tip-over":
+        if not (b.safety[i, k] == 0 and np.all(b.duty[i, k:][rest] == 0.0)):
             bad.append(i)
+        why.append(str(b.disarm["reason"][i]))
         kt = np.flatnonzero(true >= TIP)
-        if kt.size:
-            lags.append(int(k - kt[0]))
+        if kt.size:               # samples from the true tilt's crossing to the disarm (< 0: before it)
+            lags.append(int(round(b.disarm["t"][i] / T)) - int(kt[0]))
     lags = np.array(lags)
+    off = (b.status == "ok") & (b.disarm["reason"] != "none")
     return {"runs": n, "fell": int(np.sum(b.status != "ok")), "tipped_past_threshold": tipped,
-            "duty_zero_at_the_sample_past_the_threshold": tipped - len(bad), "failures": bad[:20],
-            "duty_zero_after_it": zero_after,
+            "duty_zero_from_the_sample_past_the_threshold": tipped - len(bad), "failures": bad[:20],
+            "disarm_reason_of_the_tipped": {r: why.count(r) for r in sorted(set(why))},
             "samples_from_true_crossing_to_disarm": {"min": int(lags.min()), "median": float(np.median(lags)),
                                                      "max": int(lags.max()),
                                                      "within_one": int(np.sum(lags <= 1))},
-            "reasons": {r: int(np.sum(b.disarm["reason"] == r)) for r in set(b.disarm["reason"])},
+            "recovered": int(np.sum(b.status == "ok")), "recovered_but_disarmed": int(off.sum()),
             "wall_s": round(wall, 1)}
 
 
