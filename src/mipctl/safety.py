@@ -62,7 +62,7 @@ class Safety:
 
     Examples
     --------
-    >>> Safety().tip_angle, Safety(arm="hold").vector()[0]
+    >>> Safety().tip_angle, float(Safety(arm="hold").vector()[0])
     (0.85, 0.0)
     >>> Safety(tip_angle=0.2)
     Traceback (most recent call last):
