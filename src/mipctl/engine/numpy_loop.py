@@ -162,17 +162,22 @@ class _External:
 
     def init(self, s, cnt_r, cnt_l):
         self.pipe.reset(np.asarray(s[0], dtype=float), (float(cnt_r[0]), float(cnt_l[0])))
-        Z = np.asarray(self.pipe.Z, dtype=float).reshape(-1)
-        return Z[Z.size - B.NQ + B.Q_ST:][:1]
+        self.k, self.prev, self.dis = 0, np.nan, (np.array([-1.0]), np.array([0.0]))
+        Z = getattr(self.pipe, "Z", None)   # (the protocol has no state: NaN unless it shows one)
+        return np.array([np.nan]) if Z is None else np.asarray(Z, dtype=float).reshape(-1)[-B.NQ + B.Q_ST:][:1]
 
     def step(self, SS):
         out = self.pipe.step([float(SS[KRB.SS_IMU + i][0]) for i in range(8)], self.vbat)
+        self.k += 1
+        st, why = float(getattr(out, "state", np.nan)), float(getattr(out, "reason", 0.0))
+        if st == 0.0 and not self.prev == 0.0 and why != 0.0:   # a disarm at this sample
+            self.dis = (np.array([float(self.k)]), np.array([why]))
+        self.prev = st
         return (np.asarray(out.duty, dtype=float).reshape(1, 2), np.asarray(out.estimate, dtype=float).reshape(1, 7),
-                np.asarray(out.state, dtype=float).reshape(1))
+                np.array([st]))
 
     def disarm(self):
-        k, why = last_disarm(np.asarray(self.pipe.Z, dtype=float).reshape(1, -1))
-        return k, why
+        return self.dis
 
 
 def _robot_deriv(spec, y, duty):
