@@ -110,13 +110,13 @@ ROBOT = False
 NPZ = 1
 
 
-def PIPE_INIT(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E, C, law):
+def PIPE_INIT(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E, SF, C, law):
     """The on-board pipeline's start: ``init_ekf`` or ``init_cf`` of :mod:`mipctl._kernels.onboard`."""
     raise _unbound("PIPE_INIT")
 
 
-def PIPE_STEP(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E, C, law):
-    """One sample of the on-board pipeline: ``step_ekf`` or ``step_cf``."""
+def PIPE_STEP(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, ovr, P, M, S, E, SF, C, law):
+    """One sample of the on-board pipeline (with the safety machine): ``step_ekf`` or ``step_cf``."""
     raise _unbound("PIPE_STEP")
 
 

@@ -45,7 +45,7 @@ class KernelArgs(NamedTuple):
     LA: np.ndarray     #: out (T, N): last step outside each tolerance
     TRAJ: np.ndarray   #: out (N, R, 7): the recorded states ((0, 0, 7) when not recording)
     TTRQ: np.ndarray   #: out (N, R, 2): the recorded torques
-    TEST: np.ndarray   #: out (N, R, 7): the robot chain's recorded estimates ((0, 0, 7) without)
+    TEST: np.ndarray   #: out (N, R, 10): the robot chain's estimate (7), duty (2), safety state ((0, 0, 7) without)
 
     @classmethod
     def from_spec(cls, spec) -> KernelArgs:
@@ -64,7 +64,8 @@ class KernelArgs(NamedTuple):
             TRAJ, TTRQ = np.empty((n, R, 7)), np.empty((n, R, 2))
         else:
             TRAJ, TTRQ = np.empty((0, 0, 7)), np.empty((0, 0, 2))
-        TEST = np.full(TRAJ.shape, np.nan) if rb is not None and spec.record else np.empty((0, 0, 7))
+        TEST = (np.full(TRAJ.shape[:2] + (B.NREC_ROBOT,), np.nan) if rb is not None and spec.record
+                else np.empty((0, 0, 7)))
         return cls(_c(spec.X.T), np.array(spec.C.T, order="C"), _c(spec.QP.T), _c(spec.G.T), _c(spec.keys),
                    _c(spec.tol2), cfg, icfg, robot_vector(rb) if rb is not None else np.zeros(B.NRV),
                    np.zeros((n, 0, B.NEV)) if spec.events is None else _c(spec.events.copy()), np.empty((7, n)),

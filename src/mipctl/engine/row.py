@@ -11,7 +11,8 @@ from .bound import (
     status_step, tolerance_step)
 from .layout import (
     EV_NEVER, EV_STEP, F_AWAY_D2, F_AWAY_V, F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD,
-    O_LAST_POSE, O_REACH_POSE, RV_ST, ax4, ax7, col10, col11, colC, col7, kx4, kx7, unpack_cfg, unpack_icfg)
+    NQ, O_DIS_K, O_DIS_WHY, O_LAST_POSE, O_REACH_POSE, Q_KD, Q_ST, Q_WHY, RV_ST, ax4, ax7, col10, col11, colC, col7,
+    kx4, kx7, unpack_cfg, unpack_icfg)
 from .passes import row_event
 from .robot_passes import pipe, pipe_start, rderiv, sense, sensor_clocks
 
@@ -98,6 +99,7 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAS
         ZP = np.zeros(NPZ)
         pipe_start(s, ss, C, RV, ZP)
         est = s
+        saf = ZP[NPZ - NQ + Q_ST]
         dpr = 0.0
         dpl = 0.0
         m_imu = 0
@@ -131,7 +133,7 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAS
                 cr = 0.0
                 cl = 0.0
                 if step > 0:
-                    cr, cl, est = pipe(ss, C, RV, ZP)
+                    cr, cl, est, saf = pipe(ss, C, RV, ZP)
         elif due:
             seen = s
             if noise:
@@ -179,6 +181,9 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAS
             if ROBOT:
                 for i in range(7):
                     TEST[jj, r, i] = est[i]
+                TEST[jj, r, 7] = tr
+                TEST[jj, r, 8] = tl
+                TEST[jj, r, 9] = saf
             to_rec = rec_every
         to_rec -= 1
         fstep = float(step)
@@ -220,6 +225,11 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAS
         O[i, jj] = m[i]
     O[O_REACH_POSE, jj] = m[10]
     O[O_LAST_POSE, jj] = m[11]
+    O[O_DIS_K, jj] = -1.0
+    O[O_DIS_WHY, jj] = 0.0
+    if ROBOT:   # the safety machine's last disarm (the end of the pipeline state)
+        O[O_DIS_K, jj] = ZP[NPZ - NQ + Q_KD]
+        O[O_DIS_WHY, jj] = ZP[NPZ - NQ + Q_WHY]
     for k in range(ntol):
         REACH[k, jj] = re[k]
         LAST[k, jj] = la[k]
