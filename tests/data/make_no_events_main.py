@@ -1,5 +1,7 @@
 """Numbers of runs without events, saved from main (d535c07; 52f8c9c gives the same) before the events change: the
-reference of tests/test_events.py::test_runs_without_events_are_unchanged."""
+reference of tests/test_events.py::test_runs_without_events_are_unchanged.  The two robot entries were made again
+(the same lines) once the robot preset became the calibrated robot (the merge of the odometry calibration): the
+preset's mismatch draws changed, not the events."""
 from pathlib import Path
 
 import numpy as np
