@@ -163,7 +163,6 @@ LONG_FUNCTIONS = {
     # to be split (being changed now; listed so that the list is honest)
     ("engine/numpy_loop.py", "_run"): "to be split",
     ("compare.py", "compare"): "to be split",
-    ("compare_report.py", "markdown"): "to be split",
 }
 
 

@@ -217,7 +217,8 @@ def _scenario_cells(res: dict[str, Any], label: str, names: Sequence[str], cell:
         yield c, [cell(sc[n]) if n in sc else "not run" for n in names]
 
 
-def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
+def _intro(res: dict[str, Any]) -> list[str]:
+    """The header: the command, the success rule, the three cases, TV and compute time."""
     L: list[str] = []
     cmd = res["command"]
     L.append("# Controller comparison\n")
@@ -241,6 +242,12 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
              "wheels: a smooth response has TV of a few N m; chattering or noise make it grow with "
              "the number of samples.  Compute time: one control step on one state, mean over 200 "
              "steps (NMPC: including its solves every Ts).\n")
+    return L
+
+
+def _random_table(res: dict[str, Any]) -> list[str]:
+    """The random set's table: one row per controller and case."""
+    L: list[str] = []
     # random set table
     L.append(f"## Random set ({res['n_random']} runs: |x0|, |y0| ≤ 5 m, θ0 anywhere, |α0| ≤ 0.25, "
              "|α̇0|, |v0|, |θ̇0| ≤ 0.5, random goals in the same box)\n")
@@ -262,6 +269,12 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
                      f"{_fmt(a['tv_tau_median'], '.3g')} | {a['fell']} | "
                      f"{1e3 * e['compute_time_per_step']['mean_s']:.3f} | {_push_cell(e, label)} |")
     L.append("")
+    return L
+
+
+def _push_note(res: dict[str, Any]) -> list[str]:
+    """What the push column measures."""
+    L: list[str] = []
     if "push" in res:
         p = res["push"]
         L.append(f"*Push survived*: from rest at the goal, a horizontal impulse along the heading at the body's "
@@ -270,6 +283,12 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
                  f"survived impulse to {100 * p['rel']:g} % (a bracket from the grid {p['grid']} N·s, then "
                  f"{p['points']} pushes a batch; + : the grid's largest survived; each case's noise and "
                  "mismatch those of run 0).\n")
+    return L
+
+
+def _scenario_tables(res: dict[str, Any]) -> list[str]:
+    """The named scenarios: one table per case."""
+    L: list[str] = []
     # scenario table
     L.append("## Named scenarios\n")
     L.append("Paper's x(0) = (1, −5, 0.3, −0.25, 0.25, 0.25, 0.25); quadrant starts (±3, ±3) with the "
@@ -287,6 +306,13 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
         for c, cells in _scenario_cells(res, label, names, _cell_metrics):
             L.append(f"| {c} | " + " | ".join(cells) + " |")
         L.append("")
+    return L
+
+
+def _t_star_table(res: dict[str, Any]) -> list[str]:
+    """Time against the physical limit T*."""
+    L: list[str] = []
+    names = list(res["scenarios"])
     ts = res.get("t_star", {})
     if "seconds" in ts:
         bd = ts["bounds"]
@@ -306,6 +332,12 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
         L.append("")
     elif "skipped" in ts:
         L.append(f"T* skipped: {ts['skipped']}\n")
+    return L
+
+
+def _controller_notes(res: dict[str, Any]) -> list[str]:
+    """Controllers skipped or run on the named scenarios only."""
+    L: list[str] = []
     for c, e in res["controllers"].items():
         if "skipped" in e:
             L.append(f"{c} skipped: {e['skipped']}\n")
@@ -319,6 +351,12 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
         elif c == "plan":
             L.append("Plan and track ran on the named scenarios only (each row plans on its first call; its "
                      "random-set results are in `docs/planning.md`).\n")
+    return L
+
+
+def _compute_table(res: dict[str, Any]) -> list[str]:
+    """Compute time per control step."""
+    L: list[str] = []
     L.append("## Compute time per control step\n")
     L.append("One control step on one state (the paper's x(0)), 200 steps 5 ms apart, NumPy "
              "(NMPC: CasADi/IPOPT, a solve every Ts = 0.1 s included).\n")
@@ -329,6 +367,12 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
             ct = e["compute_time_per_step"]
             L.append(f"| {c} | {1e3 * ct['mean_s']:.3f} | {1e3 * ct['max_s']:.2f} |")
     L.append("")
+    return L
+
+
+def _notes(res: dict[str, Any]) -> list[str]:
+    """The notes on the controllers and the robot rows."""
+    L: list[str] = []
     L.append("## Notes\n")
     L.append("* `posture`: the controller of `docs/posture.md` (one law, no modes; pose and "
              "disturbance observers).  `lqr`: LQR about upright with a go-to-goal outer loop and a "
@@ -350,6 +394,15 @@ def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
                  "change a reading by one count some time into a run, and the run from then on "
                  "(`docs/robot.md`, \"Why bit for bit\"). On one CPU the rows are reproduced exactly.")
     L.append("")
+    return L
+
+
+def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
+    """comparison.md: the sections in order, then the figures."""
+    L: list[str] = []
+    for section in (_intro, _random_table, _push_note, _scenario_tables, _t_star_table, _controller_notes,
+                    _compute_table, _notes):
+        L += section(res)
     if figs:
         L.append("## Figures\n")
         for f in figs:
