@@ -162,7 +162,6 @@ LONG_FUNCTIONS = {
     ("engine/row.py", "run_row"): "numba kernel",
     # to be split (being changed now; listed so that the list is honest)
     ("engine/numpy_loop.py", "_run"): "to be split",
-    ("compare.py", "compare"): "to be split",
 }
 
 

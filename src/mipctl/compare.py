@@ -146,25 +146,9 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     G_sc = np.array([sc[k][1] for k in names], dtype=float)
     x_r, g_r = random_set(n_random, seed=0)
     say = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
-    results: dict[str, Any] = {
-        "command": (f"mipctl compare --out {out}" + (" --quick" if quick else "")
-                    + (f" --jobs {jobs}" if jobs != 2 else "")),
-        "model": "full", "duration": duration, "success_by": by, "dt": 1e-3,
-        "tolerance": {"pos_m": TOL_POS, "ang_deg": math.degrees(TOL_ANG)},
-        "limits": {"tau_Nm": LIMIT_TAU, "alpha_rad": LIMIT_ALPHA},
-        "realism": REALISTIC.describe(), "robot": ROBOT.describe(), "n_random": n_random,
-        "scenarios": {k: {"x0": list(sc[k][0]), "goal": list(sc[k][1])} for k in names},
-        "controllers": {},
-    }
+    results = _header(out, quick, jobs, duration, by, n_random, sc)
     traces: dict[Any, BatchResult] = {}
-    ran = []
-    for name in controllers:
-        missing = _casadi_missing() if name in NAMED_ONLY else None
-        if missing:
-            say(f"mipctl compare: {name} skipped ({missing})")
-            results["controllers"][name] = {"skipped": missing}
-            continue
-        ran.append(name)
+    ran = _runnable(controllers, results, say)
     tstar = _t_star_needed(quick, say)
     tasks = _tasks(ran, names, np.vstack([X_sc, x_r]), np.vstack([G_sc, g_r]), quick, duration, by, tstar, jobs)
     tasks += push_tasks(tasks, NAMED_ONLY, jobs) if (not quick if push is None else push) else []
@@ -183,16 +167,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
             bar.status = "measuring each controller's compute time per step"
             if not errors:
                 for name in ran:
-                    entry: dict[str, Any] = {"switching": SWITCHING.get(name, "?"), "runs": {}}
-                    for label in labels(name):
-                        run, r, rtf = done[f"{name} / {label}"]
-                        if rtf is not None:
-                            entry["real_time_factor_" + label] = rtf
-                        entry["runs"][label] = run
-                        traces[(name, label)] = r
-                    entry.update(push_entry(done, name, labels(name)))
-                    entry["compute_time_per_step"] = compute_time(name)
-                    results["controllers"][name] = entry
+                    results["controllers"][name] = _entry(name, done, traces)
     except BaseException as exc:   # interrupted (or a bug): keep what finished
         _write_partial(out, results, tasks, done, errors, say, interrupted=isinstance(exc, KeyboardInterrupt))
         raise
@@ -205,6 +180,55 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     results.update({"push": {**PUSH, "grid": list(PUSH["grid"])}} if any(t.kind == "push" for t in tasks) else {})
     results["jobs"] = jobs
     results["t_star"] = _t_star_column(results, tstar, {k: done.get(f"T* {k}") for k in sc}, say)
+    _write(out, results, traces, names, figures, bar, rest)
+    return results
+
+
+def _header(out: Path, quick: bool, jobs: int, duration: float, by: float, n_random: int,
+            sc: dict[str, Any]) -> dict[str, Any]:
+    """The set-up part of comparison.json (its controllers filled in later)."""
+    return {
+        "command": (f"mipctl compare --out {out}" + (" --quick" if quick else "")
+                    + (f" --jobs {jobs}" if jobs != 2 else "")),
+        "model": "full", "duration": duration, "success_by": by, "dt": 1e-3,
+        "tolerance": {"pos_m": TOL_POS, "ang_deg": math.degrees(TOL_ANG)},
+        "limits": {"tau_Nm": LIMIT_TAU, "alpha_rad": LIMIT_ALPHA},
+        "realism": REALISTIC.describe(), "robot": ROBOT.describe(), "n_random": n_random,
+        "scenarios": {k: {"x0": list(v[0]), "goal": list(v[1])} for k, v in sc.items()},
+        "controllers": {},
+    }
+
+
+def _runnable(controllers: Sequence[str], results: dict[str, Any], say) -> list[str]:
+    """The controllers that can run (a named-only one without CasADi is skipped, said and noted)."""
+    ran = []
+    for name in controllers:
+        missing = _casadi_missing() if name in NAMED_ONLY else None
+        if missing:
+            say(f"mipctl compare: {name} skipped ({missing})")
+            results["controllers"][name] = {"skipped": missing}
+            continue
+        ran.append(name)
+    return ran
+
+
+def _entry(name: str, done: dict[str, Any], traces: dict[Any, BatchResult]) -> dict[str, Any]:
+    """A controller's entry of comparison.json from its finished tasks (its traces kept for the figures)."""
+    entry: dict[str, Any] = {"switching": SWITCHING.get(name, "?"), "runs": {}}
+    for label in labels(name):
+        run, r, rtf = done[f"{name} / {label}"]
+        if rtf is not None:
+            entry["real_time_factor_" + label] = rtf
+        entry["runs"][label] = run
+        traces[(name, label)] = r
+    entry.update(push_entry(done, name, labels(name)))
+    entry["compute_time_per_step"] = compute_time(name)
+    return entry
+
+
+def _write(out: Path, results: dict[str, Any], traces: dict[Any, BatchResult], names: list[str], figures: bool,
+           bar: Progress, rest: float) -> None:
+    """comparison.json, the figures and comparison.md (the partial file removed)."""
     out.mkdir(parents=True, exist_ok=True)
     write_file(out / "comparison.json", json.dumps(results, indent=1))
     (out / PARTIAL).unlink(missing_ok=True)
@@ -217,7 +241,6 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     write_file(out / "comparison.md", report.markdown(results, figs, out))
     bar.update(0, work=rest, label=f"wrote {out / 'comparison.json'}, {out / 'comparison.md'}"
                + (f" and {len(figs)} figures" if figs else ""))
-    return results
 
 
 def _tasks(ran: Sequence[str], names: list[str], X: np.ndarray, G: np.ndarray, quick: bool, duration: float,
