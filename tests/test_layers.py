@@ -160,8 +160,6 @@ LONG_FUNCTIONS = {
     # numba-forced: the hot loop is one function so that LLVM sees the whole loop
     ("engine/block.py", "run_block"): "numba kernel",
     ("engine/row.py", "run_row"): "numba kernel",
-    # to be split (being changed now; listed so that the list is honest)
-    ("engine/numpy_loop.py", "_run"): "to be split",
 }
 
 

@@ -238,15 +238,9 @@ def run_stepped(spec, plant, report=None) -> Outputs:
         return _run(spec, advance=advance, report=report)
 
 
-def _run(spec, advance, report=None) -> Outputs:
-    n = spec.X.shape[0]
-    S = spec.X.copy()
-    rb = spec.robot
-    EV = spec.events
-    # with events the law's parameters and the metrics' goals change during the run: copies
-    Cw = spec.C.copy() if EV is not None and spec.C is not None else spec.C
-    G = spec.G.copy() if EV is not None else spec.G
-    ctrl = controller_of(spec, n, Cw) if rb is None else None
+def _blank_outputs(spec, n: int):
+    """The outputs before the first step: metrics O, tolerance steps (-1: none yet), the recorded
+    samples (NaN until recorded; None when not recording)."""
     ntol = spec.tol2.shape[0]
     O = np.zeros((B.NOUT, n))
     O[B.O_REACH_POSE] = O[B.O_LAST_POSE] = O[B.O_DIS_K] = -1.0
@@ -257,26 +251,81 @@ def _run(spec, advance, report=None) -> Outputs:
         R = spec.n_steps // spec.record_every + 1
         traj = np.full((n, R, 7), np.nan)
         ttrq = np.full((n, R, 2), np.nan)
-        if rb is not None:
+        if spec.robot is not None:
             test = np.full((n, R, B.NREC_ROBOT), np.nan)
+    return O, reach, last, traj, ttrq, test
+
+
+def _bookkeeping(spec, S, trq, G, alive, step: int, prev, O, reach, last):
+    """Status and metrics of the state at the step start (:func:`mipctl._kernels.metrics.status_step`,
+    ``O``, ``reach`` and ``last`` updated in place): (the rows that take the step, the torques
+    applied now, the previous torques of the next step)."""
+    fstep = float(step)
+    cfg = (spec.conv_tol >= 0.0, spec.conv_pos, spec.conv_tol, spec.pose_tol[0], spec.pose_tol[1], spec.dt,
+           spec.away[0], spec.away[1])
+    m = (O[B.O_STATUS], O[B.O_TE], O[B.O_CONV], O[B.O_PEAK_A], O[B.O_PEAK_T], O[B.O_INT_T2], O[B.O_TV_R],
+         O[B.O_TV_L], prev[:, 0], prev[:, 1], O[B.O_REACH_POSE], O[B.O_LAST_POSE])
+    go, d2, m = KM.status_step(_cols(S), trq[:, 0], trq[:, 1], (G[:, 0], G[:, 1], G[:, 2]), alive, step == 0,
+                               step == spec.n_steps, cfg, fstep, m)
+    for i in range(8):
+        O[i] = m[i]
+    O[B.O_REACH_POSE], O[B.O_LAST_POSE] = m[10], m[11]
+    for k in range(spec.tol2.shape[0]):
+        reach[k], last[k] = KM.tolerance_step(d2, spec.tol2[k], alive, fstep, reach[k], last[k])
+    return go, np.stack([m[8], m[9]], axis=-1)
+
+
+def _robot_start(spec, S, Cw, n: int):
+    """The robot at the start: auxiliary plant states (φ_r, φ_l from α(0): zero counts; no
+    current), its kernels (the C library's elementary functions, see :mod:`.libm`), the sensor
+    state, the pipeline started from the initial state and counts, its safety state."""
+    rb = spec.robot
+    A = np.zeros((n, KRB.NAUX))
+    A[:, 0] = A[:, 1] = S[:, 3]
+    LK = libm.kernels().robot
+    SS = _rows_of(LK.sensors_start(A[:, 0], A[:, 1], S[:, 3], spec.keys, np.zeros(n, dtype=np.uint64), rb.ST), n)
+    pipe = _Onboard(rb, Cw.T, n) if rb.pipeline is None else _External(rb.pipeline, rb.vbat)
+    saf = pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1])
+    return A, LK, SS, pipe, saf
+
+
+def _command(spec, ctrl, S, t: float, first: bool, sample: int):
+    """The controller's torques at a control sample, on the state it sees (with the run's noise
+    of sample ``sample``), saturated."""
+    seen = S
+    if spec.noise is not None:
+        nz = KR.state_noise(spec.keys, np.full(S.shape[0], sample, dtype=np.uint64))
+        seen = np.stack([S[:, i] + spec.noise[i] * nz[i] for i in range(7)], axis=-1)
+    return KR.saturate(ctrl(t, seen, first), spec.limit)
+
+
+def _record(r: int, alive, *pairs) -> None:
+    """Sample ``r`` of the rows still running: each (recorded array, value now) pair (the robot's:
+    the estimate, the duty applied, the safety machine's state; None without the robot)."""
+    for arr, val in pairs:
+        if arr is not None:
+            arr[alive, r] = val[alive]
+
+
+def _run(spec, advance, report=None) -> Outputs:
+    n = spec.X.shape[0]
+    S = spec.X.copy()
+    rb = spec.robot
+    EV = spec.events
+    # with events the law's parameters and the metrics' goals change during the run: copies
+    Cw = spec.C.copy() if EV is not None and spec.C is not None else spec.C
+    G = spec.G.copy() if EV is not None else spec.G
+    ctrl = controller_of(spec, n, Cw) if rb is None else None
+    O, reach, last, traj, ttrq, test = _blank_outputs(spec, n)
     alive = np.ones(n, dtype=bool)
     tau = np.zeros((n, 2))
     prev = np.zeros((n, 2))
     ring = np.zeros((max(spec.cap, 1), n, 2))
-    dt, hold, nd, limit = spec.dt, spec.hold, spec.n_delay, spec.limit
+    dt, hold, nd, limit, keys = spec.dt, spec.hold, spec.n_delay, spec.limit, spec.keys
     cont = hold == 0
-    keys = spec.keys
     sample = 0
-    fstep = 0.0
     if rb is not None:
-        # the robot: auxiliary plant states (φ_r, φ_l from α(0): zero counts; no current), the
-        # sensor state, the pipeline started from the initial state and counts
-        A = np.zeros((n, KRB.NAUX))
-        A[:, 0] = A[:, 1] = S[:, 3]
-        LK = libm.kernels().robot   # (the robot chain: C-library elementary functions, see libm)
-        SS = _rows_of(LK.sensors_start(A[:, 0], A[:, 1], S[:, 3], keys, np.zeros(n, dtype=np.uint64), rb.ST), n)
-        pipe = _Onboard(rb, Cw.T, n) if rb.pipeline is None else _External(rb.pipeline, rb.vbat)
-        saf = pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1])
+        A, LK, SS, pipe, saf = _robot_start(spec, S, Cw, n)
         est = S.copy()
         dprev = np.zeros((n, 2))
         m_imu = 0
@@ -285,7 +334,6 @@ def _run(spec, advance, report=None) -> Outputs:
         if report is not None and step:
             report(step)
         t = step * dt
-        fstep = float(step)
         if EV is not None:   # ---- the events of this step (a push, a new goal), before anything else
             apply_events(EV, step, S, Cw, G, alive, spec.QP, spec.law)
         if rb is not None:   # ---- the sensors' samples (before the control sample)
@@ -303,11 +351,7 @@ def _run(spec, advance, report=None) -> Outputs:
                 if step > 0:
                     cmd, est, saf = pipe.step(SS)
             else:
-                seen = S
-                if spec.noise is not None:
-                    nz = KR.state_noise(keys, np.full(n, sample, dtype=np.uint64))
-                    seen = np.stack([S[:, i] + spec.noise[i] * nz[i] for i in range(7)], axis=-1)
-                cmd = KR.saturate(ctrl(t, seen, step == 0), limit)
+                cmd = _command(spec, ctrl, S, t, step == 0, sample)
             if nd > 0:
                 ring[int(KR.ring_slot(sample, spec.cap))] = cmd
             else:
@@ -320,25 +364,10 @@ def _run(spec, advance, report=None) -> Outputs:
         if rb is not None:   # the motor torques at the step start
             _, trq = _robot_deriv(spec, np.hstack([S, A]), tau)
         if spec.record and step % spec.record_every == 0:
-            r = step // spec.record_every
-            traj[alive, r] = S[alive]
-            ttrq[alive, r] = trq[alive]
-            if test is not None:   # the estimate, the duty applied, the safety machine's state
-                test[alive, r] = np.hstack([est, tau, saf[:, None]])[alive]
+            _record(step // spec.record_every, alive, (traj, S), (ttrq, trq),
+                    (test, None if test is None else np.hstack([est, tau, saf[:, None]])))
         # ---- status and metrics of the state at the step start
-        cfg = (spec.conv_tol >= 0.0, spec.conv_pos, spec.conv_tol, spec.pose_tol[0], spec.pose_tol[1], dt,
-               spec.away[0], spec.away[1])
-        m = (O[B.O_STATUS], O[B.O_TE], O[B.O_CONV], O[B.O_PEAK_A], O[B.O_PEAK_T], O[B.O_INT_T2], O[B.O_TV_R],
-             O[B.O_TV_L], prev[:, 0], prev[:, 1], O[B.O_REACH_POSE], O[B.O_LAST_POSE])
-        go, d2, m = KM.status_step(_cols(S), trq[:, 0], trq[:, 1], (G[:, 0], G[:, 1], G[:, 2]), alive, step == 0,
-                                   step == spec.n_steps, cfg, fstep, m)
-        for i in range(8):
-            O[i] = m[i]
-        prev = np.stack([m[8], m[9]], axis=-1)
-        O[B.O_REACH_POSE], O[B.O_LAST_POSE] = m[10], m[11]
-        for k in range(ntol):
-            reach[k], last[k] = KM.tolerance_step(d2, spec.tol2[k], alive, fstep, reach[k], last[k])
-        alive = go
+        alive, prev = _bookkeeping(spec, S, trq, G, alive, step, prev, O, reach, last)
         if not alive.any():
             break
         # ---- the step
