@@ -21,7 +21,7 @@ LAYER = {
     "engine": 5,
     "simulate": 6,
     "batch": 7, "mujoco": 7, "export": 7, "animate": 7, "plots": 7, "roa": 7,
-    "envs": 8, "plan": 8, "sweep": 8,
+    "envs": 8, "plan": 8, "sweep": 8, "identify": 8,
     "compare": 9, "compare_report": 9, "reproduce": 9,
     "commands": 10,
     "cli": 11,

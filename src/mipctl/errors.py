@@ -30,6 +30,7 @@ __all__ = [
     "ControllerError", "RealismError", "SimulationError", "ControllerOutputError", "ResultFileError", "SweepError",
     "PlanError", "PlanFailed", "ExportError", "KernelSyntaxError", "MjcfError", "RenderUnavailable", "AnimationError",
     "EnvError", "CompareError", "ReproduceError", "CompileError", "UsageError", "OutputError", "Terminated",
+    "IdentifyError",
 ]
 
 
@@ -145,6 +146,11 @@ class CompareError(MipctlError, ValueError):
 
 class ReproduceError(MipctlError, ValueError):
     """Bad input of the reproduction (:mod:`mipctl.reproduce`)."""
+
+
+class IdentifyError(MipctlError, ValueError):
+    """A log that cannot be read as one, or bad input of the identification
+    (:mod:`mipctl.identify`): names the file, the column and the row, and the rule."""
 
 
 class UsageError(MipctlError, ValueError):

@@ -1,0 +1,17 @@
+"""System identification from the robot's own logs (``docs/identification.md``).
+
+* :mod:`.log` — the log format, read and written checked (:func:`read_log`, :func:`write_log`);
+* :mod:`.experiments` — the bench experiments, their models and simulated logs (:func:`experiment`);
+* :mod:`.fit` — the output-error fit of the robot's parameters to its logs (:func:`fit`);
+* :mod:`.result` — what a fit returns (:class:`Identification`) and the combinations it reports;
+* :mod:`.loops` — the experiments' integrations, compiled;
+* :mod:`.report` — the identification written out (params.toml, motor.toml, report.md, figures).
+"""
+
+from .experiments import EXPERIMENTS, KINDS, experiment, robot_values
+from .fit import fit
+from .log import COLUMNS, OPTIONAL, check_log, read_log, write_log
+from .result import Identification, combinations
+
+__all__ = ["COLUMNS", "OPTIONAL", "EXPERIMENTS", "KINDS", "check_log", "read_log", "write_log", "experiment",
+           "robot_values", "fit", "Identification", "combinations"]

@@ -1,0 +1,140 @@
+"""The experiments' integrations compiled: RK4 over the samples of a log for many candidate
+parameter sets (the columns), calling the bench kernels (:mod:`mipctl._kernels.bench`) compiled
+in the engine's ``"exact"`` build (:func:`mipctl.engine.compiled.variant`: the sibling kernels
+``motor_torques`` and ``friction_torques`` are that build's).
+
+Each loop performs the operations of :func:`mipctl.integrators.rk4_step` on the state
+(angle, rate) in the same order (the NumPy reference, ``compiled=False`` in
+:meth:`mipctl.identify.experiments.Experiment.predict`; ``tests/test_identify.py`` holds them
+equal), with the inputs of a sample held over its ``substeps`` steps.
+"""
+
+from __future__ import annotations
+
+import functools
+import threading
+import types
+from pathlib import Path
+
+import numpy as np
+
+from .._kernels import bench as _bench_py
+
+__all__ = ["run_pendulum", "run_wheels"]
+
+_lock = threading.Lock()
+
+
+def _pendulum_loop(t, P, j_extra, m_add, h_add, cv_r, tc_r, cv_l, tc_l, eps, al0, ald0, substeps, al, ald):
+    n_t = t.shape[0]
+    for j in range(al0.shape[0]):
+        a = al0[j]
+        w = ald0[j]
+        al[0, j] = a
+        ald[0, j] = w
+        Pj = P[:, j]
+        for k in range(n_t - 1):
+            h = (t[k + 1] - t[k]) / substeps
+            for _ in range(substeps):
+                k1a = w
+                k1w = pendulum_accel(a, w, Pj, j_extra[j], m_add, h_add, cv_r[j], tc_r[j], cv_l[j], tc_l[j], eps[j])  # noqa: F821,E501
+                a2 = a + 0.5 * h * k1a
+                w2 = w + 0.5 * h * k1w
+                k2w = pendulum_accel(a2, w2, Pj, j_extra[j], m_add, h_add, cv_r[j], tc_r[j], cv_l[j], tc_l[j], eps[j])  # noqa: F821,E501
+                a3 = a + 0.5 * h * w2
+                w3 = w + 0.5 * h * k2w
+                k3w = pendulum_accel(a3, w3, Pj, j_extra[j], m_add, h_add, cv_r[j], tc_r[j], cv_l[j], tc_l[j], eps[j])  # noqa: F821,E501
+                a4 = a + h * w3
+                w4 = w + h * k3w
+                k4w = pendulum_accel(a4, w4, Pj, j_extra[j], m_add, h_add, cv_r[j], tc_r[j], cv_l[j], tc_l[j], eps[j])  # noqa: F821,E501
+                a = a + h / 6.0 * (k1a + 2.0 * w2 + 2.0 * w3 + w4)
+                w = w + h / 6.0 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
+            al[k + 1, j] = a
+            ald[k + 1, j] = w
+
+
+def _wheels_loop(t, duty, vbat, armed, M, P, inertia, cv, tc, eps, substeps, phi):
+    n_t = t.shape[0]
+    for j in range(inertia.shape[0]):
+        a = 0.0
+        w = 0.0
+        phi[0, j] = a
+        Mj = M[:, j]
+        Pj = P[:, j]
+        for k in range(n_t - 1):
+            h = (t[k + 1] - t[k]) / substeps
+            d = duty[k]
+            v = vbat[k]
+            on = armed[k]
+            for _ in range(substeps):
+                k1w = free_wheel_accel(w, d, v, on, Mj, Pj, inertia[j], cv[j], tc[j], eps[j])  # noqa: F821
+                w2 = w + 0.5 * h * k1w
+                k2w = free_wheel_accel(w2, d, v, on, Mj, Pj, inertia[j], cv[j], tc[j], eps[j])  # noqa: F821
+                w3 = w + 0.5 * h * k2w
+                k3w = free_wheel_accel(w3, d, v, on, Mj, Pj, inertia[j], cv[j], tc[j], eps[j])  # noqa: F821
+                w4 = w + h * k3w
+                k4w = free_wheel_accel(w4, d, v, on, Mj, Pj, inertia[j], cv[j], tc[j], eps[j])  # noqa: F821
+                a = a + h / 6.0 * (w + 2.0 * w2 + 2.0 * w3 + w4)
+                w = w + h / 6.0 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
+            phi[k + 1, j] = a
+
+
+@functools.cache
+def _loops():
+    """The two loops compiled, bound to the bench kernels of the ``"exact"`` build (compiled
+    on first use in a process: a few seconds)."""
+    from ..engine.compiled import SOURCE_TAG, variant
+    from ..engine.jit import jit
+
+    build = variant("exact")
+    path = Path(_bench_py.__file__)
+    mod = types.ModuleType("mipctl._kernels.bench__identify")
+    mod.__package__ = "mipctl._kernels"
+    exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), mod.__dict__)
+    mod.np = build.np
+    mod.motor_torques = build.compiled["motor_torques"]
+    mod.friction_torques = build.compiled["friction_torques"]
+    opts = dict(cache=False, error_model="numpy")
+    names = {}
+    for fname in ("pendulum_accel", "free_wheel_accel"):
+        fn = getattr(mod, fname)
+        fn.__qualname__ = f"{fname}__bench__exact_{SOURCE_TAG}"
+        names[fname] = jit(fn, **opts)
+    out = {}
+    for fname, loop in (("pendulum", _pendulum_loop), ("wheels", _wheels_loop)):
+        glob = {"pendulum_accel": names["pendulum_accel"], "free_wheel_accel": names["free_wheel_accel"]}
+        copy = types.FunctionType(loop.__code__, glob, f"{loop.__name__}__identify_{SOURCE_TAG}")
+        copy.__qualname__ = copy.__name__
+        out[fname] = jit(copy, **opts)
+    return out
+
+
+def _f(x, n):
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (n,)))
+
+
+def run_pendulum(t, P, arr, m_add, h_add, substeps):
+    """(α, α̇) (len(t), n) of the pendulum from ``arr["alpha0"]``, ``arr["alpha_dot0"]`` for the n
+    candidates ``P`` (10, n), ``arr`` (name -> (n,)) (:mod:`mipctl.identify.experiments`)."""
+    with _lock:
+        loop = _loops()["pendulum"]
+    n = P.shape[1]
+    al = np.empty((len(t), n))
+    ald = np.empty((len(t), n))
+    j_extra = 2.0 * (_f(arr["gear_ratio"], n) - 1.0) ** 2 * _f(arr["rotor_inertia"], n)
+    loop(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(P), j_extra, float(m_add), float(h_add),
+         _f(arr["viscous_r"], n), _f(arr["coulomb_r"], n), _f(arr["viscous_l"], n), _f(arr["coulomb_l"], n),
+         _f(arr["smoothing"], n), _f(arr["alpha0"], n), _f(arr["alpha_dot0"], n), int(substeps), al, ald)
+    return al, ald
+
+
+def run_wheels(t, duty, vbat, armed, M, P, inertia, cv, tc, eps, substeps):
+    """The wheel's angle (len(t), n) relative to the chassis from rest, for n candidates."""
+    with _lock:
+        loop = _loops()["wheels"]
+    n = P.shape[1]
+    phi = np.empty((len(t), n))
+    c = np.ascontiguousarray
+    loop(c(t, dtype=float), c(duty, dtype=float), c(vbat, dtype=float), c(armed, dtype=float), c(M), c(P),
+         _f(inertia, n), _f(cv, n), _f(tc, n), _f(eps, n), int(substeps), phi)
+    return phi
