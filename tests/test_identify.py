@@ -198,3 +198,47 @@ def test_fit_refuses_bad_input():
         fit([bare])
     with pytest.raises(IdentifyError, match="experiment 'swing'"):
         experiment("swing")
+
+
+def _cli(argv, capsys):
+    from mipctl.cli import main
+
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_cli_identify_writes_the_files(tmp_path, capsys):
+    a, b = tmp_path / "bare.csv", tmp_path / "mass.parquet"
+    write_log(a, experiment("pendulum", duration=2.0, seed=1))
+    write_log(b, experiment("pendulum", duration=2.0, seed=2, added=(0.5, 0.25)))
+    rc, out, err = _cli(["identify", str(a), str(b), "--known", "M_b=3.9", "--out", str(tmp_path / "id")], capsys)
+    assert rc == 0, err
+    names = {p.name for p in (tmp_path / "id").iterdir()}
+    assert names == {"params.toml", "motor.toml", "identification.json", "report.md", "fit_0.png", "fit_1.png"}
+    p = Params.from_toml(tmp_path / "id" / "params.toml")
+    assert abs(p.c_z / 0.1 - 1) < 0.01 and abs(p.I_y / 0.015 - 1) < 0.03 and p.M_b == 3.9
+    report = (tmp_path / "id" / "report.md").read_text()
+    assert "| c_z |" in report and "torque_constant_r" in report and "no log involves it" in report
+    assert "c_z" in out and "not determined" in out
+
+
+@pytest.mark.parametrize("case", ["missing", "syntax", "value", "name", "degrees", "out"])
+def test_cli_identify_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
+    log = tmp_path / "log.csv"
+    df = experiment("pendulum", duration=0.5)
+    if case == "degrees":
+        df = df.assign(gyro_y=np.degrees(df["gyro_y"]) * 100)
+    write_log(log, df)
+    (tmp_path / "file").write_text("")
+    argv = {"missing": [str(tmp_path / "none.csv"), "--out", str(tmp_path / "o")],
+            "syntax": [str(log), "--known", "M_b", "--out", str(tmp_path / "o")],
+            "value": [str(log), "--known", "M_b=heavy", "--out", str(tmp_path / "o")],
+            "name": [str(log), "--known", "mass=1.2", "--out", str(tmp_path / "o")],
+            "degrees": [str(log), "--out", str(tmp_path / "o")],
+            "out": [str(log), "--out", str(tmp_path / "file")]}[case]
+    needle = {"missing": "none.csv", "syntax": "--known 'M_b'", "value": "not a number", "name": "known 'mass'",
+              "degrees": "looks like °/s", "out": "--out"}[case]
+    rc, out, err = _cli(["identify", *argv], capsys)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and needle in err, err
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())

@@ -17,6 +17,7 @@ Jacobian at the optimum scaled by the residual variance, ``cov = s² (JᵀJ)⁻�
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from pathlib import Path
@@ -138,8 +139,13 @@ class _Problem:
         return p in exp.parameters or (self.tie and p.startswith("torque_constant"))
 
     def evaluate(self, x, jac: bool = True, step: float = 1e-6, central: bool = False):
-        """(residuals, Jacobian or None, predictions per log)."""
-        x = np.asarray(x, dtype=float)
+        """(residuals, Jacobian or None, predictions per log); a trial far out that diverges gets
+        huge residuals (and no slope) and is refused by the optimiser."""
+        with np.errstate(all="ignore"):
+            r, J, preds = self._evaluate(np.asarray(x, dtype=float), jac, step, central)
+        return r, (None if J is None else np.where(np.isfinite(J), J, 0.0)), preds
+
+    def _evaluate(self, x, jac, step, central):
         nf = len(self.free)
         blocks, jblocks, preds = [], [], []
         for i, (src, df) in enumerate(self.logs):
@@ -160,7 +166,7 @@ class _Problem:
                     cand[name] = np.array([xx[nf + j] for xx in xs])
             pred = exp.predict(df, cand, self.sensors, self.compiled)
             r = np.concatenate([(np.asarray(df[c], dtype=float) - pred[c][:, 0]) / self.sigma[c] for c in exp.channels])
-            r = np.where(np.isfinite(r), r, 1e12)    # a trial that diverged: rejected by the trust region
+            r = np.where(np.isfinite(r), r, 1e12)
             blocks.append(r)
             preds.append({c: (np.asarray(df[c], dtype=float), pred[c][:, 0]) for c in exp.channels})
             if jac:
@@ -189,6 +195,7 @@ def _rank(problem: _Problem, candidates: list[str], involved: set[str]) -> tuple
     nf = len(cands)
     norms = np.linalg.norm(J, axis=0)
     Jn = J / np.where(norms > 0.0, norms, 1.0)
+    G = Jn.T @ Jn                                  # (the singular values of Jn are √eig(G))
     kept_cols = list(range(nf, J.shape[1]))       # the nuisance first
     kept = []
     for j, p in enumerate(cands):
@@ -196,9 +203,9 @@ def _rank(problem: _Problem, candidates: list[str], involved: set[str]) -> tuple
             undetermined[p] = "the logs do not excite it (its effect on every logged column is nil)"
             continue
         trial = kept_cols + [j]
-        _, sv, vt = np.linalg.svd(Jn[:, trial], full_matrices=False)
-        if sv[-1] < RANK_TOL * sv[0]:
-            null = vt[-1]
+        ev, vecs = np.linalg.eigh(G[np.ix_(trial, trial)])
+        if ev[0] < RANK_TOL ** 2 * ev[-1]:
+            null = vecs[:, 0]
             names = [cands[c] for c, w in zip(trial, null) if c < nf and abs(w) > 0.05 and c != j]
             undetermined[p] = (f"enters only in combination with {', '.join(names) or 'the per-log unknowns'}: "
                                f"needs {_hint(p)} or a known value")
@@ -276,8 +283,8 @@ def fit(logs, known: dict | None = None, *, sensors: Sensors | None = None, tie_
 
     t0 = time.perf_counter()
     sensors = Sensors() if sensors is None else sensors
-    data = _load(logs, sensors)
     given = _known(known, tie_kt_ke)
+    data = _load(logs, sensors)
     base = robot_values()
     base.update(given)
     involved = set()
@@ -298,14 +305,17 @@ def fit(logs, known: dict | None = None, *, sensors: Sensors | None = None, tie_
             cache[key] = problem.evaluate(x)
         return cache[key]
 
+    # the trust region's subproblem by LSMR: no SVD of the tall Jacobian (threaded LAPACK on a
+    # shared machine took 40 times as long as the simulations)
     sol = least_squares(lambda x: run(x)[0], problem.x0(), jac=lambda x: run(x)[1], method="trf", x_scale=1.0,
-                        ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=60)
+                        tr_solver="lsmr", ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=60)
     r, J, preds = run(sol.x)
     # the undetermined directions again, at the optimum (they bend with the parameters)
     at_opt = _Problem(data, problem.values(sol.x), [], tie_kt_ke, sensors, compiled)
     at_opt.nuis = [(i, k, float(sol.x[len(kept) + j])) for j, (i, k, _) in enumerate(problem.nuis)]
     nulls = _rank(at_opt, candidates, involved)[2]
-    return _result(problem, sol.x, r, J, preds, undetermined, nulls, given, time.perf_counter() - t0)
+    idf = _result(problem, sol.x, r, J, preds, undetermined, nulls, given, time.perf_counter() - t0)
+    return dataclasses.replace(idf, evaluations=int(sol.nfev), converged=bool(sol.status > 0))
 
 
 def _result(problem, x, r, J, preds, undetermined, nulls, given, seconds) -> Identification:

@@ -44,6 +44,10 @@ class Identification:
         s², the residual variance of the weighted residuals (1 when the noise is as modelled).
     seconds : float
         Time of the fit [s].
+    evaluations : int
+        Residual evaluations of the optimiser (``least_squares``' ``nfev``).
+    converged : bool
+        The optimiser met its tolerances (False: it stopped at its evaluation limit).
     traces : tuple
         Per log: (source, kind, t, {column: (measured, predicted)}).
     """
@@ -60,6 +64,8 @@ class Identification:
     nuisance: dict
     variance: float
     seconds: float
+    evaluations: int = 0
+    converged: bool = True
     traces: tuple = field(repr=False, default=())
 
     def value(self, name: str) -> float:
