@@ -40,7 +40,7 @@ from typing import Any, Callable, Iterator, Sequence
 
 from .errors import OutputError
 
-__all__ = ["OutputError", "Writer", "Group", "write_file", "write_group", "write_figure", "write_npz",
+__all__ = ["OutputError", "Writer", "Group", "write_file", "write_group", "write_figure", "figure_writer", "write_npz",
            "write_with_sidecar", "read_with_sidecar", "sidecar_of", "DATA_SHA256", "replace_all", "remove_temps",
            "is_temp", "sha256_file", "read_toml", "check_out_file", "check_out_dir", "OPS"]
 
@@ -255,10 +255,16 @@ def write_file(path: str | os.PathLike, content) -> str:
         return g.write(path, content)
 
 
+def figure_writer(path: str | os.PathLike, fig, **savefig) -> Writer:
+    """The content of a figure file: ``fig.savefig`` to the temporary file (the format from the
+    suffix of ``path``, PNG without one), for :func:`write_file` or :meth:`Group.write`."""
+    savefig.setdefault("format", Path(path).suffix.lstrip(".").lower() or "png")
+    return Writer(lambda tmp: fig.savefig(tmp, **savefig), "path")
+
+
 def write_figure(path: str | os.PathLike, fig, **savefig) -> str:
     """``fig.savefig`` atomically (the format from the suffix, PNG without one)."""
-    savefig.setdefault("format", Path(path).suffix.lstrip(".").lower() or "png")
-    return write_file(path, Writer(lambda tmp: fig.savefig(tmp, **savefig), "path"))
+    return write_file(path, figure_writer(path, fig, **savefig))
 
 
 def write_npz(path: str | os.PathLike, **arrays) -> str:

@@ -13,6 +13,7 @@ Submodules:
 * :mod:`.motors` — DC gear motors from an H-bridge: duty → torque and its inverse;
 * :mod:`.estimators` — complementary filter and extended Kalman filter with odometry;
 * :mod:`.onboard` — the on-board pipeline, one sample: estimator → law → duty;
+* :mod:`.bench` — the bench experiments of system identification (:mod:`mipctl.identify`);
 * :mod:`.robot` — the robot in the closed loop: the plant driven by duty cycles through its
   motors (with the wheel angles and currents as auxiliary states), its sensors' samples.
 

@@ -121,13 +121,19 @@ class _Problem:
                 self.nuis.append((i, k, v))
 
     def x0(self) -> np.ndarray:
-        return np.array([math.log(self.base[p]) for p in self.free] + [v for _, _, v in self.nuis])
+        """The start: x = (log(θ/θ_start) per parameter, offset from its guess per nuisance) = 0."""
+        return np.zeros(len(self.free) + len(self.nuis))
 
     def values(self, x) -> dict:
         v = dict(self.base)
         for p, u in zip(self.free, x):    # (a trial step far out saturates: every trial stays simulable)
-            v[p] = self.base[p] * math.exp(min(max(u - math.log(self.base[p]), -BOUND), BOUND))
+            v[p] = self.base[p] * math.exp(min(max(u, -BOUND), BOUND))
         return self.tied(v)
+
+    def nuisance(self, x) -> list[float]:
+        """The nuisance values at x."""
+        nf = len(self.free)
+        return [guess + float(x[nf + j]) for j, (_, _, guess) in enumerate(self.nuis)]
 
     def tied(self, v: dict) -> dict:
         if self.tie:
@@ -161,9 +167,9 @@ class _Problem:
                         xs.append(xx)
             vals = [self.values(xx) for xx in xs]
             cand = {k: np.array([v[k] for v in vals]) for k in vals[0]}
-            for j, (li, name, _) in enumerate(self.nuis):
+            for j, (li, name, guess) in enumerate(self.nuis):
                 if li == i:
-                    cand[name] = np.array([xx[nf + j] for xx in xs])
+                    cand[name] = np.array([guess + xx[nf + j] for xx in xs])
             pred = exp.predict(df, cand, self.sensors, self.compiled)
             r = np.concatenate([(np.asarray(df[c], dtype=float) - pred[c][:, 0]) / self.sigma[c] for c in exp.channels])
             r = np.where(np.isfinite(r), r, 1e12)
@@ -305,14 +311,15 @@ def fit(logs, known: dict | None = None, *, sensors: Sensors | None = None, tie_
             cache[key] = problem.evaluate(x)
         return cache[key]
 
-    # the trust region's subproblem by LSMR: no SVD of the tall Jacobian (threaded LAPACK on a
-    # shared machine took 40 times as long as the simulations)
-    sol = least_squares(lambda x: run(x)[0], problem.x0(), jac=lambda x: run(x)[1], method="trf", x_scale=1.0,
-                        tr_solver="lsmr", ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=60)
+    # Levenberg–Marquardt (MINPACK): its QR of the tall Jacobian is its own (the SVD of the
+    # trust-region method in threaded LAPACK took 40 times as long as the simulations on a shared
+    # machine); from x = 0, scaled by the Jacobian's columns
+    sol = least_squares(lambda x: run(x)[0], problem.x0(), jac=lambda x: run(x)[1], method="lm", x_scale="jac",
+                        ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=60)
     r, J, preds = run(sol.x)
     # the undetermined directions again, at the optimum (they bend with the parameters)
     at_opt = _Problem(data, problem.values(sol.x), [], tie_kt_ke, sensors, compiled)
-    at_opt.nuis = [(i, k, float(sol.x[len(kept) + j])) for j, (i, k, _) in enumerate(problem.nuis)]
+    at_opt.nuis = [(i, k, v) for (i, k, _), v in zip(problem.nuis, problem.nuisance(sol.x))]
     nulls = _rank(at_opt, candidates, involved)[2]
     idf = _result(problem, sol.x, r, J, preds, undetermined, nulls, given, time.perf_counter() - t0)
     return dataclasses.replace(idf, evaluations=int(sol.nfev), converged=bool(sol.status > 0))
@@ -344,7 +351,7 @@ def _result(problem, x, r, J, preds, undetermined, nulls, given, seconds) -> Ide
             rms[f"{src}:{c}"] = float(np.sqrt(np.mean(res ** 2)))
             white[f"{src}:{c}"] = _ljung_box(res)
         traces.append((src, df.attrs["experiment"], np.asarray(df["t"], dtype=float), pred))
-    nuis = {f"{name}[{problem.logs[i][0]}]": float(x[nf + j]) for j, (i, name, _) in enumerate(problem.nuis)}
+    nuis = {f"{name}[{problem.logs[i][0]}]": v for (i, name, _), v in zip(problem.nuis, problem.nuisance(x))}
     return Identification(estimates=est, stderr=err, names=tuple(problem.free), correlation=corr,
                           undetermined=undetermined, known=dict(given),
                           combinations=_combinations(problem, x, cov, undetermined, nulls), residual_rms=rms,

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MipctlWarning
-from ..fileio import Writer, write_group
+from ..fileio import figure_writer, write_group
 from .log import UNITS
 from .result import Identification
 
@@ -141,7 +141,7 @@ def write_identification(idf: Identification, out_dir, sources=None, figures: bo
     with write_group() as g:
         for name, trace in zip(names, idf.traces):
             fig = _figure(trace)
-            g.write(out / name, Writer(lambda tmp, fig=fig: fig.savefig(tmp, format="png", dpi=90), "path"))
+            g.write(out / name, figure_writer(out / name, fig, dpi=90))
             written.append(out / name)
         for name, text in zip(FILES, (params_toml(idf, sources), motor_toml(idf), _as_json(idf),
                                       report_markdown(idf, names))):
