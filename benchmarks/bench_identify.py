@@ -2,6 +2,7 @@
 
     python benchmarks/bench_identify.py              # 20 robots
     python benchmarks/bench_identify.py --n 3        # a quick look
+    python benchmarks/bench_identify.py --resummarize   # the summary of the committed runs again
 
 Each hidden robot draws, uniformly and independently: M_b, c_z, I_y, I_wa within ±20 % of Table 2;
 per motor k_t = k_e and R_a within ±10 % of the default DCMotor; per wheel the viscous and the
@@ -16,12 +17,13 @@ within 3σ for >= 95 % of the estimates.  Writes ``benchmarks/results/bench_iden
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 
 import numpy as np
 
-from _common import write
+from _common import RESULTS, write
 from mipctl import DCMotor, Params, WheelFriction
 from mipctl.identify import experiment, fit, robot_values
 
@@ -63,10 +65,34 @@ def one(i: int) -> dict:
             "converged": idf.converged, "undetermined": sorted(idf.undetermined)}
 
 
+def summarize(rows: list[dict]) -> dict:
+    """The targets' counts over the robots; the 3σ coverage over the estimates, the tied
+    emf_constant_* (= torque_constant_*) not counted twice."""
+    met = {g: sum(r["within_target"][g] for r in rows) for g in GROUPS}
+    zs = np.array([abs(v) for r in rows for k, v in r["z"].items() if not k.startswith("emf_constant")])
+    max_rel = {g: max(abs(r["rel_error"][n]) for r in rows for n in names) for g, names in GROUPS.items()}
+    outside = [f"robot {r['robot']}: {k} {v:.2f}" for r in rows for k, v in r["z"].items()
+               if abs(v) > 3.0 and not k.startswith("emf_constant")]
+    return {"robots": len(rows), "within_target": met, "max_rel_error": max_rel,
+            "inside_3sigma": float(np.mean(zs <= 3.0)), "estimates": int(zs.size), "outside_3sigma": outside,
+            "seconds_fit_median": float(np.median([r["seconds_fit"] for r in rows])),
+            "seconds_fit_max": float(max(r["seconds_fit"] for r in rows)),
+            "evaluations_max": int(max(r["evaluations"] for r in rows)),
+            "all_converged": bool(all(r["converged"] for r in rows))}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=20, help="hidden robots (default 20)")
+    ap.add_argument("--resummarize", action="store_true",
+                    help="recompute the summary of the committed results' runs (no fit)")
     args = ap.parse_args(argv)
+    if args.resummarize:
+        data = json.loads((RESULTS / "bench_identify.json").read_text())
+        data["summary"] = summarize(data["runs"])
+        (RESULTS / "bench_identify.json").write_text(json.dumps(data, indent=1) + "\n")
+        print(data["summary"], file=sys.stderr)
+        return 0
     rows = []
     for i in range(args.n):
         rows.append(one(i))
@@ -74,13 +100,7 @@ def main(argv=None) -> int:
         worst = max(abs(v) for v in r["z"].values())
         print(f"robot {i}: fit {r['seconds_fit']:.1f} s ({r['evaluations']} evaluations), worst |z| {worst:.2f}, "
               + ", ".join(f"{g} {'ok' if v else 'MISS'}" for g, v in r["within_target"].items()), file=sys.stderr)
-    met = {g: sum(r["within_target"][g] for r in rows) for g in GROUPS}
-    zs = np.array([abs(v) for r in rows for v in r["z"].values()])
-    max_rel = {g: max(abs(r["rel_error"][n]) for r in rows for n in names) for g, names in GROUPS.items()}
-    summary = {"robots": args.n, "within_target": met, "max_rel_error": max_rel,
-               "inside_3sigma": float(np.mean(zs <= 3.0)), "estimates": int(zs.size),
-               "seconds_fit_median": float(np.median([r["seconds_fit"] for r in rows])),
-               "seconds_fit_max": float(max(r["seconds_fit"] for r in rows))}
+    summary = summarize(rows)
     print(summary, file=sys.stderr)
     write("bench_identify", {"summary": summary, "targets": TARGET, "runs": rows})
     return 0
