@@ -24,6 +24,7 @@ from . import compare_report as report
 from ._kernels.metrics import LIMIT_ALPHA, LIMIT_TAU, TOL_ANG, TOL_POS
 from .actuators import DCMotor
 from .batch import simulate_batch
+from .compare_scenarios import PUSH, QUADRANT_RADIUS, push_entry, push_tasks, random_set, scenarios
 from .compare_report import render_markdown
 from .controllers import get_controller
 from .engine import BatchResult
@@ -36,7 +37,7 @@ from .taskpool import Task, execute, terminate_on_signals
 from .errors import CompareError
 
 __all__ = ["random_set", "scenarios", "compare", "render_markdown", "success_mask", "TOL_POS", "TOL_ANG",
-           "LIMIT_TAU", "LIMIT_ALPHA", "CONTROLLERS"]
+           "LIMIT_TAU", "LIMIT_ALPHA", "CONTROLLERS", "QUADRANT_RADIUS"]
 
 
 def success_mask(r: BatchResult, by: float, limit_tau: float = LIMIT_TAU,
@@ -45,48 +46,7 @@ def success_mask(r: BatchResult, by: float, limit_tau: float = LIMIT_TAU,
     return r.success(by, limit_tau, limit_alpha)
 
 
-def random_set(n: int = 1000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """The seeded random set: (x0 (n, 7), goals (n, 3)).
-
-    |x0|, |y0| ≤ 5 m, θ0 ∈ [−π, π), |α0| ≤ 0.25 rad, |α̇0|, |v0|, |θ̇0| ≤ 0.5; goals
-    uniform in |x_d|, |y_d| ≤ 5 m, θ_d ∈ [−π, π).  The first k runs of a set of n are the set
-    of k.
-
-    Parameters
-    ----------
-    n : int
-        Number of runs.
-    seed : int
-        Seed of NumPy's default generator.
-
-    Returns
-    -------
-    x0 : ndarray, (n, 7)
-        Start states (x, y, θ, α, α̇, v, θ̇).
-    goals : ndarray, (n, 3)
-        Goal poses (x_d [m], y_d [m], θ_d [rad]).
-
-    Examples
-    --------
-    >>> X0, G = random_set(3)
-    >>> X0.shape, G.shape, bool((random_set(2)[0] == X0[:2]).all())
-    ((3, 7), (3, 3), True)
-    """
-    u = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(n, 10))   # row i = run i, any n
-    x0 = np.empty((n, 7))
-    x0[:, 0:2] = 5.0 * u[:, 0:2]
-    x0[:, 2] = np.pi * u[:, 2]
-    x0[:, 3] = 0.25 * u[:, 3]
-    x0[:, 4:7] = 0.5 * u[:, 4:7]
-    goals = np.empty((n, 3))
-    goals[:, 0:2] = 5.0 * u[:, 7:9]
-    goals[:, 2] = np.pi * u[:, 9]
-    return x0, goals
-
-
 # ---------------------------------------------------------------------------- scenarios
-#: the paper's quadrant starts (as in :mod:`mipctl.reproduce`): (±3, ±3) with the rest of x(0)
-QUADRANT_RADIUS = 3.0
 CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc")
 #: the controllers that run the named scenarios only (each row solves or plans on its own)
 NAMED_ONLY = ("nmpc", "plan")
@@ -118,21 +78,6 @@ def labels(name: str) -> tuple[str, ...]:
 SWITCHING = {"posture": "no (one smooth law + observers)", "lqr": "yes (2 modes)",
              "pathak": "yes (2 modes)", "paper": "sign terms", "nmpc": "no",
              "plan": "no (time-varying LQR along a plan, then an LQR hold)"}
-
-
-def scenarios() -> dict[str, tuple[tuple[float, ...], tuple[float, float, float]]]:
-    """name -> (x0, goal) of the named scenarios."""
-    rest = tuple(PAPER_X0[2:])
-    r = QUADRANT_RADIUS
-    return {
-        "paper x(0)": (tuple(PAPER_X0), (0.0, 0.0, 0.0)),
-        "quadrant I": ((r, r) + rest, (0.0, 0.0, 0.0)),
-        "quadrant II": ((-r, r) + rest, (0.0, 0.0, 0.0)),
-        "quadrant III": ((-r, -r) + rest, (0.0, 0.0, 0.0)),
-        "quadrant IV": ((r, -r) + rest, (0.0, 0.0, 0.0)),
-        "sideways 1 m": ((0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
-        "turn 180°": ((0.0, 0.0, math.pi, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
-    }
 
 
 def compute_time(name: str, n_calls: int = 200, period: float = 0.005) -> dict[str, float]:
@@ -173,7 +118,8 @@ def _agg_metrics(r: BatchResult, idx: np.ndarray, by: float) -> dict[str, Any]:
 
 def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int | None = None,
             controllers: Sequence[str] = CONTROLLERS, duration: float = 25.0, by: float = 20.0,
-            progress: Callable[[str], None] | None = None, figures: bool = True, jobs: int = 1) -> dict[str, Any]:
+            progress: Callable[[str], None] | None = None, figures: bool = True, jobs: int = 1,
+            push: bool | None = None) -> dict[str, Any]:
     """Run the comparison and write ``comparison.json``, ``comparison.md`` and figures to ``out``.
 
     Every controller runs the named scenarios and the random set (:func:`random_set`, seed 0;
@@ -187,7 +133,8 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
     stderr).  ``jobs``: worker processes for the groups and the T* solves (1: all in this
     process, in order); the numbers do not depend on it.  A task that fails does not stop the
     others; its error is raised at the end, and what finished (or, interrupted, what had
-    finished) is written to :data:`PARTIAL` in ``out``.
+    finished) is written to :data:`PARTIAL` in ``out``.  ``push`` (default: not ``quick``): the push
+    scenario (:mod:`mipctl.compare_push`) for each controller but NMPC and plan, in every case.
     """
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
         raise CompareError(f"jobs = {jobs!r}: must be an integer >= 1")
@@ -220,6 +167,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
         ran.append(name)
     tstar = _t_star_needed(quick, say)
     tasks = _tasks(ran, names, np.vstack([X_sc, x_r]), np.vstack([G_sc, g_r]), quick, duration, by, tstar, jobs)
+    tasks += push_tasks(tasks, NAMED_ONLY, jobs) if (not quick if push is None else push) else []
     work = {t.name: t.payload[2] for t in tasks}
     counted = [t for t in tasks if t.kind != "compile"]
     rest = sum(_REPORT_COST["controller"] + _REPORT_COST.get(c, 0.0) for c in ran) + figures * _REPORT_COST["figures"]
@@ -242,6 +190,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
                             entry["real_time_factor_" + label] = rtf
                         entry["runs"][label] = run
                         traces[(name, label)] = r
+                    entry.update(push_entry(done, name, labels(name)))
                     entry["compute_time_per_step"] = compute_time(name)
                     results["controllers"][name] = entry
     except BaseException as exc:   # interrupted (or a bug): keep what finished
@@ -253,6 +202,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
         exc.add_note(f"mipctl compare: in {name}; the finished tasks are in {path}")
         raise exc
     results["wall_s"] = time.perf_counter() - t0
+    results.update({"push": {**PUSH, "grid": list(PUSH["grid"])}} if any(t.kind == "push" for t in tasks) else {})
     results["jobs"] = jobs
     results["t_star"] = _t_star_column(results, tstar, {k: done.get(f"T* {k}") for k in sc}, say)
     out.mkdir(parents=True, exist_ok=True)
@@ -263,6 +213,7 @@ def compare(out: str | Path = "compare_out", quick: bool = False, n_random: int 
         figs = report.figures(traces, names, out / "figures", CONTROLLERS) if figures else []
         if figures and "seconds" in results["t_star"]:
             figs.append(report.t_star_figure(results, out / "figures"))
+        figs += [report.push_figure(results, out / "figures")] if figures and "push" in results else []
     write_file(out / "comparison.md", report.markdown(results, figs, out))
     bar.update(0, work=rest, label=f"wrote {out / 'comparison.json'}, {out / 'comparison.md'}"
                + (f" and {len(figs)} figures" if figs else ""))
@@ -331,6 +282,7 @@ class _Pool:
             self.done[t.name] = out
             label = (f"{t.name}: {out[1].n} runs in {out[1].wall_time:.1f} s" if t.kind == "group"
                      else f"{t.name}: {'no plan' if out is None else f'{out:.3f} s'}" if t.kind == "tstar"
+                     else f"{t.name}: {out['impulse_Ns']:.3g} N s" if t.kind == "push"
                      else f"compiled {t.name.removeprefix('compile ')}'s closed loop")
         if t.kind == "compile":
             self.compiling.remove(t.name.removeprefix("compile "))
@@ -353,6 +305,8 @@ def _write_partial(out: Path, results: dict[str, Any], tasks: list[Task], done: 
         if t.kind == "group":
             run, _, rtf = done[t.name]
             part["groups"][t.name] = {**run, **({"real_time_factor": rtf} if rtf is not None else {})}
+        elif t.kind == "push":
+            part.setdefault("push_survived", {})[t.name.removeprefix("push ")] = done[t.name]
         else:
             part["t_star_seconds"][t.name.removeprefix("T* ")] = done[t.name]
     part["failed"] = {name: f"{type(exc).__name__}: {exc}" for name, exc in errors}
@@ -414,11 +368,16 @@ def _t_star_column(results: dict[str, Any], tstar: dict, ts: dict[str, float | N
     return {"bounds": dict(T_STAR_BOUNDS), "starts": tstar["starts"], "seconds": ts}
 
 
+def case_parts(name: str, label: str):
+    """(controller, realism) of controller ``name`` in case ``label`` (nominal, realism, robot)."""
+    believed = Params.paper() if label != "robot" else DCMotor().reflected_params(Params.paper())
+    return (get_controller(name, params=believed, goal=(0.0, 0.0, 0.0)),
+            {"nominal": None, "realism": REALISTIC, "robot": ROBOT}[label])
+
+
 def _batch(name: str, label: str, X: np.ndarray, G: np.ndarray, duration: float):
     """The batch of a group (a controller in one case) and its controller."""
-    realism = {"nominal": None, "realism": REALISTIC, "robot": ROBOT}[label]
-    believed = Params.paper() if label != "robot" else DCMotor().reflected_params(Params.paper())
-    ctrl = get_controller(name, params=believed, goal=(0.0, 0.0, 0.0))
+    ctrl, realism = case_parts(name, label)
     r = simulate_batch(X, controller=ctrl, goal=G, duration=duration, realism=realism,
                        mode="trajectories", record_every=20, progress=False)   # (compare reports its groups)
     return r, ctrl

@@ -37,20 +37,20 @@ import numpy as np  # BuildKernels.np of the build (mipctl.engine.bound)
 from numba import prange
 
 from .._kernels.robot import NSS
-from .bound import NPZ, ROBOT
+from .bound import EVENTS, NPZ, ROBOT
 from .layout import (
-    BLOCK, I_ENC_HOLD, I_IMU_HOLD, LANE_GROUP, M_A, M_GO, NC, NM, NOUT, NZ, O_LAST_POSE, O_REACH_POSE, unpack_cfg,
-    unpack_icfg)
+    BLOCK, EV_GI, EV_NEVER, EV_STEP, EV_TI, I_ENC_HOLD, I_IMU_HOLD, LANE_GROUP, M_A, M_GO, NC, NM, NOUT, NQ, NZ,
+    O_DIS_K, O_DIS_WHY, O_LAST_POSE, O_REACH_POSE, Q_KD, Q_WHY, unpack_cfg, unpack_icfg)
 from .passes import (
     axpy_pass, deriv_friction_pass, deriv_pass, init_pass, law_pass, noise_pass, stage_pass, status_pass,
-    tolerance_pass, update_pass)
+    tolerance_pass, update_pass, event_pass)
 from .robot_passes import (
     axpy_aux_pass, robot_deriv_pass, robot_pipe_pass, robot_sense_pass, robot_start_pass, sensor_clocks,
     update_aux_pass)
 from .row import run_row
 
 
-def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
+def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """Trajectories g0 .. g0+nb-1: the closed loop of :mod:`mipctl.engine.numpy_loop`."""
     B = BLOCK
     # the lanes computed: the block's rows rounded up to a multiple of LANE_GROUP (a whole
@@ -69,7 +69,7 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
     CMD = np.zeros(2 * B)
     ZZ = np.zeros(NZ * B)
     QC = np.zeros(NC * B)
-    QP = np.zeros(10 * B)
+    QP = np.zeros(QPg.shape[0] * B)   # 10 parameters, 11 in the robot builds (with E_d)
     G = np.zeros(3 * B)
     KB = np.zeros(B, dtype=np.uint64)
     M = np.zeros(NM * B)
@@ -77,13 +77,19 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
     RE = np.full(ntol * B, -1.0)
     LA = np.full(ntol * B, -1.0)
     RING = np.zeros(max(cap, 1) * 2 * B)
+    # the events: the block's next column of the table (the same steps for all its rows) and its step
+    if EVENTS:
+        kb = 0
+        nxt = int(EV[g0, 0, EV_STEP]) if EV.shape[1] > 0 else EV_NEVER
+        gi = int(EV[g0, 0, EV_GI]) if EV.shape[1] > 0 else 0
+        ti = int(EV[g0, 0, EV_TI]) if EV.shape[1] > 0 else 0
     for j in range(B):
         jj = g0 + min(j, nb - 1)   # a short block is padded with copies of its last trajectory
         for i in range(7):
             S[i * B + j] = X[i, jj]
         for i in range(NC):
             QC[i * B + j] = QCg[i, jj]
-        for i in range(10):
+        for i in range(QPg.shape[0]):
             QP[i * B + j] = QPg[i, jj]
         for i in range(3):
             G[i * B + j] = Gg[i, jj]
@@ -101,9 +107,10 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
         SSB = np.zeros(NSS * B)
         ZPB = np.zeros((B, NPZ))
         ESTB = np.zeros(7 * B)
+        SAFB = np.zeros(B)
         DPR = np.zeros(2 * B)
         TQ = np.zeros(2 * B)
-        robot_start_pass(S, A, SSB, ZPB, ESTB, QC, KB, RV, L)
+        robot_start_pass(S, A, SSB, ZPB, ESTB, SAFB, QC, KB, RV, L)
         m_imu = 0
         to_imu = 0
         to_enc = 0
@@ -114,6 +121,11 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
     to_rec = 0
     for step in range(n_steps + 1):
         t = step * dt
+        if EVENTS:   # ---- the events of this step, before anything else (pruned from loops without)
+            if step == nxt:
+                event_pass(S, QC, G, QP, M, EV, kb, gi, ti, g0, nb, L)
+                kb += 1
+                nxt = int(EV[g0, kb, EV_STEP])
         if ROBOT:   # ---- the sensors' samples of this step
             if to_imu == 0 or to_enc == 0:
                 robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, to_imu == 0, to_enc == 0, m_imu, L)
@@ -125,7 +137,7 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
         if due:
             if ROBOT:   # the on-board pipeline (zero duty until its first step)
                 if step > 0:
-                    robot_pipe_pass(SSB, QC, RV, ZPB, CMD, ESTB, L)
+                    robot_pipe_pass(SSB, QC, RV, ZPB, CMD, ESTB, SAFB, L)
                 else:
                     for j in range(2 * B):
                         CMD[j] = 0.0
@@ -174,6 +186,9 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
                         TTRQ[g0 + j, r, 1] = TQ[B + j]
                         for i in range(7):
                             TEST[g0 + j, r, i] = ESTB[i * B + j]
+                        TEST[g0 + j, r, 7] = TAU[j]
+                        TEST[g0 + j, r, 8] = TAU[B + j]
+                        TEST[g0 + j, r, 9] = SAFB[j]
                     else:
                         TTRQ[g0 + j, r, 0] = TAU[j]
                         TTRQ[g0 + j, r, 1] = TAU[B + j]
@@ -226,6 +241,9 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
         gj = g0 + j
         for i in range(7):
             F[i, gj] = S[i * B + j]
+        if ROBOT:   # the safety machine's last disarm (the end of the pipeline state)
+            OB[O_DIS_K * B + j] = ZPB[j, NPZ - NQ + Q_KD]
+            OB[O_DIS_WHY * B + j] = ZPB[j, NPZ - NQ + Q_WHY]
         for i in range(NOUT):
             O[i, gj] = OB[i * B + j]
         for k in range(ntol):
@@ -233,25 +251,25 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, L
             LAST[k, gj] = LA[k * B + j]
 
 
-def run_rows(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
+def run_rows(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """All trajectories one by one, fused (single runs and very small batches)."""
     for jj in range(X.shape[1]):
-        run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST)
+        run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ, TTRQ, TEST)
 
 
-def run_serial(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
+def run_serial(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """All trajectories, block after block (SIMD within a block)."""
     N = X.shape[1]
     for b in range((N + BLOCK - 1) // BLOCK):
         g0 = b * BLOCK
-        run_block(g0, min(BLOCK, N - g0), X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ,
-                  TEST)
+        run_block(g0, min(BLOCK, N - g0), X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ,
+                  TTRQ, TEST)
 
 
-def run_parallel(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
+def run_parallel(X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ, TTRQ, TEST):
     """All trajectories, blocks in parallel (numba threads)."""
     N = X.shape[1]
     for b in prange((N + BLOCK - 1) // BLOCK):
         g0 = b * BLOCK
-        run_block(g0, min(BLOCK, N - g0), X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, F, O, REACH, LAST, TRAJ, TTRQ,
-                  TEST)
+        run_block(g0, min(BLOCK, N - g0), X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAST, TRAJ,
+                  TTRQ, TEST)

@@ -25,9 +25,10 @@ import numpy
 
 from ..errors import CompileError
 
-__all__ = ["BuildKernels", "LAW", "LAW_INIT", "ROBOT", "NPZ", "PIPE_INIT", "PIPE_STEP", "derivative",
+__all__ = ["BuildKernels", "LAW", "LAW_INIT", "ROBOT", "EVENTS", "NPZ", "PIPE_INIT", "PIPE_STEP", "derivative",
            "derivative_friction", "saturate", "state_noise", "status_step", "tolerance_step", "goal_trig",
-           "observation", "reward_end", "robot_derivative", "sensors_start", "imu_read", "encoders_read"]
+           "impulse_jump", "observation", "reward_end", "robot_derivative", "sensors_start", "imu_read",
+           "encoders_read"]
 
 
 def _unbound(name: str) -> CompileError:
@@ -83,6 +84,11 @@ def goal_trig(th_d):
     raise _unbound("goal_trig")
 
 
+def impulse_jump(al, impulse, moment, yaw, P):
+    """:func:`mipctl._kernels.dynamics.impulse_jump` in the build: the velocity jump of the pushes of a step."""
+    raise _unbound("impulse_jump")
+
+
 def observation(x, y, th, al, ald, v, thd, gx, gy, gth, arena):
     """:func:`mipctl._kernels.task.observation` in the build (the environment's passes)."""
     raise _unbound("observation")
@@ -94,19 +100,23 @@ def reward_end(x, y, th, al, ald, v, thd, gx, gy, gth, tau_r, tau_l, W):
 
 
 # ---- the robot chain (``realism="robot"``): true in the robot builds, which bind the rest
+#: True in the loops with the events' code (``law_loop("posture+events")``, ...), False (and
+#: pruned) in all others
+EVENTS = False
+
 #: True in the robot builds (``law_loop("robot-ekf")``, ``"robot-cf"``), False (and pruned) in all others
 ROBOT = False
 #: the on-board pipeline's state size of the robot build (``_kernels.onboard.NP_EKF``, ``NP_CF``)
 NPZ = 1
 
 
-def PIPE_INIT(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E, C, law):
+def PIPE_INIT(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E, SF, C, law):
     """The on-board pipeline's start: ``init_ekf`` or ``init_cf`` of :mod:`mipctl._kernels.onboard`."""
     raise _unbound("PIPE_INIT")
 
 
-def PIPE_STEP(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, P, M, S, E, C, law):
-    """One sample of the on-board pipeline: ``step_ekf`` or ``step_cf``."""
+def PIPE_STEP(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, ovr, P, M, S, E, SF, C, law):
+    """One sample of the on-board pipeline (with the safety machine): ``step_ekf`` or ``step_cf``."""
     raise _unbound("PIPE_STEP")
 
 
@@ -145,9 +155,11 @@ class BuildKernels(NamedTuple):
     status_step: Any = status_step
     tolerance_step: Any = tolerance_step
     goal_trig: Any = goal_trig
+    impulse_jump: Any = impulse_jump
     observation: Any = observation
     reward_end: Any = reward_end
     ROBOT: bool = ROBOT
+    EVENTS: bool = EVENTS
     NPZ: int = NPZ
     PIPE_INIT: Any = PIPE_INIT
     PIPE_STEP: Any = PIPE_STEP

@@ -15,6 +15,7 @@ The kernels the loop calls (different in every build) are the names of
 from __future__ import annotations
 
 from .._kernels.robot import NSS
+from .._kernels.safety import NQ, NSF, Q_KD, Q_ST, Q_WHY
 
 BLOCK = 64
 #: a short block computes its rows rounded up to a multiple of this many lanes: whole
@@ -43,16 +44,37 @@ NCFG = F_STD + 9
 NICFG = 11
 # OUT rows (per trajectory)
 O_STATUS, O_TE, O_CONV, O_PEAK_A, O_PEAK_T, O_INT_T2, O_TV_R, O_TV_L, O_REACH_POSE, O_LAST_POSE = range(10)
-NOUT = 10
+# the robot chain's: sample number and reason code of the safety machine's last disarm (-1, 0: none)
+O_DIS_K, O_DIS_WHY = 10, 11
+NOUT = 12
+#: columns of the robot chain's recorded samples (TEST): the estimate (7), the duty applied (2),
+#: the safety machine's state (1)
+NREC_ROBOT = 10
 # M rows of the block's running bookkeeping
 M_A, M_A0, M_GO, M_PR, M_PL, M_D2 = range(6)
 NM = 6
 
+# EV columns: the events' table (N, K, NEV) of a run (:func:`mipctl.engine.events.event_table`),
+# one entry per row and step with events, the last of each row EV_NEVER: the step, whether it
+# has a push (1/0) and the pushes' sums (impulse, impulse · height, yaw), whether it has a goal
+# change (1/0) and its goal (x_d, y_d, θ_d), the law's goal slots (GOAL_SLOTS: the goal's, its
+# heading's cos and sin)
+EV_STEP, EV_PUSH, EV_F, EV_FH, EV_YAW, EV_GOAL, EV_G, EV_GI, EV_TI = 0, 1, 2, 3, 4, 5, 6, 9, 10
+NEV = 11
+#: the step of "no more events" (no run has that many steps)
+EV_NEVER = 2 ** 62
+
 # RV layout (filled by :func:`mipctl.engine.robot.robot_vector`): what the pipeline believes
-# (parameters P 10, motor 7, sensors 22, estimator tuning 20, zero-padded), the true motor (7)
-# and sensors (22), battery voltage, law selector, inductance switch
-RV_PB, RV_MB, RV_SB, RV_EB, RV_MT, RV_ST, RV_VBAT, RV_LAW, RV_IND = 0, 10, 17, 39, 59, 66, 88, 89, 90
-NRV = 91
+# (parameters P 11 with the wheel-diameter ratio, motor 7, sensors 22, estimator tuning 20,
+# zero-padded), the true motor (7) and sensors (22), battery voltage, law selector, inductance switch,
+# the safety thresholds
+RV_PB, RV_MB, RV_SB, RV_EB, RV_MT, RV_ST, RV_VBAT, RV_LAW, RV_IND, RV_SF = 0, 11, 18, 40, 60, 67, 89, 90, 91, 92
+NRV = RV_SF + NSF
+#: the robot chain's parameter vector (:meth:`mipctl.Params.as_array` with ``wheels=True``):
+#: the rows of QP in the robot builds and the believed P in RV
+NPR = 11
+#: the pipeline state ends with the safety state (NQ entries: Q_KD, Q_WHY read at a run's end)
+assert NQ > max(Q_KD, Q_ST, Q_WHY)
 NE = RV_MT - RV_EB
 
 def ld7(A, j):
@@ -146,6 +168,17 @@ def ldP(Q, j):
     B = BLOCK
     return (Q[j], Q[B + j], Q[2 * B + j], Q[3 * B + j], Q[4 * B + j], Q[5 * B + j], Q[6 * B + j],
             Q[7 * B + j], Q[8 * B + j], Q[9 * B + j])
+
+
+def ldPR(Q, j):
+    """The robot chain's parameter vector of lane ``j`` (:data:`NPR` entries)."""
+    B = BLOCK
+    return (Q[j], Q[B + j], Q[2 * B + j], Q[3 * B + j], Q[4 * B + j], Q[5 * B + j], Q[6 * B + j],
+            Q[7 * B + j], Q[8 * B + j], Q[9 * B + j], Q[10 * B + j])
+
+
+def col11(A, j):
+    return (A[0, j], A[1, j], A[2, j], A[3, j], A[4, j], A[5, j], A[6, j], A[7, j], A[8, j], A[9, j], A[10, j])
 
 
 def col7(A, j):

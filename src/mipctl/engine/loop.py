@@ -24,9 +24,11 @@ from .._kernels.laws import GOAL_SLOTS
 from ..params import Params
 from ..progress import Progress
 from ..realism import Realism
+from ..safety import reason_name
 from . import layout as B
 from . import numpy_loop
 from .results import STATUS_NAMES, BatchInterrupted, BatchResult, Result
+from .events import final_goals
 from .kernel_args import KernelArgs, choose_kernel, kernels_to_load
 from .options import RunOptions, resolve_options
 from .spec import LoopSpec, SimulationError, build, check_parts, check_state, check_states
@@ -67,7 +69,7 @@ class ClosedLoop:
     def __repr__(self) -> str:
         return f"ClosedLoop({self.plant!r}, {self.controller!r}, {self.realism!r})"
 
-    def response(self, X0, options: RunOptions | None = None, *, goal=None, run_ids=None,
+    def response(self, X0, options: RunOptions | None = None, *, goal=None, run_ids=None, events=None,
                  **run: Any) -> Result | BatchResult:
         """Simulate from one state (7,) → :class:`Result`, or from N states (N, 7) →
         :class:`BatchResult`.
@@ -84,6 +86,9 @@ class ClosedLoop:
             built-in controller) and the reference of the metrics.
         run_ids : array_like of int, (N,), optional
             The runs' ids (default 0..N−1): they seed each run's noise and mismatch.
+        events : list, optional
+            :class:`~mipctl.Push` and :class:`~mipctl.GoalChange` events (:mod:`mipctl.engine.events`):
+            one list (every row), or for N states a list of N lists (one per row).
         **run
             Fields of :class:`RunOptions`.
 
@@ -107,7 +112,7 @@ class ClosedLoop:
         else:
             opts.check_batch()
         spec = build(self.plant, self.controller, self.realism, X, opts, goal=goal, run_ids=run_ids, single=single,
-                     params=self.params, controller_params=self.controller_params)
+                     params=self.params, controller_params=self.controller_params, events=events)
         if opts.method == "adaptive":
             from .adaptive import run_adaptive
 
@@ -117,7 +122,8 @@ class ClosedLoop:
                                          progress=False if single else opts.progress)
         except _Partial as stop:
             meta = {**spec.meta, "method": "rk4", "engine": stop.engine, "interrupted": True}
-            part = dataclasses.replace(spec, G=spec.G[:stop.rows], meta=meta)
+            part = dataclasses.replace(spec, G=spec.G[:stop.rows], meta=meta,
+                                       events=None if spec.events is None else spec.events[:stop.rows])
             raise BatchInterrupted(_batch_result(part, stop.outputs, float("nan")), spec.n) from None
         spec = dataclasses.replace(spec, meta={**spec.meta, "method": "rk4", "engine": engine})
         if single:
@@ -163,6 +169,8 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
     n = spec.n
     kernel = choose_kernel(n, spec.n_steps, threads, fused)
     build = spec.law if spec.robot is None else f"robot-{spec.robot.estimator}"
+    if spec.events is not None:
+        build += CP.EVENTS_SUFFIX
     loop = CP.prepare(build, variant, kernels_to_load(kernel))
     args = KernelArgs.from_spec(spec)
     if spec.law in GOAL_SLOTS:   # cos θ_d, sin θ_d of the goals into the parameter vectors
@@ -191,10 +199,10 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
             if done == 0:
                 raise
             # Ctrl-C (acted on between two chunks: numba does not stop inside one): keep what finished
-            raise _Partial(_outputs(spec, done, fused, *args[9:]), done, f"compiled-{variant}") from None
+            raise _Partial(_outputs(spec, done, fused, *args[10:]), done, f"compiled-{variant}") from None
         finally:
             stop.restore()
-    return _outputs(spec, n, fused, *args[9:])
+    return _outputs(spec, n, fused, *args[10:])
 
 
 def _outputs(spec: LoopSpec, k: int, fused: bool, F, O, RE, LA, TRAJ, TTRQ, TEST) -> numpy_loop.Outputs:
@@ -314,16 +322,29 @@ def _times(spec: LoopSpec, out) -> dict[str, np.ndarray]:
             "t_reach_pose": t_reach_pose, "t_settle_pose": t_settle_pose}
 
 
+def _disarm(spec: LoopSpec, O) -> dict[str, np.ndarray] | None:
+    """The robot's last disarm per run: time [s] (NaN: none) and reason name."""
+    if spec.robot is None:
+        return None
+    k = O[B.O_DIS_K]
+    t = np.where(k >= 0, k * spec.dt * spec.hold, np.nan)
+    return {"t": t, "reason": np.array([reason_name(c) for c in O[B.O_DIS_WHY]], dtype=object).astype(str)}
+
+
 def _batch_result(spec: LoopSpec, out, wall: float) -> BatchResult:
     tm = _times(spec, out)
     O = out.O
+    G = final_goals(spec.events, spec.G, O[B.O_TE])   # (the goal in force at the end)
     t = None
     if out.traj is not None:
         t = np.arange(out.traj.shape[1]) * spec.dt * spec.record_every
-    return BatchResult(out.final, tm["code"].astype(np.int8), tm["t_end"], O[B.O_CONV] > 0.5, spec.G,
+    test = out.test
+    return BatchResult(out.final, tm["code"].astype(np.int8), tm["t_end"], O[B.O_CONV] > 0.5, G,
                        spec.tolerances, tm["t_reach"], tm["t_settle"], spec.pose_tol, tm["t_reach_pose"],
                        tm["t_settle_pose"], O[B.O_PEAK_A].copy(), O[B.O_PEAK_T].copy(), O[B.O_INT_T2].copy(),
-                       np.maximum(O[B.O_TV_R], O[B.O_TV_L]), t, out.traj, out.ttrq, spec.meta, wall, out.test)
+                       np.maximum(O[B.O_TV_R], O[B.O_TV_L]), t, out.traj, out.ttrq, spec.meta, wall,
+                       None if test is None else test[..., :7], None if test is None else test[..., 7:9],
+                       None if test is None else test[..., 9], _disarm(spec, O))
 
 
 def _result(spec: LoopSpec, out, wall: float) -> Result:
@@ -335,14 +356,21 @@ def _result(spec: LoopSpec, out, wall: float) -> Result:
     t = np.arange(n_rec) * spec.dt * spec.record_every
     states = out.traj[0, :n_rec]          # views of the loop's fresh buffers
     torques = out.ttrq[0, :n_rec]
-    est = None if out.test is None else out.test[0, :n_rec]
+    rec = None if out.test is None else out.test[0, :n_rec]   # estimate, duty, safety state
     if status != "ok" and te_step % spec.record_every:
         # keep the state at which the run stopped (between two records)
         t = np.append(t, te_step * spec.dt)
         states = np.vstack([states, out.final[0]])
         torques = np.vstack([torques, [np.nan, np.nan]])
-        if est is not None:
-            est = np.vstack([est, np.full(7, np.nan)])
+        if rec is not None:
+            rec = np.vstack([rec, np.full(rec.shape[1], np.nan)])
     metrics = b.row(0)
     metrics["final_state"] = out.final[0].tolist()
-    return Result(t, states, torques, None, None, status, float(b.t_end[0]), spec.meta, metrics, est)
+    meta = spec.meta
+    if b.disarm is not None:
+        dis = {"t": float(b.disarm["t"][0]), "reason": str(b.disarm["reason"][0])}
+        meta = {**meta, "disarm": dis if np.isfinite(dis["t"]) else None}
+    if rec is None:
+        return Result(t, states, torques, None, None, status, float(b.t_end[0]), meta, metrics)
+    return Result(t, states, torques, None, None, status, float(b.t_end[0]), meta, metrics, rec[:, :7], rec[:, 7:9],
+                  rec[:, 9])
