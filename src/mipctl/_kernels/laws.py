@@ -202,20 +202,20 @@ def posture_controller(t, x, y, th, al, ald, v, thd, C, Z):
     return (tr, tl, np.maximum(t, Z[0]), p0, p1, p2, o0, o1, o2, o3, u1, u2, Z[10], Z[11])
 
 
-# ============================================================================ LQR baseline
-#: layout of the LQR controller's C: goal (3), K (2×4, row-major), outer-loop gains, goal trig (2)
+# ============================================================================ LQR baseline, basic
+#: layout of the basic LQR controller's C: goal (3), K (2×4, row-major), outer-loop gains, goal trig (2)
 (LQ_GOAL, LQ_K, LQ_KV, LQ_VMAX, LQ_KW, LQ_WMAX, LQ_RIN, LQ_ROUT, LQ_VSTOP, LQ_TRIG,
  LQ_N) = (0, 3, 11, 12, 13, 14, 15, 16, 17, 18, 20)
 
 
-def lqr_init(t, x, y, th, al, ald, v, thd, C):
+def lqr_basic_init(t, x, y, th, al, ald, v, thd, C):
     """Z[0] = 1 in the final-rotation mode (starts in go-to-goal)."""
     return _zeros12(t)
 
 
-def lqr_controller(t, x, y, th, al, ald, v, thd, C, Z):
+def lqr_basic_controller(t, x, y, th, al, ald, v, thd, C, Z):
     """LQR about upright on (α, α̇, v − v_ref, θ̇ − ω_ref) with a switching go-to-goal outer
-    loop (``mipctl.controllers.lqr``): the mode (Z[0]) latches with hysteresis."""
+    loop (``mipctl.controllers.lqr_basic``): the mode (Z[0]) latches with hysteresis."""
     xr, yr, thr = goal_frame(x, y, th, C[LQ_GOAL], C[LQ_GOAL + 1], C[LQ_GOAL + 2], C[LQ_TRIG], C[LQ_TRIG + 1])
     e, gam, dlt = polar_goal_coordinates(xr, yr, thr)
     final = np.where(Z[0] > 0.5, e < C[LQ_ROUT], (e < C[LQ_RIN]) & (np.abs(v) < C[LQ_VSTOP]))
@@ -236,20 +236,20 @@ def lqr_controller(t, x, y, th, al, ald, v, thd, C, Z):
     return (tr, tl, zf, Z[1], Z[2], Z[3], Z[4], Z[5], Z[6], Z[7], Z[8], Z[9], Z[10], Z[11])
 
 
-# ============================================================================ Pathak et al. (2005)
-#: layout of the Pathak controller's C: P (10), goal (3), gains, goal trig (2)
+# ============================================================================ Pathak et al. (2005), basic
+#: layout of the basic Pathak controller's C: P (10), goal (3), gains, goal trig (2)
 (PK_GOAL, PK_K1, PK_K2, PK_K3, PK_K4, PK_KV, PK_AMAX, PK_KP, PK_VMAX, PK_RIN, PK_ROUT, PK_VSTOP, PK_TRIG,
  PK_N) = (10, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 26)
 
 
-def pathak_init(t, x, y, th, al, ald, v, thd, C):
+def pathak_basic_init(t, x, y, th, al, ald, v, thd, C):
     """Z[0] = 1 in the rotate-in-place mode (starts driving)."""
     return _zeros12(t)
 
 
-def pathak_controller(t, x, y, th, al, ald, v, thd, C, Z):
+def pathak_basic_controller(t, x, y, th, al, ald, v, thd, C, Z):
     """The two-level PFL controller reconstructed from Pathak, Franch & Agrawal (2005)
-    (``mipctl.controllers.pathak``): heading and pitch ("pedalling") loops on the paper's
+    (``mipctl.controllers.pathak_basic``): heading and pitch ("pedalling") loops on the paper's
     model (5), a drive / rotate-in-place position level latched with hysteresis (Z[0])."""
     xr, yr, thr = goal_frame(x, y, th, C[PK_GOAL], C[PK_GOAL + 1], C[PK_GOAL + 2], C[PK_TRIG], C[PK_TRIG + 1])
     e = np.sqrt(xr * xr + yr * yr)
@@ -272,6 +272,143 @@ def pathak_controller(t, x, y, th, al, ald, v, thd, C, Z):
     return (tr, tl, zr, Z[1], Z[2], Z[3], Z[4], Z[5], Z[6], Z[7], Z[8], Z[9], Z[10], Z[11])
 
 
+# ============================================================================ the baselines' approach
+def approach_errors(xr, yr, thr, h, eps):
+    """(d, e, e_θ) of a pose in the goal frame: the distance to go along the heading
+    (:func:`distance_to_go`), the distance, and the heading error of the approach::
+
+        e_θ = −w cos γ_f (γ_f + h δ_f) + (1 − w) wrap(θ̃),   w = e²/(e² + ε²)
+
+    with γ_f the bearing γ of the goal (:func:`polar_goal_coordinates`) folded into
+    [−π/2, π/2) (the axis turns to the goal forward or backward, whichever is closer) and
+    δ_f = wrap(θ̃ + γ_f) the direction of the goal from the robot, against the goal heading,
+    folded alike.  Far away (w → 1) ``ω = −k e_θ`` is the polar go-to-pose law of Astolfi
+    (ω = k_α γ + k_β β with β = −δ, k_β = −h k_α), which brings the robot onto the goal along
+    the goal heading, weighted by cos γ_f so that it fades where the goal is abeam (where the
+    fold turns forward into backward); within about ε (w → 0) the error is the heading error
+    θ̃: no mode, the robot turns to the goal heading wherever it stops, the nearer the more.
+    """
+    e, gam, dlt = polar_goal_coordinates(xr, yr, thr)
+    d = distance_to_go(xr, yr, thr)
+    gf = 0.5 * wrap_angle(2.0 * gam)
+    df = wrap_angle(thr + gf)
+    e2 = e * e
+    den = e2 + eps * eps
+    pos = den > 0.0
+    w = np.where(pos, e2 / np.where(pos, den, 1.0), 1.0)
+    return d, e, (1.0 - w) * wrap_angle(thr) - w * np.cos(gf) * (gf + h * df)
+
+
+def clamp(a, bound):
+    """``a`` limited to [−bound, bound]."""
+    return np.minimum(np.maximum(a, 0.0 - bound), bound)
+
+
+def near_goal(e, dt, r):
+    """The integrators' step: ``dt r²/(r² + e²)`` — they integrate within about r of the goal."""
+    r2 = r * r
+    return dt * r2 / (r2 + e * e)
+
+
+# ============================================================================ LQR with integral action
+#: layout of the LQR controller's C: goal (3), goal trig (2), the per-wheel gains on (ξ_p, v, α, α̇ | ξ_ψ, θ̇) at
+#: α = 0 (6) and at α = α_s (6), α_s, k_ρ = k_p/k_v and k_ψ/k_ω of the gain at α = 0, the outer loop, the
+#: integrators, the torque limit
+(LI_GOAL, LI_TRIG, LI_K0, LI_K1, LI_ASCH, LI_KRHO, LI_KPSI, LI_AMAX, LI_VMAX, LI_VSAT, LI_WMAX, LI_H, LI_EPS,
+ LI_RINT, LI_XIP, LI_XIS, LI_TMAX, LI_N) = (0, 3, 5, 11, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30)
+
+
+def lqr_init(t, x, y, th, al, ald, v, thd, C):
+    """Z = (t of the last call, ξ_p, ξ_ψ, 0, ...): the integrators start empty."""
+    z = 0.0 * t
+    return t + z, z, z, z, z, z, z, z, z, z, z, z
+
+
+def lqr_controller(t, x, y, th, al, ald, v, thd, C, Z):
+    """LQR with integral action (LQI) on the position along the heading p and the heading ψ,
+    gains scheduled over α, references saturated far from the goal (``mipctl.controllers.lqr``)::
+
+        v_ref = φ(d), slope k_ρ = k_p/k_v;  ω_ref = −ω_max tanh((k_ψ/k_ω) e_θ/ω_max)  (:func:`approach_errors`)
+        p = −v_ref/k_ρ, ψ = −ω_ref k_ω/k_ψ (= −d and e_θ near the goal);  ξ̇_p = g p, ξ̇_ψ = g ψ
+        τ_r,l = −(k_ξp ξ_p + k_v v_sat tanh((v − v_ref)/v_sat) + k_α α + k_α̇ α̇) ∓ (k_ξψ ξ_ψ + k_ω (θ̇ − ω_ref))
+
+    limited to ±τ_max.  Anti-windup: the integrators advance by explicit Euler over t − t_last
+    weighted by :func:`near_goal` (g), are clamped at ±ξ_max and hold while a wheel's command
+    exceeds τ_max.  The gains are interpolated between those at α = 0 and at α = α_s by
+    min((α/α_s)², 1).
+    """
+    xr, yr, thr = goal_frame(x, y, th, C[LI_GOAL], C[LI_GOAL + 1], C[LI_GOAL + 2], C[LI_TRIG], C[LI_TRIG + 1])
+    d, e, eth = approach_errors(xr, yr, thr, C[LI_H], C[LI_EPS])
+    k_rho = C[LI_KRHO]
+    k_psi = C[LI_KPSI]
+    v_ref = speed_profile(d, k_rho, C[LI_AMAX], C[LI_VMAX])
+    wmax = C[LI_WMAX]
+    w_ref = 0.0 - wmax * np.tanh(k_psi * eth / wmax)
+    g = near_goal(e, np.maximum(t - Z[0], 0.0), C[LI_RINT])
+    xp = clamp(Z[1] - g * v_ref / k_rho, C[LI_XIP])
+    xs = clamp(Z[2] - g * w_ref / k_psi, C[LI_XIS])
+    q = al / C[LI_ASCH]
+    s = np.minimum(q * q, 1.0)
+    K = [0.0] * 6
+    for i in range(6):
+        K[i] = C[LI_K0 + i] + s * (C[LI_K1 + i] - C[LI_K0 + i])
+    vs = C[LI_VSAT]
+    lon = K[0] * xp + K[1] * vs * np.tanh((v - v_ref) / vs) + K[2] * al + K[3] * ald
+    yaw = K[4] * xs + K[5] * (thd - w_ref)
+    tr = 0.0 - (lon + yaw)
+    tl = 0.0 - (lon - yaw)
+    tmax = C[LI_TMAX]
+    free = (np.abs(tr) < tmax) & (np.abs(tl) < tmax)
+    return (clamp(tr, tmax), clamp(tl, tmax), np.maximum(t, Z[0]), np.where(free, xp, Z[1]), np.where(free, xs, Z[2]),
+            Z[3], Z[4], Z[5], Z[6], Z[7], Z[8], Z[9], Z[10], Z[11])
+
+
+# ============================================================================ Pathak et al. (2005), completed
+#: layout of the Pathak controller's C: P (10), goal (3), goal trig (2), heading PID, pitch PD, speed PI, the
+#: approach, the integrators, the torque limit
+(PN_GOAL, PN_TRIG, PN_K1, PN_K2, PN_KI, PN_K3, PN_K4, PN_KV, PN_KIV, PN_AMAX, PN_KP, PN_ACC, PN_VMAX, PN_H, PN_EPS,
+ PN_RINT, PN_XIT, PN_XIV, PN_TMAX, PN_N) = (10, 13, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30,
+                                           31, 32)
+
+
+def pathak_init(t, x, y, th, al, ald, v, thd, C):
+    """Z = (t of the last call, ξ_θ, ξ_v, 0, ...): the integrators start empty."""
+    z = 0.0 * t
+    return t + z, z, z, z, z, z, z, z, z, z, z, z
+
+
+def pathak_controller(t, x, y, th, al, ald, v, thd, C, Z):
+    """Pathak, Franch & Agrawal's two-level PFL controller with integral action
+    (``mipctl.controllers.pathak``): partial feedback linearisation of the paper's model (5)
+    (θ̈ = u1, α̈ = u2), heading and pitch ("pedalling") loops, the approach of
+    :func:`approach_errors`::
+
+        v_ref = φ(d),  ξ̇_θ = g e_θ,  ξ̇_v = g (v_ref − v)
+        u1 = −k1 e_θ − k2 θ̇ − k_i ξ_θ
+        α_ref = α_max tanh((k_v (v_ref − v) + k_iv ξ_v)/α_max),  u2 = −k3 (α − α_ref) − k4 α̇
+
+    the torques limited to ±τ_max.  Anti-windup as :func:`lqr_controller`'s: g of
+    :func:`near_goal`, clamping at ±ξ_max, holding while a wheel's command exceeds τ_max.
+    """
+    xr, yr, thr = goal_frame(x, y, th, C[PN_GOAL], C[PN_GOAL + 1], C[PN_GOAL + 2], C[PN_TRIG], C[PN_TRIG + 1])
+    d, e, eth = approach_errors(xr, yr, thr, C[PN_H], C[PN_EPS])
+    v_ref = speed_profile(d, C[PN_KP], C[PN_ACC], C[PN_VMAX])
+    g = near_goal(e, np.maximum(t - Z[0], 0.0), C[PN_RINT])
+    ev = v_ref - v
+    xt = clamp(Z[1] + g * eth, C[PN_XIT])
+    xv = clamp(Z[2] + g * ev, C[PN_XIV])
+    u1 = 0.0 - C[PN_K1] * eth - C[PN_K2] * thd - C[PN_KI] * xt
+    amax = C[PN_AMAX]
+    a_ref = amax * np.tanh((C[PN_KV] * ev + C[PN_KIV] * xv) / amax)
+    u2 = 0.0 - C[PN_K3] * (al - a_ref) - C[PN_K4] * ald
+    P = (C[0], C[1], C[2], C[3], C[4], C[5], C[6], C[7], C[8], C[9])
+    tr, tl = pfl_torques(al, ald, v, thd, u1, u2, P, 0.0)
+    tmax = C[PN_TMAX]
+    free = (np.abs(tr) < tmax) & (np.abs(tl) < tmax)
+    return (clamp(tr, tmax), clamp(tl, tmax), np.maximum(t, Z[0]), np.where(free, xt, Z[1]), np.where(free, xv, Z[2]),
+            Z[3], Z[4], Z[5], Z[6], Z[7], Z[8], Z[9], Z[10], Z[11])
+
+
 # ============================================================================ held torque
 #: layout of the "held" law's C: (τ_r, τ_l) — an open-loop input (the Gymnasium environment)
 HE_N = 2
@@ -288,14 +425,16 @@ def held_torque(t, x, y, th, al, ald, v, thd, C, Z):
 
 
 #: law name -> (index of the goal (x_d, y_d, θ_d), index of (cos θ_d, sin θ_d)) in its C
-GOAL_SLOTS = {"paper": (PA_GOAL, PA_TRIG), "posture": (PO_GOAL, PO_TRIG), "lqr": (LQ_GOAL, LQ_TRIG),
-              "pathak": (PK_GOAL, PK_TRIG)}
+GOAL_SLOTS = {"paper": (PA_GOAL, PA_TRIG), "posture": (PO_GOAL, PO_TRIG), "lqr": (LI_GOAL, LI_TRIG),
+              "pathak": (PN_GOAL, PN_TRIG), "lqr-basic": (LQ_GOAL, LQ_TRIG), "pathak-basic": (PK_GOAL, PK_TRIG)}
 
 #: law name -> (law, init, length of C)
 LAWS = {
     "paper": ("paper_controller", "paper_init", PA_N),
     "posture": ("posture_controller", "posture_init", PO_N),
-    "lqr": ("lqr_controller", "lqr_init", LQ_N),
-    "pathak": ("pathak_controller", "pathak_init", PK_N),
+    "lqr": ("lqr_controller", "lqr_init", LI_N),
+    "pathak": ("pathak_controller", "pathak_init", PN_N),
+    "lqr-basic": ("lqr_basic_controller", "lqr_basic_init", LQ_N),
+    "pathak-basic": ("pathak_basic_controller", "pathak_basic_init", PK_N),
     "held": ("held_torque", "held_init", HE_N),
 }

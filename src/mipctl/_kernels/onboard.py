@@ -24,12 +24,13 @@ compensation from the estimated relative wheel speeds and the measured battery v
 """
 
 from .estimators import E_T, F_T, NZ_CF, NZ_EKF, Z_DL, Z_DR, cf_init, cf_step, ekf_init, ekf_step
-from .laws import (NZ, lqr_controller, lqr_init, paper_controller, paper_init, pathak_controller, pathak_init,
-                   posture_controller, posture_init)
+from .laws import (NZ, lqr_basic_controller, lqr_basic_init, lqr_controller, lqr_init, paper_controller, paper_init,
+                   pathak_basic_controller, pathak_basic_init, pathak_controller, pathak_init, posture_controller,
+                   posture_init)
 from .motors import duty_for_torques, wheel_speeds
 
-#: values of the ``law`` selector
-LAW_PAPER, LAW_POSTURE, LAW_LQR, LAW_PATHAK = 0, 1, 2, 3
+#: values of the ``law`` selector (the basic baselines keep the numbers the first lqr and pathak had)
+LAW_PAPER, LAW_POSTURE, LAW_LQR_BASIC, LAW_PATHAK_BASIC, LAW_LQR, LAW_PATHAK = 0, 1, 2, 3, 4, 5
 #: pipeline state layout: law state from L_*, sample count at K_*, size NP_*
 L_EKF = NZ_EKF
 K_EKF = NZ_EKF + NZ
@@ -47,10 +48,16 @@ def law_init(law, t, x, y, th, al, ald, v, thd, C):
         if law == LAW_POSTURE:
             Z = posture_init(t, x, y, th, al, ald, v, thd, C)
         else:
-            if law == LAW_LQR:
-                Z = lqr_init(t, x, y, th, al, ald, v, thd, C)
+            if law == LAW_LQR_BASIC:
+                Z = lqr_basic_init(t, x, y, th, al, ald, v, thd, C)
             else:
-                Z = pathak_init(t, x, y, th, al, ald, v, thd, C)
+                if law == LAW_PATHAK_BASIC:
+                    Z = pathak_basic_init(t, x, y, th, al, ald, v, thd, C)
+                else:
+                    if law == LAW_LQR:
+                        Z = lqr_init(t, x, y, th, al, ald, v, thd, C)
+                    else:
+                        Z = pathak_init(t, x, y, th, al, ald, v, thd, C)
     return Z
 
 
@@ -62,10 +69,16 @@ def law_step(law, t, x, y, th, al, ald, v, thd, C, Z):
         if law == LAW_POSTURE:
             out = posture_controller(t, x, y, th, al, ald, v, thd, C, Z)
         else:
-            if law == LAW_LQR:
-                out = lqr_controller(t, x, y, th, al, ald, v, thd, C, Z)
+            if law == LAW_LQR_BASIC:
+                out = lqr_basic_controller(t, x, y, th, al, ald, v, thd, C, Z)
             else:
-                out = pathak_controller(t, x, y, th, al, ald, v, thd, C, Z)
+                if law == LAW_PATHAK_BASIC:
+                    out = pathak_basic_controller(t, x, y, th, al, ald, v, thd, C, Z)
+                else:
+                    if law == LAW_LQR:
+                        out = lqr_controller(t, x, y, th, al, ald, v, thd, C, Z)
+                    else:
+                        out = pathak_controller(t, x, y, th, al, ald, v, thd, C, Z)
     return out
 
 

@@ -9,7 +9,7 @@ __all__ = ["Controller", "ControllerError", "ControllerLike", "GoalFrame", "Held
 
 _REGISTRY: dict[str, object] = {}
 #: modules of the built-in controllers that register themselves on import
-_BUILT_IN = ("posture", "lqr", "pathak", "nmpc", "track")
+_BUILT_IN = ("posture", "lqr", "pathak", "lqr_basic", "pathak_basic", "nmpc", "track")
 
 
 def register_controller(name: str, factory) -> None:

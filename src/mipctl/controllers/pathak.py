@@ -1,28 +1,37 @@
 """Baseline: the two-level partial-feedback-linearisation controller of Pathak, Franch &
 Agrawal (2005), "Velocity and position control of a wheeled inverted pendulum by partial
-feedback linearization", IEEE Trans. Robotics 21(3) — switching.
+feedback linearization", IEEE Trans. Robotics 21(3), with the robustness an engineer would
+add: integral action with anti-windup and a final-heading phase without a mode.
 
-Reconstructed from its structure as the paper under study describes it (§1: "separate two
-level controllers ... one for tracking orientation and heading speed and the other for
-position control ... the final orientation is achieved through an in place rotation using
-another controller"); the gains and the exact laws of the 2005 paper are not transcribed.
+What comes from the 2005 design (as the paper under study describes it, §1 and §3.3; the
+2005 paper's own equations and gains are not transcribed in this repository): partial
+feedback linearisation of the paper's model (5) — Pathak et al.'s model — which makes
+θ̈ = u1 and α̈ = u2 exactly (:func:`mipctl._kernels.dynamics.pfl_torques`, ``extra = 0``);
+a first level that tracks a heading and a speed, the speed through the pitch ("pedalling":
+the tilt reference is a saturated function of the speed error, so that |α| stays bounded);
+a second level that gives the first its references from the position, driving the axis to
+the goal and turning to the goal heading there.  What is ours: the gains, the speed profile,
+the integrators and the blend of the second level.
 
-Level 1 — partial feedback linearisation of the paper's model (eq. (5), the model of Pathak
-et al.): θ̈ = u1, α̈ = u2, and
+Level 1 (the kernel :func:`mipctl._kernels.laws.pathak_controller`)::
 
-* heading tracking: ``u1 = −k1 wrap(θ − θ_ref) − k2 θ̇``;
-* speed tracking through the pitch ("pedalling", §3.3 of the paper under study):
-  ``α_ref = α_max tanh(k_v (v_ref − v)/α_max)``, ``u2 = −k3 (α − α_ref) − k4 α̇``.
+    u1 = −k1 e_θ − k2 θ̇ − k_i ξ_θ,                       ξ̇_θ = e_θ
+    α_ref = α_max tanh((k_v e_v + k_iv ξ_v)/α_max),       ξ̇_v = e_v = v_ref − v
+    u2 = −k3 (α − α_ref) − k4 α̇
 
-Level 2 — position control, in the goal frame, with two modes (latched with hysteresis; the
-mode is internal state):
+The heading loop is a PID: the integral ξ_θ supplies the yaw torque the wheels' Coulomb
+friction takes (about 2.4 rad/s² of θ̈ at 0.03 N m per wheel, which a PD with k1 = 4 would
+answer with a 0.6 rad offset).  The speed loop is a PI: the robot creeps onto the goal
+against the friction instead of stopping short of it, and the model error of (5) against
+the complete model (the terms of a turn while tilted, ±20 % parameters) leaves no offset.
+**Anti-windup: clamping** — |ξ_θ| ≤ ``xi_th_max`` [rad s], |ξ_v| ≤ ``xi_v_max`` [m].
 
-* *drive*: θ_ref points the robot's axis at the goal, forward or backward whichever is closer
-  (θ_ref = bearing folded by π, as in (16)), ``v_ref = v_max tanh(k_p d / v_max)`` with ``d``
-  the distance to go along the heading;
-* *rotate in place* once within ``r_in`` and slower than ``v_stop`` (back to *drive* beyond
-  ``r_out``):
-  θ_ref = θ_d, ``v_ref = k_p d`` holds the position along the heading.
+Level 2 (:func:`mipctl._kernels.laws.approach_errors`, in the goal frame): ``v_ref = φ(d)``,
+the posture controller's speed profile of the distance to go along the heading, and the
+heading error ``e_θ = −w sinγ cosγ + (1 − w) θ̃`` blended by ``w = e²/(e² + ε²)``: far away
+the axis points at the goal (forward or backward, whichever is closer), within about ε it
+turns to the goal heading — the 2005 design's in-place rotation, here without a latch on an
+exact position, so that it happens wherever friction stops the robot.
 """
 
 from __future__ import annotations
@@ -33,35 +42,55 @@ from typing import Any
 import numpy as np
 
 from .._kernels import laws as KL
+from ..fields import check_fields
 from ..params import Params
 from . import register_controller
 from .base import Controller, ControllerError, GoalFrame, place_goal
 from .common import gains_dict, make_gains
-from ..fields import check_fields
 
 __all__ = ["PathakController", "PathakGains"]
 
 
 @dataclass(frozen=True)
 class PathakGains:
-    k1: float = 4.0        # heading P [1/s²]
-    k2: float = 4.0        # heading D [1/s]
-    k3: float = 200.0      # pitch P [1/s²]
-    k4: float = 28.0       # pitch D [1/s]
-    k_v: float = 0.4       # speed error -> pitch reference [rad s/m]
-    alpha_max: float = 0.3  # [rad]
-    k_p: float = 0.8       # distance -> speed [1/s]
-    v_max: float = 1.0     # [m/s]
-    r_in: float = 0.005    # [m]
-    r_out: float = 0.05    # [m]
-    v_stop: float = 0.01   # [m/s] rotate only once nearly stopped
+    """Gains of :class:`PathakController`.
+
+    k1 [1/s²], k2 [1/s], k_i [1/s³] : heading PID (on θ̈ = u1)
+    k3 [1/s²], k4 [1/s] : pitch PD (on α̈ = u2)
+    k_v [rad s/m], k_iv [rad/m], alpha_max [rad] : speed PI to the tilt reference, its bound
+    k_p [1/s], a_max [m/s²], v_max [m/s] : the speed profile φ (slope, braking demand, cruise)
+    h : weight of the direction of approach (Astolfi's −k_β/k_α)
+    eps [m] : radius of the blend to the goal heading
+    r_int [m] : radius within which the integrators integrate
+    xi_th_max [rad s], xi_v_max [m] : bounds of the integrators (anti-windup by clamping)
+    tau_max [N m] : the torque limit of each wheel (the command is limited to it)
+    """
+
+    k1: float = 4.0
+    k2: float = 4.0
+    k_i: float = 2.0
+    k3: float = 200.0
+    k4: float = 28.0
+    k_v: float = 0.4
+    k_iv: float = 0.2
+    alpha_max: float = 0.3
+    k_p: float = 0.8
+    a_max: float = 0.6
+    v_max: float = 1.5
+    h: float = 0.3
+    eps: float = 0.03
+    r_int: float = 0.1
+    xi_th_max: float = 1.0
+    xi_v_max: float = 0.5
+    tau_max: float = 1.5
 
     def __post_init__(self) -> None:
-        check_fields(self, "", ControllerError)
+        check_fields(self, "", ControllerError, zero_ok=("h",))
 
 
 class PathakController(Controller):
-    """Two-level PFL controller with a final in-place rotation (switching).
+    """Two-level PFL controller with integral action and a blended final heading (module
+    docstring).
 
     >>> c = PathakController(goal=(1.0, 0.0, 0.0))
     >>> c(0.0, [0, 0, 0, 0.0, 0, 0, 0]).shape
@@ -80,19 +109,20 @@ class PathakController(Controller):
 
     def law_params(self) -> np.ndarray:
         g = self.gains
-        C = np.zeros(KL.PK_N)
+        C = np.zeros(KL.PN_N)
         C[0:10] = self.params.as_array()
         place_goal(C, self.law, self.goal)
-        for idx, val in ((KL.PK_K1, g.k1), (KL.PK_K2, g.k2), (KL.PK_K3, g.k3), (KL.PK_K4, g.k4),
-                         (KL.PK_KV, g.k_v), (KL.PK_AMAX, g.alpha_max), (KL.PK_KP, g.k_p),
-                         (KL.PK_VMAX, g.v_max), (KL.PK_RIN, g.r_in), (KL.PK_ROUT, g.r_out),
-                         (KL.PK_VSTOP, g.v_stop)):
+        for idx, val in ((KL.PN_K1, g.k1), (KL.PN_K2, g.k2), (KL.PN_KI, g.k_i), (KL.PN_K3, g.k3),
+                         (KL.PN_K4, g.k4), (KL.PN_KV, g.k_v), (KL.PN_KIV, g.k_iv), (KL.PN_AMAX, g.alpha_max),
+                         (KL.PN_KP, g.k_p), (KL.PN_ACC, g.a_max), (KL.PN_VMAX, g.v_max), (KL.PN_H, g.h),
+                         (KL.PN_EPS, g.eps), (KL.PN_RINT, g.r_int), (KL.PN_XIT, g.xi_th_max),
+                         (KL.PN_XIV, g.xi_v_max), (KL.PN_TMAX, g.tau_max)):
             C[idx] = val
         return C
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "goal": self.goal.tolist(), "gains": gains_dict(self.gains),
-                "switching": True, "reconstructed": True}
+                "switching": False, "integral": True, "reconstructed": True}
 
 
 def _factory(params: Params | None = None, goal=(0.0, 0.0, 0.0), gains=None, **kw) -> PathakController:

@@ -32,7 +32,8 @@ __all__ = ["RobotChain", "LAW_IDS", "robot_vector", "is_external_pipeline", "NRV
            "RV_PB", "RV_MB", "RV_SB", "RV_EB", "RV_MT", "RV_ST", "RV_VBAT", "RV_LAW", "RV_IND"]
 
 #: the laws the on-board pipeline runs (:func:`mipctl._kernels.onboard.law_step`)
-LAW_IDS = {"paper": KO.LAW_PAPER, "posture": KO.LAW_POSTURE, "lqr": KO.LAW_LQR, "pathak": KO.LAW_PATHAK}
+LAW_IDS = {"paper": KO.LAW_PAPER, "posture": KO.LAW_POSTURE, "lqr": KO.LAW_LQR, "pathak": KO.LAW_PATHAK,
+           "lqr-basic": KO.LAW_LQR_BASIC, "pathak-basic": KO.LAW_PATHAK_BASIC}
 #: sizes of the pipeline state per estimator
 NPZ = {"ekf": KO.NP_EKF, "cf": KO.NP_CF}
 assert RV_MT - RV_EB >= max(KE.NE_EKF, KE.NE_CF) and RV_ST - RV_MT == 7 and RV_VBAT - RV_ST == KRB_NS

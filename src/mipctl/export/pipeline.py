@@ -20,6 +20,7 @@ from .._kernels import onboard as KO
 from ..actuators import DCMotor
 from ..controllers import Controller, get_controller
 from ..engine import libm
+from ..engine.robot import LAW_IDS
 from ..estimators import ESTIMATORS, CFTuning, EKFTuning, EstimatorError
 from ..params import Params
 from ..sensors import Sensors
@@ -30,8 +31,9 @@ __all__ = ["Pipeline", "PipelineOutput", "LAWS", "READINGS", "OUTPUTS"]
 READINGS = ("gx", "gy", "gz", "ax", "ay", "az", "cnt_r", "cnt_l", "vbat")
 #: results of a step kernel after the new pipeline state
 OUTPUTS = ("duty_r", "duty_l", "tau_r", "tau_l", "x", "y", "th", "al", "ald", "v", "thd")
-#: controller laws of the pipeline (:func:`mipctl._kernels.onboard.law_step`) -> selector value
-LAWS = {"paper": KO.LAW_PAPER, "posture": KO.LAW_POSTURE, "lqr": KO.LAW_LQR, "pathak": KO.LAW_PATHAK}
+#: controller laws of the pipeline (:func:`mipctl._kernels.onboard.law_step`) -> selector value: the
+#: closed loop's own table
+LAWS = LAW_IDS
 _NP = {"ekf": KO.NP_EKF, "cf": KO.NP_CF}
 
 
@@ -49,7 +51,8 @@ class Pipeline:
 
     Parameters
     ----------
-    controller : a law name ("posture", "paper", "lqr", "pathak") or a controller object of
+    controller : a law name (a key of :data:`LAWS`: "posture", "paper", "lqr", "pathak", "lqr-basic",
+        "pathak-basic") or a controller object of
         one of them (its parameters, gains and goal are used: :meth:`law_params`)
     estimator : "ekf" or "cf"
     params : parameters the robot believes (default: the controller object's; for a law given
