@@ -52,7 +52,7 @@ from ..models import FullModel
 from ..params import Params
 from . import register_controller
 from .base import Controller, ControllerError, GoalFrame, place_goal
-from .common import gains_dict, lqr_gain, make_gains
+from .common import gains_dict, lqr_design, lqr_gain, make_gains
 
 __all__ = ["LQRController", "LQRGains", "upright_lqr", "tilted_linearization", "lqi_gain"]
 
@@ -143,6 +143,14 @@ def wheel_gains(K: np.ndarray) -> np.ndarray:
     return K[0, [6, 2, 0, 1, 7, 3]]
 
 
+def _design(params: Params, g: LQRGains) -> np.ndarray:
+    """(2, 2, 8): the LQI gains at α = 0 and at α = α_s (the first twice without scheduling)."""
+    Q = np.diag([g.q_alpha, g.q_alpha_dot, g.q_v, g.q_omega, g.q_p, g.q_psi, g.q_xi_p, g.q_xi_psi])
+    R = g.r * np.eye(2)
+    K0 = lqi_gain(*tilted_linearization(params, 0.0), Q, R)
+    return np.stack([K0, lqi_gain(*tilted_linearization(params, g.alpha_sched), Q, R) if g.alpha_sched > 0 else K0])
+
+
 class LQRController(Controller):
     """LQI balance, speed and yaw-rate controller scheduled over the tilt, with a blended
     go-to-goal / goal-heading outer loop (module docstring).
@@ -161,10 +169,7 @@ class LQRController(Controller):
         self.gains = make_gains(LQRGains, "lqr", gains, **kw)
         g = self.gains
         self.frame = GoalFrame(goal)
-        Q = np.diag([g.q_alpha, g.q_alpha_dot, g.q_v, g.q_omega, g.q_p, g.q_psi, g.q_xi_p, g.q_xi_psi])
-        R = g.r * np.eye(2)
-        self.K0 = lqi_gain(*tilted_linearization(self.params, 0.0), Q, R)
-        self.K1 = lqi_gain(*tilted_linearization(self.params, g.alpha_sched), Q, R) if g.alpha_sched > 0 else self.K0
+        self.K0, self.K1 = lqr_design("lqr controller", _design, self.params, g)
         #: slopes of the references at the goal: k_ρ = k_p/k_v [1/s], k_ψ/k_ω [1/s]
         self.k_rho = float(self.K0[0, 4] / self.K0[0, 2])
         self.k_psi = float(self.K0[0, 5] / self.K0[0, 3])

@@ -29,7 +29,7 @@ from .._kernels import laws as KL
 from ..params import Params
 from . import register_controller
 from .base import Controller, ControllerError, GoalFrame, place_goal
-from .common import gains_dict, make_gains
+from .common import gains_dict, lqr_design, make_gains
 from .lqr import upright_lqr
 from ..fields import check_fields
 
@@ -57,6 +57,10 @@ class LQRBasicGains:
         check_fields(self, "", ControllerError)
 
 
+def _design(params: Params, g: LQRBasicGains) -> np.ndarray:
+    return upright_lqr(params, np.diag([g.q_alpha, g.q_alpha_dot, g.q_v, g.q_omega]), g.r * np.eye(2))
+
+
 class LQRBasicController(Controller):
     """LQR balance/velocity controller with a switching go-to-goal outer loop.
 
@@ -72,10 +76,8 @@ class LQRBasicController(Controller):
                  gains: "LQRBasicGains | dict | None" = None, **kw: float) -> None:
         self.params = params if params is not None else Params.paper()
         self.gains = make_gains(LQRBasicGains, "lqr-basic", gains, **kw)
-        g = self.gains
         self.frame = GoalFrame(goal)
-        self.K = upright_lqr(self.params, np.diag([g.q_alpha, g.q_alpha_dot, g.q_v, g.q_omega]),
-                             g.r * np.eye(2))
+        self.K = lqr_design("lqr-basic controller", _design, self.params, self.gains)
         self.reset()
 
     def law_params(self) -> np.ndarray:
