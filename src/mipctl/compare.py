@@ -67,7 +67,7 @@ def random_set(n: int = 1000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
 # ---------------------------------------------------------------------------- scenarios
 #: the paper's quadrant starts (as in :mod:`mipctl.reproduce`): (±3, ±3) with the rest of x(0)
 QUADRANT_RADIUS = 3.0
-CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc")
+CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc", "lqr-basic", "pathak-basic")
 #: the controllers that run the named scenarios only (each row solves or plans on its own)
 NAMED_ONLY = ("nmpc", "plan")
 #: what a run that failed or was interrupted leaves in its output directory (the finished tasks)
@@ -81,7 +81,7 @@ _COST = {("nmpc", "nominal"): 110.0, ("nmpc", "realism"): 110.0, ("plan", "nomin
 T_STAR_BOUNDS = {k: v for k, v in Bounds(torque_limit=LIMIT_TAU, alpha_limit=LIMIT_ALPHA).to_dict().items()
                  if k in ("torque_limit", "alpha_limit", "v_max", "omega_max")}
 #: the controllers that also run as the robot's on-board software (label "robot")
-ROBOT_CONTROLLERS = ("posture", "lqr", "pathak", "paper")
+ROBOT_CONTROLLERS = ("posture", "lqr", "pathak", "paper", "lqr-basic", "pathak-basic")
 #: the robot as built (``docs/robot.md``): the third case of the comparison
 ROBOT = Realism.robot()
 
@@ -90,8 +90,9 @@ def labels(name: str) -> tuple[str, ...]:
     """The cases a controller runs: nominal, realism, and robot for the on-board laws."""
     return report.CASES if name in ROBOT_CONTROLLERS else report.CASES[:2]
 #: how each controller's law changes structure
-SWITCHING = {"posture": "no (one smooth law + observers)", "lqr": "yes (2 modes)",
-             "pathak": "yes (2 modes)", "paper": "sign terms", "nmpc": "no",
+SWITCHING = {"posture": "no (one smooth law + observers)", "lqr": "no (LQI, blended final heading)",
+             "pathak": "no (PFL + integrators, blended final heading)", "lqr-basic": "yes (2 modes)",
+             "pathak-basic": "yes (2 modes)", "paper": "sign terms", "nmpc": "no",
              "plan": "no (time-varying LQR along a plan, then an LQR hold)"}
 
 

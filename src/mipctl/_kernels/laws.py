@@ -304,6 +304,11 @@ def clamp(a, bound):
     return np.minimum(np.maximum(a, 0.0 - bound), bound)
 
 
+def dead_zone(a, band):
+    """``a − clamp(a, band)``: zero within ±band, ``a ∓ band`` beyond."""
+    return a - clamp(a, band)
+
+
 def near_goal(e, dt, r):
     """The integrators' step: ``dt r²/(r² + e²)`` — they integrate within about r of the goal."""
     r2 = r * r
@@ -315,7 +320,8 @@ def near_goal(e, dt, r):
 #: α = 0 (6) and at α = α_s (6), α_s, k_ρ = k_p/k_v and k_ψ/k_ω of the gain at α = 0, the outer loop, the
 #: integrators, the torque limit
 (LI_GOAL, LI_TRIG, LI_K0, LI_K1, LI_ASCH, LI_KRHO, LI_KPSI, LI_AMAX, LI_VMAX, LI_VSAT, LI_WMAX, LI_H, LI_EPS,
- LI_RINT, LI_XIP, LI_XIS, LI_TMAX, LI_N) = (0, 3, 5, 11, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30)
+ LI_RINT, LI_XIP, LI_XIS, LI_TMAX, LI_DBP, LI_DBS, LI_N) = (0, 3, 5, 11, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27,
+                                                           28, 29, 30, 31, 32)
 
 
 def lqr_init(t, x, y, th, al, ald, v, thd, C):
@@ -345,8 +351,8 @@ def lqr_controller(t, x, y, th, al, ald, v, thd, C, Z):
     wmax = C[LI_WMAX]
     w_ref = 0.0 - wmax * np.tanh(k_psi * eth / wmax)
     g = near_goal(e, np.maximum(t - Z[0], 0.0), C[LI_RINT])
-    xp = clamp(Z[1] - g * v_ref / k_rho, C[LI_XIP])
-    xs = clamp(Z[2] - g * w_ref / k_psi, C[LI_XIS])
+    xp = clamp(Z[1] + g * dead_zone(0.0 - v_ref / k_rho, C[LI_DBP]), C[LI_XIP])
+    xs = clamp(Z[2] + g * dead_zone(0.0 - w_ref / k_psi, C[LI_DBS]), C[LI_XIS])
     q = al / C[LI_ASCH]
     s = np.minimum(q * q, 1.0)
     K = [0.0] * 6

@@ -79,27 +79,29 @@ class LQRGains:
 
     q_alpha: float = 1.0
     q_alpha_dot: float = 0.1
-    q_v: float = 1.0
-    q_omega: float = 1.0
-    q_p: float = 1.0
-    q_psi: float = 1.0
-    q_xi_p: float = 1.0
-    q_xi_psi: float = 1.0
-    r: float = 5.0
+    q_v: float = 10.0
+    q_omega: float = 0.3
+    q_p: float = 300.0
+    q_psi: float = 3.0
+    q_xi_p: float = 300.0
+    q_xi_psi: float = 0.3
+    r: float = 1.0
     alpha_sched: float = 0.3
     a_max: float = 0.6
     v_max: float = 1.5
-    v_sat: float = 0.35
+    v_sat: float = 0.15
     w_max: float = 3.0
     h: float = 0.3
-    eps: float = 0.03
+    eps: float = 0.005
     r_int: float = 0.1
     xi_p_max: float = 0.2
     xi_psi_max: float = 0.3
     tau_max: float = 1.5
+    band_p: float = 0.0
+    band_psi: float = 0.004
 
     def __post_init__(self) -> None:
-        check_fields(self, "", ControllerError, zero_ok=("alpha_sched", "q_alpha_dot", "h"))
+        check_fields(self, "", ControllerError, zero_ok=("alpha_sched", "q_alpha_dot", "h", "band_p", "band_psi"))
 
 
 def upright_lqr(params: Params, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -185,7 +187,7 @@ class LQRController(Controller):
                          (KL.LI_KPSI, self.k_psi), (KL.LI_AMAX, g.a_max), (KL.LI_VMAX, g.v_max),
                          (KL.LI_VSAT, g.v_sat), (KL.LI_WMAX, g.w_max), (KL.LI_H, g.h), (KL.LI_EPS, g.eps),
                          (KL.LI_RINT, g.r_int), (KL.LI_XIP, g.xi_p_max), (KL.LI_XIS, g.xi_psi_max),
-                         (KL.LI_TMAX, g.tau_max)):
+                         (KL.LI_TMAX, g.tau_max), (KL.LI_DBP, g.band_p), (KL.LI_DBS, g.band_psi)):
             C[idx] = val
         return C
 
