@@ -159,6 +159,13 @@ def posture_references(x, y, th, C):
     return sigma * v0, sigma * om
 
 
+def disturbance_observer(rate, z_rate, z_w, u, h, lam, wmax):
+    """One explicit-Euler step over ``h`` of the observer of ``d(rate)/dt = u + w`` (w a slowly varying
+    disturbance, ``rate`` measured): double pole at −lam, ŵ clamped at ±wmax → (rate estimate, ŵ)."""
+    e = rate - z_rate
+    return z_rate + h * (u + z_w + 2.0 * lam * e), clamp(z_w + h * lam * lam * e, wmax)
+
+
 def posture_init(t, x, y, th, al, ald, v, thd, C):
     """Observers at the first sample: Z = (t, x̂, ŷ, θ̂, θ̇̂, ŵ_θ, α̇̂, ŵ_α, u1, u2, 0, 0)."""
     z = 0.0 * t
@@ -179,12 +186,8 @@ def posture_controller(t, x, y, th, al, ald, v, thd, C, Z):
     wmax = C[PO_WMAX]
     lp = C[PO_LPOSE]
     # disturbance observers (with l_dob = 0, ŵ stays 0 and nothing is cancelled)
-    e_th = thd - Z[4]
-    o0 = Z[4] + h * (Z[8] + Z[5] + 2.0 * lam * e_th)
-    o1 = np.minimum(np.maximum(Z[5] + h * lam * lam * e_th, 0.0 - wmax), wmax)
-    e_al = ald - Z[6]
-    o2 = Z[6] + h * (Z[9] + Z[7] + 2.0 * lam * e_al)
-    o3 = np.minimum(np.maximum(Z[7] + h * lam * lam * e_al, 0.0 - wmax), wmax)
+    o0, o1 = disturbance_observer(thd, Z[4], Z[5], Z[8], h, lam, wmax)
+    o2, o3 = disturbance_observer(ald, Z[6], Z[7], Z[9], h, lam, wmax)
     # pose observer: ẋ = v cosθ, ẏ = v sinθ, θ̇ measured, corrected toward the measured pose
     th_mid = Z[3] + 0.5 * h * thd
     p0 = Z[1] + h * (v * np.cos(th_mid) + lp * (x - Z[1]))
@@ -371,48 +374,49 @@ def lqr_controller(t, x, y, th, al, ald, v, thd, C, Z):
 
 # ============================================================================ Pathak et al. (2005), completed
 #: layout of the Pathak controller's C: P (10), goal (3), goal trig (2), heading PID, pitch PD, speed PI, the
-#: approach, the integrators, the torque limit
+#: approach, the integrators, the torque limit, the disturbance observers
 (PN_GOAL, PN_TRIG, PN_K1, PN_K2, PN_KI, PN_K3, PN_K4, PN_KV, PN_KIV, PN_AMAX, PN_KP, PN_ACC, PN_VMAX, PN_H, PN_EPS,
- PN_RINT, PN_XIT, PN_XIV, PN_TMAX, PN_N) = (10, 13, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30,
-                                           31, 32)
+ PN_RINT, PN_XIT, PN_XIV, PN_TMAX, PN_LDOB, PN_WMAX, PN_N) = (10, 13, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26,
+                                                             27, 28, 29, 30, 31, 32, 33, 34)
 
 
 def pathak_init(t, x, y, th, al, ald, v, thd, C):
-    """Z = (t of the last call, ξ_θ, ξ_v, 0, ...): the integrators start empty."""
+    """Z = (t of the last call, ξ_θ, ξ_v, θ̇̂, ŵ_θ, α̇̂, ŵ_α, u1, u2, 0, ...): the rates measured, the rest 0."""
     z = 0.0 * t
-    return t + z, z, z, z, z, z, z, z, z, z, z, z
+    return t + z, z, z, thd + z, z, ald + z, z, z, z, z, z, z
 
 
 def pathak_controller(t, x, y, th, al, ald, v, thd, C, Z):
-    """Pathak, Franch & Agrawal's two-level PFL controller with integral action
-    (``mipctl.controllers.pathak``): partial feedback linearisation of the paper's model (5)
-    (θ̈ = u1, α̈ = u2), heading and pitch ("pedalling") loops, the approach of
-    :func:`approach_errors`::
+    """Pathak et al.'s two-level PFL controller with disturbance observers and integral action
+    (``mipctl.controllers.pathak``): PFL of the paper's model (5) (θ̈ = u1 + w_θ, α̈ = u2 + w_α)::
 
-        v_ref = φ(d),  ξ̇_θ = g e_θ,  ξ̇_v = g (v_ref − v)
-        u1 = −k1 e_θ − k2 θ̇ − k_i ξ_θ
-        α_ref = α_max tanh((k_v (v_ref − v) + k_iv ξ_v)/α_max),  u2 = −k3 (α − α_ref) − k4 α̇
+        v_ref = φ(d),  ξ̇_θ = g e_θ,  ξ̇_v = g (v_ref − v)     (d, e_θ of :func:`approach_errors`)
+        u1 = −k1 e_θ − k2 θ̇ − k_i ξ_θ − ŵ_θ
+        α_ref = α_max tanh((k_v (v_ref − v) + k_iv ξ_v)/α_max),  u2 = −k3 (α − α_ref) − k4 α̇ − ŵ_α
 
-    the torques limited to ±τ_max.  Anti-windup as :func:`lqr_controller`'s: g of
-    :func:`near_goal`, clamping at ±ξ_max, holding while a wheel's command exceeds τ_max.
+    ŵ of :func:`disturbance_observer`, the torques limited to ±τ_max, anti-windup as
+    :func:`lqr_controller`'s (g of :func:`near_goal`, clamping, holding while a wheel saturates).
     """
     xr, yr, thr = goal_frame(x, y, th, C[PN_GOAL], C[PN_GOAL + 1], C[PN_GOAL + 2], C[PN_TRIG], C[PN_TRIG + 1])
     d, e, eth = approach_errors(xr, yr, thr, C[PN_H], C[PN_EPS])
     v_ref = speed_profile(d, C[PN_KP], C[PN_ACC], C[PN_VMAX])
-    g = near_goal(e, np.maximum(t - Z[0], 0.0), C[PN_RINT])
+    dt = np.maximum(t - Z[0], 0.0)
+    rt, wt = disturbance_observer(thd, Z[3], Z[4], Z[7], dt, C[PN_LDOB], C[PN_WMAX])
+    ra, wa = disturbance_observer(ald, Z[5], Z[6], Z[8], dt, C[PN_LDOB], C[PN_WMAX])
+    g = near_goal(e, dt, C[PN_RINT])
     ev = v_ref - v
     xt = clamp(Z[1] + g * eth, C[PN_XIT])
     xv = clamp(Z[2] + g * ev, C[PN_XIV])
-    u1 = 0.0 - C[PN_K1] * eth - C[PN_K2] * thd - C[PN_KI] * xt
+    u1 = 0.0 - C[PN_K1] * eth - C[PN_K2] * thd - C[PN_KI] * xt - wt
     amax = C[PN_AMAX]
     a_ref = amax * np.tanh((C[PN_KV] * ev + C[PN_KIV] * xv) / amax)
-    u2 = 0.0 - C[PN_K3] * (al - a_ref) - C[PN_K4] * ald
+    u2 = 0.0 - C[PN_K3] * (al - a_ref) - C[PN_K4] * ald - wa
     P = (C[0], C[1], C[2], C[3], C[4], C[5], C[6], C[7], C[8], C[9])
     tr, tl = pfl_torques(al, ald, v, thd, u1, u2, P, 0.0)
     tmax = C[PN_TMAX]
     free = (np.abs(tr) < tmax) & (np.abs(tl) < tmax)
     return (clamp(tr, tmax), clamp(tl, tmax), np.maximum(t, Z[0]), np.where(free, xt, Z[1]), np.where(free, xv, Z[2]),
-            Z[3], Z[4], Z[5], Z[6], Z[7], Z[8], Z[9], Z[10], Z[11])
+            rt, wt, ra, wa, u1, u2, Z[9], Z[10], Z[11])
 
 
 # ============================================================================ held torque

@@ -1,7 +1,8 @@
 """Baseline: the two-level partial-feedback-linearisation controller of Pathak, Franch &
 Agrawal (2005), "Velocity and position control of a wheeled inverted pendulum by partial
 feedback linearization", IEEE Trans. Robotics 21(3), with the robustness an engineer would
-add: integral action with anti-windup and a final-heading phase without a mode.
+add: disturbance observers on both PFL channels, integral action with anti-windup (off by
+default, see below) and a final-heading phase without a mode.
 
 What comes from the 2005 design (as the paper under study describes it, §1 and §3.3; the
 2005 paper's own equations and gains are not transcribed in this repository): partial
@@ -11,27 +12,31 @@ a first level that tracks a heading and a speed, the speed through the pitch ("p
 the tilt reference is a saturated function of the speed error, so that |α| stays bounded);
 a second level that gives the first its references from the position, driving the axis to
 the goal and turning to the goal heading there.  What is ours: the gains, the speed profile,
-the integrators and the blend of the second level.
+the observers, the integrators and the blend of the second level.
 
 Level 1 (the kernel :func:`mipctl._kernels.laws.pathak_controller`)::
 
-    u1 = −k1 e_θ − k2 θ̇ − k_i ξ_θ,                       ξ̇_θ = e_θ
+    u1 = −k1 e_θ − k2 θ̇ − k_i ξ_θ − ŵ_θ,                  ξ̇_θ = e_θ
     α_ref = α_max tanh((k_v e_v + k_iv ξ_v)/α_max),       ξ̇_v = e_v = v_ref − v
-    u2 = −k3 (α − α_ref) − k4 α̇
+    u2 = −k3 (α − α_ref) − k4 α̇ − ŵ_α
 
-The heading loop is a PID: the integral ξ_θ supplies the yaw torque the wheels' Coulomb
-friction takes (about 2.4 rad/s² of θ̈ at 0.03 N m per wheel, which a PD with k1 = 4 would
-answer with a 0.6 rad offset).  The speed loop is a PI: the robot creeps onto the goal
-against the friction instead of stopping short of it, and the model error of (5) against
-the complete model (the terms of a turn while tilted, ±20 % parameters) leaves no offset.
-**Anti-windup: clamping** — |ξ_θ| ≤ ``xi_th_max`` [rad s], |ξ_v| ≤ ``xi_v_max`` [m].
+ŵ_θ, ŵ_α: the posture controller's disturbance observers
+(:func:`mipctl._kernels.laws.disturbance_observer`) on θ̈ = u1 + w_θ and α̈ = u2 + w_α, bandwidth
+``l_dob``: they cancel what (5) leaves out — the wheels' Coulomb friction, the ±20 % parameter
+mismatch, the terms of the complete model.  Without them the pitch/speed loop under
+``Realism()`` hunts ±10 cm about the goal with a period of about 5 s (the basic design does the
+same), and the friction's yaw torque leaves the heading off.  The integrators (PID heading, PI
+speed; **anti-windup: conditional integration near the goal and clamping**, |ξ_θ| ≤ ``xi_th_max``,
+|ξ_v| ≤ ``xi_v_max``, held while a wheel saturates) are kept but off (k_i = k_iv = 0): with the
+observers they only slowed the final heading (wound up during the approach) and made it hunt.
 
 Level 2 (:func:`mipctl._kernels.laws.approach_errors`, in the goal frame): ``v_ref = φ(d)``,
-the posture controller's speed profile of the distance to go along the heading, and the
-heading error ``e_θ = −w sinγ cosγ + (1 − w) θ̃`` blended by ``w = e²/(e² + ε²)``: far away
-the axis points at the goal (forward or backward, whichever is closer), within about ε it
-turns to the goal heading — the 2005 design's in-place rotation, here without a latch on an
-exact position, so that it happens wherever friction stops the robot.
+the posture controller's speed profile of the distance to go along the heading, and
+Astolfi's go-to-pose heading error far away blended to the goal heading error within about
+ε = 5 mm (3 cm left a lateral offset of about 1.4 cm) — the 2005 design's in-place rotation,
+here without a latch on an exact position, so that it happens wherever friction stops the robot.
+
+Numbers and the tuning that led to these gains: ``docs/baselines.md``.
 """
 
 from __future__ import annotations
@@ -64,28 +69,31 @@ class PathakGains:
     r_int [m] : radius within which the integrators integrate
     xi_th_max [rad s], xi_v_max [m] : bounds of the integrators (anti-windup by clamping)
     tau_max [N m] : the torque limit of each wheel (the command is limited to it)
+    l_dob [1/s] : bandwidth of the disturbance observers (0: none); w_max [rad/s²] their clamp
     """
 
-    k1: float = 4.0
-    k2: float = 4.0
-    k_i: float = 2.0
+    k1: float = 9.0
+    k2: float = 6.0
+    k_i: float = 0.0
     k3: float = 200.0
     k4: float = 28.0
     k_v: float = 0.4
-    k_iv: float = 0.2
+    k_iv: float = 0.0
     alpha_max: float = 0.3
     k_p: float = 0.8
     a_max: float = 0.6
     v_max: float = 1.5
     h: float = 0.3
-    eps: float = 0.03
+    eps: float = 0.005
     r_int: float = 0.1
     xi_th_max: float = 1.0
     xi_v_max: float = 0.5
     tau_max: float = 1.5
+    l_dob: float = 120.0
+    w_max: float = 20.0
 
     def __post_init__(self) -> None:
-        check_fields(self, "", ControllerError, zero_ok=("h",))
+        check_fields(self, "", ControllerError, zero_ok=("h", "l_dob", "k_i", "k_iv"))
 
 
 class PathakController(Controller):
@@ -116,7 +124,8 @@ class PathakController(Controller):
                          (KL.PN_K4, g.k4), (KL.PN_KV, g.k_v), (KL.PN_KIV, g.k_iv), (KL.PN_AMAX, g.alpha_max),
                          (KL.PN_KP, g.k_p), (KL.PN_ACC, g.a_max), (KL.PN_VMAX, g.v_max), (KL.PN_H, g.h),
                          (KL.PN_EPS, g.eps), (KL.PN_RINT, g.r_int), (KL.PN_XIT, g.xi_th_max),
-                         (KL.PN_XIV, g.xi_v_max), (KL.PN_TMAX, g.tau_max)):
+                         (KL.PN_XIV, g.xi_v_max), (KL.PN_TMAX, g.tau_max),
+                         (KL.PN_LDOB, g.l_dob), (KL.PN_WMAX, g.w_max)):
             C[idx] = val
         return C
 
