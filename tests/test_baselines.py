@@ -1,5 +1,5 @@
-"""Baseline controllers: lqr (LQI, scheduled, blended final heading), pathak (PFL with integral
-action), and their basic variants lqr-basic, pathak-basic (today's first designs, bit for bit).
+"""Baseline controllers: lqr (LQI, scheduled, blended final heading), pathak (PFL with disturbance
+observers), and their basic variants lqr-basic, pathak-basic (today's first designs, bit for bit).
 NMPC: tests/test_nmpc.py."""
 
 from pathlib import Path
@@ -181,10 +181,23 @@ def test_the_heading_blend_between_its_limits():
     assert eth == pytest.approx(0.5 * np.cos(0.2) * 0.2 + 0.5 * 0.2, rel=1e-9)
 
 
-@pytest.mark.parametrize("name", ["lqr"])
+def test_disturbance_observer_estimates_a_constant_disturbance():
+    """disturbance_observer on ẏ = u + w with u = 1, w = −3 (y integrated exactly by hand): after
+    2 s at l = 40 ŵ is w and the rate estimate is y; with a clamp of 2 ŵ stays at −2."""
+    for wmax, want in ((20.0, -3.0), (2.0, -2.0)):
+        y, zr, zw = 0.5, 0.5, 0.0
+        for _ in range(2000):
+            zr, zw = KL.disturbance_observer(y, zr, zw, 1.0, 1e-3, 40.0, wmax)
+            y += 1e-3 * (1.0 - 3.0)
+        assert zw == pytest.approx(want, abs=1e-6)
+        if wmax > 3.0:
+            assert zr == pytest.approx(y, abs=1e-6)
+
+
+@pytest.mark.parametrize("name", ["lqr", "pathak"])
 def test_baselines_succeed_under_realism(name):
-    """16 runs of the comparison's random set under Realism(), 25 s, its success rule: lqr
-    reaches 12 of 16, lqr-basic none (pathak: not yet, docs/baselines.md)."""
+    """16 runs of the comparison's random set under Realism(), 25 s, its success rule: lqr and
+    pathak reach at least 11 of 16; lqr-basic and pathak-basic none (docs/baselines.md)."""
     X, G = random_set(16, seed=0)
     r = mipctl.simulate_batch(X, controller=name, goal=G, duration=25.0, realism=mipctl.Realism(), progress=False)
     assert r.success(20.0).sum() >= 11, r.success(20.0)
