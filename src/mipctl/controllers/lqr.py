@@ -32,8 +32,9 @@ rate but for a centripetal term (4 % of the pitch stiffness at 3 rad/s), so the 
 scheduling variable of this model.  ``alpha_sched = 0`` switches the scheduling off.
 
 Outer loop (:func:`mipctl._kernels.laws.approach_errors`, in the goal frame):
-``e_θ = −w sinγ cosγ + (1 − w) θ̃`` blended by ``w = e²/(e² + ε²)``: far away the axis turns
-toward the goal (forward or backward), within about ε it turns to the goal heading θ_d.  No
+``e_θ = −w cos γ_f (γ_f + h δ_f) + (1 − w) θ̃`` blended by ``w = e²/(e² + ε²)``: far away Astolfi's
+go-to-pose error (the axis turns toward the goal, forward or backward, approaching along θ_d),
+within about ε the heading error to θ_d.  No
 latch on an exact position: friction or a mismatch that stops the robot a few millimetres off
 does not prevent the final rotation, and the integral of the heading completes it against the
 wheels' Coulomb friction.
