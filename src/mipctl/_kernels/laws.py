@@ -333,6 +333,11 @@ def lqr_init(t, x, y, th, al, ald, v, thd, C):
     return t + z, z, z, z, z, z, z, z, z, z, z, z
 
 
+def scheduled_gain(C, i, s):
+    """Per-wheel gain ``i`` of the lqr law interpolated by s = min((α/α_s)², 1) from α = 0 to α = α_s."""
+    return C[LI_K0 + i] + s * (C[LI_K1 + i] - C[LI_K0 + i])
+
+
 def lqr_controller(t, x, y, th, al, ald, v, thd, C, Z):
     """LQR with integral action (LQI) on the position along the heading p and the heading ψ,
     gains scheduled over α, references saturated far from the goal (``mipctl.controllers.lqr``)::
@@ -341,26 +346,21 @@ def lqr_controller(t, x, y, th, al, ald, v, thd, C, Z):
         p = −v_ref/k_ρ, ψ = −ω_ref k_ω/k_ψ (= −d and e_θ near the goal);  ξ̇_p = g p, ξ̇_ψ = g ψ
         τ_r,l = −(k_ξp ξ_p + k_v v_sat tanh((v − v_ref)/v_sat) + k_α α + k_α̇ α̇) ∓ (k_ξψ ξ_ψ + k_ω (θ̇ − ω_ref))
 
-    limited to ±τ_max.  Anti-windup: the integrators advance by explicit Euler over t − t_last
-    weighted by :func:`near_goal` (g), are clamped at ±ξ_max and hold while a wheel's command
-    exceeds τ_max.  The gains are interpolated between those at α = 0 and at α = α_s by
-    min((α/α_s)², 1).
+    limited to ±τ_max.  Anti-windup: the integrators advance over t − t_last weighted by :func:`near_goal`
+    (g), are clamped at ±ξ_max and hold while a wheel's command exceeds τ_max; :func:`scheduled_gain`.
     """
     xr, yr, thr = goal_frame(x, y, th, C[LI_GOAL], C[LI_GOAL + 1], C[LI_GOAL + 2], C[LI_TRIG], C[LI_TRIG + 1])
     d, e, eth = approach_errors(xr, yr, thr, C[LI_H], C[LI_EPS])
-    k_rho = C[LI_KRHO]
-    k_psi = C[LI_KPSI]
+    k_rho, k_psi = C[LI_KRHO], C[LI_KPSI]
     v_ref = speed_profile(d, k_rho, C[LI_AMAX], C[LI_VMAX])
-    wmax = C[LI_WMAX]
-    w_ref = 0.0 - wmax * np.tanh(k_psi * eth / wmax)
+    w_ref = 0.0 - C[LI_WMAX] * np.tanh(k_psi * eth / C[LI_WMAX])
     g = near_goal(e, np.maximum(t - Z[0], 0.0), C[LI_RINT])
     xp = clamp(Z[1] + g * dead_zone(0.0 - v_ref / k_rho, C[LI_DBP]), C[LI_XIP])
     xs = clamp(Z[2] + g * dead_zone(0.0 - w_ref / k_psi, C[LI_DBS]), C[LI_XIS])
     q = al / C[LI_ASCH]
     s = np.minimum(q * q, 1.0)
-    K = [0.0] * 6
-    for i in range(6):
-        K[i] = C[LI_K0 + i] + s * (C[LI_K1 + i] - C[LI_K0 + i])
+    K = (scheduled_gain(C, 0, s), scheduled_gain(C, 1, s), scheduled_gain(C, 2, s), scheduled_gain(C, 3, s),
+         scheduled_gain(C, 4, s), scheduled_gain(C, 5, s))
     vs = C[LI_VSAT]
     lon = K[0] * xp + K[1] * vs * np.tanh((v - v_ref) / vs) + K[2] * al + K[3] * ald
     yaw = K[4] * xs + K[5] * (thd - w_ref)
