@@ -47,7 +47,7 @@ def success_mask(r: BatchResult, by: float, limit_tau: float = LIMIT_TAU,
 
 
 # ---------------------------------------------------------------------------- scenarios
-CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc")
+CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc", "lqr-basic", "pathak-basic")
 #: the controllers that run the named scenarios only (each row solves or plans on its own)
 NAMED_ONLY = ("nmpc", "plan")
 #: what a run that failed or was interrupted leaves in its output directory (the finished tasks)
@@ -66,7 +66,7 @@ TICK = 10.0
 T_STAR_BOUNDS = {k: v for k, v in Bounds(torque_limit=LIMIT_TAU, alpha_limit=LIMIT_ALPHA).to_dict().items()
                  if k in ("torque_limit", "alpha_limit", "v_max", "omega_max")}
 #: the controllers that also run as the robot's on-board software (label "robot")
-ROBOT_CONTROLLERS = ("posture", "lqr", "pathak", "paper")
+ROBOT_CONTROLLERS = ("posture", "lqr", "pathak", "paper", "lqr-basic", "pathak-basic")
 #: the robot as built (``docs/robot.md``): the third case of the comparison
 ROBOT = Realism.robot()
 
@@ -75,8 +75,9 @@ def labels(name: str) -> tuple[str, ...]:
     """The cases a controller runs: nominal, realism, and robot for the on-board laws."""
     return report.CASES if name in ROBOT_CONTROLLERS else report.CASES[:2]
 #: how each controller's law changes structure
-SWITCHING = {"posture": "no (one smooth law + observers)", "lqr": "yes (2 modes)",
-             "pathak": "yes (2 modes)", "paper": "sign terms", "nmpc": "no",
+SWITCHING = {"posture": "no (one smooth law + observers)", "lqr": "no (LQI, blended final heading)",
+             "pathak": "no (PFL + disturbance observers, blended final heading)", "lqr-basic": "yes (2 modes)",
+             "pathak-basic": "yes (2 modes)", "paper": "sign terms", "nmpc": "no",
              "plan": "no (time-varying LQR along a plan, then an LQR hold)"}
 
 
