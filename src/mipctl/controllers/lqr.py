@@ -158,6 +158,19 @@ class LQRController(Controller):
     """LQI balance, speed and yaw-rate controller scheduled over the tilt, with a blended
     go-to-goal / goal-heading outer loop (module docstring).
 
+    Parameters
+    ----------
+    params : Params or None
+        The parameters the controller believes (None: Table 2).
+    goal : (float, float, float)
+        The goal pose (x_d [m], y_d [m], θ_d [rad]).
+    gains : LQRGains or dict or None
+        The gains (None: the defaults; a dict: overrides of them).
+    **kw : float
+        Single gains as keywords (``gains`` or these, each checked by LQRGains).
+
+    Examples
+    --------
     >>> c = LQRController(goal=(1.0, 0.0, 0.0))
     >>> c(0.0, [0, 0, 0, 0.0, 0, 0, 0]).shape
     (2,)

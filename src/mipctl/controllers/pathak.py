@@ -100,6 +100,19 @@ class PathakController(Controller):
     """Two-level PFL controller with integral action and a blended final heading (module
     docstring).
 
+    Parameters
+    ----------
+    params : Params or None
+        The parameters the controller believes (None: Table 2).
+    goal : (float, float, float)
+        The goal pose (x_d [m], y_d [m], θ_d [rad]).
+    gains : PathakGains or dict or None
+        The gains (None: the defaults; a dict: overrides of them).
+    **kw : float
+        Single gains as keywords (``gains`` or these, each checked by PathakGains).
+
+    Examples
+    --------
     >>> c = PathakController(goal=(1.0, 0.0, 0.0))
     >>> c(0.0, [0, 0, 0, 0.0, 0, 0, 0]).shape
     (2,)

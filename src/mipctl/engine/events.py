@@ -68,8 +68,15 @@ class Push:
 
 @dataclass(frozen=True)
 class GoalChange:
-    """A new goal pose for the controller and the metrics from time ``t`` [s] on:
-    ``goal`` = (x_d [m], y_d [m], θ_d [rad])."""
+    """A new goal pose for the controller and the metrics from time ``t`` on.
+
+    Parameters
+    ----------
+    t : float
+        When [s], ≥ 0 (the first step whose time is ≥ t).
+    goal : (float, float, float)
+        The goal pose (x_d [m], y_d [m], θ_d [rad]).
+    """
 
     t: float
     goal: tuple
