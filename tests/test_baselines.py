@@ -99,6 +99,7 @@ def test_basic_variants_are_the_first_laws_bit_for_bit(name):
                                   mode="trajectories", record_every=10, realism=realism, progress=False)
         np.testing.assert_array_equal(b.states, ref[f"{name}_numpy_{case}_states"], err_msg=case)
         np.testing.assert_array_equal(b.torques, ref[f"{name}_numpy_{case}_torques"], err_msg=case)
+    # (the robot entries were made again once the robot preset became the calibrated robot)
     r = mipctl.simulate(X[0], controller=f"{name}-basic", goal=G[0], duration=0.5, realism="robot", compiled=False)
     np.testing.assert_array_equal(r.states, ref[f"{name}_robot_states"])
     np.testing.assert_array_equal(r.torques, ref[f"{name}_robot_torques"])

@@ -386,7 +386,7 @@ def ekf_consistency(q_theta: float = 1e-4, s0_theta_dot: float = 1e-3, steps: in
     nees, ratios, truth = [], [], []
     for _ in range(steps):
         tau = -(Kl @ xi[[0, 1, 2]])
-        w = np.stack(KE.wheel_speeds(xi[1], xi[2], xi[3], P), -1)
+        w = np.stack(KE.wheel_rates(xi[1], xi[2], xi[3], P), -1)
         duty = motor.duty_for(np.stack([tau, tau], -1), w).T    # (2, runs)
         f = np.array(KE.model_outputs(xi[0], xi[1], xi[2], xi[3], duty[0], duty[1], 14.8, P, M, S, E))
         xi = xi + T * np.array([xi[1], *f[:5], 0 * xi[6], 0 * xi[7], 0 * xi[8]]) + np.sqrt(q)[:, None] * rng.normal(

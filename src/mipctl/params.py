@@ -168,6 +168,7 @@ class Params:
         """The parameters as a TOML ``[params]`` table (what :meth:`from_toml` reads), every
         float written exactly (``repr``); ``comment`` lines first, each prefixed with ``#``.
 
+        >>> import tomllib
         >>> Params.from_dict(tomllib.loads(Params.paper().to_toml())["params"]) == Params.paper()
         True
         """

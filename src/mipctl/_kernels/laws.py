@@ -92,8 +92,7 @@ def paper_controller(t, x, y, th, al, ald, v, thd, C, Z):
     of (5) (``extra`` = 0, as published in (29)) or of the complete model (``extra`` = 1)."""
     xr, yr, thr = goal_frame(x, y, th, C[PA_GOAL], C[PA_GOAL + 1], C[PA_GOAL + 2], C[PA_TRIG], C[PA_TRIG + 1])
     K = (C[PA_K], C[PA_K + 1], C[PA_K + 2], C[PA_K + 3], C[PA_K + 4], C[PA_K + 5])
-    # z2 of (4) in the goal frame = minus the distance to go, computed from the world heading
-    # (rotation invariance): cos θ and sin θ are then those of the model's ẋ, ẏ
+    # z2 of (4) in the goal frame = −(distance to go), from the world heading (rotation invariance)
     z2 = 0.0 - distance_to_go(x - C[PA_GOAL], y - C[PA_GOAL + 1], th)
     u1, u2 = paper_law_z(thr, z2, thd, v, al, ald, theta_ref(xr, yr), K, C[PA_STAGE])
     P = (C[0], C[1], C[2], C[3], C[4], C[5], C[6], C[7], C[8], C[9])
@@ -145,9 +144,8 @@ def posture_references(x, y, th, C):
     om = _aicardi(k_gamma, h, gam, dlt, cs, gamma1, cg)
     e2 = e * e
     w = np.where(eps > 0.0, e2 / np.where(eps > 0.0, e2 + eps * eps, 1.0), 1.0)
-    # the same law for the robot driven backwards (heading θ + π, goal heading θ_d + π), blended
-    # by the forward weight wf; its bias 0.5 w² prefers driving forward when the goal is exactly
-    # sideways and fades out within the hand-over radius
+    # the same law for the robot driven backwards (heading θ + π, goal heading θ_d + π), blended by the forward
+    # weight wf; its bias 0.5 w² prefers driving forward when the goal is sideways, fading within the hand-over radius
     om_rev = _aicardi(k_gamma, h, wrap_angle(gam - np.pi), wrap_angle(dlt - np.pi), cs, gamma1, cg)
     kap = np.where(kappa > 0.0, kappa, 1.0)
     wf = 0.5 * (1.0 + np.tanh(cg / kap + 0.5 * w * w))
@@ -333,9 +331,9 @@ def lqr_init(t, x, y, th, al, ald, v, thd, C):
     return t + z, z, z, z, z, z, z, z, z, z, z, z
 
 
-def scheduled_gain(C, i, s):
-    """Per-wheel gain ``i`` of the lqr law interpolated by s = min((α/α_s)², 1) from α = 0 to α = α_s."""
-    return C[LI_K0 + i] + s * (C[LI_K1 + i] - C[LI_K0 + i])
+def scheduled_gain(k0, k1, s):
+    """A gain of the lqr law interpolated by s = min((α/α_s)², 1) from ``k0`` at α = 0 to ``k1`` at α = α_s."""
+    return k0 + s * (k1 - k0)
 
 
 def lqr_controller(t, x, y, th, al, ald, v, thd, C, Z):
@@ -351,7 +349,8 @@ def lqr_controller(t, x, y, th, al, ald, v, thd, C, Z):
     """
     xr, yr, thr = goal_frame(x, y, th, C[LI_GOAL], C[LI_GOAL + 1], C[LI_GOAL + 2], C[LI_TRIG], C[LI_TRIG + 1])
     d, e, eth = approach_errors(xr, yr, thr, C[LI_H], C[LI_EPS])
-    k_rho, k_psi = C[LI_KRHO], C[LI_KPSI]
+    k_rho = C[LI_KRHO]
+    k_psi = C[LI_KPSI]
     v_ref = speed_profile(d, k_rho, C[LI_AMAX], C[LI_VMAX])
     w_ref = 0.0 - C[LI_WMAX] * np.tanh(k_psi * eth / C[LI_WMAX])
     g = near_goal(e, np.maximum(t - Z[0], 0.0), C[LI_RINT])
@@ -359,8 +358,9 @@ def lqr_controller(t, x, y, th, al, ald, v, thd, C, Z):
     xs = clamp(Z[2] + g * dead_zone(0.0 - w_ref / k_psi, C[LI_DBS]), C[LI_XIS])
     q = al / C[LI_ASCH]
     s = np.minimum(q * q, 1.0)
-    K = (scheduled_gain(C, 0, s), scheduled_gain(C, 1, s), scheduled_gain(C, 2, s), scheduled_gain(C, 3, s),
-         scheduled_gain(C, 4, s), scheduled_gain(C, 5, s))
+    K = (scheduled_gain(C[LI_K0], C[LI_K1], s), scheduled_gain(C[LI_K0 + 1], C[LI_K1 + 1], s),
+         scheduled_gain(C[LI_K0 + 2], C[LI_K1 + 2], s), scheduled_gain(C[LI_K0 + 3], C[LI_K1 + 3], s),
+         scheduled_gain(C[LI_K0 + 4], C[LI_K1 + 4], s), scheduled_gain(C[LI_K0 + 5], C[LI_K1 + 5], s))
     vs = C[LI_VSAT]
     lon = K[0] * xp + K[1] * vs * np.tanh((v - v_ref) / vs) + K[2] * al + K[3] * ald
     yaw = K[4] * xs + K[5] * (thd - w_ref)

@@ -16,11 +16,10 @@ the vocabulary of :mod:`.csyntax`.  :class:`Translator` ties them together and o
 functions of one translation unit.
 
 >>> tr = Translator("double")
->>> print(tr.function(tr.info("sensors", "wheel_angle_rates")))
-/* sensors.wheel_angle_rates */
-static void mip_sensors_wheel_angle_rates(double v, double thd, const double *P, double *o0, double *o1) {
-    *o0 = (v + P[6] * thd) / P[5];
-    *o1 = (v - P[6] * thd) / P[5];
+>>> print(tr.function(tr.info("motors", "clip_duty")))
+/* motors.clip_duty */
+static double mip_motors_clip_duty(double d) {
+    return mip_min(mip_max(d, -1.0), 1.0);
 }
 """
 
