@@ -236,8 +236,9 @@ def _intro(res: dict[str, Any]) -> list[str]:
              f"within ±{100 * rl['mismatch']:g} % of the controller's (one draw per run, seed {rl['seed']}).  "
              "*Robot*: the robot as built (`docs/robot.md`): the controller runs in the on-board pipeline at "
              "200 Hz and sees only the EKF's estimate from a simulated IMU and wheel encoders; DC motors "
-             "driven by duty cycles, wheel friction, ±20 % of masses and inertias and ±0.5 % of wheel "
-             "radius and track; success is judged on the true state.\n")
+             "driven by duty cycles, wheel friction, ±20 % of masses and inertias, the wheel radii and "
+             "track as the odometry calibration leaves them (`Realism.robot()`); success is judged on the "
+             "true state.\n")
     L.append("Torque total variation TV = Σ|τ(t_k) − τ(t_{k−1})| over the run, the larger of the two "
              "wheels: a smooth response has TV of a few N m; chattering or noise make it grow with "
              "the number of samples.  Compute time: one control step on one state, mean over 200 "
@@ -375,15 +376,17 @@ def _notes(res: dict[str, Any]) -> list[str]:
     L: list[str] = []
     L.append("## Notes\n")
     L.append("* `posture`: the controller of `docs/posture.md` (one law, no modes; pose and "
-             "disturbance observers).  `lqr`: LQR about upright with a go-to-goal outer loop and a "
-             "final-rotation mode.  `pathak`: a reconstruction of the two-level PFL controller of "
-             "Pathak, Franch & Agrawal (2005) with an in-place final rotation (its gains are ours).  "
+             "disturbance observers).  `lqr`: LQR about upright with integral action, anti-windup, a "
+             "tilt-scheduled gain and a blended final heading; `pathak`: the two-level PFL controller of "
+             "Pathak, Franch & Agrawal (2005) with disturbance observers and a blended final heading "
+             "(`docs/baselines.md`); `lqr-basic`, `pathak-basic`: the first designs (a go-to-goal outer "
+             "loop and an in-place final rotation; the gains are ours).  "
              "`paper`: the integrated controller (28) with Table 3 gains, as published.  `plan`: a "
              "minimum-time plan with margins on the bounds, tracked by a time-varying LQR "
              "(`docs/planning.md`).  `nmpc`: CasADi/IPOPT, a 3 s horizon with move blocking, "
              "multiple shooting, soft state bounds, pre-stabilised by an LQR (`docs/planning.md`).")
-    L.append("* `posture`, `plan` and `nmpc` compensate friction and model error (disturbance observers); "
-             "`lqr`, `pathak` and `paper` have neither integral action nor disturbance estimation.")
+    L.append("* `posture`, `pathak`, `plan` and `nmpc` compensate friction and model error (disturbance "
+             "observers), `lqr` by integral action; `lqr-basic`, `pathak-basic` and `paper` have neither.")
     L.append("* The random set of the posture benchmark (1000 runs) is in `docs/posture.md`; this "
              "comparison uses the first runs of the same seeded set.")
     if any("robot" in e.get("runs", {}) for e in res["controllers"].values()):
