@@ -282,6 +282,10 @@ def test_cli_export(tmp_path, capsys):
     assert (out / "mip_pipeline.c").exists() and (out / "mip_pipeline.h").exists()
     src = (out / "mip_pipeline.c").read_text()
     assert ", 1.0, 2.0, 0.5, " in src and "/* laws.posture_controller */" in src   # the goal in C
+    assert "hold the robot upright until" in src + (out / "mip_pipeline.h").read_text()    # --arm hold: to flash
+    capsys.readouterr()
+    assert main(["export", "c", "--arm", "start", "--out", str(tmp_path / "s")]) == 0
+    assert "when its x0 is within" in "".join(f.read_text() for f in (tmp_path / "s").glob("mip_pipeline.*"))
     capsys.readouterr()
     assert main(["export", "c", "--controller", "paper", "--stage", "homing", "--out", str(tmp_path / "p")]) == 0
     assert "/* dynamics.paper_law_z */" in (tmp_path / "p" / "mip_pipeline.c").read_text()

@@ -432,3 +432,25 @@ def test_a_failed_export_check_leaves_no_file(tmp_path, capsys, monkeypatch):
     assert main(["export", "c", "--estimator", "cf", "--out", str(out), "--check"]) == 2
     assert "gcc failed" in _one_line(capsys)
     assert not out.exists() or not list(out.iterdir())
+
+
+def test_npz_keeps_the_duty_estimates_and_safety_states(tmp_path):
+    """A robot run's duty cycles, estimates and safety states survive to_npz/load; a safety
+    array that is not a state code is refused."""
+    r = _run(21)
+    n = r.t.size
+    duty = np.column_stack([np.linspace(-0.5, 0.5, n), np.linspace(0.2, -0.2, n)])
+    safety = np.array([0] * 5 + [1] * 6 + [2] * 10, dtype=np.int8)
+    est = r.states + 1e-3
+    rr = Result(r.t, r.states, r.torques, status="ok", t_end=r.t_end, meta=r.meta, estimates=est, duty=duty,
+                safety=safety)
+    back = Result.load(rr.to_npz(tmp_path / "robot.npz"))
+    np.testing.assert_array_equal(back.duty, duty)
+    np.testing.assert_array_equal(back.safety, safety)
+    np.testing.assert_array_equal(back.estimates, est)
+    plain = Result.load(r.to_npz(tmp_path / "plain.npz"))        # no robot chain: NaN duty, no safety
+    assert np.isnan(plain.duty).all() and plain.duty.shape == (n, 2) and plain.safety is None
+    bad = Result(r.t, r.states, r.torques, status="ok", t_end=r.t_end, meta=r.meta, duty=duty,
+                 safety=np.full(n, 7, dtype=np.int8))
+    with pytest.raises(mipctl.ResultFileError, match="bad.npz"):
+        Result.load(bad.to_npz(tmp_path / "bad.npz"))

@@ -212,6 +212,8 @@ def test_compiled_loop_equals_numpy_loop_for_a_run_that_disarms():
     bb = mipctl.simulate_batch(X, mode="trajectories", fastmath="exact", **kw)
     assert list(bb.disarm["reason"]) == ["tip-over", "none"] and bb.disarm["t"][0] == a.meta["disarm"]["t"]
     assert np.isnan(bb.disarm["t"][1])
+    cols = bb.columns()                                   # the disarm in the per-run table (sweeps, Parquet)
+    assert list(cols["disarm_reason"]) == ["tip-over", "none"] and cols["disarm_t"][0] == bb.disarm["t"][0]
     np.testing.assert_array_equal(bb.duty[0, :len(a.t) - 1], a.duty[:-1])
     np.testing.assert_array_equal(bb.safety[0, :len(a.t) - 1], a.safety[:-1])
 

@@ -25,6 +25,10 @@ def add_parser(sub):
     p.add_argument("--params", default=None,
                    help="TOML file of the parameters the robot believes (default: Table 2 with the motors' rotor "
                         "inertia on the wheel axle, as the robot preset of the simulator believes)")
+    p.add_argument("--arm", default="hold", choices=["hold", "start"],
+                   help="how the firmware arms: hold (default: DISARMED at power-up, armed once held upright for "
+                        "0.4 s, as firmware to flash must) or start (armed at once when started upright, as the "
+                        "simulator's runs)")
     p.add_argument("--prefix", default="mip_", help="prefix of every C name (default mip_)")
     p.add_argument("--check", action="store_true",
                    help="compile the result with gcc and the warning flags (default: off)")
@@ -36,6 +40,7 @@ def run(args) -> int:
     from ..actuators import DCMotor
     from ..controllers import get_controller
     from ..export import LAWS, ExportError, Pipeline, compile_shared, export_c
+    from ..safety import Safety
 
     if args.controller not in LAWS:
         raise ExportError(f"--controller: {args.controller!r} is not one of {', '.join(LAWS)}")
@@ -50,7 +55,8 @@ def run(args) -> int:
         opts["gains"] = gains
     if args.controller == "paper" and args.stage is not None:
         opts["stage"] = args.stage
-    pipe = Pipeline(get_controller(args.controller, **opts), args.estimator, params=params)
+    pipe = Pipeline(get_controller(args.controller, **opts), args.estimator, params=params,
+                    safety=Safety(arm=args.arm))
     out = export_c(pipe, args.out, precision=args.precision, prefix=args.prefix, check=args.check)
     files = sorted(p.name for p in out.iterdir() if p.suffix in (".c", ".h", ".json"))
     print(f"wrote {', '.join(files)} to {out}")

@@ -199,11 +199,12 @@ class Result:
         return Path(path)
 
     def to_npz(self, path: str | Path) -> Path:
-        """Write t, states, torques (and the estimates, if any) and the metadata; u and z are
-        recomputed on loading.  Written atomically (:mod:`mipctl.fileio`)."""
-        extra = {} if self.estimates is None else {"estimates": self.estimates}
+        """Write t, states, torques, the duty cycles (and the estimates and the safety machine's
+        states, if any) and the metadata; u and z are recomputed on loading.  Written atomically
+        (:mod:`mipctl.fileio`)."""
+        extra = {k: v for k, v in (("estimates", self.estimates), ("safety", self.safety)) if v is not None}
         write_npz(path, t=self.t, states=self.states, torques=self.torques, status=self.status, t_end=self.t_end,
-                  meta=json.dumps(self._meta_json()), **extra)
+                  duty=self.duty, meta=json.dumps(self._meta_json()), **extra)
         return Path(path)
 
     def save(self, path: str | Path) -> Path:
@@ -228,7 +229,7 @@ class Result:
                     meta = json.loads(str(d["meta"]))
                     t, states, torques = d["t"], d["states"], d["torques"]
                     status, t_end = str(d["status"]), float(d["t_end"])
-                    estimates = d["estimates"] if "estimates" in d.files else None
+                    estimates, duty, safety = (d[k] if k in d.files else None for k in ("estimates", "duty", "safety"))
             elif path.suffix == ".csv":
                 data, meta = read_with_sidecar(path, ResultFileError)
                 meta.pop(DATA_SHA256)
@@ -240,7 +241,7 @@ class Result:
                     raise ResultFileError(f"{path}: must hold rows of {len(CSV_COLUMNS)} numbers")
                 t, states, torques = data[:, 0], data[:, 1:8], data[:, 8:10]
                 status, t_end = meta.get("status"), float(meta.get("t_end", math.nan))
-                estimates = None
+                estimates = duty = safety = None
             else:
                 raise ResultFileError(f"{path}: must end in .csv or .npz")
         except ResultFileError:
@@ -251,12 +252,15 @@ class Result:
             raise ResultFileError(f"{path}: not a readable mipctl run file ({type(exc).__name__})") from None
         if (not isinstance(meta, dict) or t.ndim != 1 or states.shape != (t.size, 7)
                 or torques.shape != (t.size, 2) or status not in STATUS_NAMES or t.size == 0
-                or (estimates is not None and estimates.shape != (t.size, 7))):
+                or (estimates is not None and estimates.shape != (t.size, 7))
+                or (duty is not None and duty.shape != (t.size, 2))
+                or (safety is not None and (safety.shape != (t.size,) or not np.isin(safety, (0, 1, 2)).all()))):
             raise ResultFileError(f"{path}: not a mipctl run file (inconsistent arrays or status)")
         why = time_problem(t) or _status_problem(status, t_end, t, states)
         if why:
             raise ResultFileError(f"{path}: {why}")
-        return cls(t, states, torques, None, None, status, t_end, meta, meta.get("loop_metrics", {}), estimates)
+        return cls(t, states, torques, None, None, status, t_end, meta, meta.get("loop_metrics", {}), estimates,
+                   duty, safety)
 
     def _meta_json(self) -> dict[str, Any]:
         return {**self.meta, "status": self.status, "t_end": self.t_end, "loop_metrics": self.metrics}
@@ -356,7 +360,8 @@ class BatchResult:
                           limit_tau, limit_alpha)
 
     def columns(self) -> dict[str, np.ndarray]:
-        """Flat per-run columns (final state, status, metrics), e.g. for a table or Parquet."""
+        """Flat per-run columns (final state, status, metrics; with the robot chain the last
+        disarm's ``disarm_t`` [s] and ``disarm_reason``), e.g. for a table or Parquet."""
         out: dict[str, np.ndarray] = {}
         for i, name in enumerate(STATE_NAMES):
             out[f"final_{name}"] = self.final_states[:, i]
@@ -375,6 +380,9 @@ class BatchResult:
         out["t_settle_pose"] = self.t_settle_pose
         out["final_pos_err"] = self.final_pos_err
         out["final_ang_err"] = self.final_ang_err
+        if self.disarm is not None:
+            out["disarm_t"] = self.disarm["t"]
+            out["disarm_reason"] = self.disarm["reason"]
         return out
 
     def row(self, i: int) -> dict[str, Any]:
