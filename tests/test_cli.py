@@ -229,6 +229,9 @@ def test_compare_checks_out_first_and_defaults_to_compare_out(capsys, monkeypatc
         rc, _, err = _main(capsys, "compare", "--controllers", value)
         assert rc == 2 and needle in _one_line(err)
     assert build_parser().parse_args(["compare"]).out == "compare_out"
+    for cmd in ("compare", "reproduce"):                      # each worker is a process: bounded
+        rc, _, err = _main(capsys, cmd, "--jobs", "100000")
+        assert rc == 2 and "'100000' must be an integer <= 256" in _one_line(err)
 
 
 def test_help_lists_choices_and_defaults():

@@ -288,6 +288,19 @@ def test_execute_falls_back_when_the_pool_breaks():
     assert results["crash"]["pid"] == _PARENT  # re-run in this process after the pool broke
 
 
+def test_execute_starts_no_more_workers_than_tasks(monkeypatch):
+    import mipctl.taskpool as TP
+
+    seen = []
+    real = TP.ProcessPoolExecutor
+    monkeypatch.setattr(TP, "ProcessPoolExecutor", lambda max_workers, **kw: seen.append(max_workers) or real(
+        max_workers=max_workers, **kw))
+    results = {}
+    execute([Task("sim", "a"), Task("sim", "b")], 100000, lambda t: (_crash_in_worker, (t.name,)),
+            lambda t, res, exc: results.setdefault(t.name, exc or res))
+    assert seen == [2] and set(results) == {"a", "b"} and all(isinstance(r, dict) for r in results.values())
+
+
 def _sigterm_disposition(name):
     import os
     import signal

@@ -98,6 +98,7 @@ def execute(tasks: list[Task], jobs: int, submit_args: Callable[[Task], tuple],
     what finished was reported) and the ``KeyboardInterrupt`` propagates.
     """
     sched = _Schedule(tasks, on_done, on_start)
+    jobs = min(jobs, len(tasks))        # no more workers than tasks (each worker is a process)
     if jobs > 1:
         _run_pool(sched, jobs, submit_args, name)
     sched.run_serial(submit_args)

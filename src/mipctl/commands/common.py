@@ -28,6 +28,8 @@ GAINS = ("k1", "k2", "k3", "k4", "k5", "k6")
 STATE_BOUND = limits.STATE_BOUND
 #: the largest integer option (the loops' 32-bit counters, :data:`mipctl.limits.MAX_STEPS`)
 MAX_INTEGER = limits.MAX_STEPS
+#: most worker processes a command starts (--jobs)
+MAX_JOBS = 256
 
 #: the paper's x(0) as an option's default (``--x0``)
 PAPER_X0_TEXT = ",".join(f"{v:g}" for v in PAPER_X0)

@@ -7,7 +7,7 @@ import warnings
 
 from . import UsageError
 from ..limits import run_length
-from .common import check_out_dir, integer, positive
+from .common import MAX_JOBS, check_out_dir, integer, positive
 
 
 def add_parser(sub):
@@ -26,7 +26,7 @@ def add_parser(sub):
                    help="comma-separated subset of posture,lqr,pathak,paper,nmpc (default: all)")
     p.add_argument("--duration", type=positive("--duration"), default=25.0,
                    help="seconds per run, > 20 (success is judged at 20 s)")
-    p.add_argument("--jobs", type=integer(1), default=2,
+    p.add_argument("--jobs", type=integer(1, MAX_JOBS), default=2,
                    help="worker processes for the groups and T* (1 = in this process; default 2)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")

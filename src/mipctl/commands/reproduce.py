@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .common import check_out_dir, integer
+from .common import MAX_JOBS, check_out_dir, integer
 
 
 def add_parser(sub):
@@ -20,7 +20,7 @@ def add_parser(sub):
     p.add_argument("--out", required=True, help="output directory (created if missing)")
     p.add_argument("--quick", action="store_true",
                    help="short horizons and five sweep points (for tests; the long-run behaviour is not visible)")
-    p.add_argument("--jobs", type=integer(1), default=2, help="worker processes (1 = in this process)")
+    p.add_argument("--jobs", type=integer(1, MAX_JOBS), default=2, help="worker processes (1 = in this process)")
     p.add_argument("--keep-runs", default="compact", choices=["none", "compact", "full"],
                    help="trajectories kept in runs/: compact (float32, only the samples the figures draw), full "
                         "(every recorded sample, float64) or none (removed once the figures are drawn)")
