@@ -93,7 +93,7 @@ class LQRGains:
     v_sat: float = 0.15
     w_max: float = 3.0
     h: float = 0.3
-    eps: float = 0.005
+    eps: float = 0.02
     r_int: float = 0.1
     xi_p_max: float = 0.2
     xi_psi_max: float = 0.3

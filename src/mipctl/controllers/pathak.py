@@ -72,7 +72,7 @@ class PathakGains:
     l_dob [1/s] : bandwidth of the disturbance observers (0: none); w_max [rad/s²] their clamp
     """
 
-    k1: float = 9.0
+    k1: float = 16.0
     k2: float = 6.0
     k_i: float = 0.0
     k3: float = 200.0
