@@ -198,7 +198,8 @@ def test_disturbance_observer_estimates_a_constant_disturbance():
 @pytest.mark.parametrize("name", ["lqr", "pathak"])
 def test_baselines_succeed_under_realism(name):
     """16 runs of the comparison's random set under Realism(), 25 s, its success rule: lqr and
-    pathak reach at least 11 of 16; lqr-basic and pathak-basic none (docs/baselines.md)."""
+    pathak reach at least 15 of 16 (lqr with the previous blend radius ε = 5 mm: 12; pathak with
+    k1 = 9: 15; lqr-basic and pathak-basic none; docs/baselines.md)."""
     X, G = random_set(16, seed=0)
     r = mipctl.simulate_batch(X, controller=name, goal=G, duration=25.0, realism=mipctl.Realism(), progress=False)
-    assert r.success(20.0).sum() >= 11, r.success(20.0)
+    assert r.success(20.0).sum() >= 15, r.success(20.0)
