@@ -63,3 +63,35 @@ def test_the_docstring_check_can_fail():
 
     assert _numpydoc_problems(f) == ["no Parameters section (takes a)", "no Returns section"]
     assert _numpydoc_problems(C) == ["no Parameters section (takes x)"]
+
+
+def _import_time_work(tree) -> list[int]:
+    """Lines of module-level statements that run a simulation or write a file (calls inside
+    lambdas and definitions run later; set-up calls such as ``pytest.importorskip`` are fine)."""
+    import ast
+
+    def calls(node):
+        if isinstance(node, (ast.Lambda, ast.FunctionDef, ast.ClassDef)):
+            return
+        if isinstance(node, ast.Call):
+            yield getattr(node.func, "attr", getattr(node.func, "id", ""))
+        for child in ast.iter_child_nodes(node):
+            yield from calls(child)
+
+    heavy = {"simulate", "simulate_batch", "response", "advance", "savez", "savez_compressed", "save", "write_text",
+             "write_bytes", "umbmark", "experiment", "fit", "compare", "reproduce", "run_sweep", "min_time", "main"}
+    return [node.lineno for node in tree.body
+            if isinstance(node, (ast.Expr, ast.Assign, ast.AnnAssign, ast.AugAssign)) and set(calls(node)) & heavy]
+
+
+def test_no_module_under_tests_computes_or_writes_at_import():
+    """pytest imports every .py under tests/ (doctests): a script there must keep its work under
+    ``if __name__ == "__main__"`` — else collection runs it in every worker (and a reference maker
+    overwrites its own reference before the test that reads it)."""
+    import ast
+
+    found = {str(p.relative_to(ROOT)): _import_time_work(ast.parse(p.read_text()))
+             for p in sorted((ROOT / "tests").rglob("*.py"))}
+    assert {k: v for k, v in found.items() if v} == {}
+    script = "import mipctl\nr = mipctl.simulate([0] * 7)\nf = lambda: mipctl.simulate([0] * 7)\nnp.savez('a', r=r)\n"
+    assert _import_time_work(ast.parse(script)) == [2, 4]
