@@ -262,15 +262,19 @@ def test_push_recovery_real_case():
     assert survived(j) and not survived(got["fails_Ns"])
 
 
-def test_robot_chain_with_events_exact_build_equals_numpy_bit_for_bit():
+def test_robot_chain_with_events_compiled_follows_numpy():
     """realism="robot": a push acts on the true plant (the on-board estimate learns of it from
-    the sensors), a goal change reaches the on-board law; the exact build = NumPy, bit for bit."""
+    the sensors), a goal change reaches the on-board law; the compiled loop follows the NumPy path
+    (the fast build, as tests/test_robot_loop.py holds it: 1e-9 until a quantised reading flips,
+    which this short run does not reach; a push or goal change misplaced by one step is 1e-3 off).
+    The exact build's bit-equality without events: tests/test_robot_loop.py."""
     ev = [mipctl.Push(0.1, 0.4, height=0.05, yaw=0.05), mipctl.GoalChange(0.2, (0.05, 0.02, 0.1))]
     kw = dict(controller="posture", realism="robot", duration=0.4, events=ev)
-    a = mipctl.simulate(REST, fastmath="exact", **kw)
+    a = mipctl.simulate(REST, **kw)
     b = mipctl.simulate(REST, compiled=False, **kw)
-    np.testing.assert_array_equal(a.states, b.states)
-    np.testing.assert_array_equal(a.estimates, b.estimates)
+    assert a.meta["engine"] == "compiled-fast" and b.meta["engine"] == "numpy"
+    np.testing.assert_allclose(a.states, b.states, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.estimates, b.estimates, rtol=0, atol=1e-9)
     k = event_step(0.1, 1e-3)
     assert a.states[k, 5] - a.states[k - 1, 5] > 0.05          # the true plant jumped at once
     assert abs(a.estimates[k, 5] - a.estimates[k - 1, 5]) < 0.05   # the estimate did not (yet)
