@@ -435,8 +435,8 @@ def test_a_real_short_run_of_every_command(capsys, tmp_path, monkeypatch, saved_
     monkeypatch.setattr(CMP, "t_star_of", lambda x0, goal, starts: 1.0)
     out = tmp_path / "cmp"
     out.mkdir()
-    rc, _ = check_cli(capsys, ["compare", "--out", out / "c", "--controllers", "posture", "--n-random", "1", "--duration",
-                               "20.001", "--no-figures", "--no-progress", "--jobs", "1"], out,
+    rc, _ = check_cli(capsys, ["compare", "--out", out / "c", "--controllers", "posture", "--n-random", "1",
+                               "--duration", "20.001", "--no-figures", "--no-progress", "--jobs", "1"], out,
                       (r"c/comparison\.(json|md)",))
     assert rc == 0 and (out / "c" / "comparison.json").exists()
     # reproduce on the tiny configuration of tests/test_reproduce_runs.py, no figures
