@@ -30,7 +30,7 @@ __all__ = [
     "ControllerError", "RealismError", "SimulationError", "ControllerOutputError", "ResultFileError", "SweepError",
     "PlanError", "PlanFailed", "ExportError", "KernelSyntaxError", "MjcfError", "RenderUnavailable", "AnimationError",
     "EnvError", "CompareError", "ReproduceError", "CompileError", "UsageError", "OutputError", "Terminated",
-    "IdentifyError",
+    "IdentifyError", "PlaygroundError",
 ]
 
 
@@ -155,6 +155,17 @@ class ReproduceError(MipctlError, ValueError):
 class IdentifyError(MipctlError, ValueError):
     """A log that cannot be read as one, or bad input of the identification
     (:mod:`mipctl.identify`): names the file, the column and the row, and the rule."""
+
+
+class PlaygroundError(MipctlError, ValueError):
+    """A message of the playground's protocol that is refused (:mod:`mipctl.playground`): names
+    the field (``field``) and the rule; the server answers it with an error frame and the
+    session goes on."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(f"{field}: {message}")
+        self.field = field
+        self.rule = message
 
 
 class UsageError(MipctlError, ValueError):

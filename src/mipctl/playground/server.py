@@ -1,0 +1,195 @@
+"""The playground's ASGI app (:func:`app`): the page, its assets and one WebSocket a session.
+
+Rules (docs/playground.md): the page and its assets come from the package's ``static/``
+directory only (Starlette's :class:`~starlette.staticfiles.StaticFiles` refuses a path out of
+it); the ``Host`` of every request must be one the server answers to (``hosts``: a page of
+another site that a DNS name points at 127.0.0.1 is refused) and a WebSocket's ``Origin``, when
+a browser sends one, must be that same host and port (a page of another origin cannot drive the
+simulator); a message is at most 4 KB and a session takes at most 100 a second, each checked
+(:mod:`mipctl.playground.protocol`), a bad one answered with an error frame, the session going
+on; at most ``max_sessions`` sessions, the next one closed with code 1013 and its reason.  A
+session's fall or divergence is a status in its frames; an error in one session closes that
+session (code 1011), never the server.  Nothing the page sends is written on the server.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import time
+from pathlib import Path
+from urllib.parse import urlsplit
+
+from ..errors import MipctlError, PlaygroundError
+from .protocol import RATE, parse
+from .session import Session, error_frame
+
+__all__ = ["app", "STATIC", "FRAME_HZ", "LOCAL_HOSTS"]
+
+STATIC = Path(__file__).parent / "static"
+#: frames a second a session gets
+FRAME_HZ = 50
+#: the host names of the loopback interface
+LOCAL_HOSTS = ("127.0.0.1", "localhost", "[::1]", "::1")
+_LOG = logging.getLogger("mipctl.playground")
+_HEADERS = {"Content-Security-Policy": "default-src 'self'; connect-src 'self'; img-src 'self' data: blob:; "
+                                       "style-src 'self'; object-src 'none'; base-uri 'none'",
+            "X-Content-Type-Options": "nosniff", "Referrer-Policy": "no-referrer", "Cache-Control": "no-store"}
+
+
+def _host_name(host: str) -> str:
+    return host.rsplit(":", 1)[0] if host.count(":") == 1 or host.startswith("[") else host
+
+
+def origin_allowed(origin: str | None, host: str | None) -> bool:
+    """Whether a WebSocket's ``Origin`` header is the page's own: ``http://`` + the ``Host`` it
+    connects to (scheme http or https, the same host and port); no Origin (not a browser): yes."""
+    if origin is None:
+        return True
+    o = urlsplit(origin)
+    return o.scheme in ("http", "https") and host is not None and o.netloc.lower() == host.lower()
+
+
+class _Limit:
+    """At most ``rate`` messages in any second (a window of the last second's arrivals)."""
+
+    def __init__(self, rate: int) -> None:
+        self.rate = rate
+        self.times: list[float] = []
+
+    def take(self, now: float) -> bool:
+        self.times = [t for t in self.times if now - t < 1.0]
+        if len(self.times) >= self.rate:
+            return False
+        self.times.append(now)
+        return True
+
+
+def app(*, max_sessions: int = 64, hosts=LOCAL_HOSTS, frame_hz: int = FRAME_HZ):
+    """The playground's Starlette app.
+
+    Parameters
+    ----------
+    max_sessions : int
+        The most WebSocket sessions at a time (the next is closed with code 1013 and its reason).
+    hosts : sequence of str
+        The host names the server answers to (the ``Host`` header without its port): the
+        loopback names by default; ``mipctl serve --host`` adds its own.  ``("*",)``: any.
+    frame_hz : int
+        Frames a second a session gets.
+
+    Returns
+    -------
+    starlette.applications.Starlette
+        The ASGI app: ``/`` the page, ``/static/...`` its assets, ``/ws`` a session.
+    """
+    from starlette.applications import Starlette
+    from starlette.middleware import Middleware
+    from starlette.middleware.trustedhost import TrustedHostMiddleware
+    from starlette.responses import FileResponse
+    from starlette.routing import Mount, Route, WebSocketRoute
+    from starlette.staticfiles import StaticFiles
+
+    if isinstance(max_sessions, bool) or not isinstance(max_sessions, int) or max_sessions < 1:
+        raise PlaygroundError("max_sessions", f"must be an integer >= 1, got {max_sessions!r}")
+    state = {"sessions": 0, "max": max_sessions}
+
+    async def page(request):
+        return FileResponse(STATIC / "index.html", headers=_HEADERS)
+
+    async def ws(websocket):
+        await run_session(websocket, state, frame_hz)
+
+    class _Static(StaticFiles):
+        async def get_response(self, path, scope):
+            resp = await super().get_response(path, scope)
+            resp.headers.update(_HEADERS)
+            return resp
+
+    allowed = ["*"] if "*" in hosts else [h.strip("[]") for h in hosts] + [h for h in hosts if h.startswith("[")]
+    return Starlette(routes=[Route("/", page), Mount("/static", _Static(directory=STATIC)), WebSocketRoute("/ws", ws)],
+                     middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=allowed)])
+
+
+async def _send(websocket, frame: dict) -> None:
+    await websocket.send_text(json.dumps(frame, allow_nan=False, separators=(",", ":")))
+
+
+async def run_session(websocket, state: dict, frame_hz: int) -> None:
+    """One session: refused (bad origin, too many sessions) or run until the page leaves."""
+    from starlette.websockets import WebSocketDisconnect
+
+    if not origin_allowed(websocket.headers.get("origin"), websocket.headers.get("host")):
+        await websocket.close(code=1008, reason="origin not allowed: the page must come from this server")
+        return
+    await websocket.accept()
+    if state["sessions"] >= state["max"]:
+        await websocket.close(code=1013, reason=f"too many sessions (at most {state['max']}): try again later")
+        return
+    state["sessions"] += 1
+    try:
+        sess = Session()
+        await _send(websocket, sess.config_frame())
+        ticker = asyncio.create_task(_ticker(websocket, sess, frame_hz))
+        try:
+            await _receive(websocket, sess)
+        finally:
+            ticker.cancel()
+    except WebSocketDisconnect:
+        pass
+    except Exception:   # a bug in one session closes it, never the server
+        _LOG.exception("playground session failed")
+        try:
+            await websocket.close(code=1011, reason="internal error in this session")
+        except Exception:  # noqa: BLE001 (already gone)
+            pass
+    finally:
+        state["sessions"] -= 1
+
+
+async def _receive(websocket, sess: Session) -> None:
+    limit = _Limit(RATE)
+    while True:
+        msg = await websocket.receive()
+        if msg["type"] == "websocket.disconnect":
+            return
+        text = msg.get("text")
+        kind = "message"
+        try:
+            if not limit.take(time.monotonic()):
+                raise PlaygroundError("rate", f"more than {RATE} messages a second: this one is dropped")
+            kind, fields = parse(text if text is not None else msg.get("bytes"))
+            replies = sess.handle(kind, fields)
+        except PlaygroundError as exc:
+            replies = [error_frame(exc)]
+        except MipctlError as exc:   # a rule of the engine (e.g. a goal the law refuses)
+            replies = [error_frame(PlaygroundError(kind, str(exc).splitlines()[0]))]
+        for r in replies:
+            r["wall"] = time.time()
+            await _send(websocket, r)
+
+
+async def _ticker(websocket, sess: Session, frame_hz: int) -> None:
+    """A frame every 1/frame_hz s; its ``wall`` is when it was due (time.time() [s]): a client's
+    receive time minus it is the frame's latency, the server's lateness included."""
+    try:
+        period = 1.0 / frame_hz
+        last = time.monotonic()
+        due = last + period
+        while True:
+            await asyncio.sleep(max(0.0, due - time.monotonic()))
+            now = time.monotonic()
+            frame = sess.tick(min(now - last, 0.25))
+            last = now
+            frame["wall"] = time.time() - (time.monotonic() - due)
+            await _send(websocket, frame)
+            due = max(due + period, time.monotonic())   # (behind: the next one as soon as possible)
+    except asyncio.CancelledError:
+        raise
+    except Exception:   # the session's bug: close it (the receiver then ends)
+        _LOG.exception("playground session failed")
+        try:
+            await websocket.close(code=1011, reason="internal error in this session")
+        except Exception:  # noqa: BLE001 (already gone)
+            pass
