@@ -23,7 +23,7 @@ LAYER = {
     "simulate": 6,
     "batch": 7, "mujoco": 7, "export": 7, "animate": 7, "plots": 7, "roa": 7,
     "envs": 8, "plan": 8, "sweep": 8, "identify": 8,
-    "compare": 9, "compare_report": 9, "compare_scenarios": 9, "reproduce": 9, "calibrate": 9,
+    "compare": 9, "compare_report": 9, "compare_scenarios": 9, "reproduce": 9, "calibrate": 9, "playground": 9,
     "commands": 10,
     "cli": 11,
 }

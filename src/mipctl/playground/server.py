@@ -166,6 +166,7 @@ async def _receive(websocket, sess: Session) -> None:
         except MipctlError as exc:   # a rule of the engine (e.g. a goal the law refuses)
             replies = [error_frame(PlaygroundError(kind, str(exc).splitlines()[0]))]
         for r in replies:
+            r["re"] = kind   # the answer to a message of this type (frames of the clock have none)
             r["wall"] = time.time()
             await _send(websocket, r)
 

@@ -204,7 +204,8 @@ class Session:
             for p in sorted(Path(d).iterdir()):
                 if p.name.startswith("run."):
                     data = p.read_bytes()
-                    files[p.name] = data.decode("utf-8") if fmt == "csv" else {"base64": base64.b64encode(data).decode()}
+                    files[p.name] = (data.decode("utf-8") if fmt == "csv"
+                                     else {"base64": base64.b64encode(data).decode()})
         return {"type": "download", "format": fmt, "files": files, "command": self.command(f"run.{fmt}"),
                 "t_end": res.t_end, "status": res.status}
 
