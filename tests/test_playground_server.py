@@ -72,10 +72,10 @@ def test_every_message_type(client):
         f = reply(ws, {"type": "step", "ms": 50}, "frame")
         assert f["t"] == pytest.approx(0.15) and f["state"][5] > 0.05   # pushed forward
         assert reply(ws, {"type": "speed", "value": 0.25}, "frame")["speed"] == 0.25
-        c = reply(ws, {"type": "set_controller", "name": "pathak"})
-        assert c["controller"] == "pathak" and c["goal"] == [0.5, -0.2, 0.4] and "k_v" in c["gains"]
-        c = reply(ws, {"type": "set_gains", "gains": {"k_v": 0.5}})
-        assert c["type"] == "config" and c["gains"]["k_v"] == 0.5
+        c = reply(ws, {"type": "set_controller", "name": "posture"})
+        assert c["controller"] == "posture" and c["goal"] == [0.5, -0.2, 0.4] and "k_gamma" in c["gains"]
+        c = reply(ws, {"type": "set_gains", "gains": {"v_max": 0.5}})
+        assert c["type"] == "config" and c["gains"]["v_max"] == 0.5
         c = reply(ws, {"type": "set_realism", "name": "robot"})
         assert c["realism"] == "robot"
         f = reply(ws, {"type": "step", "ms": 30}, "frame")

@@ -65,8 +65,8 @@ export class TopView {
     const [gx, gy] = this.toScreen(goal[0], goal[1]);
     g.strokeStyle = "#2a7d3b"; g.lineWidth = 2; g.beginPath(); g.arc(gx, gy, 9, 0, 2 * Math.PI); g.stroke();
     this.arrow(goal[0], goal[1], goal[2], 28, "#2a7d3b", 2);
-    if (f.estimate) this.footprint(f.estimate[0], f.estimate[1], f.estimate[2], ESTIMATE, false);
     this.footprint(s[0], s[1], s[2], ROBOT, true);
+    if (f.estimate) this.footprint(f.estimate[0], f.estimate[1], f.estimate[2], ESTIMATE, false);  // on top
   }
   add(f) {
     const last = this.trail[this.trail.length - 1], s = f.state;
@@ -80,13 +80,13 @@ export function drawTilt(canvas, f) {   // the side view: wheel, body tilted by 
   const ox = w / 2, oy = h - 40, L = 110, R = 26;
   g.clearRect(0, 0, w, h);
   g.strokeStyle = "#999"; g.beginPath(); g.moveTo(0, oy + R); g.lineTo(w, oy + R); g.stroke();
-  const body = (a, colour, dash) => {
-    g.setLineDash(dash); g.strokeStyle = colour; g.lineWidth = 10; g.lineCap = "round";
+  const body = (a, colour, dash, width) => {
+    g.setLineDash(dash); g.strokeStyle = colour; g.lineWidth = width; g.lineCap = "round";
     g.beginPath(); g.moveTo(ox, oy); g.lineTo(ox + L * Math.sin(a), oy - L * Math.cos(a)); g.stroke();
     g.setLineDash([]); g.lineWidth = 1;
   };
-  if (f.estimate) body(f.estimate[3], ESTIMATE, [6, 6]);
-  body(f.state[3], ROBOT, []);
+  body(f.state[3], ROBOT, [], 10);
+  if (f.estimate) body(f.estimate[3], ESTIMATE, [6, 6], 4);   // the estimate over the truth
   g.fillStyle = "#333"; g.beginPath(); g.arc(ox, oy, R, 0, 2 * Math.PI); g.fill();
   g.fillStyle = "#222"; g.font = "12px sans-serif";
   g.fillText(`α = ${(f.state[3] * 180 / Math.PI).toFixed(2)}°`, 8, 16);
