@@ -99,6 +99,7 @@ BAD = [
     ('{"type": "push"}', "impulse"), ('{"type": "push", "impulse": "1"}', "impulse"),
     ('{"type": "push", "impulse": true}', "impulse"), ('{"type": "push", "impulse": NaN}', "message"),
     ('{"type": "push", "impulse": 1e999}', "impulse"), ('{"type": "push", "impulse": 1e300}', "impulse"),
+    ('{"type": "push", "impulse": 1' + "0" * 400 + '}', "impulse"),
     ('{"type": "set_goal", "x": 1, "y": [1]}', "y"), ('{"type": "speed", "value": 5}', "value"),
     ('{"type": "speed", "value": 0.1}', "value"), ('{"type": "step", "ms": 0}', "ms"),
     ('{"type": "set_controller", "name": "plan"}', "name"), ('{"type": "set_realism", "name": "mars"}', "name"),

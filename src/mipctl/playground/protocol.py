@@ -54,7 +54,10 @@ def check_number(value: Any, field: str, bound) -> float:
     """A JSON number (not a boolean), finite, with |value| ≤ ``bound`` or in ``bound`` = (lo, hi)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise PlaygroundError(field, f"must be a number, got {json.dumps(value)[:40]}")
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:   # an integer beyond the floats
+        v = math.inf
     if not math.isfinite(v):
         raise PlaygroundError(field, "must be finite")
     if isinstance(bound, tuple):
