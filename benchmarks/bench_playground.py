@@ -189,6 +189,13 @@ async def phase(url: str, n: int, seconds: float, fuzz: list | None = None, pid:
     return clients, fuzzer, peak[0]
 
 
+def cpu_seconds(pid: int) -> float:
+    """The process's user + system CPU time [s] (/proc/PID/stat)."""
+    with open(f"/proc/{pid}/stat") as fh:
+        f = fh.read().rsplit(")", 1)[1].split()
+    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def rss(pid: int) -> int:
     with open(f"/proc/{pid}/status") as fh:
         for line in fh:
@@ -221,18 +228,22 @@ def main() -> None:
         asyncio.run(phase(url, 1, 3.0))   # the kernels loaded once in the server
         base = rss(proc.pid)
         load0 = os.getloadavg()
-        t = time.monotonic()
+        t, cpu = time.monotonic(), cpu_seconds(proc.pid)
         clients, _, peak = asyncio.run(phase(url, args.sessions, args.seconds, pid=proc.pid))
-        wall = time.monotonic() - t
+        wall, cpu = time.monotonic() - t, cpu_seconds(proc.pid) - cpu
         load = summary(clients)
-        load.update(wall_s=wall, load_average_before=list(load0), load_average_after=list(os.getloadavg()),
+        load.update(wall_s=wall, server_cpu_s=cpu, server_cpu_per_session_percent=100 * cpu / wall / args.sessions,
+                    load_average_before=list(load0), load_average_after=list(os.getloadavg()),
                     rss_base_mb=base / 2**20, rss_peak_mb=peak / 2**20,
                     memory_per_session_mb=(peak - base) / args.sessions / 2**20)
         print("load:", json.dumps(load, indent=1))
         fuzz = fuzz_messages(args.fuzz)
         seconds = 1.0 + args.fuzz / 95.0 + 3.0
+        t, cpu = time.monotonic(), cpu_seconds(proc.pid)
         others, fuzzer, _ = asyncio.run(phase(url, 8, seconds, fuzz))
+        wall, cpu = time.monotonic() - t, cpu_seconds(proc.pid) - cpu
         fz = summary(others)
+        fz.update(wall_s=wall, server_cpu_s=cpu)
         fz.update(fuzz_sent=fuzzer.sent, fuzz_error_frames=fuzzer.errors, fuzz_closed=fuzzer.closed,
                   server_up=proc.poll() is None, load_average_after=list(os.getloadavg()))
         print("fuzz:", json.dumps(fz, indent=1))

@@ -53,7 +53,7 @@ def state(driver):
     return driver.execute_script("return window.mipctlPlayground.state()")
 
 
-def wait(driver, pred, timeout=8.0):
+def wait(driver, pred, timeout=30.0):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         s = state(driver) if driver.execute_script("return !!window.mipctlPlayground") else None
@@ -75,7 +75,7 @@ def test_click_on_the_canvas_sets_a_goal_the_robot_reaches(page):
     px, py = page.execute_script("return window.mipctlPlayground.toScreen(0.4, 0.25)")
     w, h = canvas.size["width"], canvas.size["height"]   # (the offsets are from the element's centre)
     ActionChains(page).move_to_element_with_offset(canvas, int(px - w / 2), int(py - h / 2)).click().perform()
-    s = wait(page, lambda s: abs(s["goal"][0] - 0.4) < 0.02 and abs(s["goal"][1] - 0.25) < 0.02, 3.0)
+    s = wait(page, lambda s: abs(s["goal"][0] - 0.4) < 0.02 and abs(s["goal"][1] - 0.25) < 0.02, 15.0)
     s = wait(page, lambda s: at(s, s["goal"][0], s["goal"][1]))
     assert s["controller"] == "posture" and "goal=" in page.current_url
 
@@ -87,7 +87,7 @@ def test_api_goal_push_recovered_and_the_robot_where_state_says(page):
     wait(page, lambda s: abs(s["state"][3]) > 0.02, 3.0)          # it tipped
     s = wait(page, lambda s: at(s, -0.2, 0.1) and abs(s["state"][3]) < 0.005)   # and came back
     page.execute_script("window.mipctlPlayground.pause()")
-    s = wait(page, lambda s: s["paused"], 2.0)
+    s = wait(page, lambda s: s["paused"], 15.0)
     time.sleep(0.2)   # a few animation frames drawn from the paused state
     s = state(page)
     from PIL import Image

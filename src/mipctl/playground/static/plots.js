@@ -39,7 +39,13 @@ export class Plots {
       }
       if (p.est(fr[fr.length - 1]) != null) {
         g.setLineDash([4, 3]); g.strokeStyle = "#e08a00"; g.beginPath();
-        fr.forEach((f, j) => (j ? g.lineTo(x(f.t), y(p.est(f))) : g.moveTo(x(f.t), y(p.est(f)))));
+        let pen = false;   // (frames of another realism have no estimate: a gap)
+        for (const f of fr) {
+          const e = p.est(f);
+          if (e == null) { pen = false; continue; }
+          if (pen) g.lineTo(x(f.t), y(e)); else g.moveTo(x(f.t), y(e));
+          pen = true;
+        }
         g.stroke(); g.setLineDash([]);
       }
       g.fillStyle = "#333"; g.font = "11px sans-serif";
