@@ -214,6 +214,26 @@ def summary(clients) -> dict:
             "statuses": sorted(set().union(*[c.statuses for c in clients]))}
 
 
+def event_costs() -> dict:
+    """The cost [ms] of one event (a push: the segment run again from its start) near the end of
+    a longest segment (posture; ideal and the robot), in this process."""
+    from mipctl.engine.live import LiveLoop
+    from mipctl.playground.session import MAX_SEGMENT
+
+    out = {"segment_s": MAX_SEGMENT}
+    for name, realism in (("ideal", None), ("robot", "robot")):
+        live = LiveLoop([0.0] * 7, "posture", realism=realism, max_segment=MAX_SEGMENT)
+        live.advance(MAX_SEGMENT - 0.5)
+        times = []
+        for _ in range(3):
+            t = time.perf_counter()
+            live.push(0.1)
+            times.append(time.perf_counter() - t)
+            live.advance(0.05)
+        out[f"event_ms_{name}"] = 1e3 * float(np.median(times))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sessions", type=int, default=32)
@@ -221,6 +241,8 @@ def main() -> None:
     ap.add_argument("--fuzz", type=int, default=10000)
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
+    costs = event_costs()
+    print("event costs:", costs)
     port = free_port()
     proc = start_server(port)
     url = f"ws://127.0.0.1:{port}/ws"
@@ -252,7 +274,7 @@ def main() -> None:
         proc.wait(20)
     if not args.no_write:
         cmd = "nice -n 10 python benchmarks/bench_playground.py " + " ".join(sys.argv[1:])
-        write("bench_playground", {"command": cmd.strip(), "load": load, "fuzz": fz,
+        write("bench_playground", {"command": cmd.strip(), "load": load, "fuzz": fz, "event_costs": costs,
                                    "targets": {"ratio_min": 0.98, "latency_p99_ms": 50.0}})
 
 

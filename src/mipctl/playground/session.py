@@ -27,7 +27,7 @@ from .protocol import REALISMS as REALISM_NAMES
 __all__ = ["Session", "MAX_SEGMENT"]
 
 #: the longest segment of a session [s] (an event costs one run of the segment so far)
-MAX_SEGMENT = 30.0
+MAX_SEGMENT = 20.0
 DEFAULTS = {"controller": "posture", "realism": "ideal", "goal": (0.0, 0.0, 0.0), "x0": (0.0,) * 7, "speed": 1.0,
             "paused": False}
 
