@@ -191,3 +191,42 @@ def test_download_replays_with_simulate_events(client, tmp_path, monkeypatch, co
     np.testing.assert_allclose(live.states[-1], f["state"], rtol=0, atol=1e-9)   # the frame shown
     np.testing.assert_allclose(replay.states, live.states, rtol=0, atol=1e-9)
     np.testing.assert_allclose(replay.torques, live.torques, rtol=0, atol=1e-9)
+
+
+def test_serve_refuses_a_port_in_use_and_warns_of_another_host(capsys):
+    import socket
+
+    busy = socket.socket()
+    busy.bind(("127.0.0.1", 0))
+    busy.listen()
+    try:
+        assert main(["serve", "--port", str(busy.getsockname()[1])]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--port" in err[0] and "cannot listen" in err[0]
+    finally:
+        busy.close()
+    assert main(["serve", "--host", "no-such-host.invalid", "--port", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "warning: --host no-such-host.invalid" in err[0] and "--host" in err[1]
+    assert main(["serve", "--max-sessions", "0"]) == 2
+
+
+def test_show_starts_one_background_server_and_embeds_its_page():
+    import socket
+    import urllib.request
+
+    from mipctl.playground import show
+    from mipctl.playground.notebook import start_background
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    e = show(port=port, controller="lqr", goal=(0.5, 0, 0.25))
+    assert e.url == f"http://127.0.0.1:{port}/?controller=lqr&goal=0.5%2C0%2C0.25"
+    assert f'<iframe src="{e.url}"' in e._repr_html_()
+    srv = start_background(port)
+    assert show(port=port).url == f"http://127.0.0.1:{port}/" and start_background(port) is srv   # once
+    with urllib.request.urlopen(e.url, timeout=10) as r:
+        assert r.status == 200 and b"mipctl playground" in r.read()
+    srv.should_exit = True

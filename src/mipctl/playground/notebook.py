@@ -72,7 +72,7 @@ def show(port: int = 8765, width: int = 980, height: int = 720, **config) -> Emb
         The frame's size [px].
     **config
         The page's configuration, as in its URL: ``controller``, ``realism``, ``speed``, ``goal``
-        ("x,y,theta").
+        ((x, y, θ) or "x,y,theta"), ``x0``.
 
     Returns
     -------
@@ -82,5 +82,6 @@ def show(port: int = 8765, width: int = 980, height: int = 720, **config) -> Emb
     from urllib.parse import urlencode
 
     start_background(port)
-    query = urlencode({k: v for k, v in config.items()})
+    query = urlencode({k: ",".join(f"{v:g}" for v in val) if isinstance(val, (list, tuple)) else val
+                       for k, val in config.items()})
     return Embed(f"http://127.0.0.1:{port}/" + (f"?{query}" if query else ""), width, height)

@@ -118,10 +118,10 @@ class Session:
             return out + [self.config_frame()]
         if kind == "set_goal":
             goal = (f["x"], f["y"], f.get("theta", 0.0))
-            self.cfg["goal"] = goal
             if live.ended:
                 raise PlaygroundError("set_goal", f"the run has stopped ({live.frame()['status']}): reset it first")
             live.set_goal(goal)
+            self.cfg["goal"] = goal
         elif kind == "push":
             if live.ended:
                 raise PlaygroundError("push", f"the run has stopped ({live.frame()['status']}): reset it first")
