@@ -30,6 +30,9 @@ __all__ = ["app", "STATIC", "FRAME_HZ", "LOCAL_HOSTS"]
 STATIC = Path(__file__).parent / "static"
 #: frames a second a session gets
 FRAME_HZ = 50
+#: the most wall time [s] one frame advances a session by: a server that was held up catches up
+#: to this much (a frame later than that loses the rest)
+CATCH_UP = 1.0
 #: the host names of the loopback interface
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "[::1]", "::1")
 _LOG = logging.getLogger("mipctl.playground")
@@ -181,7 +184,7 @@ async def _ticker(websocket, sess: Session, frame_hz: int) -> None:
         while True:
             await asyncio.sleep(max(0.0, due - time.monotonic()))
             now = time.monotonic()
-            frame = sess.tick(min(now - last, 0.25))
+            frame = sess.tick(min(now - last, CATCH_UP))
             last = now
             frame["wall"] = time.time() - (time.monotonic() - due)
             await _send(websocket, frame)
