@@ -196,15 +196,16 @@ class LiveLoop:
         return np.array(self._res.states[self._index()], dtype=float)
 
     def frame(self) -> dict:
-        """The present as plain numbers: t [s], state (7), torques (2) [N m], estimate (7, the
-        robot's on-board estimate, else None), status ("ok", "fell", "diverged", "runaway")."""
+        """The present as plain numbers: t [s], state (7; None for an entry that is not finite,
+        after a divergence), torques (2) [N m], estimate (7, the robot's on-board estimate, else
+        None), status ("ok", "fell", "diverged", "runaway")."""
         r, i = self._res, self._index()
         est = None
         if r.estimates is not None:
             e = r.estimates[min(i, int(r.t_end / (self.every * self.dt)))]
-            est = [float(v) for v in e]
+            est = _finite(e)
         tq = r.torques[i] if not self.ended else np.zeros(2)
-        return {"t": round(self.time, 9), "state": [float(v) for v in self.state()],
+        return {"t": round(self.time, 9), "state": _finite(self.state()),
                 "torques": [float(v) if math.isfinite(v) else 0.0 for v in tq], "estimate": est,
                 "status": r.status if self.ended else "ok"}
 
@@ -214,3 +215,8 @@ class LiveLoop:
         n = max(self.k, self.every)
         ev = [e for e in self.events if e.t <= n * self.dt] or None
         return self.loop.response(self.x0, duration=n * self.dt, dt=self.dt, goal=self.goal, events=ev)
+
+
+def _finite(v) -> list:
+    """Plain floats, None where not finite (JSON has no NaN)."""
+    return [float(x) if math.isfinite(x) else None for x in v]
