@@ -121,3 +121,18 @@ def test_robot_mode_shows_the_estimate(page):
         assert (np.abs(img.astype(int) - ESTIMATE).sum(axis=2) < 40).sum() > 20, view
     if os.environ.get("MIPCTL_SCREENSHOT"):
         page.save_screenshot(os.environ["MIPCTL_SCREENSHOT"])
+
+
+def test_a_bad_gain_is_shown_beside_its_field(page):
+    from selenium.webdriver.common.by import By
+
+    field = page.find_element(By.ID, "gain-v_max")
+    field.clear()
+    field.send_keys("-1")
+    page.find_element(By.CSS_SELECTOR, "#gains button[type=submit]").click()
+    end = time.monotonic() + 15
+    while time.monotonic() < end and not page.find_element(By.ID, "err-v_max").text:
+        time.sleep(0.05)
+    assert "must be" in page.find_element(By.ID, "err-v_max").text
+    assert "bad" in field.get_attribute("class")
+    assert page.execute_script("return window.mipctlPlayground.config().gains.v_max") == 1.5   # not applied
