@@ -24,7 +24,7 @@ from .errors import MipctlError, Terminated
 __all__ = ["main", "UsageError", "COMMANDS", "build_parser"]
 
 COMMANDS = ("simulate", "reproduce", "sweep", "compare", "animate", "export", "plan", "calibrate",
-            "identify")
+            "identify", "train")
 
 #: a value that starts like a negative number ("-1,2,0", "-.5", "-inf"): never an option name
 _NEGATIVE = re.compile(r"^-(\d|\.\d|inf\b|nan\b)", re.IGNORECASE)

@@ -317,9 +317,8 @@ def near_goal(e, dt, r):
 
 
 # ============================================================================ LQR with integral action
-#: layout of the LQR controller's C: goal (3), goal trig (2), the per-wheel gains on (ξ_p, v, α, α̇ | ξ_ψ, θ̇) at
-#: α = 0 (6) and at α = α_s (6), α_s, k_ρ = k_p/k_v and k_ψ/k_ω of the gain at α = 0, the outer loop, the
-#: integrators, the torque limit
+#: layout of the LQR controller's C: goal (3), goal trig (2), the per-wheel gains on (ξ_p, v, α, α̇ | ξ_ψ, θ̇) at α = 0
+#: (6) and at α = α_s (6), α_s, k_ρ = k_p/k_v and k_ψ/k_ω of the gain at α = 0, the outer loop, the integrators, τ_max
 (LI_GOAL, LI_TRIG, LI_K0, LI_K1, LI_ASCH, LI_KRHO, LI_KPSI, LI_AMAX, LI_VMAX, LI_VSAT, LI_WMAX, LI_H, LI_EPS,
  LI_RINT, LI_XIP, LI_XIS, LI_TMAX, LI_DBP, LI_DBS, LI_N) = (0, 3, 5, 11, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27,
                                                            28, 29, 30, 31, 32)
@@ -435,7 +434,7 @@ def held_torque(t, x, y, th, al, ald, v, thd, C, Z):
 
 
 #: law name -> (index of the goal (x_d, y_d, θ_d), index of (cos θ_d, sin θ_d)) in its C
-GOAL_SLOTS = {"paper": (PA_GOAL, PA_TRIG), "posture": (PO_GOAL, PO_TRIG), "lqr": (LI_GOAL, LI_TRIG),
+GOAL_SLOTS = {"paper": (PA_GOAL, PA_TRIG), "posture": (PO_GOAL, PO_TRIG), "lqr": (LI_GOAL, LI_TRIG), "rl": (0, 3),
               "pathak": (PN_GOAL, PN_TRIG), "lqr-basic": (LQ_GOAL, LQ_TRIG), "pathak-basic": (PK_GOAL, PK_TRIG)}
 
 #: law name -> (law, init, length of C)
@@ -447,4 +446,5 @@ LAWS = {
     "lqr-basic": ("lqr_basic_controller", "lqr_basic_init", LQ_N),
     "pathak-basic": ("pathak_basic_controller", "pathak_basic_init", PK_N),
     "held": ("held_torque", "held_init", HE_N),
+    "rl": ("rl_policy", "rl_init", 7),   # the learned policy: mipctl._kernels.mlp, its weights W bound by the engine
 }

@@ -19,7 +19,7 @@ __all__ = ["floats", "positive", "integer", "load_params", "add_gain_options", "
 __all__ += ["STATE_BOUND", "MAX_INTEGER"]
 
 #: the built-in controllers (``mipctl.get_controller`` names)
-CONTROLLERS = ("paper", "posture", "lqr", "pathak", "nmpc", "plan", "lqr-basic", "pathak-basic")
+CONTROLLERS = ("paper", "posture", "lqr", "pathak", "nmpc", "plan", "lqr-basic", "pathak-basic", "rl")
 GAINS = ("k1", "k2", "k3", "k4", "k5", "k6")
 
 

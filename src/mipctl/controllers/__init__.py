@@ -5,11 +5,11 @@ from .paper import STAGES, PaperController, PaperGains
 
 __all__ = ["Controller", "ControllerError", "ControllerLike", "GoalFrame", "HeldTorque", "PaperController",
            "PaperGains", "STAGES", "get_controller", "register_controller", "controller_names",
-           "check_controller_name"]
+           "check_controller_name", "RLController"]
 
 _REGISTRY: dict[str, object] = {}
 #: modules of the built-in controllers that register themselves on import
-_BUILT_IN = ("posture", "lqr", "pathak", "lqr_basic", "pathak_basic", "nmpc", "track")
+_BUILT_IN = ("posture", "lqr", "pathak", "lqr_basic", "pathak_basic", "nmpc", "track", "rl")
 
 
 def register_controller(name: str, factory) -> None:
@@ -69,3 +69,12 @@ def get_controller(name: str, **options):
     if name == "paper":
         return PaperController(**options)
     return _REGISTRY[name](**options)
+
+
+def __getattr__(name: str):
+    """:class:`~mipctl.controllers.rl.RLController` (the learned policy), imported on first use."""
+    if name == "RLController":
+        from .rl import RLController
+
+        return RLController
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

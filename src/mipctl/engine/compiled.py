@@ -79,8 +79,8 @@ __all__ = ["variant", "law_loop", "bind_loop", "shared_pass", "prepare", "Loop",
 FAST_FLAGS = frozenset({"nsz", "arcp", "contract", "afn"})
 VARIANTS = ("exact", "poly", "fast")
 #: kernel modules in dependency order
-KERNEL_MODULES = ("dynamics", "motors", "laws", "realism", "metrics", "task", "sensors", "estimators", "safety",
-                  "onboard", "robot")
+KERNEL_MODULES = ("dynamics", "motors", "laws", "realism", "metrics", "task", "mlp", "sensors", "estimators",
+                  "safety", "onboard", "robot")
 
 _KDIR = Path(_kernels.__file__).parent
 #: the loop's modules (their functions call each other by global name, and the kernels by the
@@ -257,8 +257,9 @@ def law_loop(law: str, name: str = "fast") -> Loop:
         if robot is not None and robot not in ROBOT_BUILDS:
             raise SimulationError(f"law {law!r}: the robot builds are robot-ekf, robot-cf")
         fn_law, fn_init, _ = _laws_py.LAWS["held" if robot else base]
-        kernels = v.bound._replace(LAW=v.compiled[fn_law], LAW_INIT=v.compiled[fn_init], EVENTS=events)
-        tag = f"{base.replace('-', '_')}{'_ev' if events else ''}_{v.tag}"
+        law_fn, wtag = _policy_law(v) if base == "rl" else (v.compiled[fn_law], "")
+        kernels = v.bound._replace(LAW=law_fn, LAW_INIT=v.compiled[fn_init], EVENTS=events)
+        tag = f"{base.replace('-', '_')}{wtag}{'_ev' if events else ''}_{v.tag}"
         names = (*_LOOP_PER_LAW, "run_parallel")
         if robot is not None:
             fi, fs, npz = ROBOT_BUILDS[robot]
@@ -272,6 +273,26 @@ def law_loop(law: str, name: str = "fast") -> Loop:
                     block=ns["run_block"], row=ns["run_row"], trig=ns["goal_trig_pass"])
         v.loops[law] = loop
         return loop
+
+
+def _rl_law(t, x, y, th, al, ald, v, thd, C, Z):
+    """The law "rl": the policy's kernel with the shipped weights, a constant of the build."""
+    return RL_POLICY(t, x, y, th, al, ald, v, thd, C, Z, RL_W)  # noqa: F821 - bound per build (_policy_law)
+
+
+def _policy_law(v: Variant):
+    """(the compiled law "rl" of build ``v``, the tag of its weights): the kernel
+    :func:`mipctl._kernels.mlp.rl_policy` with the shipped weights bound as a constant array
+    (numba freezes a global array into the machine code; the weights' hash is part of every
+    compiled name of the law, so a new policy file never reuses the old machine code)."""
+    from ..controllers.rl import shipped_weights, weights_digest
+
+    W = shipped_weights()
+    tag = f"_{weights_digest(W)}"
+    if "rl_law" not in v.compiled or v.compiled["rl_law"][1] != tag:
+        fn = _renamed(_rl_law, {"RL_POLICY": v.compiled["rl_policy"], "RL_W": W}, f"{tag[1:]}_{v.tag}")
+        v.compiled["rl_law"] = (jit(fn, **v.opts), tag)
+    return v.compiled["rl_law"]
 
 
 @contextlib.contextmanager

@@ -80,8 +80,12 @@ class _Law:
 
     def __init__(self, name, C):
         fn, init, _ = KL.LAWS[name]
-        self.fn = getattr(KL, fn)
-        self.init = getattr(KL, init)
+        if name == "rl":   # the learned policy: its kernel with the shipped weights bound
+            from ..controllers.rl import numpy_law
+
+            self.fn, self.init = numpy_law()
+        else:
+            self.fn, self.init = getattr(KL, fn), getattr(KL, init)
         self.C = C
         self.Z = None
 
