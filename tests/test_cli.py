@@ -247,7 +247,7 @@ def test_help_lists_choices_and_defaults():
             text = fmt._get_help_string(a) or ""
             assert a.help and "default" in text.lower(), (name, a.option_strings)
     sim = sub.choices["simulate"].format_help()
-    assert "mujoco" in sim and "{paper,posture,lqr,pathak,nmpc,plan,lqr-basic,pathak-basic}" in sim
+    assert "mujoco" in sim and "{paper,posture,lqr,pathak,nmpc,plan,lqr-basic,pathak-basic,rl}" in sim
     assert "--torque-limit 1.5" in " ".join(sim.split())  # what --realism sets
     assert "fell" in sim  # exit status 1 documented
 

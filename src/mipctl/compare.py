@@ -47,7 +47,7 @@ def success_mask(r: BatchResult, by: float, limit_tau: float = LIMIT_TAU,
 
 
 # ---------------------------------------------------------------------------- scenarios
-CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc", "lqr-basic", "pathak-basic")
+CONTROLLERS = ("posture", "plan", "lqr", "pathak", "paper", "nmpc", "rl", "lqr-basic", "pathak-basic")
 #: the controllers that run the named scenarios only (each row solves or plans on its own)
 NAMED_ONLY = ("nmpc", "plan")
 #: what a run that failed or was interrupted leaves in its output directory (the finished tasks)
@@ -78,7 +78,7 @@ def labels(name: str) -> tuple[str, ...]:
 SWITCHING = {"posture": "no (one smooth law + observers)", "lqr": "no (LQI, blended final heading)",
              "pathak": "no (PFL + disturbance observers, blended final heading)", "lqr-basic": "yes (2 modes)",
              "pathak-basic": "yes (2 modes)", "paper": "sign terms", "nmpc": "no",
-             "plan": "no (time-varying LQR along a plan, then an LQR hold)"}
+             "plan": "no (time-varying LQR along a plan, then an LQR hold)", "rl": "no (one network, no state)"}
 
 
 def compute_time(name: str, n_calls: int = 200, period: float = 0.005) -> dict[str, float]:

@@ -384,7 +384,10 @@ def _notes(res: dict[str, Any]) -> list[str]:
              "`paper`: the integrated controller (28) with Table 3 gains, as published.  `plan`: a "
              "minimum-time plan with margins on the bounds, tracked by a time-varying LQR "
              "(`docs/planning.md`).  `nmpc`: CasADi/IPOPT, a 3 s horizon with move blocking, "
-             "multiple shooting, soft state bounds, pre-stabilised by an LQR (`docs/planning.md`).")
+             "multiple shooting, soft state bounds, pre-stabilised by an LQR (`docs/planning.md`).  `rl`: the "
+             "learned policy, a network of two layers of 32 tanh units trained with PPO on the Gymnasium "
+             "environment with domain randomisation (`mipctl train`, `docs/learned.md`); no model, no "
+             "observer, no integral action; not on the robot (its law is not in the on-board pipeline).")
     L.append("* `posture`, `pathak`, `plan` and `nmpc` compensate friction and model error (disturbance "
              "observers), `lqr` by integral action; `lqr-basic`, `pathak-basic` and `paper` have neither.")
     L.append("* The random set of the posture benchmark (1000 runs) is in `docs/posture.md`; this "

@@ -49,16 +49,8 @@ def unit32(W, k, h0, h1, h2, h3, h4, h5, h6, h7, h8, h9, h10, h11, h12, h13, h14
             + W[k + 28] * h27 + W[k + 29] * h28 + W[k + 30] * h29 + W[k + 31] * h30 + W[k + 32] * h31)
 
 
-def mlp_forward(W, o0, o1, o2, o3, o4, o5, o6, o7):
-    """The network's output (a_0, a_1) for the observation (o_0, ..., o_7), before the clip."""
-    x0 = W[W_SCALE + 0] * o0
-    x1 = W[W_SCALE + 1] * o1
-    x2 = W[W_SCALE + 2] * o2
-    x3 = W[W_SCALE + 3] * o3
-    x4 = W[W_SCALE + 4] * o4
-    x5 = W[W_SCALE + 5] * o5
-    x6 = W[W_SCALE + 6] * o6
-    x7 = W[W_SCALE + 7] * o7
+def layer1(W, x0, x1, x2, x3, x4, x5, x6, x7):
+    """The first hidden layer: tanh(W1 · x + b1) of the scaled observation x (8)."""
     g0 = np.tanh(unit8(W, W_L1 + 0, x0, x1, x2, x3, x4, x5, x6, x7))
     g1 = np.tanh(unit8(W, W_L1 + 9, x0, x1, x2, x3, x4, x5, x6, x7))
     g2 = np.tanh(unit8(W, W_L1 + 18, x0, x1, x2, x3, x4, x5, x6, x7))
@@ -91,26 +83,33 @@ def mlp_forward(W, o0, o1, o2, o3, o4, o5, o6, o7):
     g29 = np.tanh(unit8(W, W_L1 + 261, x0, x1, x2, x3, x4, x5, x6, x7))
     g30 = np.tanh(unit8(W, W_L1 + 270, x0, x1, x2, x3, x4, x5, x6, x7))
     g31 = np.tanh(unit8(W, W_L1 + 279, x0, x1, x2, x3, x4, x5, x6, x7))
+    return (g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, g19, g20, g21, g22,
+            g23, g24, g25, g26, g27, g28, g29, g30, g31)
+
+
+def layer2(W, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17, g18, g19, g20, g21, g22,
+           g23, g24, g25, g26, g27, g28, g29, g30, g31):
+    """The second hidden layer: tanh(W2 · g + b2) of the first one's outputs g (32)."""
     h0 = np.tanh(unit32(W, W_L2 + 0, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17,
         g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
-    h1 = np.tanh(unit32(W, W_L2 + 33, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16,
-        g17, g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
-    h2 = np.tanh(unit32(W, W_L2 + 66, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16,
-        g17, g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
-    h3 = np.tanh(unit32(W, W_L2 + 99, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16,
-        g17, g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
-    h4 = np.tanh(unit32(W, W_L2 + 132, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16,
-        g17, g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
-    h5 = np.tanh(unit32(W, W_L2 + 165, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16,
-        g17, g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
-    h6 = np.tanh(unit32(W, W_L2 + 198, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16,
-        g17, g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
-    h7 = np.tanh(unit32(W, W_L2 + 231, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16,
-        g17, g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
-    h8 = np.tanh(unit32(W, W_L2 + 264, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16,
-        g17, g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
-    h9 = np.tanh(unit32(W, W_L2 + 297, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16,
-        g17, g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
+    h1 = np.tanh(unit32(W, W_L2 + 33, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17,
+        g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
+    h2 = np.tanh(unit32(W, W_L2 + 66, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17,
+        g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
+    h3 = np.tanh(unit32(W, W_L2 + 99, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17,
+        g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
+    h4 = np.tanh(unit32(W, W_L2 + 132, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17,
+        g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
+    h5 = np.tanh(unit32(W, W_L2 + 165, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17,
+        g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
+    h6 = np.tanh(unit32(W, W_L2 + 198, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17,
+        g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
+    h7 = np.tanh(unit32(W, W_L2 + 231, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17,
+        g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
+    h8 = np.tanh(unit32(W, W_L2 + 264, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17,
+        g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
+    h9 = np.tanh(unit32(W, W_L2 + 297, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16, g17,
+        g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
     h10 = np.tanh(unit32(W, W_L2 + 330, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16,
         g17, g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
     h11 = np.tanh(unit32(W, W_L2 + 363, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16,
@@ -155,10 +154,30 @@ def mlp_forward(W, o0, o1, o2, o3, o4, o5, o6, o7):
         g17, g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
     h31 = np.tanh(unit32(W, W_L2 + 1023, g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14, g15, g16,
         g17, g18, g19, g20, g21, g22, g23, g24, g25, g26, g27, g28, g29, g30, g31))
-    a0 = unit32(W, W_L3 + 0, h0, h1, h2, h3, h4, h5, h6, h7, h8, h9, h10, h11, h12, h13, h14, h15, h16, h17, h18,
-        h19, h20, h21, h22, h23, h24, h25, h26, h27, h28, h29, h30, h31)
-    a1 = unit32(W, W_L3 + 33, h0, h1, h2, h3, h4, h5, h6, h7, h8, h9, h10, h11, h12, h13, h14, h15, h16, h17, h18,
-        h19, h20, h21, h22, h23, h24, h25, h26, h27, h28, h29, h30, h31)
+    return (h0, h1, h2, h3, h4, h5, h6, h7, h8, h9, h10, h11, h12, h13, h14, h15, h16, h17, h18, h19, h20, h21, h22,
+            h23, h24, h25, h26, h27, h28, h29, h30, h31)
+
+
+def mlp_forward(W, o0, o1, o2, o3, o4, o5, o6, o7):
+    """The network's output (a_0, a_1) for the observation (o_0, ..., o_7), before the clip."""
+    x0 = W[W_SCALE + 0] * o0
+    x1 = W[W_SCALE + 1] * o1
+    x2 = W[W_SCALE + 2] * o2
+    x3 = W[W_SCALE + 3] * o3
+    x4 = W[W_SCALE + 4] * o4
+    x5 = W[W_SCALE + 5] * o5
+    x6 = W[W_SCALE + 6] * o6
+    x7 = W[W_SCALE + 7] * o7
+    g = layer1(W, x0, x1, x2, x3, x4, x5, x6, x7)
+    h = layer2(W, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11], g[12], g[13], g[14],
+        g[15], g[16], g[17], g[18], g[19], g[20], g[21], g[22], g[23], g[24], g[25], g[26], g[27], g[28], g[29],
+        g[30], g[31])
+    a0 = unit32(W, W_L3 + 0, h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8], h[9], h[10], h[11], h[12], h[13],
+        h[14], h[15], h[16], h[17], h[18], h[19], h[20], h[21], h[22], h[23], h[24], h[25], h[26], h[27], h[28],
+        h[29], h[30], h[31])
+    a1 = unit32(W, W_L3 + 33, h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8], h[9], h[10], h[11], h[12], h[13],
+        h[14], h[15], h[16], h[17], h[18], h[19], h[20], h[21], h[22], h[23], h[24], h[25], h[26], h[27], h[28],
+        h[29], h[30], h[31])
     return a0, a1
 
 

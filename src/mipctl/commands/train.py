@@ -106,6 +106,18 @@ def _bonus(dist: np.ndarray, eth: np.ndarray) -> np.ndarray:
     return r["precision"] * np.exp(-dist / sd) * np.exp(-np.abs(eth) / se)
 
 
+def _step_all(envs, actions: np.ndarray):
+    """One step of the vector environments ``envs`` side by side: (observations, rewards,
+    terminated, truncated, distances, heading errors), each concatenated over them."""
+    out, i = [], 0
+    for e in envs:
+        out.append(e.step(actions[i:i + e.num_envs]))
+        i += e.num_envs
+    cat = lambda k: np.concatenate([o[k] for o in out])  # noqa: E731
+    return (cat(0), cat(1), cat(2), cat(3), np.concatenate([o[4]["distance"] for o in out]),
+            np.concatenate([o[4]["heading_error"] for o in out]))
+
+
 def _sb3_vec(seed: int, n_envs: int):
     """The recipe's environments as one stable-baselines3 ``VecEnv``: two
     :class:`~mipctl.envs.PointStabilizeVectorEnv` (realism, nominal) side by side, the
@@ -148,15 +160,8 @@ def _sb3_vec(seed: int, n_envs: int):
             self.actions = np.asarray(actions, dtype=np.float32)
 
         def step_wait(self):
-            out, i = [], 0
-            for e in envs:
-                out.append(e.step(self.actions[i:i + e.num_envs]))
-                i += e.num_envs
-            obs = np.concatenate([o[0] for o in out]) * scale
-            rew = np.concatenate([o[1] for o in out])
-            term, trunc = np.concatenate([o[2] for o in out]), np.concatenate([o[3] for o in out])
-            dist = np.concatenate([o[4]["distance"] for o in out])
-            eth = np.concatenate([o[4]["heading_error"] for o in out])
+            obs, rew, term, trunc, dist, eth = _step_all(envs, self.actions)
+            obs = obs * scale
             pot = _potential(dist, eth)
             reset_step = self.pending
             shaped = np.where(reset_step, 0.0, rew + pot - self.prev + _bonus(dist, eth))
