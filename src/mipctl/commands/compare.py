@@ -23,7 +23,7 @@ def add_parser(sub):
     p.add_argument("--n-random", type=integer(1), default=None,
                    help="size of the random set (default: 200; 20 with --quick)")
     p.add_argument("--controllers", default=None,
-                   help="comma-separated subset of posture,lqr,pathak,paper,nmpc (default: all)")
+                   help="comma-separated subset of posture,lqr,pathak,paper,nmpc,rl,... (default: all)")
     p.add_argument("--duration", type=positive("--duration"), default=25.0,
                    help="seconds per run, > 20 (success is judged at 20 s)")
     p.add_argument("--jobs", type=integer(1), default=2,

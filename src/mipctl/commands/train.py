@@ -33,12 +33,12 @@ RECIPE = {
     # the reward: the environment's plus the progress toward the goal [1/m] and the heading
     # error's decrease near it (potential-based shaping), plus a bonus at the goal pose:
     # precision · exp(−d/0.1 m) · exp(−|e_θ|/0.1 rad) per step
-    "progress": 2.0, "heading_progress": 0.5, "heading_radius": 0.5, "precision": 1.0, "precision_scale": [0.1, 0.1],
+    "progress": 5.0, "heading_progress": 2.0, "heading_radius": 1.0, "precision": 2.0, "precision_scale": [0.1, 0.1],
     # the observation's fixed scale (the network's inputs near ±1)
     "obs_scale": [0.2, 0.2, 1.0, 1.0, 2.0, 0.2, 1.0, 0.3],
-    "ppo": {"n_steps": 256, "batch_size": 4096, "n_epochs": 5, "learning_rate": 3e-4, "gamma": 0.995,
+    "ppo": {"n_steps": 256, "batch_size": 4096, "n_epochs": 5, "learning_rate": 3e-4, "gamma": 0.998,
             "gae_lambda": 0.95, "clip_range": 0.2, "ent_coef": 0.0, "max_grad_norm": 0.5},
-    "log_std_init": -1.0,
+    "log_std_init": -0.5,
 }
 EXTRA = 'mipctl train: needs the [rl] extra (stable-baselines3 and torch): pip install -e ".[rl]"'
 
