@@ -31,19 +31,27 @@ DURATION, BY = 25.0, 20.0
 TOL = (0.05, float(np.radians(5.0)))
 
 
+#: the cases: nominal (continuous control, as the comparison), nominal sampled at the policy's own
+#: period (10 ms, the environment's step it was trained at), Realism() (sampled at 5 ms)
+CASES = {"nominal": (None, {}), "nominal, sampled 10 ms": (None, {"control_period": 0.01}),
+         "realism": ("realism", {})}
+
+
 def success(name: str, case: str, X: np.ndarray, G: np.ndarray) -> dict:
     """The success rates (5 cm / 5° and 1 cm / 1°) and medians of controller ``name`` in ``case``."""
-    realism = {"nominal": None, "realism": mipctl.Realism()}[case]
+    which, kw = CASES[case]
+    realism = mipctl.Realism() if which else None
     ctrl = get_controller(name, goal=(0.0, 0.0, 0.0))
     t0 = time.perf_counter()
     r = mipctl.simulate_batch(X, controller=ctrl, goal=G, duration=DURATION, realism=realism, pose_tolerance=TOL,
-                              progress=False)
+                              progress=False, **kw)
     wall = time.perf_counter() - t0
-    r1 = mipctl.simulate_batch(X, controller=ctrl, goal=G, duration=DURATION, realism=realism, progress=False)
+    r1 = mipctl.simulate_batch(X, controller=ctrl, goal=G, duration=DURATION, realism=realism, progress=False, **kw)
     return {"n": int(len(X)), "success_5cm_5deg": float(r.success(BY).mean()),
             "success_1cm_1deg": float(r1.success(BY).mean()),
             "median_final_pos_err_m": float(np.median(r.final_pos_err)),
             "median_final_ang_err_deg": float(np.degrees(np.median(r.final_ang_err))),
+            "median_start_distance_m": float(np.median(np.hypot(X[:, 0] - G[:, 0], X[:, 1] - G[:, 1]))),
             "falls": int(np.sum(r.status != "ok")), "wall_s": wall}
 
 
@@ -61,7 +69,7 @@ def speed(name: str, rows: int, period: float | None) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=200, help="runs of the random set (seed 0)")
-    ap.add_argument("--rows", type=int, default=4096, help="rows of the speed batch")
+    ap.add_argument("--rows", type=int, default=2048, help="rows of the speed batch")
     ap.add_argument("--no-write", action="store_true", help="print only")
     args = ap.parse_args()
     X, G = random_set(args.n, seed=0)
@@ -70,10 +78,10 @@ def main() -> None:
                  "policy": get_controller("rl").describe(), "training": get_controller("rl").meta,
                  "success": {}, "speed": [], "machine": machine(),
                  "targets": {"success_nominal": 0.9, "success_realism": 0.8, "steps_per_s": 5e6}}
-    for case in ("nominal", "realism"):
+    for case in CASES:
         m = success("rl", case, X, G)
         out["success"][case] = m
-        print(f"rl {case:8s} success {100 * m['success_5cm_5deg']:5.1f} % (5 cm/5°), "
+        print(f"rl {case:22s} success {100 * m['success_5cm_5deg']:5.1f} % (5 cm/5°), "
               f"{100 * m['success_1cm_1deg']:5.1f} % (1 cm/1°)  final err {100 * m['median_final_pos_err_m']:.1f} cm "
               f"{m['median_final_ang_err_deg']:.1f}°  falls {m['falls']}  ({m['wall_s']:.1f} s)", flush=True)
     for period in (None, 0.01):
