@@ -62,6 +62,10 @@ def add_parser(sub):
     add_gain_options(p)
     p.add_argument("--out", default=None, help="write the run to a .csv (with .csv.meta.json beside it) or .npz "
                                                "file (default: not written)")
+    p.add_argument("--log", default=None, metavar="LOG",
+                   help="with --realism robot: write what the robot's sensors read and its pipeline answered, one "
+                        "row per control sample, to a .csv or .parquet log (docs/identification.md; the run then "
+                        "calls the on-board pipeline from Python: the NumPy path; default: not written)")
     p.add_argument("--plot", default=None, help="draw the panels of Figs 14-25 to an image file, e.g. --plot run.png "
                                                 "(default: not drawn)")
     return p
@@ -121,6 +125,10 @@ def run(args) -> int:
     if args.plot:
         check_out_file(args.plot, "--plot", PLOT_SUFFIXES)
     realism = realism_from_args(args)
+    if args.log is not None:
+        if realism is None or not realism.is_robot:
+            raise UsageError(f"--log {args.log}: a log is what the robot's sensors read; needs --realism robot")
+        check_out_file(args.log, "--log", (".csv", ".parquet"))
     n_delay = realism.delay.steps(args.dt) if realism is not None and realism.delay is not None else 0
     if n_delay:   # the delay line holds at most one torque pair per step of the delay
         check_memory(_BYTES_PER_DELAY_STEP * n_delay, f"--delay {args.delay} with --dt {args.dt:g} "
@@ -150,10 +158,18 @@ def run(args) -> int:
     if args.controller == "paper":
         opts["stage"] = args.stage or "integrated"
     ctrl = get_controller(args.controller, **opts)
+    if args.log is not None:
+        from ..identify.record import LogRecorder, pipeline_of
+
+        ctrl = LogRecorder(pipeline_of(ctrl, realism))
     res = simulate(x0, model=args.model, controller=ctrl, duration=args.duration, dt=args.dt, params=params,
                    method=args.method, record_every=args.record_every, realism=realism, events=events)
     if args.out:
         res.save(args.out)
+    if args.log is not None:
+        from ..identify import write_log
+
+        write_log(args.log, ctrl.log())
     if args.plot:
         from ..plots import plot_run
 

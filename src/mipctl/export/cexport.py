@@ -8,6 +8,7 @@ of two functions on a caller-owned state struct (no dynamic memory, no I/O, noth
 
     void mip_init(mip_state *s, const mip_real x0[7], long count_r, long count_l);
     void mip_step(mip_state *s, const mip_readings *r, mip_output *out);
+    void mip_log(const mip_readings *r, const mip_output *out, mip_log_t *log);   /* the logging hook */
 
 :func:`load_c` compiles such a directory with the system C compiler into a shared library
 and returns a :class:`CPipeline`, which has the ``reset``/``step`` interface of the Python
@@ -105,10 +106,26 @@ typedef struct {{
     int reason;
 }} {prefix}output;
 
+/* one row of the robot's log (docs/identification.md, "The log format"), for the builder to
+ * stream: zero it once, then call {prefix}log after each {prefix}step */
+typedef struct {{
+    unsigned long sample;       /* samples logged, 1 at the first */
+    {prefix}real t;             /* sample x the period [s] */
+    {prefix}real gyro[3];       /* the readings of the sample */
+    {prefix}real accel[3];
+    long counts[2];
+    {prefix}real duty[2];       /* the duty answered (right, left) */
+    {prefix}real vbat;          /* [V] */
+    int armed;                  /* 1 where out.state is {P}ARMED, else 0 */
+    {prefix}real est[4];        /* the estimate's alpha, alpha_dot, v, theta_dot */
+}} {prefix}log_t;
+
 /* start from the state guess x0 and the encoder counts at the start */
 void {prefix}init({prefix}state *s, const {prefix}real x0[7], long count_r, long count_l);
 /* one sample: readings in, duty cycles (and the estimate) out */
 void {prefix}step({prefix}state *s, const {prefix}readings *r, {prefix}output *out);
+/* the logging hook: the sample's row of the log from its readings and output */
+void {prefix}log(const {prefix}readings *r, const {prefix}output *out, {prefix}log_t *log);
 
 #endif
 """
@@ -224,6 +241,22 @@ void {prefix}step({prefix}state *s, const {prefix}readings *r, {prefix}output *o
     out->state = (int)state;
     out->reason = (int)reason;
 }}
+
+void {prefix}log(const {prefix}readings *r, const {prefix}output *out, {prefix}log_t *log) {{
+    log->sample += 1;
+    log->t = ({R})log->sample * {tr.lit(pipeline.period)};
+    for (int k = 0; k < 3; ++k) {{
+        log->gyro[k] = r->gyro[k];
+        log->accel[k] = r->accel[k];
+    }}
+    for (int k = 0; k < 2; ++k) {{
+        log->counts[k] = r->counts[k];
+        log->duty[k] = out->duty[k];
+    }}
+    log->vbat = r->vbat;
+    log->armed = out->state == {prefix.upper()}ARMED ? 1 : 0;
+    for (int k = 0; k < 4; ++k) log->est[k] = out->estimate[3 + k];
+}}
 """
     manifest = {"prefix": prefix, "precision": precision, "nz": pipeline.nz, "source": f"{prefix}pipeline.c",
                 "header": f"{prefix}pipeline.h", **info, "pipeline": pipeline.describe()}
@@ -307,6 +340,11 @@ class CPipeline:
             _fields_ = [("duty", real * 2), ("torque", real * 2), ("estimate", real * 7), ("state", ctypes.c_int),
                         ("reason", ctypes.c_int)]
 
+        class Log(ctypes.Structure):
+            _fields_ = [("sample", ctypes.c_ulong), ("t", real), ("gyro", real * 3), ("accel", real * 3),
+                        ("counts", ctypes.c_long * 2), ("duty", real * 2), ("vbat", real), ("armed", ctypes.c_int),
+                        ("est", real * 4)]
+
         self._State, self._Readings, self._Output = State, Readings, Output
         self._lib = ctypes.CDLL(str(lib))
         pre = manifest["prefix"]
@@ -316,6 +354,10 @@ class CPipeline:
         self._stepf = getattr(self._lib, f"{pre}step")
         self._stepf.argtypes = [ctypes.POINTER(State), ctypes.POINTER(Readings), ctypes.POINTER(Output)]
         self._stepf.restype = None
+        self._logf = getattr(self._lib, f"{pre}log")
+        self._logf.argtypes = [ctypes.POINTER(Readings), ctypes.POINTER(Output), ctypes.POINTER(Log)]
+        self._logf.restype = None
+        self.log = Log()   # the logging hook's row, filled at each step (zeroed by reset)
         self._s = State()
         self._r = Readings()
         self._o = Output()
@@ -343,6 +385,7 @@ class CPipeline:
     def reset(self, x0=(0.0,) * 7, counts=(0, 0)) -> None:
         x = (self._real * 7)(*[float(v) for v in x0])
         self._init(ctypes.byref(self._s), ctypes.byref(x), int(counts[0]), int(counts[1]))
+        ctypes.memset(ctypes.byref(self.log), 0, ctypes.sizeof(self.log))
 
     def step(self, readings, vbat: float | None = None, overrun=0) -> PipelineOutput:
         r = [float(v) for v in readings]
@@ -359,6 +402,7 @@ class CPipeline:
         self._r.vbat = self.vbat if vbat is None else float(vbat)
         self._r.overrun = 1 if overrun else 0
         self._stepf(ctypes.byref(self._s), ctypes.byref(self._r), ctypes.byref(self._o))
+        self._logf(ctypes.byref(self._r), ctypes.byref(self._o), ctypes.byref(self.log))
         o = self._o
         return PipelineOutput(np.array(o.duty[:], dtype=float), np.array(o.torque[:], dtype=float),
                               np.array(o.estimate[:], dtype=float), float(o.state), float(o.reason))

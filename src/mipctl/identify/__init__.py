@@ -5,13 +5,16 @@
 * :mod:`.fit` — the output-error fit of the robot's parameters to its logs (:func:`fit`);
 * :mod:`.result` — what a fit returns (:class:`Identification`) and the combinations it reports;
 * :mod:`.loops` — the experiments' integrations, compiled;
-* :mod:`.report` — the identification written out (params.toml, motor.toml, report.md, figures).
+* :mod:`.report` — the identification written out (params.toml, motor.toml, report.md, figures);
+* :mod:`.record` — the log of a closed-loop run (:class:`LogRecorder`, :func:`simulate_logged`).
 """
 
 from .experiments import EXPERIMENTS, KINDS, experiment, robot_values
 from .fit import fit
 from .log import COLUMNS, OPTIONAL, check_log, read_log, write_log
+from .record import LOG_COLUMNS, LogRecorder, pipeline_of, simulate_logged
 from .result import Identification, combinations
 
 __all__ = ["COLUMNS", "OPTIONAL", "EXPERIMENTS", "KINDS", "check_log", "read_log", "write_log", "experiment",
-           "robot_values", "fit", "Identification", "combinations"]
+           "robot_values", "fit", "Identification", "combinations", "LOG_COLUMNS", "LogRecorder", "pipeline_of",
+           "simulate_logged"]

@@ -1,0 +1,107 @@
+"""System identification in the closed loop: the log of a run of the robot as built
+(``mipctl simulate --log``, :mod:`mipctl.identify.record`), the exported C's logging hook."""
+
+import numpy as np
+import pytest
+
+import mipctl
+from mipctl.identify import LOG_COLUMNS, check_log, pipeline_of, read_log, simulate_logged
+from mipctl.sensors import Sensors
+
+X0 = [0.0, 0.0, 0.0, 0.05, 0.0, 0.0, 0.0]
+GOAL = (0.2, 0.1, 0.6)
+
+
+def _controller():
+    """The posture controller as the robot believes it (Table 2, the rotor on the wheel axle)."""
+    return mipctl.get_controller("posture", params=mipctl.DCMotor().reflected_params(mipctl.Params.paper()), goal=GOAL)
+
+
+@pytest.fixture(scope="module")
+def logged():
+    """0.3 s of the robot starting toward a goal ahead and to the left, with its log (60 samples)."""
+    return simulate_logged(X0, "posture", goal=GOAL, duration=0.3, dt=1e-3)
+
+
+def test_the_log_of_a_run_is_what_its_sensors_read(logged):
+    res, log = logged
+    log = check_log(log)
+    assert len(log) == 60 and np.allclose(log["t"], 0.005 * np.arange(1, 61))
+    # the logged pipeline is the robot chain's own: the same run as the kernel's (NumPy path)
+    ref = mipctl.simulate(X0, controller=_controller(), realism="robot", duration=0.3, dt=1e-3, compiled=False)
+    np.testing.assert_array_equal(res.states, ref.states)
+    # the duty logged at sample k is the duty the run applied from t = 5k ms
+    np.testing.assert_array_equal(log[["duty_r", "duty_l"]].to_numpy(), res.duty[5::5])
+    assert np.ptp(log["duty_r"]) > 0.05 and set(log["armed"]) == {1}
+    # the counts are the wheels' turn relative to the chassis, from the run's own motion (rolling:
+    # R φ̇ = v ± b θ̇ / 2), to the counter's rounding and the wheels' calibrated mismatch
+    p, S = mipctl.Params.paper(), Sensors()
+    t = res.t
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (res.states[1:, 5] + res.states[:-1, 5]) * np.diff(t))])
+    k = S.encoders.cpr / (2 * np.pi)
+    for col, sign, pol in (("counts_r", 1.0, S.encoders.polarity[0]), ("counts_l", -1.0, S.encoders.polarity[1])):
+        turn = (s + sign * p.b * res.states[:, 2]) / p.R - (res.states[:, 3] - X0[3])
+        want = pol * turn[5::5] * k
+        assert np.max(np.abs(log[col] - want)) <= 1.5, col
+    assert log["counts_r"].iloc[-1] - log["counts_l"].iloc[-1] > 10   # it turns: the wheels differ
+    # the IMU: the gyro's pitch rate is α̇ (with bias and noise), the estimate close to the truth
+    assert np.max(np.abs(log["gyro_y"] - res.states[5::5, 4])) < 0.1
+    assert np.max(np.abs(log["est_alpha"] - res.states[5::5, 3])) < 0.02
+
+
+class _Hook:
+    """The exported C as the on-board pipeline, its logging hook's row kept after each step."""
+
+    def __init__(self, c):
+        self.c, self.rows = c, []
+
+    def onboard_info(self):
+        return self.c.onboard_info()
+
+    def reset(self, x0, counts):
+        self.c.reset(x0, counts)
+
+    def step(self, readings, vbat=None, overrun=0.0):
+        out = self.c.step(readings, vbat, overrun)
+        g = self.c.log
+        self.rows.append([g.t, *g.gyro, *g.accel, *g.counts, *g.duty, g.vbat, g.armed, *g.est, g.sample])
+        return out
+
+
+def test_the_exported_c_fills_the_log_row_the_python_pipeline_logs(tmp_path, logged):
+    """The C's mip_log_t, filled by mip_log at each sample of the same closed loop, is the Python
+    log row for row, bit for bit (double precision: the C equals the Python pipeline)."""
+    from mipctl.export import export_c, load_c
+
+    res, log = logged
+    d = export_c(pipeline_of(_controller(), "robot"), tmp_path, precision="double")
+    assert "mip_log_t" in (d / "mip_pipeline.h").read_text()
+    hook = _Hook(load_c(d))
+    rc = mipctl.simulate(X0, controller=hook, realism="robot", duration=0.3, dt=1e-3)
+    np.testing.assert_array_equal(rc.states, res.states)
+    rows = np.array(hook.rows)
+    np.testing.assert_array_equal(rows[:, -1], np.arange(1, 61))
+    np.testing.assert_array_equal(rows[:, :-1], log[list(LOG_COLUMNS)].to_numpy(dtype=float))
+
+
+def _cli(argv, capsys):
+    from mipctl.cli import main
+
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_cli_simulate_log(tmp_path, capsys):
+    path = tmp_path / "run.parquet"
+    rc, out, err = _cli(["simulate", "--realism", "robot", "--x0", "0,0,0,0.05,0,0,0", "--duration", "0.2",
+                         "--log", str(path)], capsys)
+    assert rc == 0, err
+    log = read_log(path)
+    assert len(log) == 40 and list(log.columns) == list(mipctl.identify.LOG_COLUMNS)
+    for argv, needle in ((["--log", str(tmp_path / "a.csv")], "needs --realism robot"),
+                         (["--realism", "robot", "--log", str(tmp_path / "a.txt")], "--log"),
+                         (["--realism", "robot", "--controller", "nmpc", "--log", str(tmp_path / "a.csv")], "nmpc")):
+        rc, out, err = _cli(["simulate", "--duration", "0.1", *argv], capsys)
+        assert rc == 2 and len(err.strip().splitlines()) == 1 and needle in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.parquet"]
