@@ -193,8 +193,8 @@ def test_fit_refuses_bad_input():
     with pytest.raises(IdentifyError, match="known 'M_b' = -1"):
         fit([log], known={"M_b": -1})
     bare = log.copy()
-    bare.attrs["experiment"] = "spin"
-    with pytest.raises(IdentifyError, match="experiment 'spin'"):
+    bare.attrs["experiment"] = "tumble"
+    with pytest.raises(IdentifyError, match="experiment 'tumble'"):
         fit([bare])
     with pytest.raises(IdentifyError, match="experiment 'swing'"):
         experiment("swing")

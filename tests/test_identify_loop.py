@@ -1,11 +1,15 @@
 """System identification in the closed loop: the log of a run of the robot as built
-(``mipctl simulate --log``, :mod:`mipctl.identify.record`), the exported C's logging hook."""
+(``mipctl simulate --log``, :mod:`mipctl.identify.record`), the exported C's logging hook, the
+``spin`` experiment (:mod:`mipctl.identify.spin`)."""
+
+import warnings
 
 import numpy as np
 import pytest
 
 import mipctl
-from mipctl.identify import LOG_COLUMNS, check_log, pipeline_of, read_log, simulate_logged
+from mipctl.identify import (LOG_COLUMNS, check_log, experiment, fit, pipeline_of, read_log, robot_values,
+                             simulate_logged)
 from mipctl.sensors import Sensors
 
 X0 = [0.0, 0.0, 0.0, 0.05, 0.0, 0.0, 0.0]
@@ -28,7 +32,7 @@ def test_the_log_of_a_run_is_what_its_sensors_read(logged):
     log = check_log(log)
     assert len(log) == 60 and np.allclose(log["t"], 0.005 * np.arange(1, 61))
     # the logged pipeline is the robot chain's own: the same run as the kernel's (NumPy path)
-    ref = mipctl.simulate(X0, controller=_controller(), realism="robot", duration=0.3, dt=1e-3, compiled=False)
+    ref = mipctl.simulate(X0, controller=_controller(), realism="robot", duration=0.3, dt=1e-3)
     np.testing.assert_array_equal(res.states, ref.states)
     # the duty logged at sample k is the duty the run applied from t = 5k ms
     np.testing.assert_array_equal(log[["duty_r", "duty_l"]].to_numpy(), res.duty[5::5])
@@ -105,3 +109,45 @@ def test_cli_simulate_log(tmp_path, capsys):
         rc, out, err = _cli(["simulate", "--duration", "0.1", *argv], capsys)
         assert rc == 2 and len(err.strip().splitlines()) == 1 and needle in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.parquet"]
+
+
+@pytest.fixture(scope="module")
+def spin():
+    """A spin log (2.5 s: a heading step of 0.8 rad, then of −1.6 rad) of a robot whose I_z is 20 %
+    above Table 2's."""
+    p = mipctl.Params.paper().replace(I_z=0.012)
+    return p, experiment("spin", p, seed=3, duration=2.5)
+
+
+def test_spin_gives_the_yaw_inertia(spin):
+    p, log = spin
+    assert log.attrs["experiment"] == "spin" and np.ptp(log["gyro_z"]) > 2.0
+    truth = robot_values(p)
+    known = {k: truth[f"{k}_r"] for k in ("torque_constant", "resistance", "I_wa", "viscous", "coulomb")}
+    idf = fit([log], known={**known, "M_b": p.M_b})
+    assert list(idf.estimates) == ["I_z"]
+    est, err = idf.estimates["I_z"], idf.stderr["I_z"]
+    assert abs(est / 0.012 - 1.0) < 0.05 and abs(est - 0.012) < 3 * err, (est, err)
+    # what the turn measures is the whole yaw inertia b4 (eq. 3, the rotors on the wheel axle)
+    value, verr = idf.combinations["yaw_inertia"]
+    assert abs(value / mipctl.DCMotor().reflected_params(p).b4 - 1.0) < 0.02
+
+
+def test_what_a_spin_log_cannot_determine_is_said(spin):
+    p, log = spin
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mipctl.MipctlWarning)
+        # alone, the turn gives the motors' torque relative to the yaw inertia, not I_z itself
+        idf = fit([log], known={"M_b": p.M_b})
+        assert "I_z" not in idf.estimates
+        assert "combination" in idf.undetermined["I_z"] and "torque_constant" in idf.undetermined["I_z"]
+        assert "no log involves it" in idf.undetermined["c_z"]
+        # a robot balancing without turning (equal duties, no yaw rate): nothing to see of I_z
+        still = log.assign(duty_l=log["duty_r"], gyro_z=0.0)
+        still.attrs = dict(log.attrs)
+        idf = fit([still])
+        assert "do not excite" in idf.undetermined["I_z"], idf.undetermined
+    # the closed loop drives both wheels with one motor: a pair of two is refused, naming it
+    m2 = mipctl.DCMotor(resistance=2.4)
+    with pytest.raises(mipctl.IdentifyError, match="motor = .*one DCMotor"):
+        experiment("spin", motor=(mipctl.DCMotor(), m2))

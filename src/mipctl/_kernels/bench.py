@@ -17,12 +17,21 @@ relative to the chassis under its motor (:func:`mipctl._kernels.motors.motor_tor
 ``armed`` 1, or coasting, 0) and its friction::
 
     I_w ω̇ = armed · τ_m(d, ω, V_bat) + τ_f(ω),      I_w = I_wa + N² J + added inertia
+
+``spin``: the robot balancing in place and turning; the model's yaw row
+(:func:`mipctl._kernels.dynamics.accelerations`) at α = α̇ = v = 0 (balancing in place: the
+terms in sin α are below 1e-3 of the others)::
+
+    b4 θ̈ = b (τ_r − τ_l) / R,      τ_i = τ_m,i(d_i, ω_i, V_bat) + τ_f,i(ω_i),   ω_r,l = u ± b θ̇ / R
+
+with ``u`` the wheels' common speed relative to the chassis (v/R − α̇; the fit takes it as 0).
 """
 
 import numpy as np
 
-from .motors import motor_torques
-from .realism import friction_torques
+from .dynamics import accelerations
+from .motors import motor_torques, wheel_speeds
+from .realism import friction_of_speeds, friction_torques
 
 
 def pendulum_accel(al, ald, P, j_extra, m_add, h_add, cv_r, tc_r, cv_l, tc_l, eps):
@@ -45,3 +54,17 @@ def free_wheel_accel(w, duty, vbat, armed, M, P, inertia, cv, tc, eps):
     tm, tm2 = motor_torques(duty, duty, w, w, vbat, M)
     tf, tf2 = friction_torques(0.0, P[5] * w, 0.0, P, cv, tc, eps)
     return (armed * tm + tf) / inertia
+
+
+def spin_accel(thd, u, duty_r, duty_l, vbat, Mr, Ml, P, cv_r, tc_r, cv_l, tc_l, eps):
+    """θ̈ [rad/s²] of the robot turning in place (module docstring) at yaw rate ``thd`` [rad/s],
+    the wheels' common speed ``u`` [rad/s] relative to the chassis, under the duty cycles at
+    battery ``vbat`` [V] of the motors ``Mr``, ``Ml`` (:meth:`mipctl.DCMotor.as_array`), with
+    each wheel's friction; ``P`` the parameter vector (b4 from the yaw inertia)."""
+    w_r, w_l = wheel_speeds(0.0 - u, 0.0, thd, P)
+    tr, tr2 = motor_torques(duty_r, duty_r, w_r, w_r, vbat, Mr)
+    tl2, tl = motor_torques(duty_l, duty_l, w_l, w_l, vbat, Ml)
+    fr, fr2 = friction_of_speeds(w_r, w_r, cv_r, tc_r, eps)
+    fl2, fl = friction_of_speeds(w_l, w_l, cv_l, tc_l, eps)
+    thdd, vd, aldd = accelerations(0.0, 0.0, 0.0, thd, tr + fr, tl + fl, P, 1.0)
+    return thdd

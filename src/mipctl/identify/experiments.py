@@ -5,7 +5,8 @@ log involves, which columns the fit compares, and predicts those columns from th
 at candidate values (several candidates at once: every value may be an array over columns).
 ``experiment(kind, ...)`` simulates it on a robot and returns the log a real robot would write,
 read through the robot preset's sensor models (:mod:`mipctl._kernels.sensors`: biases, noise,
-quantisation, encoder counts).  The later ``spin`` and ``balance`` experiments register here.
+quantisation, encoder counts); the ``spin`` log comes from the closed loop of the robot as built
+(:mod:`mipctl.identify.spin`).
 """
 
 from __future__ import annotations
@@ -26,16 +27,16 @@ from ..sensors import Sensors
 from . import loops
 from .log import COLUMNS, META
 
-__all__ = ["Experiment", "EXPERIMENTS", "KINDS", "experiment", "robot_values", "PARAMETERS", "SIDES"]
+__all__ = ["Experiment", "EXPERIMENTS", "KINDS", "experiment", "robot_values", "PARAMETERS", "SIDES", "integrate"]
 
 SIDES = ("r", "l")
 #: the parameters an identification can estimate, in the order the fit keeps them when logs
 #: determine only a combination (the later ones are then reported as undetermined)
 PARAMETERS = ("viscous_r", "viscous_l", "coulomb_r", "coulomb_l", "c_z", "I_y", "torque_constant_r",
               "torque_constant_l", "I_wa_r", "I_wa_l", "resistance_r", "resistance_l", "emf_constant_r",
-              "emf_constant_l", "M_b")
+              "emf_constant_l", "I_z", "M_b")
 #: fields taken as known (their defaults unless given): Params, DCMotor and WheelFriction fields
-KNOWN = ("g", "R", "gear_ratio", "efficiency", "current_limit", "rotor_inertia", "smoothing")
+KNOWN = ("g", "R", "b", "M_w", "I_wd", "gear_ratio", "efficiency", "current_limit", "rotor_inertia", "smoothing")
 
 
 def robot_values(params: Params | None = None, motor=None, friction=None) -> dict[str, float]:
@@ -46,7 +47,8 @@ def robot_values(params: Params | None = None, motor=None, friction=None) -> dic
     p = Params.paper() if params is None else params
     motors = _pair(DCMotor() if motor is None else motor, DCMotor, "motor")
     frictions = _pair(WheelFriction() if friction is None else friction, WheelFriction, "friction")
-    out = {"M_b": p.M_b, "c_z": p.c_z, "I_y": p.I_y, "g": p.g, "R": p.R}
+    out = {"M_b": p.M_b, "c_z": p.c_z, "I_y": p.I_y, "I_z": p.I_z, "g": p.g, "R": p.R, "b": p.b, "M_w": p.M_w,
+           "I_wd": p.I_wd}
     for s, m, f in zip(SIDES, motors, frictions):
         out.update({f"torque_constant_{s}": m.torque_constant, f"emf_constant_{s}": m.emf_constant,
                     f"resistance_{s}": m.resistance, f"I_wa_{s}": p.I_wa, f"viscous_{s}": f.viscous,
@@ -83,7 +85,7 @@ def _motor_vector(arr: dict, side: str, n: int) -> np.ndarray:
     return M
 
 
-def _integrate(rate, s0: np.ndarray, t: np.ndarray, substeps: int, inputs=None) -> np.ndarray:
+def integrate(rate, s0: np.ndarray, t: np.ndarray, substeps: int, inputs=None) -> np.ndarray:
     """States (len(t), *s0.shape) of ṡ = rate(s, u) from s0 at t[0], RK4 with ``substeps`` per
     sample; ``inputs[k]`` held over [t_k, t_k+1] (zero-order hold)."""
     out = np.empty((len(t),) + s0.shape)
@@ -113,6 +115,8 @@ class Experiment:
 
     def nuisance_guess(self, log) -> dict[str, float]:
         """Starting values of the nuisance unknowns, read from the log's first rows."""
+        if self.kind == "spin":
+            return {"theta_dot0": float(log["gyro_z"].iloc[0]), "bias_gyro_z": 0.0}
         if self.kind == "pendulum":
             return {"alpha0": float(math.atan2(-log["accel_x"].iloc[0], log["accel_z"].iloc[0])),
                     "alpha_dot0": float(log["gyro_y"].iloc[0]), "bias_gyro_y": 0.0, "bias_accel_x": 0.0,
@@ -126,6 +130,8 @@ class Experiment:
         n = max(np.size(v) for v in values.values())
         P, arr = _vectors(values, n)
         t = np.asarray(log["t"], dtype=float)
+        if self.kind == "spin":
+            return _predict_spin(log, t, arr, n, sensors, self.substeps, compiled)
         if self.kind == "pendulum":
             return _predict_pendulum(log, t, P, arr, n, sensors, self.substeps, compiled)
         return _predict_wheels(log, t, P, arr, n, sensors, self.substeps, compiled)
@@ -150,7 +156,7 @@ def _pendulum_states(log, t, P, arr, substeps, compiled):
     else:
         n = P.shape[1]
         s0 = np.stack([np.broadcast_to(arr["alpha0"], (n,)), np.broadcast_to(arr["alpha_dot0"], (n,))]).astype(float)
-        st = _integrate(rate, s0, t, substeps)
+        st = integrate(rate, s0, t, substeps)
         al, ald = st[:, 0], st[:, 1]
     return al, ald, rate(np.stack([al, ald]), None)[1]
 
@@ -187,7 +193,7 @@ def _wheel_angles(log, side, t, P, arr, n, substeps, compiled):
         return loops.run_wheels(t, duty, vbat, armed, M, P, inertia, arr[f"viscous_{side}"], arr[f"coulomb_{side}"],
                                 arr["smoothing"], substeps)
     inputs = np.stack([duty, vbat, armed], axis=1)[:, :, None]
-    return _integrate(rate, np.zeros((2, n)), t, substeps, inputs)[:, 0]
+    return integrate(rate, np.zeros((2, n)), t, substeps, inputs)[:, 0]
 
 
 def _predict_wheels(log, t, P, arr, n, sensors, substeps, compiled):
@@ -195,6 +201,36 @@ def _predict_wheels(log, t, P, arr, n, sensors, substeps, compiled):
     kc = S[KS.S_CPR] / KS.TWO_PI
     return {f"counts_{side}": pol * _wheel_angles(log, side, t, P, arr, n, substeps, compiled) * kc
             for side, pol in zip(SIDES, (S[KS.S_POL_R], S[KS.S_POL_L]))}
+
+
+def _spin_vectors(arr: dict, n: int) -> np.ndarray:
+    """P (10, n) of the candidates with their yaw inertia: I_z, and the wheel's axle inertia (the
+    mean of the wheels') with the rotor's N² J."""
+    P = np.empty((10, n))
+    for j in range(n):
+        iw = 0.5 * (arr["I_wa_r"][j] + arr["I_wa_l"][j]) + arr["gear_ratio"][j] ** 2 * arr["rotor_inertia"][j]
+        P[:, j] = Params.paper().replace(M_b=arr["M_b"][j], c_z=arr["c_z"][j], I_y=arr["I_y"][j], I_z=arr["I_z"][j],
+                                         g=arr["g"][j], R=arr["R"][j], b=arr["b"][j], M_w=arr["M_w"][j],
+                                         I_wd=arr["I_wd"][j], I_wa=iw).as_array()
+    return P
+
+
+def _predict_spin(log, t, arr, n, sensors, substeps, compiled):
+    P = _spin_vectors(arr, n)
+    Mr, Ml = _motor_vector(arr, "r", n), _motor_vector(arr, "l", n)
+    # the wheels' common speed relative to the chassis, v/R − α̇, taken as 0: balancing in place it is a
+    # few hundredths of rad/s (what the encoders' 1-count steps cannot resolve), the turn's b θ̇ / R rad/s
+    cols = [np.asarray(log[c], dtype=float) for c in ("duty_r", "duty_l", "vbat")] + [np.zeros(len(log))]
+    if compiled:
+        _, thd = loops.run_spin(t, *cols, Mr, Ml, P, arr, substeps)
+    else:
+        def rate(s, u):
+            acc = KB.spin_accel(s[1], u[3], u[0], u[1], u[2], Mr, Ml, P, arr["viscous_r"], arr["coulomb_r"],
+                                arr["viscous_l"], arr["coulomb_l"], arr["smoothing"])
+            return np.stack([s[1], acc])
+        s0 = np.stack([np.zeros(n), np.broadcast_to(arr["theta_dot0"], (n,)).astype(float)])
+        thd = integrate(rate, s0, t, substeps, np.stack(cols, axis=1)[:, :, None])[:, 1]
+    return {"gyro_z": KS.body_rates(0.0, 0.0, thd)[2] + arr["bias_gyro_z"]}
 
 
 EXPERIMENTS = {
@@ -210,10 +246,16 @@ EXPERIMENTS = {
         ("counts_r", "counts_l"), (), 5,
         "the body held level, the wheels in the air; duty steps, coasting phases (driver off) and a chirp on "
         "both wheels; once bare and once with a known inertia added to each wheel"),
+    "spin": Experiment(
+        "spin", ("I_z",) + tuple(f"{p}_{s}" for s in SIDES for p in ("torque_constant", "emf_constant", "resistance",
+                                                                     "I_wa", "viscous", "coulomb")),
+        ("gyro_z",), ("theta_dot0", "bias_gyro_z"), 1,
+        "the robot balancing in place on the ground, turned by heading steps (±0.8 rad, 1.6 rad, back to 0, "
+        "1.5 s each) of its goal"),
 }
 KINDS = tuple(EXPERIMENTS)
 #: the default length of each experiment's log [s]
-DURATION = {"pendulum": 8.0, "wheels-free": 16.0}
+DURATION = {"pendulum": 8.0, "wheels-free": 16.0, "spin": 12.0}
 
 
 def wheels_profile(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -238,8 +280,8 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
     Parameters
     ----------
     kind : str
-        One of :data:`KINDS`: ``"pendulum"`` or ``"wheels-free"`` (procedures in
-        ``docs/identification.md``).
+        One of :data:`KINDS`: ``"pendulum"``, ``"wheels-free"`` or ``"spin"`` (procedures in
+        ``docs/identification.md``; ``spin`` is simulated by :func:`mipctl.identify.spin.spin_log`).
     params : Params, optional
         The robot (default Table 2).
     motor : DCMotor or (DCMotor, DCMotor), optional
@@ -279,6 +321,10 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
     dur = DURATION[kind] if duration is None else float(duration)
     if not (math.isfinite(dur) and dur >= 10 * T):
         raise IdentifyError(f"duration = {duration!r}: must be at least 10 samples ({10 * T:g} s)")
+    if kind == "spin":   # the closed loop of the robot as built
+        from .spin import spin_log
+
+        return spin_log(params, motor, seed, dur, friction=friction, sensors=sensors, noise=noise)
     exp = EXPERIMENTS[kind]
     sub = 4 * exp.substeps if substeps is None else int(substeps)
     values = robot_values(params, motor, friction)

@@ -48,7 +48,8 @@ _HINT = {"c_z": "pendulum logs bare and with a known added mass (added_mass, add
          "viscous": "a pendulum or a wheels-free log", "coulomb": "a pendulum or a wheels-free log",
          "torque_constant": "wheels-free logs", "emf_constant": "wheels-free logs",
          "I_wa": "wheels-free logs bare and with a known inertia added to the wheels (added_inertia)",
-         "resistance": "wheels-free logs bare and with a known added inertia, or known={'resistance': ...}"}
+         "resistance": "wheels-free logs bare and with a known added inertia, or known={'resistance': ...}",
+         "I_z": "a spin log with the wheels-free logs (the motors' constants scale the yaw torque)"}
 
 
 def _hint(name: str) -> str:
@@ -59,7 +60,7 @@ def _sigma(sensors: Sensors) -> dict[str, float]:
     g, a = sensors.imu.noise_std()
     sg = math.sqrt(g ** 2 + sensors.imu.gyro_lsb ** 2 / 12.0)
     sa = math.sqrt(a ** 2 + sensors.imu.accel_lsb ** 2 / 12.0)
-    return {"gyro_y": sg, "accel_x": sa, "accel_z": sa, "counts_r": math.sqrt(1.0 / 12.0),
+    return {"gyro_y": sg, "gyro_z": sg, "accel_x": sa, "accel_z": sa, "counts_r": math.sqrt(1.0 / 12.0),
             "counts_l": math.sqrt(1.0 / 12.0)}
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from .._kernels import bench as _bench_py
 
-__all__ = ["run_pendulum", "run_wheels"]
+__all__ = ["run_pendulum", "run_wheels", "run_spin"]
 
 _lock = threading.Lock()
 
@@ -79,9 +79,39 @@ def _wheels_loop(t, duty, vbat, armed, M, P, inertia, cv, tc, eps, substeps, phi
             phi[k + 1, j] = a
 
 
+def _spin_loop(t, duty_r, duty_l, vbat, u, Mr, Ml, P, cv_r, tc_r, cv_l, tc_l, eps, thd0, substeps, th, thd):
+    n_t = t.shape[0]
+    for j in range(thd0.shape[0]):
+        a = 0.0
+        w = thd0[j]
+        th[0, j] = a
+        thd[0, j] = w
+        Mrj = Mr[:, j]
+        Mlj = Ml[:, j]
+        Pj = P[:, j]
+        for k in range(n_t - 1):
+            h = (t[k + 1] - t[k]) / substeps
+            dr = duty_r[k]
+            dl = duty_l[k]
+            v = vbat[k]
+            uk = u[k]
+            for _ in range(substeps):
+                k1w = spin_accel(w, uk, dr, dl, v, Mrj, Mlj, Pj, cv_r[j], tc_r[j], cv_l[j], tc_l[j], eps[j])  # noqa: F821
+                w2 = w + 0.5 * h * k1w
+                k2w = spin_accel(w2, uk, dr, dl, v, Mrj, Mlj, Pj, cv_r[j], tc_r[j], cv_l[j], tc_l[j], eps[j])  # noqa: F821,E501
+                w3 = w + 0.5 * h * k2w
+                k3w = spin_accel(w3, uk, dr, dl, v, Mrj, Mlj, Pj, cv_r[j], tc_r[j], cv_l[j], tc_l[j], eps[j])  # noqa: F821,E501
+                w4 = w + h * k3w
+                k4w = spin_accel(w4, uk, dr, dl, v, Mrj, Mlj, Pj, cv_r[j], tc_r[j], cv_l[j], tc_l[j], eps[j])  # noqa: F821,E501
+                a = a + h / 6.0 * (w + 2.0 * w2 + 2.0 * w3 + w4)
+                w = w + h / 6.0 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
+            th[k + 1, j] = a
+            thd[k + 1, j] = w
+
+
 @functools.cache
 def _loops():
-    """The two loops compiled, bound to the bench kernels of the ``"exact"`` build (compiled
+    """The three loops compiled, bound to the bench kernels of the ``"exact"`` build (compiled
     on first use in a process: a few seconds)."""
     from ..engine.compiled import SOURCE_TAG, variant
     from ..engine.jit import jit
@@ -93,17 +123,17 @@ def _loops():
     exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), mod.__dict__)
     mod.np = build.np
     mod.motor_torques = build.compiled["motor_torques"]
-    mod.friction_torques = build.compiled["friction_torques"]
+    for name in ("friction_torques", "friction_of_speeds", "wheel_speeds", "accelerations"):
+        setattr(mod, name, build.compiled[name])
     opts = dict(cache=False, error_model="numpy")
     names = {}
-    for fname in ("pendulum_accel", "free_wheel_accel"):
+    for fname in ("pendulum_accel", "free_wheel_accel", "spin_accel"):
         fn = getattr(mod, fname)
         fn.__qualname__ = f"{fname}__bench__exact_{SOURCE_TAG}"
         names[fname] = jit(fn, **opts)
     out = {}
-    for fname, loop in (("pendulum", _pendulum_loop), ("wheels", _wheels_loop)):
-        glob = {"pendulum_accel": names["pendulum_accel"], "free_wheel_accel": names["free_wheel_accel"]}
-        copy = types.FunctionType(loop.__code__, glob, f"{loop.__name__}__identify_{SOURCE_TAG}")
+    for fname, loop in (("pendulum", _pendulum_loop), ("wheels", _wheels_loop), ("spin", _spin_loop)):
+        copy = types.FunctionType(loop.__code__, dict(names), f"{loop.__name__}__identify_{SOURCE_TAG}")
         copy.__qualname__ = copy.__name__
         out[fname] = jit(copy, **opts)
     return out
@@ -138,3 +168,18 @@ def run_wheels(t, duty, vbat, armed, M, P, inertia, cv, tc, eps, substeps):
     loop(c(t, dtype=float), c(duty, dtype=float), c(vbat, dtype=float), c(armed, dtype=float), c(M), c(P),
          _f(inertia, n), _f(cv, n), _f(tc, n), _f(eps, n), int(substeps), phi)
     return phi
+
+
+def run_spin(t, duty_r, duty_l, vbat, u, Mr, Ml, P, arr, substeps):
+    """(θ − θ(0), θ̇) (len(t), n) of the robot turning in place from ``arr["theta_dot0"]``, for the n
+    candidates: motors ``Mr``, ``Ml`` (7, n), ``P`` (10, n), ``u`` the wheels' common speed per sample."""
+    with _lock:
+        loop = _loops()["spin"]
+    n = P.shape[1]
+    th = np.empty((len(t), n))
+    thd = np.empty((len(t), n))
+    c = np.ascontiguousarray
+    loop(c(t, dtype=float), c(duty_r, dtype=float), c(duty_l, dtype=float), c(vbat, dtype=float), c(u, dtype=float),
+         c(Mr), c(Ml), c(P), _f(arr["viscous_r"], n), _f(arr["coulomb_r"], n), _f(arr["viscous_l"], n),
+         _f(arr["coulomb_l"], n), _f(arr["smoothing"], n), _f(arr["theta_dot0"], n), int(substeps), th, thd)
+    return th, thd

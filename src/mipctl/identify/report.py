@@ -22,8 +22,8 @@ __all__ = ["write_identification", "params_toml", "motor_toml", "report_markdown
 #: the files of an identification's directory (figures apart: ``fit_<n>.png``, one per log)
 FILES = ("params.toml", "motor.toml", "identification.json", "report.md")
 
-_UNITS = {"c_z": "m", "I_y": "kg m²", "M_b": "kg", "I_wa": "kg m²", "viscous": "N m s/rad", "coulomb": "N m",
-          "torque_constant": "N m/A", "emf_constant": "V s/rad", "resistance": "Ω"}
+_UNITS = {"c_z": "m", "I_y": "kg m²", "I_z": "kg m²", "M_b": "kg", "I_wa": "kg m²", "viscous": "N m s/rad",
+          "coulomb": "N m", "torque_constant": "N m/A", "emf_constant": "V s/rad", "resistance": "Ω"}
 
 
 def _unit(name: str) -> str:
@@ -45,8 +45,9 @@ def _params(idf: Identification):
 def params_toml(idf: Identification, sources) -> str:
     """The identified :class:`~mipctl.Params` as TOML (every field; ``[params]``)."""
     p = _params(idf)
-    at_default = [f.name for f in fields(p) if f.name not in ("M_b", "c_z", "I_y", "I_wa")]
-    at_default += [n for n in ("M_b", "c_z", "I_y") if n in idf.defaults()]
+    at_default = [f.name for f in fields(p) if f.name not in ("M_b", "c_z", "I_y", "I_z", "I_wa")
+                  and f.name not in idf.known]
+    at_default += [n for n in ("M_b", "c_z", "I_y", "I_z") if n in idf.defaults()]
     if "I_wa_r" in idf.defaults() or "I_wa_l" in idf.defaults():
         at_default.append("I_wa")
     head = (f"# identified by mipctl identify from {', '.join(map(str, sources))}\n"

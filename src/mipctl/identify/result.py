@@ -86,15 +86,17 @@ class Identification:
         return sorted(n for n in self.undetermined if n not in self.known)
 
     def to_params(self) -> Params:
-        """A :class:`Params` with the identified (or known) M_b, c_z, I_y and I_wa (the mean of
-        the wheels); every other field at Table 2's value.  Warns which identified fields are
-        at their defaults."""
-        at_default = [n for n in ("M_b", "c_z", "I_y", "I_wa_r", "I_wa_l") if n in self.defaults()]
+        """A :class:`Params` with the identified (or known) M_b, c_z, I_y, I_z and I_wa (the mean
+        of the wheels; the wheel's own, the rotor's N² J apart), the known (else Table 2's) M_w, b,
+        I_wd, R, g; every other field at Table 2's value.  Warns which identified fields are at
+        their defaults."""
+        at_default = [n for n in ("M_b", "c_z", "I_y", "I_z", "I_wa_r", "I_wa_l") if n in self.defaults()]
         if at_default:
             warnings.warn(f"to_params: {', '.join(at_default)} not determined by the logs: at the default",
                           MipctlWarning, stacklevel=2)
         return Params.paper().replace(M_b=self.value("M_b"), c_z=self.value("c_z"), I_y=self.value("I_y"),
-                                      I_wa=self._side("I_wa", None))
+                                      I_z=self.value("I_z"), I_wa=self._side("I_wa", None),
+                                      **{k: self.value(k) for k in ("M_w", "b", "I_wd", "R", "g")})
 
     def to_motor(self, side: str | None = None) -> DCMotor:
         """A :class:`DCMotor` with the identified k_t, k_e, R_a of wheel ``side`` ("r", "l"; None:
@@ -116,10 +118,15 @@ def combinations(values: dict) -> dict[str, float]:
     the pendulum's length ``(I_y + M_b c_z² + 2 (N−1)² J)/(M_b c_z)`` [m] and, per wheel, with
     I_w = I_wa + N² J: ``accel_per_volt`` η N k_t/(R_a I_w) [rad/s²/V], ``emf_rate`` η N² k_t k_e/(R_a I_w)
     [1/s], ``viscous_rate`` c_v/I_w [1/s], ``coulomb_accel`` τ_c/I_w [rad/s²], ``torque_per_volt``
-    η N k_t/R_a [N m/V], ``wheel_inertia`` I_w [kg m²], ``kt_over_ra`` k_t/R_a [N m/(A Ω)]."""
+    η N k_t/R_a [N m/V], ``wheel_inertia`` I_w [kg m²], ``kt_over_ra`` k_t/R_a [N m/(A Ω)]; the
+    yaw inertia about the vertical through the axle's middle, upright, ``yaw_inertia`` =
+    I_z + 2 I_wd + 2 b² M_w + 2 b² Ī_w / R² (b4 of eq. 3, Ī_w the wheels' mean I_w) [kg m²]."""
     v = values
     N, J, eta = v["gear_ratio"], v["rotor_inertia"], v["efficiency"]
     out = {"pendulum_length": (v["I_y"] + v["M_b"] * v["c_z"] ** 2 + 2.0 * (N - 1.0) ** 2 * J) / (v["M_b"] * v["c_z"])}
+    iw_mean = 0.5 * (v["I_wa_r"] + v["I_wa_l"]) + N ** 2 * J
+    out["yaw_inertia"] = Params.paper().replace(I_z=v["I_z"], I_wd=v["I_wd"], M_w=v["M_w"], b=v["b"], R=v["R"],
+                                                I_wa=iw_mean).b4
     for s in SIDES:
         iw = v[f"I_wa_{s}"] + N ** 2 * J
         tpv = eta * N * v[f"torque_constant_{s}"] / v[f"resistance_{s}"]
