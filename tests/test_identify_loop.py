@@ -151,3 +151,20 @@ def test_what_a_spin_log_cannot_determine_is_said(spin):
     m2 = mipctl.DCMotor(resistance=2.4)
     with pytest.raises(mipctl.IdentifyError, match="motor = .*one DCMotor"):
         experiment("spin", motor=(mipctl.DCMotor(), m2))
+
+
+def test_export_c_believes_identified_params_as_the_simulator_does(tmp_path, capsys):
+    """``mipctl identify``'s params.toml holds the wheel's own I_wa (as every --params option reads
+    it); the exported firmware believes it with the motors' rotor inertia on the wheel axle, as
+    ``simulate --realism robot --params`` does, not without it."""
+    import json
+
+    p = mipctl.Params.paper().replace(c_z=0.11, I_y=0.017, I_z=0.011, I_wa=0.0012)
+    f = tmp_path / "params.toml"
+    f.write_text(p.to_toml())
+    rc, out, err = _cli(["export", "c", "--params", str(f), "--out", str(tmp_path / "fw")], capsys)
+    assert rc == 0, err
+    believed = json.loads((tmp_path / "fw" / "manifest.json").read_text())["pipeline"]["params"]
+    m = mipctl.DCMotor()
+    assert believed["I_wa"] == pytest.approx(0.0012 + m.gear_ratio ** 2 * m.rotor_inertia, rel=1e-12)
+    assert believed == pytest.approx(m.reflected_params(p).to_dict(), rel=1e-12)

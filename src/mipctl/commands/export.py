@@ -23,8 +23,9 @@ def add_parser(sub):
     p.add_argument("--stage", default=None, choices=["homing", "toward", "integrated"],
                    help="stage of the paper's law, --controller paper only (default integrated)")
     p.add_argument("--params", default=None,
-                   help="TOML file of the parameters the robot believes (default: Table 2 with the motors' rotor "
-                        "inertia on the wheel axle, as the robot preset of the simulator believes)")
+                   help="TOML file of the robot's parameters, I_wa the wheel's own as every --params option and "
+                        "mipctl identify's params.toml mean it (default: Table 2); the robot believes them with the "
+                        "motors' rotor inertia on the wheel axle, as the robot preset of the simulator does")
     p.add_argument("--prefix", default="mip_", help="prefix of every C name (default mip_)")
     p.add_argument("--check", action="store_true",
                    help="compile the result with gcc and the warning flags (default: off)")
@@ -41,7 +42,8 @@ def run(args) -> int:
         raise ExportError(f"--controller: {args.controller!r} is not one of {', '.join(LAWS)}")
     if args.stage is not None and args.controller != "paper":
         raise UsageError(f"--stage: only for --controller paper (not {args.controller})")
-    params = load_params(args.params) if args.params else DCMotor().reflected_params(load_params(None))
+    # the rotor's N² J on the wheel axle, as `simulate --realism robot --params FILE` believes FILE
+    params = DCMotor().reflected_params(load_params(args.params))
     goal = tuple(floats(args.goal, 3, "--goal", most=STATE_BOUND))
     check_controller_options(args, params, goal)
     opts = {"params": params, "goal": goal}
