@@ -3,6 +3,8 @@
     python benchmarks/bench_identify.py              # 20 robots
     python benchmarks/bench_identify.py --n 3        # a quick look
     python benchmarks/bench_identify.py --resummarize   # the summary of the committed runs again
+    python benchmarks/bench_identify.py --part spin  # the yaw inertia from spin logs (20 robots)
+    python benchmarks/bench_identify.py --part loop --n 5 --starts 1000   # closing the loop
 
 Each hidden robot draws, uniformly and independently: M_b, c_z, I_y, I_wa within ±20 % of Table 2;
 per motor k_t = k_e and R_a within ±10 % of the default DCMotor; per wheel the viscous and the
@@ -12,6 +14,22 @@ the fit's substeps): ``pendulum`` bare and with 0.5 kg at 0.25 m, ``wheels-free`
 1.5e-3 kg m² added to each wheel (8 s and 16 s).  Known: M_b (weighed).  Targets: c_z, I_y within
 3 %, k_t, R_a within 3 %, friction within 20 % for >= 18 of the 20; every estimate's true error
 within 3σ for >= 95 % of the estimates.  Writes ``benchmarks/results/bench_identify.json``.
+
+``--part spin``: 20 other hidden robots, drawn as above and I_z within ±20 % of Table 2, with one
+motor and one friction for both wheels (the closed loop's plant has one of each); their logs:
+``wheels-free`` bare and with 1.5e-3 kg m² (16 s each) and ``spin`` (12 s, the closed loop of the
+robot as built); one fit of the three, M_b known.  Target: I_z within 5 % for >= 18 of the 20.
+Writes ``benchmarks/results/bench_identify_spin.json``.
+
+``--part loop``: the first ``--n`` robots of the spin part; their five logs (the bench's four and
+``spin``), one fit (M_b known), ``Identification.to_params()``; then the random set
+(``mipctl.compare.random_set(--starts, seed=0)``, 25 s) on each robot (its parameters, motor and
+friction; the calibrated preset's geometry residuals, R, b, E_d) with the posture law and the EKF
+on board believing the robot's true parameters, and believing the identified ones (both with the
+rotor's N² J on the wheel axle; the on-board motor model is the true motor in both: the robot
+chain's).  Success as ``bench_robot.py``'s: status ok, within 2 cm and 2° from some time <= 20 s,
+peak |α| <= 0.35 rad.  Target: the identified parameters' success rate within 1 percentage point of
+the true parameters'.  Writes ``benchmarks/results/bench_identify_loop.json``.
 """
 
 from __future__ import annotations
@@ -31,6 +49,7 @@ GROUPS = {"c_z": ("c_z",), "I_y": ("I_y",), "torque_constant": ("torque_constant
           "resistance": ("resistance_r", "resistance_l"),
           "friction": ("viscous_r", "viscous_l", "coulomb_r", "coulomb_l")}
 TARGET = {"c_z": 0.03, "I_y": 0.03, "torque_constant": 0.03, "resistance": 0.03, "friction": 0.20}
+SPIN_TARGET = 0.05
 
 
 def hidden_robot(i: int):
@@ -65,6 +84,82 @@ def one(i: int) -> dict:
             "converged": idf.converged, "undetermined": sorted(idf.undetermined)}
 
 
+def spin_robot(i: int):
+    """Hidden robot ``i`` of the spin part: one motor and one friction for both wheels."""
+    rng = np.random.default_rng(np.random.SeedSequence([2027, i]))
+    u = lambda r: 1.0 + r * (2.0 * rng.random() - 1.0)   # noqa: E731
+    p0, m0, f0 = Params.paper(), DCMotor(), WheelFriction()
+    p = p0.replace(M_b=p0.M_b * u(0.2), c_z=p0.c_z * u(0.2), I_y=p0.I_y * u(0.2), I_z=p0.I_z * u(0.2),
+                   I_wa=p0.I_wa * u(0.2))
+    k = m0.torque_constant * u(0.1)
+    return p, DCMotor(torque_constant=k, emf_constant=k, resistance=m0.resistance * u(0.1)), \
+        WheelFriction(f0.viscous * u(0.3), f0.coulomb * u(0.3))
+
+
+def one_spin(i: int) -> dict:
+    p, motor, friction = spin_robot(i)
+    t0 = time.perf_counter()
+    logs = [experiment("wheels-free", p, motor, seed=3 * i, friction=friction),
+            experiment("wheels-free", p, motor, seed=3 * i + 1, added=1.5e-3, friction=friction),
+            experiment("spin", p, motor, seed=3 * i + 2, friction=friction)]
+    t_sim = time.perf_counter() - t0
+    idf = fit(logs, known={"M_b": p.M_b})
+    truth = robot_values(p, motor, friction)
+    rel = {k: float(v / truth[k] - 1.0) for k, v in idf.estimates.items()}
+    z = {k: float((v - truth[k]) / idf.stderr[k]) for k, v in idf.estimates.items()}
+    return {"robot": i, "seconds_fit": idf.seconds, "seconds_simulate": t_sim, "rel_error": rel, "z": z,
+            "within_target": {"I_z": bool(abs(rel["I_z"]) <= SPIN_TARGET)}, "evaluations": idf.evaluations,
+            "converged": idf.converged}
+
+
+def one_loop(i: int, starts: int) -> dict:
+    import math
+    import warnings
+
+    import mipctl
+    from mipctl.actuators import Motors
+    from mipctl.compare import random_set
+    from mipctl.realism import ROBOT_MISMATCH
+
+    p, motor, friction = spin_robot(i)
+    kw = dict(friction=friction)
+    logs = [experiment("pendulum", p, motor, seed=5 * i, **kw),
+            experiment("pendulum", p, motor, seed=5 * i + 1, added=(0.5, 0.25), **kw),
+            experiment("wheels-free", p, motor, seed=5 * i + 2, **kw),
+            experiment("wheels-free", p, motor, seed=5 * i + 3, added=1.5e-3, **kw),
+            experiment("spin", p, motor, seed=5 * i + 4, **kw)]
+    idf = fit(logs, known={"M_b": p.M_b})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mipctl.MipctlWarning)
+        ident = idf.to_params()
+    geometry = {k: ROBOT_MISMATCH[k] for k in ("R", "b", "E_d")}
+    rl = mipctl.Realism.robot(motors=Motors(motor), friction=friction, mismatch=geometry)
+    X, G = random_set(starts, seed=0)
+    out = {"robot": i, "seconds_fit": idf.seconds, "undetermined": sorted(idf.undetermined),
+           "rel_error": {k: float(getattr(ident, k) / getattr(p, k) - 1.0) for k in ("c_z", "I_y", "I_z", "I_wa")}}
+    for name, believed in (("true", p), ("identified", ident)):
+        b = mipctl.simulate_batch(X, controller="posture", goal=G, realism=rl, params=p,
+                                  controller_params=motor.reflected_params(believed), duration=25.0,
+                                  pose_tolerance=(0.02, math.radians(2.0)), tolerances=(0.02,))
+        ok = (b.status_code == 0) & (b.t_settle_pose <= 20.0) & (b.peak_alpha <= 0.35)
+        out[f"success_{name}"] = float(ok.mean())
+        out[f"fell_{name}"] = int((b.status_code != 0).sum())
+    out["difference_pp"] = 100.0 * (out["success_identified"] - out["success_true"])
+    return out
+
+
+def summarize_spin(rows: list[dict]) -> dict:
+    err = [abs(r["rel_error"]["I_z"]) for r in rows]
+    zs = [abs(r["z"]["I_z"]) for r in rows]
+    return {"robots": len(rows), "I_z_within_target": sum(r["within_target"]["I_z"] for r in rows),
+            "I_z_max_rel_error": float(max(err)), "I_z_median_rel_error": float(np.median(err)),
+            "I_z_inside_3sigma": int(sum(z <= 3.0 for z in zs)),
+            "seconds_fit_median": float(np.median([r["seconds_fit"] for r in rows])),
+            "seconds_fit_max": float(max(r["seconds_fit"] for r in rows)),
+            "seconds_simulate_median": float(np.median([r["seconds_simulate"] for r in rows])),
+            "all_converged": bool(all(r["converged"] for r in rows))}
+
+
 def summarize(rows: list[dict]) -> dict:
     """The targets' counts over the robots; the 3σ coverage over the estimates, the tied
     emf_constant_* (= torque_constant_*) not counted twice."""
@@ -86,7 +181,36 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=20, help="hidden robots (default 20)")
     ap.add_argument("--resummarize", action="store_true",
                     help="recompute the summary of the committed results' runs (no fit)")
+    ap.add_argument("--part", default="bench", choices=["bench", "spin", "loop"],
+                    help="bench: the bench experiments (default); spin: the yaw inertia; loop: closing the loop")
+    ap.add_argument("--starts", type=int, default=1000, help="--part loop: starts of the random set (default 1000)")
     args = ap.parse_args(argv)
+    if args.part == "loop":
+        rows = []
+        for i in range(args.n):
+            rows.append(one_loop(i, args.starts))
+            r = rows[-1]
+            print(f"robot {i}: success true {100 * r['success_true']:.1f} %, identified "
+                  f"{100 * r['success_identified']:.1f} % ({r['difference_pp']:+.1f} pp)", file=sys.stderr)
+        diffs = [r["difference_pp"] for r in rows]
+        summary = {"robots": len(rows), "starts": args.starts, "within_1pp": int(sum(abs(d) <= 1.0 for d in diffs)),
+                   "difference_pp_max_abs": float(max(abs(d) for d in diffs)),
+                   "success_true_mean": float(np.mean([r["success_true"] for r in rows])),
+                   "success_identified_mean": float(np.mean([r["success_identified"] for r in rows]))}
+        print(summary, file=sys.stderr)
+        write("bench_identify_loop", {"summary": summary, "target_pp": 1.0, "runs": rows})
+        return 0
+    if args.part == "spin":
+        rows = []
+        for i in range(args.n):
+            rows.append(one_spin(i))
+            r = rows[-1]
+            print(f"robot {i}: I_z {100 * r['rel_error']['I_z']:+.2f} % ({r['z']['I_z']:+.2f} sigma), fit "
+                  f"{r['seconds_fit']:.1f} s, simulated in {r['seconds_simulate']:.1f} s", file=sys.stderr)
+        summary = summarize_spin(rows)
+        print(summary, file=sys.stderr)
+        write("bench_identify_spin", {"summary": summary, "targets": {"I_z": SPIN_TARGET}, "runs": rows})
+        return 0
     if args.resummarize:
         data = json.loads((RESULTS / "bench_identify.json").read_text())
         data["summary"] = summarize(data["runs"])

@@ -1,8 +1,9 @@
-"""The ``spin`` experiment simulated: the robot balancing in place, turned by heading steps.
+"""The closed-loop experiments simulated: ``spin`` (the robot balancing in place, turned by
+heading steps of its goal) and the ``balance`` log (its goal moved by steps).
 
 The log comes from the closed loop of the robot as built (:func:`mipctl.simulate` with the robot
 chain, NumPy path): the on-board pipeline (posture law, EKF) balances the robot and holds its
-position while a driver (:class:`HeadingDriver`) steps the heading of its goal, and
+position while a driver (:class:`GoalDriver`) moves its goal, and
 :class:`~mipctl.identify.record.LogRecorder` logs what the sensors read.  The model the fit
 compares it with is the yaw row (:func:`mipctl._kernels.bench.spin_accel`,
 :meth:`mipctl.identify.experiments.Experiment.predict`).
@@ -23,11 +24,13 @@ from ..realism import Realism, WheelFriction
 from ..sensors import Sensors
 from .record import LogRecorder, pipeline_of
 
-__all__ = ["HeadingDriver", "spin_heading", "spin_log", "HEADINGS", "HOLD"]
+__all__ = ["GoalDriver", "spin_heading", "spin_log", "balance_goal", "balance_log", "HEADINGS", "HOLD", "STEPS"]
 
 #: the goal headings of the spin experiment [rad], each held :data:`HOLD` seconds, in a cycle
 HEADINGS = (0.8, -0.8, 1.6, 0.0)
 HOLD = 1.5
+#: the goal's forward steps of the balance log [m], each held :data:`HOLD` seconds, in a cycle
+STEPS = (0.15, -0.1, 0.25, 0.0)
 
 
 def spin_heading(t) -> np.ndarray:
@@ -38,14 +41,25 @@ def spin_heading(t) -> np.ndarray:
     return np.where(tt < 0.0, 0.0, np.asarray(HEADINGS)[k])
 
 
-class HeadingDriver:
-    """An on-board pipeline (a Python :class:`~mipctl.export.Pipeline` with a goal) whose goal
-    heading follows ``heading(t)`` [rad], the goal's position held: the excitation of ``spin``."""
+def balance_goal(t) -> tuple[float, float, float]:
+    """The goal (x [m], y [m], θ [rad]) of the balance log at time ``t`` [s]: forward steps
+    :data:`STEPS`, each for :data:`HOLD` s (0 before the first at t = 0.5 s)."""
+    tt = float(t) - 0.5
+    return (0.0 if tt < 0.0 else STEPS[int(tt // HOLD) % len(STEPS)], 0.0, 0.0)
 
-    def __init__(self, pipeline, heading=spin_heading) -> None:
-        self.pipeline, self.heading = pipeline, heading
+
+def _spin_goal(t) -> tuple[float, float, float]:
+    return (0.0, 0.0, float(spin_heading(t)))
+
+
+class GoalDriver:
+    """An on-board pipeline (a Python :class:`~mipctl.export.Pipeline` with a goal) whose goal
+    follows ``goal(t)`` = (x [m], y [m], θ [rad]) at each sample: the excitation of the
+    closed-loop experiments (``spin``: :func:`spin_heading`; balance: :func:`balance_goal`)."""
+
+    def __init__(self, pipeline, goal=_spin_goal) -> None:
+        self.pipeline, self.goal = pipeline, goal
         self.period = float(pipeline.onboard_info()["period"])
-        self.goal = np.asarray(pipeline.goal, dtype=float).copy()
         self.k = 0
 
     @property
@@ -61,9 +75,7 @@ class HeadingDriver:
 
     def step(self, readings, vbat=None, overrun=0.0):
         self.k += 1
-        goal = self.goal.copy()
-        goal[2] = float(self.heading(self.k * self.period))
-        place_goal(self.pipeline.vectors["C"], self.pipeline.law, goal)
+        place_goal(self.pipeline.vectors["C"], self.pipeline.law, np.asarray(self.goal(self.k * self.period), float))
         return self.pipeline.step(readings, vbat, overrun)
 
 
@@ -72,8 +84,8 @@ def _one(value, cls, name):
     if len(items) != 2 or not all(isinstance(v, cls) for v in items):
         raise IdentifyError(f"{name} = {value!r}: must be a {cls.__name__} or a pair (right, left) of them")
     if items[0] != items[1]:
-        raise IdentifyError(f"{name} = {value!r}: the spin log comes from the closed loop, whose plant drives both "
-                            f"wheels with one {cls.__name__}; give one")
+        raise IdentifyError(f"{name} = {value!r}: a closed-loop log (spin, balance) comes from a plant that drives "
+                            f"both wheels with one {cls.__name__}; give one")
     return items[0]
 
 
@@ -104,10 +116,23 @@ def spin_log(params: Params | None = None, motor=None, seed: int = 0, duration: 
         The pipeline believes Table 2 (the robot as first built); the plant has no parameter
         mismatch drawn (its parameters are ``params``, what the fit is judged against).
     """
-    from ..simulate import simulate
-
     if not noise:
         raise IdentifyError("noise = False: the spin log is read by the robot's sensors; give sensors without noise")
+    return _closed_loop_log("spin", _spin_goal, params, motor, seed, duration, friction, sensors)
+
+
+def balance_log(params: Params | None = None, motor=None, seed: int = 0, duration: float = 12.0, *, friction=None,
+                sensors: Sensors | None = None):
+    """A simulated log of the robot balancing under its on-board pipeline while its goal steps
+    forward and back (:func:`balance_goal`): ``attrs["experiment"] = "balance"``; the arguments
+    as :func:`spin_log`'s.  (The fit of the complete model to it is not done:
+    ``docs/identification.md``.)"""
+    return _closed_loop_log("balance", balance_goal, params, motor, seed, duration, friction, sensors)
+
+
+def _closed_loop_log(kind, goal, params, motor, seed, duration, friction, sensors):
+    from ..simulate import simulate
+
     p = Params.paper() if params is None else params
     m = _one(DCMotor() if motor is None else motor, DCMotor, "motor")
     f = _one(WheelFriction() if friction is None else friction, WheelFriction, "friction")
@@ -117,9 +142,9 @@ def spin_log(params: Params | None = None, motor=None, seed: int = 0, duration: 
     if not (math.isfinite(duration) and duration >= 10 * period):
         raise IdentifyError(f"duration = {duration!r}: must be at least 10 samples ({10 * period:g} s)")
     ctrl = get_controller("posture", params=DCMotor().reflected_params(Params.paper()), goal=(0.0, 0.0, 0.0))
-    rec = LogRecorder(HeadingDriver(pipeline_of(ctrl, rl)), "spin")
+    rec = LogRecorder(GoalDriver(pipeline_of(ctrl, rl), goal), kind)
     res = simulate((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), controller=rec, realism=rl, params=p,
                    duration=period * round(duration / period), dt=period, record_every=1000)
     if res.status != "ok":
-        raise IdentifyError(f"spin: the simulated robot {res.status} at t = {res.t_end:.3g} s (params {p!r:.80})")
+        raise IdentifyError(f"{kind}: the simulated robot {res.status} at t = {res.t_end:.3g} s (params {p!r:.80})")
     return rec.log()
