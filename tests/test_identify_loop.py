@@ -168,3 +168,32 @@ def test_export_c_believes_identified_params_as_the_simulator_does(tmp_path, cap
     m = mipctl.DCMotor()
     assert believed["I_wa"] == pytest.approx(0.0012 + m.gear_ratio ** 2 * m.rotor_inertia, rel=1e-12)
     assert believed == pytest.approx(m.reflected_params(p).to_dict(), rel=1e-12)
+
+
+def test_balance_refines_every_parameter_from_the_bench_estimates():
+    """2 s of the robot balancing while its goal steps forward and turns; the refinement starts 2σ
+    off the truth (a prior of 1 % on the inertias and the motor, 5 % on the friction, as a bench
+    fit gives) and moves the estimates toward it, within 3σ."""
+    import types
+
+    from mipctl.identify import refine
+    from mipctl.identify.spin import balance_log
+
+    p = mipctl.Params.paper().replace(c_z=0.108, I_y=0.0165, I_z=0.0115)
+    log = balance_log(p, seed=4, duration=2.0)
+    truth = robot_values(p)
+    rel = {"c_z": 0.01, "I_y": 0.01, "I_z": 0.02, "I_wa": 0.01, "torque_constant": 0.01, "resistance": 0.01,
+           "viscous": 0.05, "coulomb": 0.05}
+    stem = {k: k[:-2] if k[-2:] in ("_r", "_l") else k for k in truth}
+    est = {k: v * (1 + 2 * rel[stem[k]]) for k, v in truth.items() if stem[k] in rel}
+    err = {k: v * rel[stem[k]] for k, v in truth.items() if stem[k] in rel}
+    start = types.SimpleNamespace(estimates=est, stderr=err, value=lambda k: est.get(k, truth[k]))
+    idf = refine([log], start)
+    assert idf.converged and idf.variance < 3.0
+    for k in ("c_z", "I_y", "I_z"):
+        assert abs(idf.estimates[k] - truth[k]) < 0.5 * abs(est[k] - truth[k]), k
+        assert abs(idf.estimates[k] - truth[k]) < 3 * idf.stderr[k], k
+    with pytest.raises(mipctl.IdentifyError, match="'est_v' missing"):
+        refine([log.drop(columns="est_v")], start)
+    with pytest.raises(mipctl.IdentifyError, match="known 'c_z'"):
+        refine([log], start, known={"c_z": 0.1})

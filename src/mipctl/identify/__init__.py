@@ -6,9 +6,12 @@
 * :mod:`.result` — what a fit returns (:class:`Identification`) and the combinations it reports;
 * :mod:`.loops` — the experiments' integrations, compiled;
 * :mod:`.report` — the identification written out (params.toml, motor.toml, report.md, figures);
-* :mod:`.record` — the log of a closed-loop run (:class:`LogRecorder`, :func:`simulate_logged`).
+* :mod:`.record` — the log of a closed-loop run (:class:`LogRecorder`, :func:`simulate_logged`);
+* :mod:`.spin` — the closed-loop experiments simulated (``spin``, the balance log);
+* :mod:`.balance` — every parameter refined on balance logs (:func:`refine`).
 """
 
+from .balance import refine
 from .experiments import EXPERIMENTS, KINDS, experiment, robot_values
 from .fit import fit
 from .log import COLUMNS, OPTIONAL, check_log, read_log, write_log
@@ -17,4 +20,4 @@ from .result import Identification, combinations
 
 __all__ = ["COLUMNS", "OPTIONAL", "EXPERIMENTS", "KINDS", "check_log", "read_log", "write_log", "experiment",
            "robot_values", "fit", "Identification", "combinations", "LOG_COLUMNS", "LogRecorder", "pipeline_of",
-           "simulate_logged"]
+           "simulate_logged", "refine"]

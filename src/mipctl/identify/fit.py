@@ -30,7 +30,7 @@ from .experiments import EXPERIMENTS, KNOWN, PARAMETERS, SIDES, robot_values
 from .log import check_log, read_log
 from .result import Identification, combinations
 
-__all__ = ["Identification", "fit", "LAGS", "HAC_LAGS", "combinations"]
+__all__ = ["Identification", "fit", "LAGS", "HAC_LAGS", "combinations", "channel_sigma", "ljung_box"]
 
 #: a trial value of a parameter is held within a factor e^±BOUND of its start
 BOUND = 30.0
@@ -56,7 +56,8 @@ def _hint(name: str) -> str:
     return _HINT.get(name, _HINT.get(name.rsplit("_", 1)[0], "another experiment"))
 
 
-def _sigma(sensors: Sensors) -> dict[str, float]:
+def channel_sigma(sensors: Sensors) -> dict[str, float]:
+    """The weight of each compared column: its sensor's σ per sample, white noise and LSB²/12."""
     g, a = sensors.imu.noise_std()
     sg = math.sqrt(g ** 2 + sensors.imu.gyro_lsb ** 2 / 12.0)
     sa = math.sqrt(a ** 2 + sensors.imu.accel_lsb ** 2 / 12.0)
@@ -114,7 +115,7 @@ class _Problem:
 
     def __init__(self, logs, base: dict, free: list[str], tie: bool, sensors: Sensors, compiled: bool):
         self.logs, self.base, self.free, self.tie = logs, base, list(free), tie
-        self.sensors, self.compiled, self.sigma = sensors, compiled, _sigma(sensors)
+        self.sensors, self.compiled, self.sigma = sensors, compiled, channel_sigma(sensors)
         self.nuis = []
         for i, (src, df) in enumerate(logs):
             exp = EXPERIMENTS[df.attrs["experiment"]]
@@ -246,7 +247,8 @@ def _hac(problem, r, J) -> np.ndarray:
     return A @ S @ A
 
 
-def _ljung_box(r: np.ndarray) -> tuple[float, float]:
+def ljung_box(r: np.ndarray) -> tuple[float, float]:
+    """Ljung–Box statistic of the residuals ``r`` over :data:`LAGS` lags and its χ² p-value."""
     from scipy.stats import chi2
 
     n = r.size
@@ -350,7 +352,7 @@ def _result(problem, x, r, J, preds, undetermined, nulls, given, seconds) -> Ide
         for c, (meas, model) in pred.items():
             res = meas - model
             rms[f"{src}:{c}"] = float(np.sqrt(np.mean(res ** 2)))
-            white[f"{src}:{c}"] = _ljung_box(res)
+            white[f"{src}:{c}"] = ljung_box(res)
         traces.append((src, df.attrs["experiment"], np.asarray(df["t"], dtype=float), pred))
     nuis = {f"{name}[{problem.logs[i][0]}]": v for (i, name, _), v in zip(problem.nuis, problem.nuisance(x))}
     return Identification(estimates=est, stderr=err, names=tuple(problem.free), correlation=corr,

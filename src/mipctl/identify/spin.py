@@ -29,8 +29,8 @@ __all__ = ["GoalDriver", "spin_heading", "spin_log", "balance_goal", "balance_lo
 #: the goal headings of the spin experiment [rad], each held :data:`HOLD` seconds, in a cycle
 HEADINGS = (0.8, -0.8, 1.6, 0.0)
 HOLD = 1.5
-#: the goal's forward steps of the balance log [m], each held :data:`HOLD` seconds, in a cycle
-STEPS = (0.15, -0.1, 0.25, 0.0)
+#: the goal's steps of the balance log (forward [m], heading [rad]), each held :data:`HOLD` seconds, in a cycle
+STEPS = ((0.15, 0.5), (-0.1, -0.4), (0.25, 0.9), (0.0, 0.0))
 
 
 def spin_heading(t) -> np.ndarray:
@@ -42,10 +42,12 @@ def spin_heading(t) -> np.ndarray:
 
 
 def balance_goal(t) -> tuple[float, float, float]:
-    """The goal (x [m], y [m], θ [rad]) of the balance log at time ``t`` [s]: forward steps
-    :data:`STEPS`, each for :data:`HOLD` s (0 before the first at t = 0.5 s)."""
+    """The goal (x [m], y [m], θ [rad]) of the balance log at time ``t`` [s]: the steps of
+    :data:`STEPS` (forward and heading together), each for :data:`HOLD` s (the origin before the
+    first at t = 0.5 s)."""
     tt = float(t) - 0.5
-    return (0.0 if tt < 0.0 else STEPS[int(tt // HOLD) % len(STEPS)], 0.0, 0.0)
+    x, th = (0.0, 0.0) if tt < 0.0 else STEPS[int(tt // HOLD) % len(STEPS)]
+    return (x, 0.0, th)
 
 
 def _spin_goal(t) -> tuple[float, float, float]:
@@ -124,9 +126,8 @@ def spin_log(params: Params | None = None, motor=None, seed: int = 0, duration: 
 def balance_log(params: Params | None = None, motor=None, seed: int = 0, duration: float = 12.0, *, friction=None,
                 sensors: Sensors | None = None):
     """A simulated log of the robot balancing under its on-board pipeline while its goal steps
-    forward and back (:func:`balance_goal`): ``attrs["experiment"] = "balance"``; the arguments
-    as :func:`spin_log`'s.  (The fit of the complete model to it is not done:
-    ``docs/identification.md``.)"""
+    forward and back and turns (:func:`balance_goal`): ``attrs["experiment"] = "balance"``; the arguments
+    as :func:`spin_log`'s; refined by :func:`mipctl.identify.balance.refine`."""
     return _closed_loop_log("balance", balance_goal, params, motor, seed, duration, friction, sensors)
 
 
