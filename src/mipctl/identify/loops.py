@@ -53,60 +53,43 @@ def _pendulum_loop(t, P, j_extra, m_add, h_add, cv_r, tc_r, cv_l, tc_l, eps, al0
             ald[k + 1, j] = w
 
 
-def _wheels_loop(t, duty, vbat, armed, M, P, inertia, cv, tc, eps, substeps, phi):
+def _rate_loop(t, U, C, w0, substeps, ang, rate):
+    """RK4 of (angle, rate) with rate' = accel(rate, U[k], C[:, j]) (the wheels-free and the spin
+    experiments: their acceleration does not depend on the angle), per candidate column j."""
     n_t = t.shape[0]
-    for j in range(inertia.shape[0]):
+    for j in range(w0.shape[0]):
         a = 0.0
-        w = 0.0
-        phi[0, j] = a
-        Mj = M[:, j]
-        Pj = P[:, j]
+        w = w0[j]
+        ang[0, j] = a
+        rate[0, j] = w
+        Cj = C[:, j]
         for k in range(n_t - 1):
             h = (t[k + 1] - t[k]) / substeps
-            d = duty[k]
-            v = vbat[k]
-            on = armed[k]
+            Uk = U[k]
             for _ in range(substeps):
-                k1w = free_wheel_accel(w, d, v, on, Mj, Pj, inertia[j], cv[j], tc[j], eps[j])  # noqa: F821
+                k1w = accel(w, Uk, Cj)  # noqa: F821
                 w2 = w + 0.5 * h * k1w
-                k2w = free_wheel_accel(w2, d, v, on, Mj, Pj, inertia[j], cv[j], tc[j], eps[j])  # noqa: F821
+                k2w = accel(w2, Uk, Cj)  # noqa: F821
                 w3 = w + 0.5 * h * k2w
-                k3w = free_wheel_accel(w3, d, v, on, Mj, Pj, inertia[j], cv[j], tc[j], eps[j])  # noqa: F821
+                k3w = accel(w3, Uk, Cj)  # noqa: F821
                 w4 = w + h * k3w
-                k4w = free_wheel_accel(w4, d, v, on, Mj, Pj, inertia[j], cv[j], tc[j], eps[j])  # noqa: F821
+                k4w = accel(w4, Uk, Cj)  # noqa: F821
                 a = a + h / 6.0 * (w + 2.0 * w2 + 2.0 * w3 + w4)
                 w = w + h / 6.0 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
-            phi[k + 1, j] = a
+            ang[k + 1, j] = a
+            rate[k + 1, j] = w
 
 
-def _spin_loop(t, duty_r, duty_l, vbat, u, Mr, Ml, P, cv_r, tc_r, cv_l, tc_l, eps, thd0, substeps, th, thd):
-    n_t = t.shape[0]
-    for j in range(thd0.shape[0]):
-        a = 0.0
-        w = thd0[j]
-        th[0, j] = a
-        thd[0, j] = w
-        Mrj = Mr[:, j]
-        Mlj = Ml[:, j]
-        Pj = P[:, j]
-        for k in range(n_t - 1):
-            h = (t[k + 1] - t[k]) / substeps
-            dr = duty_r[k]
-            dl = duty_l[k]
-            v = vbat[k]
-            uk = u[k]
-            for _ in range(substeps):
-                k1w = spin_accel(w, uk, dr, dl, v, Mrj, Mlj, Pj, cv_r[j], tc_r[j], cv_l[j], tc_l[j], eps[j])  # noqa: F821
-                w2 = w + 0.5 * h * k1w
-                k2w = spin_accel(w2, uk, dr, dl, v, Mrj, Mlj, Pj, cv_r[j], tc_r[j], cv_l[j], tc_l[j], eps[j])  # noqa: F821,E501
-                w3 = w + 0.5 * h * k2w
-                k3w = spin_accel(w3, uk, dr, dl, v, Mrj, Mlj, Pj, cv_r[j], tc_r[j], cv_l[j], tc_l[j], eps[j])  # noqa: F821,E501
-                w4 = w + h * k3w
-                k4w = spin_accel(w4, uk, dr, dl, v, Mrj, Mlj, Pj, cv_r[j], tc_r[j], cv_l[j], tc_l[j], eps[j])  # noqa: F821,E501
-                a = a + h / 6.0 * (w + 2.0 * w2 + 2.0 * w3 + w4)
-                w = w + h / 6.0 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
-            th[k + 1, j] = a
-            thd[k + 1, j] = w
+def _wheels_accel(w, u, c):
+    """free_wheel_accel on the packed inputs u = (duty, vbat, armed) and constants
+    c = (M (7), P (10), inertia, viscous, Coulomb, smoothing)."""
+    return free_wheel_accel(w, u[0], u[1], u[2], c[0:7], c[7:17], c[17], c[18], c[19], c[20])  # noqa: F821
+
+
+def _spin_accel(w, u, c):
+    """spin_accel on the packed inputs u = (duty_r, duty_l, vbat, common speed) and constants
+    c = (M_r (7), M_l (7), P (10), viscous_r, Coulomb_r, viscous_l, Coulomb_l, smoothing)."""
+    return spin_accel(w, u[3], u[0], u[1], u[2], c[0:7], c[7:14], c[14:24], c[24], c[25], c[26], c[27], c[28])  # noqa: F821,E501
 
 
 @functools.cache
@@ -132,8 +115,14 @@ def _loops():
         fn.__qualname__ = f"{fname}__bench__exact_{SOURCE_TAG}"
         names[fname] = jit(fn, **opts)
     out = {}
-    for fname, loop in (("pendulum", _pendulum_loop), ("wheels", _wheels_loop), ("spin", _spin_loop)):
-        copy = types.FunctionType(loop.__code__, dict(names), f"{loop.__name__}__identify_{SOURCE_TAG}")
+    for fname, fn in (("wheels", _wheels_accel), ("spin", _spin_accel)):
+        copy = types.FunctionType(fn.__code__, dict(names), f"{fn.__name__}__identify_{SOURCE_TAG}")
+        copy.__qualname__ = copy.__name__
+        names[f"{fname}_packed"] = jit(copy, **opts)
+    for fname, loop, accel in (("pendulum", _pendulum_loop, None), ("wheels", _rate_loop, "wheels_packed"),
+                               ("spin", _rate_loop, "spin_packed")):
+        glob = dict(names, accel=names[accel]) if accel else dict(names)
+        copy = types.FunctionType(loop.__code__, glob, f"{loop.__name__}_{fname}__identify_{SOURCE_TAG}")
         copy.__qualname__ = copy.__name__
         out[fname] = jit(copy, **opts)
     return out
@@ -164,9 +153,10 @@ def run_wheels(t, duty, vbat, armed, M, P, inertia, cv, tc, eps, substeps):
         loop = _loops()["wheels"]
     n = P.shape[1]
     phi = np.empty((len(t), n))
-    c = np.ascontiguousarray
-    loop(c(t, dtype=float), c(duty, dtype=float), c(vbat, dtype=float), c(armed, dtype=float), c(M), c(P),
-         _f(inertia, n), _f(cv, n), _f(tc, n), _f(eps, n), int(substeps), phi)
+    rate = np.empty((len(t), n))
+    U = np.ascontiguousarray(np.stack([duty, vbat, armed], axis=1), dtype=float)
+    C = np.ascontiguousarray(np.vstack([M, P, _f(inertia, n), _f(cv, n), _f(tc, n), _f(eps, n)]))
+    loop(np.ascontiguousarray(t, dtype=float), U, C, np.zeros(n), int(substeps), phi, rate)
     return phi
 
 
@@ -178,8 +168,8 @@ def run_spin(t, duty_r, duty_l, vbat, u, Mr, Ml, P, arr, substeps):
     n = P.shape[1]
     th = np.empty((len(t), n))
     thd = np.empty((len(t), n))
-    c = np.ascontiguousarray
-    loop(c(t, dtype=float), c(duty_r, dtype=float), c(duty_l, dtype=float), c(vbat, dtype=float), c(u, dtype=float),
-         c(Mr), c(Ml), c(P), _f(arr["viscous_r"], n), _f(arr["coulomb_r"], n), _f(arr["viscous_l"], n),
-         _f(arr["coulomb_l"], n), _f(arr["smoothing"], n), _f(arr["theta_dot0"], n), int(substeps), th, thd)
+    U = np.ascontiguousarray(np.stack([duty_r, duty_l, vbat, u], axis=1), dtype=float)
+    C = np.ascontiguousarray(np.vstack([Mr, Ml, P, _f(arr["viscous_r"], n), _f(arr["coulomb_r"], n),
+                                        _f(arr["viscous_l"], n), _f(arr["coulomb_l"], n), _f(arr["smoothing"], n)]))
+    loop(np.ascontiguousarray(t, dtype=float), U, C, _f(arr["theta_dot0"], n), int(substeps), th, thd)
     return th, thd
