@@ -154,6 +154,27 @@ def _call_args(pipeline: Pipeline, tr: Translator, kernel: str, prefix: str) -> 
     return args
 
 
+def _log_source(prefix: str, period: str) -> str:
+    """The logging hook: the sample's row of the log (``<prefix>log_t``) from its readings and output."""
+    return f"""
+void {prefix}log(const {prefix}readings *r, const {prefix}output *out, {prefix}log_t *log) {{
+    log->sample += 1;
+    log->t = ({prefix}real)log->sample * {period};
+    for (int k = 0; k < 3; ++k) {{
+        log->gyro[k] = r->gyro[k];
+        log->accel[k] = r->accel[k];
+    }}
+    for (int k = 0; k < 2; ++k) {{
+        log->counts[k] = r->counts[k];
+        log->duty[k] = out->duty[k];
+    }}
+    log->vbat = r->vbat;
+    log->armed = out->state == {prefix.upper()}ARMED ? 1 : 0;
+    for (int k = 0; k < 4; ++k) log->est[k] = out->estimate[3 + k];
+}}
+"""
+
+
 def check_constants(pipeline: Pipeline, precision: str = "float", prefix: str = "mip_") -> None:
     """Every constant the C of ``pipeline`` bakes in (parameters, motor, sensors, the filter's
     tuning, the law's gains and goal, the configuration scalars) representable in ``precision``:
@@ -241,23 +262,7 @@ void {prefix}step({prefix}state *s, const {prefix}readings *r, {prefix}output *o
     out->state = (int)state;
     out->reason = (int)reason;
 }}
-
-void {prefix}log(const {prefix}readings *r, const {prefix}output *out, {prefix}log_t *log) {{
-    log->sample += 1;
-    log->t = ({R})log->sample * {tr.lit(pipeline.period)};
-    for (int k = 0; k < 3; ++k) {{
-        log->gyro[k] = r->gyro[k];
-        log->accel[k] = r->accel[k];
-    }}
-    for (int k = 0; k < 2; ++k) {{
-        log->counts[k] = r->counts[k];
-        log->duty[k] = out->duty[k];
-    }}
-    log->vbat = r->vbat;
-    log->armed = out->state == {prefix.upper()}ARMED ? 1 : 0;
-    for (int k = 0; k < 4; ++k) log->est[k] = out->estimate[3 + k];
-}}
-"""
+{_log_source(prefix, tr.lit(pipeline.period))}"""
     manifest = {"prefix": prefix, "precision": precision, "nz": pipeline.nz, "source": f"{prefix}pipeline.c",
                 "header": f"{prefix}pipeline.h", **info, "pipeline": pipeline.describe()}
     files = {f"{prefix}pipeline.h": _header(prefix, precision, pipeline.nz, info), f"{prefix}pipeline.c": src,

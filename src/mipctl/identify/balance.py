@@ -265,16 +265,7 @@ def refine(logs, start=None, known: dict | None = None, *, sensors: Sensors | No
 
     t0 = time.perf_counter()
     sensors = Sensors() if sensors is None else sensors
-    items = [logs] if hasattr(logs, "columns") else list(logs)
-    checked = []
-    for i, df in enumerate(items):
-        src = str(df.attrs.get("source", f"<log {i}>"))
-        df = check_log(df, src, sensors)
-        missing = [c for c in ("est_alpha", "est_alpha_dot", "est_v", "est_theta_dot") if c not in df]
-        if missing:
-            raise IdentifyError(f"log {src!r}: column {missing[0]!r} missing (a balance log carries the on-board "
-                                "estimate: its segments start from it)")
-        checked.append(df)
+    checked = _checked(logs, sensors)
     base = _start(start)
     for k, v in dict(known or {}).items():
         if k not in base or k in REFINED:
@@ -297,6 +288,26 @@ def refine(logs, start=None, known: dict | None = None, *, sensors: Sensors | No
     sol = least_squares(lambda x: run(x)[0], np.zeros(n_x), jac=lambda x: run(x)[1], method="lm", x_scale="jac",
                         ftol=1e-10, xtol=1e-10, gtol=1e-10, max_nfev=max_nfev)
     r, J = run(sol.x)
+    return _result(problem, sol, r, J, base, known, time.perf_counter() - t0)
+
+
+def _checked(logs, sensors: Sensors) -> list:
+    """The logs checked (:func:`check_log`), each with the on-board estimate's columns."""
+    items = [logs] if hasattr(logs, "columns") else list(logs)
+    checked = []
+    for i, df in enumerate(items):
+        src = str(df.attrs.get("source", f"<log {i}>"))
+        df = check_log(df, src, sensors)
+        missing = [c for c in ("est_alpha", "est_alpha_dot", "est_v", "est_theta_dot") if c not in df]
+        if missing:
+            raise IdentifyError(f"log {src!r}: column {missing[0]!r} missing (a balance log carries the on-board "
+                                "estimate: its segments start from it)")
+        checked.append(df)
+    return checked
+
+
+def _result(problem, sol, r, J, base, known, seconds) -> Identification:
+    n_x = J.shape[1]
     vals, bias, _ = problem.unpack(sol.x)
     dof = max(r.size - n_x, 1)
     s2 = float(r @ r) / dof
@@ -318,4 +329,4 @@ def refine(logs, start=None, known: dict | None = None, *, sensors: Sensors | No
     return Identification(estimates=est, stderr=err, names=REFINED, correlation=cov / np.outer(sd, sd),
                           undetermined=poor, known={k: base[k] for k in (known or {})}, combinations={},
                           residual_rms=rms, whiteness=white, nuisance=nuis, variance=s2,
-                          seconds=time.perf_counter() - t0, evaluations=int(sol.nfev), converged=bool(sol.status > 0))
+                          seconds=seconds, evaluations=int(sol.nfev), converged=bool(sol.status > 0))
