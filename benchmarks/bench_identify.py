@@ -29,7 +29,10 @@ on board believing the robot's true parameters, and believing the identified one
 rotor's N² J on the wheel axle; the on-board motor model is the true motor in both: the robot
 chain's).  Success as ``bench_robot.py``'s: status ok, within 2 cm and 2° from some time <= 20 s,
 peak |α| <= 0.35 rad.  Target: the identified parameters' success rate within 1 percentage point of
-the true parameters'.  Writes ``benchmarks/results/bench_identify_loop.json``.
+the true parameters'.  Also the ``balance`` refinement: a 12 s balance log of each robot
+(``mipctl.identify.spin.balance_log``), ``refine`` started from the fit (its prior), the errors
+before and after, and the random set on the refined parameters too.
+Writes ``benchmarks/results/bench_identify_loop.json``.
 """
 
 from __future__ import annotations
@@ -119,6 +122,8 @@ def one_loop(i: int, starts: int) -> dict:
     import mipctl
     from mipctl.actuators import Motors
     from mipctl.compare import random_set
+    from mipctl.identify import refine
+    from mipctl.identify.spin import balance_log
     from mipctl.realism import ROBOT_MISMATCH
 
     p, motor, friction = spin_robot(i)
@@ -129,15 +134,23 @@ def one_loop(i: int, starts: int) -> dict:
             experiment("wheels-free", p, motor, seed=5 * i + 3, added=1.5e-3, **kw),
             experiment("spin", p, motor, seed=5 * i + 4, **kw)]
     idf = fit(logs, known={"M_b": p.M_b})
+    balance = balance_log(p, motor, seed=5 * i + 5, friction=friction)   # 12 s
+    ref = refine([balance], idf, known={"M_b": p.M_b})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", mipctl.MipctlWarning)
-        ident = idf.to_params()
+        ident, refined = idf.to_params(), ref.to_params()
+    truth = robot_values(p, motor, friction)
+    names = ("c_z", "I_y", "I_z", "I_wa_r", "torque_constant_r", "resistance_r", "viscous_r", "coulomb_r")
     geometry = {k: ROBOT_MISMATCH[k] for k in ("R", "b", "E_d")}
     rl = mipctl.Realism.robot(motors=Motors(motor), friction=friction, mismatch=geometry)
     X, G = random_set(starts, seed=0)
-    out = {"robot": i, "seconds_fit": idf.seconds, "undetermined": sorted(idf.undetermined),
-           "rel_error": {k: float(getattr(ident, k) / getattr(p, k) - 1.0) for k in ("c_z", "I_y", "I_z", "I_wa")}}
-    for name, believed in (("true", p), ("identified", ident)):
+    out = {"robot": i, "seconds_fit": idf.seconds, "seconds_refine": ref.seconds, "refine_converged": ref.converged,
+           "refine_evaluations": ref.evaluations, "refine_variance": ref.variance,
+           "undetermined": sorted(idf.undetermined), "refine_poor": sorted(ref.undetermined),
+           "rel_error_bench": {k: float(idf.value(k) / truth[k] - 1.0) for k in names},
+           "rel_error_refined": {k: float(ref.value(k) / truth[k] - 1.0) for k in names},
+           "z_refined": {k: float((ref.value(k) - truth[k]) / ref.stderr[k]) for k in names}}
+    for name, believed in (("true", p), ("identified", ident), ("refined", refined)):
         b = mipctl.simulate_batch(X, controller="posture", goal=G, realism=rl, params=p,
                                   controller_params=motor.reflected_params(believed), duration=25.0,
                                   pose_tolerance=(0.02, math.radians(2.0)), tolerances=(0.02,))
@@ -145,6 +158,7 @@ def one_loop(i: int, starts: int) -> dict:
         out[f"success_{name}"] = float(ok.mean())
         out[f"fell_{name}"] = int((b.status_code != 0).sum())
     out["difference_pp"] = 100.0 * (out["success_identified"] - out["success_true"])
+    out["difference_refined_pp"] = 100.0 * (out["success_refined"] - out["success_true"])
     return out
 
 
@@ -191,12 +205,28 @@ def main(argv=None) -> int:
             rows.append(one_loop(i, args.starts))
             r = rows[-1]
             print(f"robot {i}: success true {100 * r['success_true']:.1f} %, identified "
-                  f"{100 * r['success_identified']:.1f} % ({r['difference_pp']:+.1f} pp)", file=sys.stderr)
+                  f"{100 * r['success_identified']:.1f} % ({r['difference_pp']:+.1f} pp), refined "
+                  f"{100 * r['success_refined']:.1f} %; refine {r['seconds_refine']:.1f} s, errors bench -> refined "
+                  + ", ".join(f"{k} {100 * r['rel_error_bench'][k]:+.2f} -> {100 * r['rel_error_refined'][k]:+.2f} %"
+                              for k in r["rel_error_bench"]), file=sys.stderr)
         diffs = [r["difference_pp"] for r in rows]
+        dref = [r["difference_refined_pp"] for r in rows]
+        names = list(rows[0]["rel_error_bench"])
         summary = {"robots": len(rows), "starts": args.starts, "within_1pp": int(sum(abs(d) <= 1.0 for d in diffs)),
                    "difference_pp_max_abs": float(max(abs(d) for d in diffs)),
+                   "refined_within_1pp": int(sum(abs(d) <= 1.0 for d in dref)),
+                   "difference_refined_pp_max_abs": float(max(abs(d) for d in dref)),
                    "success_true_mean": float(np.mean([r["success_true"] for r in rows])),
-                   "success_identified_mean": float(np.mean([r["success_identified"] for r in rows]))}
+                   "success_identified_mean": float(np.mean([r["success_identified"] for r in rows])),
+                   "success_refined_mean": float(np.mean([r["success_refined"] for r in rows])),
+                   "max_abs_rel_error_bench": {k: float(max(abs(r["rel_error_bench"][k]) for r in rows))
+                                               for k in names},
+                   "max_abs_rel_error_refined": {k: float(max(abs(r["rel_error_refined"][k]) for r in rows))
+                                                 for k in names},
+                   "refined_inside_3sigma": int(sum(abs(v) <= 3.0 for r in rows for v in r["z_refined"].values())),
+                   "refined_estimates": int(sum(len(r["z_refined"]) for r in rows)),
+                   "seconds_refine_max": float(max(r["seconds_refine"] for r in rows)),
+                   "refine_all_converged": bool(all(r["refine_converged"] for r in rows))}
         print(summary, file=sys.stderr)
         write("bench_identify_loop", {"summary": summary, "target_pp": 1.0, "runs": rows})
         return 0
