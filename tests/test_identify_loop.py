@@ -32,7 +32,7 @@ def test_the_log_of_a_run_is_what_its_sensors_read(logged):
     log = check_log(log)
     assert len(log) == 60 and np.allclose(log["t"], 0.005 * np.arange(1, 61))
     # the logged pipeline is the robot chain's own: the same run as the kernel's (NumPy path)
-    ref = mipctl.simulate(X0, controller=_controller(), realism="robot", duration=0.3, dt=1e-3)
+    ref = mipctl.simulate(X0, controller=_controller(), realism="robot", duration=0.3, dt=1e-3, compiled=False)
     np.testing.assert_array_equal(res.states, ref.states)
     # the duty logged at sample k is the duty the run applied from t = 5k ms
     np.testing.assert_array_equal(log[["duty_r", "duty_l"]].to_numpy(), res.duty[5::5])

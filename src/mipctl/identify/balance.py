@@ -5,7 +5,7 @@ Prediction error over segments (multiple shooting without continuity constraints
 into segments of :data:`SEGMENT` seconds; each segment is simulated from its own initial state
 (α, α̇, v, θ̇: per-segment unknowns, started from the on-board estimate logged at its first row)
 under the logged duty cycles and battery voltage, through the complete model of the robot as
-built (:func:`mipctl._kernels.robot.robot_derivative`: the full model, both motors, the wheel
+built (:func:`mipctl._kernels.robot.robot_derivative`: the full model, the motors, the wheel
 friction, RK4 at the log's step) and the IMU and encoder models (:func:`mipctl._kernels.sensors.imu_true`
 at the accelerations under the duty of the step just ended, plus per-log biases; the counts'
 change since the segment's first row).  The open loop is unstable; segments short against the
