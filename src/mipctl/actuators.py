@@ -28,7 +28,7 @@ from .params import Params
 from .errors import ActuatorError
 from .fields import check_fields
 
-__all__ = ["DCMotor", "Motors", "ActuatorError", "RPM", "TAU_MAX"]
+__all__ = ["DCMotor", "Motors", "ActuatorError", "RPM", "TAU_MAX", "motor_calibration"]
 
 RPM = 2.0 * math.pi / 60.0
 
@@ -181,3 +181,36 @@ class Motors:
 
     def to_dict(self) -> dict[str, Any]:
         return self.motor.to_dict()
+
+
+def motor_calibration(duty, speeds, motor: "DCMotor | None" = None, voltage: float | None = None):
+    """A builder's calibration of the bridges' gains and deadband: the robot on a stand, its
+    wheels free, driven at two duty cycles ``duty`` = (d1, d2) on both sides; ``speeds`` (2, 2)
+    the steady wheel speeds the encoders measured [rad/s] (rows: the duties; columns: right,
+    left).  Free-running the current is (nearly) zero, so k_e N ω = g (d − d_b) V: the slope of
+    ω(d) gives each side's gain g and its intercept the deadband d_b (friction at the wheel is
+    included in it, as a deadband compensation wants).
+
+    Returns
+    -------
+    (gains (2,), deadbands (2,)): right, left — :class:`~mipctl.realism.Imperfections`'
+    ``motor_gains`` and (their mean) ``deadband_comp``.
+
+    >>> m = DCMotor(); k = m.emf_constant * m.gear_ratio / m.battery_voltage
+    >>> g, db = motor_calibration((0.3, 0.6), [[1.1 * 0.25 / k, 0.9 * 0.25 / k], [1.1 * 0.55 / k, 0.9 * 0.55 / k]])
+    >>> g.round(6).tolist(), db.round(6).tolist()
+    ([1.1, 0.9], [0.05, 0.05])
+    """
+    m = motor or DCMotor()
+    v = m.battery_voltage if voltage is None else float(voltage)
+    d = np.asarray(duty, dtype=float)
+    w = np.asarray(speeds, dtype=float)
+    if d.shape != (2,) or not np.all(np.isfinite(d)) or d[0] == d[1]:
+        raise ActuatorError(f"duty = {duty!r}: must be two different finite duty cycles")
+    if w.shape != (2, 2) or not np.all(np.isfinite(w)):
+        raise ActuatorError(f"speeds: must be (2, 2) finite wheel speeds (duties x right, left), got {w.shape}")
+    k = m.emf_constant * m.gear_ratio / v
+    gains = (w[1] - w[0]) * k / (d[1] - d[0])
+    if not np.all(gains > 0.0):
+        raise ActuatorError(f"speeds = {w.tolist()!r}: must grow with the duty on both sides")
+    return gains, d[0] - w[0] * k / gains

@@ -22,12 +22,14 @@ from typing import Any
 
 import numpy as np
 
+from ._kernels import imperfect as KI
 from ._kernels import sensors as KS
 from .errors import SensorError
 from .fields import check_fields
 from .limits import whole_steps
 
-__all__ = ["IMU", "Encoders", "Sensors", "SensorError", "check_period", "wheel_angle_rates", "DEG"]
+__all__ = ["IMU", "Encoders", "Sensors", "SensorError", "check_period", "wheel_angle_rates", "DEG",
+           "startup_calibration"]
 
 DEG = math.pi / 180.0
 G0 = 9.80665  # standard gravity: the unit "g" of the datasheet
@@ -295,3 +297,42 @@ def wheel_angle_rates(state, params) -> np.ndarray:
     s = np.asarray(state, dtype=float)
     out = KS.wheel_angle_rates(s[..., 5], s[..., 6], params.as_array(wheels=True))
     return np.stack(np.broadcast_arrays(*out), axis=-1)
+
+
+def startup_calibration(gyro, period: float = 0.005, window: float = 0.4, max_std: float = 0.4 * DEG):
+    """The firmware's start-up gyro calibration (librobotcontrol's): the gyro readings of a robot
+    held still, taken in windows of ``window`` seconds; the first window whose readings' standard
+    deviation is below ``max_std`` on every axis is accepted (a window with motion is rejected)
+    and its mean is the gyro offset the firmware subtracts.
+
+    Parameters
+    ----------
+    gyro : (N, 3) gyro readings [rad/s] at ``period`` [s]
+    window : the window's length [s] (0.4 s: 80 samples at 200 Hz)
+    max_std : the spread below which a window counts as still [rad/s] (0.4 °/s)
+
+    Returns
+    -------
+    (offsets (3,) [rad/s], the accepted window's first sample)
+
+    Raises
+    ------
+    SensorError
+        when no whole window is still.
+
+    >>> g = np.zeros((160, 3)); g[:80, 1] = np.tile([0.1, -0.1], 40); g[80:] += 0.02
+    >>> off, start = startup_calibration(g)
+    >>> off.round(3).tolist(), start
+    ([0.02, 0.02, 0.02], 80)
+    """
+    g = np.asarray(gyro, dtype=float)
+    if g.ndim != 2 or g.shape[1] != 3:
+        raise SensorError(f"gyro: must be (N, 3) readings, got shape {g.shape}")
+    k = whole_steps("window", window, period, 2, SensorError, of=f"the gyro's period {period!r}")
+    for start in range(0, g.shape[0] - k + 1, k):
+        w = g[start:start + k]
+        mean, std = KI.window_stats(w.sum(axis=0), (w * w).sum(axis=0), float(k))
+        if np.all(std < max_std):
+            return mean, start
+    raise SensorError(f"gyro: no window of {window!r} s held still (spread below {max_std!r} rad/s on every axis) "
+                      f"in {g.shape[0]} samples")

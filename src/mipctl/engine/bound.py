@@ -110,33 +110,33 @@ ROBOT = False
 NPZ = 1
 
 
-def PIPE_INIT(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E, SF, C, law):
+def PIPE_INIT(x, y, th, al, ald, v, thd, cnt_r, cnt_l, g0x, g0y, g0z, P, S, E, SF, C, W, law):
     """The on-board pipeline's start: ``init_ekf`` or ``init_cf`` of :mod:`mipctl._kernels.onboard`."""
     raise _unbound("PIPE_INIT")
 
 
-def PIPE_STEP(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, ovr, P, M, S, E, SF, C, law):
+def PIPE_STEP(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, ovr, P, M, S, E, SF, C, W, law):
     """One sample of the on-board pipeline (with the safety machine): ``step_ekf`` or ``step_cf``."""
     raise _unbound("PIPE_STEP")
 
 
-def robot_derivative(x, y, th, al, ald, v, thd, phi_r, phi_l, i_r, i_l, duty_r, duty_l, vbat, P, M, extra, fv, fc,
-                     fs, inductive):
+def robot_derivative(x, y, th, al, ald, v, thd, phi_r, phi_l, i_r, i_l, duty_r, duty_l, vbat, P, M, IP, extra, fv,
+                     fc, fs, inductive):
     """:func:`mipctl._kernels.robot.robot_derivative` in the build."""
     raise _unbound("robot_derivative")
 
 
-def sensors_start(phi_r, phi_l, al, key, c0, S):
+def sensors_start(phi_r, phi_l, al, key, c0, S, IP, vbat):
     """:func:`mipctl._kernels.robot.sensors_start` in the build."""
     raise _unbound("sensors_start")
 
 
-def imu_read(SS, al, ald, v, thd, aldd, vd, thdd, key, cw, cb, S, g):
+def imu_read(SS, al, ald, v, thd, aldd, vd, thdd, vb, key, cw, cb, S, IP, g):
     """:func:`mipctl._kernels.robot.imu_read` in the build."""
     raise _unbound("imu_read")
 
 
-def encoders_read(SS, phi_r, phi_l, al, S):
+def encoders_read(SS, phi_r, phi_l, al, S, IP):
     """:func:`mipctl._kernels.robot.encoders_read` in the build."""
     raise _unbound("encoders_read")
 

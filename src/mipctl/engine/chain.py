@@ -16,6 +16,7 @@ import numpy as np
 from ..errors import SimulationError
 from ..params import Params
 from ..realism import Realism
+from ..realism.imperfections import NONE as NO_IMPERFECTIONS
 from ..safety import Safety
 from . import robot as RB
 
@@ -61,10 +62,13 @@ def _robot_chain(rl: Realism, controller, law, dt: float, believed: Params, exte
             believed = params
     S = rl.sensors.as_array()
     M = motor.as_array()
+    imp = rl.imperfections if rl.imperfections is not None else NO_IMPERFECTIONS
     return RB.RobotChain(estimator=kind, law=law_id, PB=believed.as_array(wheels=True), MB=M, SB=S,
-                         EB=rl.estimator.vector(rl.sensors), MT=M.copy(), ST=S.copy(), vbat=motor.battery_voltage,
-                         inductive=motor.inductance > 0.0, imu_hold=holds["imu"], enc_hold=holds["encoders"],
-                         pipeline=external, SF=Safety(arm=rl.arm).vector())
+                         EB=rl.estimator.vector(rl.sensors), MT=M.copy(), ST=S.copy(),
+                         vbat=imp.open_circuit(motor.battery_voltage), inductive=motor.inductance > 0.0,
+                         imu_hold=holds["imu"], enc_hold=holds["encoders"], pipeline=external,
+                         SF=Safety(arm=rl.arm).vector(), IP=imp.plant_vector(rl.sensors.imu.period),
+                         W=imp.firmware_vector(motor.battery_voltage))
 
 
 def resolve_chain(rl: Realism, ids: np.ndarray, dt: float, hold_steps: int, *, stepped: bool, controller=None,

@@ -79,8 +79,8 @@ __all__ = ["variant", "law_loop", "bind_loop", "shared_pass", "prepare", "Loop",
 FAST_FLAGS = frozenset({"nsz", "arcp", "contract", "afn"})
 VARIANTS = ("exact", "poly", "fast")
 #: kernel modules in dependency order
-KERNEL_MODULES = ("dynamics", "motors", "laws", "realism", "metrics", "task", "sensors", "estimators", "safety",
-                  "onboard", "robot")
+KERNEL_MODULES = ("dynamics", "motors", "laws", "realism", "metrics", "task", "sensors", "imperfect", "estimators",
+                  "safety", "onboard", "robot")
 
 _KDIR = Path(_kernels.__file__).parent
 #: the loop's modules (their functions call each other by global name, and the kernels by the

@@ -14,6 +14,7 @@ The kernels the loop calls (different in every build) are the names of
 
 from __future__ import annotations
 
+from .._kernels.imperfect import NIP, NW
 from .._kernels.robot import NSS
 from .._kernels.safety import NQ, NSF, Q_KD, Q_ST, Q_WHY
 
@@ -67,14 +68,18 @@ EV_NEVER = 2 ** 62
 # RV layout (filled by :func:`mipctl.engine.robot.robot_vector`): what the pipeline believes
 # (parameters P 11 with the wheel-diameter ratio, motor 7, sensors 22, estimator tuning 20,
 # zero-padded), the true motor (7) and sensors (22), battery voltage, law selector, inductance switch,
-# the safety thresholds
+# the safety thresholds, the plant's imperfections (IP) and the firmware's compensations (W)
 RV_PB, RV_MB, RV_SB, RV_EB, RV_MT, RV_ST, RV_VBAT, RV_LAW, RV_IND, RV_SF = 0, 11, 18, 40, 60, 67, 89, 90, 91, 92
-NRV = RV_SF + NSF
+RV_IP = RV_SF + NSF
+RV_W = RV_IP + NIP
+NRV = RV_W + NW
 #: the robot chain's parameter vector (:meth:`mipctl.Params.as_array` with ``wheels=True``):
 #: the rows of QP in the robot builds and the believed P in RV
 NPR = 11
 #: the pipeline state ends with the safety state (NQ entries: Q_KD, Q_WHY read at a run's end)
 assert NQ > max(Q_KD, Q_ST, Q_WHY)
+#: the sensor state ldSS loads
+assert NSS == 20
 NE = RV_MT - RV_EB
 
 def ld7(A, j):
@@ -132,7 +137,8 @@ def ldSS(A, j):
     B = BLOCK
     return (A[j], A[B + j], A[2 * B + j], A[3 * B + j], A[4 * B + j], A[5 * B + j], A[6 * B + j],
             A[7 * B + j], A[8 * B + j], A[9 * B + j], A[10 * B + j], A[11 * B + j], A[12 * B + j],
-            A[13 * B + j])
+            A[13 * B + j], A[14 * B + j], A[15 * B + j], A[16 * B + j], A[17 * B + j], A[18 * B + j],
+            A[19 * B + j])
 
 
 def stSS(A, j, v):

@@ -94,7 +94,8 @@ def kernels() -> types.SimpleNamespace:
             pkg = types.ModuleType(name)
             pkg.__path__ = [str(Path(_kernels.__file__).parent)]
             sys.modules[name] = pkg
-            for m in ("dynamics", "motors", "laws", "realism", "sensors", "estimators", "safety", "onboard", "robot"):
+            for m in ("dynamics", "motors", "laws", "realism", "sensors", "imperfect", "estimators", "safety",
+                      "onboard", "robot"):
                 mod = importlib.import_module(f"{name}.{m}")
                 mod.np = LIBM_NP
                 _mods[m] = mod

@@ -139,16 +139,17 @@ class _Onboard:
         self.rb, self.C, self.n = rb, C, n
         self.Z = None
 
-    def init(self, s, cnt_r, cnt_l):
+    def init(self, s, cnt_r, cnt_l, cal):
         rb = self.rb
-        self.Z = _rows_of(self.init_fn(*_cols(s), cnt_r, cnt_l, rb.PB, rb.SB, rb.EB, rb.SF, self.C, rb.law), self.n)
+        self.Z = _rows_of(self.init_fn(*_cols(s), cnt_r, cnt_l, *cal, rb.PB, rb.SB, rb.EB, rb.SF, self.C, rb.W, rb.law),
+                          self.n)
         return self.Z[self.Z.shape[0] - B.NQ + B.Q_ST]
 
     def step(self, SS):
         """(duty (N, 2), estimate (N, 7), the safety machine's state (N,)); no overrun in simulation."""
         rb = self.rb
-        out = self.step_fn(self.Z, *(SS[KRB.SS_IMU + i] for i in range(8)), rb.vbat, 0.0, rb.PB, rb.MB, rb.SB,
-                           rb.EB, rb.SF, self.C, rb.law)
+        out = self.step_fn(self.Z, *(SS[KRB.SS_IMU + i] for i in range(8)), SS[KRB.SS_VB], 0.0, rb.PB, rb.MB, rb.SB,
+                           rb.EB, rb.SF, self.C, rb.W, rb.law)
         self.Z = _rows_of(out[0], self.n)
         return _rows_of(out[1:3], self.n).T, _rows_of(out[5:12], self.n).T, _rows_of(out[12:13], self.n)[0]
 
@@ -160,17 +161,19 @@ class _Onboard:
 class _External:
     """An external on-board pipeline (one row), called with the same readings."""
 
-    def __init__(self, pipe, vbat):
-        self.pipe, self.vbat = pipe, vbat
+    def __init__(self, pipe):
+        self.pipe = pipe
 
-    def init(self, s, cnt_r, cnt_l):
-        self.pipe.reset(np.asarray(s[0], dtype=float), (float(cnt_r[0]), float(cnt_l[0])))
+    def init(self, s, cnt_r, cnt_l, cal):
+        g0 = tuple(float(c[0]) for c in cal)   # (given only with a start-up calibration: the protocol's reset)
+        self.pipe.reset(np.asarray(s[0], dtype=float), (float(cnt_r[0]), float(cnt_l[0])),
+                        **({"gyro0": g0} if any(g0) else {}))
         self.k, self.prev, self.dis = 0, np.nan, (np.array([-1.0]), np.array([0.0]))
         Z = getattr(self.pipe, "Z", None)   # (the protocol has no state: NaN unless it shows one)
         return np.array([np.nan]) if Z is None else np.asarray(Z, dtype=float).reshape(-1)[-B.NQ + B.Q_ST:][:1]
 
     def step(self, SS):
-        out = self.pipe.step([float(SS[KRB.SS_IMU + i][0]) for i in range(8)], self.vbat)
+        out = self.pipe.step([float(SS[KRB.SS_IMU + i][0]) for i in range(8)], float(SS[KRB.SS_VB][0]))
         self.k += 1
         st, why = float(getattr(out, "state", np.nan)), float(getattr(out, "reason", 0.0))
         if st == 0.0 and not self.prev == 0.0 and why != 0.0:   # a disarm at this sample
@@ -184,13 +187,14 @@ class _External:
 
 
 def _robot_deriv(spec, y, duty):
-    """The robot's plant (N, 11) under the duty cycles: derivative (N, 11) and motor torques (N, 2)."""
+    """The robot's plant (N, 11) under the duty cycles: derivative (N, 11), motor torques (N, 2) and the
+    battery's terminal voltage (N,)."""
     rb = spec.robot
     fv, fc, fs = spec.friction if spec.friction is not None else (0.0, 0.0, 1.0)
-    k = libm.kernels().robot.robot_derivative(*_cols(y), duty[:, 0], duty[:, 1], rb.vbat, spec.QP.T, rb.MT,
+    k = libm.kernels().robot.robot_derivative(*_cols(y), duty[:, 0], duty[:, 1], rb.vbat, spec.QP.T, rb.MT, rb.IP,
                                               spec.extra, fv, fc, fs, 1.0 if rb.inductive else 0.0)
     n = y.shape[0]
-    return _rows_of(k[:11], n).T, _rows_of(k[11:13], n).T
+    return _rows_of(k[:11], n).T, _rows_of(k[11:13], n).T, _rows_of(k[13:14], n)[0]
 
 
 def controller_of(spec, n, C=None):
@@ -283,9 +287,10 @@ def _robot_start(spec, S, Cw, n: int):
     A = np.zeros((n, KRB.NAUX))
     A[:, 0] = A[:, 1] = S[:, 3]
     LK = libm.kernels().robot
-    SS = _rows_of(LK.sensors_start(A[:, 0], A[:, 1], S[:, 3], spec.keys, np.zeros(n, dtype=np.uint64), rb.ST), n)
-    pipe = _Onboard(rb, Cw.T, n) if rb.pipeline is None else _External(rb.pipeline, rb.vbat)
-    saf = pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1])
+    SS = _rows_of(LK.sensors_start(A[:, 0], A[:, 1], S[:, 3], spec.keys, np.zeros(n, dtype=np.uint64), rb.ST, rb.IP,
+                                   rb.vbat), n)
+    pipe = _Onboard(rb, Cw.T, n) if rb.pipeline is None else _External(rb.pipeline)
+    saf = pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1], [SS[KRB.SS_CAL + i] for i in range(3)])
     return A, LK, SS, pipe, saf
 
 
@@ -338,13 +343,13 @@ def _run(spec, advance, report=None) -> Outputs:
             apply_events(EV, step, S, Cw, G, alive, spec.QP, spec.law)
         if rb is not None:   # ---- the sensors' samples (before the control sample)
             if step % rb.imu_hold == 0:
-                k, _ = _robot_deriv(spec, np.hstack([S, A]), dprev)
+                k, _, vb = _robot_deriv(spec, np.hstack([S, A]), dprev)
                 cw = np.full(n, 2 * m_imu + 1, dtype=np.uint64)
-                SS = _rows_of(LK.imu_read(SS, S[:, 3], S[:, 4], S[:, 5], S[:, 6], k[:, 4], k[:, 5], k[:, 6], keys, cw,
-                                          cw + np.uint64(1), rb.ST, g), n)
+                SS = _rows_of(LK.imu_read(SS, S[:, 3], S[:, 4], S[:, 5], S[:, 6], k[:, 4], k[:, 5], k[:, 6], vb,
+                                          keys, cw, cw + np.uint64(1), rb.ST, rb.IP, g), n)
                 m_imu += 1
             if step % rb.enc_hold == 0:
-                SS = _rows_of(LK.encoders_read(SS, A[:, 0], A[:, 1], S[:, 3], rb.ST), n)
+                SS = _rows_of(LK.encoders_read(SS, A[:, 0], A[:, 1], S[:, 3], rb.ST, rb.IP), n)
         if cont or step % hold == 0:
             if rb is not None:   # the on-board pipeline on the readings (zero duty until its first step)
                 cmd = np.zeros((n, 2))
@@ -362,7 +367,7 @@ def _run(spec, advance, report=None) -> Outputs:
             tau = ring[int(slot)] if arrived else np.zeros((n, 2))
         trq = tau
         if rb is not None:   # the motor torques at the step start
-            _, trq = _robot_deriv(spec, np.hstack([S, A]), tau)
+            _, trq, _ = _robot_deriv(spec, np.hstack([S, A]), tau)
         if spec.record and step % spec.record_every == 0:
             _record(step // spec.record_every, alive, (traj, S), (ttrq, trq),
                     (test, None if test is None else np.hstack([est, tau, saf[:, None]])))

@@ -10,7 +10,8 @@ whose duty cycles are the plant's input.
 
 The pipeline is either the kernel of the chosen estimator, generic in the law (paper, posture,
 lqr, pathak: compiled or NumPy), or an *external pipeline* — an object with
-``reset(x0, counts)``, ``step(readings, vbat) -> out`` (``out.duty``, ``out.estimate``) and
+``reset(x0, counts[, gyro0])`` (``gyro0``: the start-up calibration's gyro offsets, given
+when there is one), ``step(readings, vbat) -> out`` (``out.duty``, ``out.estimate``) and
 ``onboard_info()`` (estimator, period, goal), such as the exported C of
 :func:`mipctl.export.load_c` — called once per sample with the same readings (NumPy path).
 """
@@ -26,7 +27,9 @@ from .._kernels import estimators as KE
 from .._kernels import onboard as KO
 from .._kernels import robot as KRB
 from .._kernels.sensors import NS as KRB_NS
-from .layout import NQ, NRV, Q_KD, Q_WHY, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_SF, RV_ST, RV_VBAT
+from .._kernels.imperfect import NIP, NW
+from .layout import (NQ, NRV, Q_KD, Q_WHY, RV_EB, RV_IND, RV_IP, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_SF, RV_ST,
+                     RV_VBAT, RV_W)
 
 __all__ = ["RobotChain", "LAW_IDS", "robot_vector", "is_external_pipeline", "last_disarm", "NRV",
            "RV_PB", "RV_MB", "RV_SB", "RV_EB", "RV_MT", "RV_ST", "RV_VBAT", "RV_LAW", "RV_IND", "RV_SF"]
@@ -56,12 +59,14 @@ class RobotChain:
     EB: np.ndarray               # (15,) estimator tuning (zero-padded)
     MT: np.ndarray               # (7,) the true motors
     ST: np.ndarray               # (22,) the true sensors
-    vbat: float                  # battery voltage [V] (measured exactly)
+    vbat: float                  # the battery's open-circuit voltage [V]
     inductive: bool              # motor currents are plant states
     imu_hold: int                # steps per IMU sample
     enc_hold: int                # steps per encoder sample
     pipeline: Any = None         # an external pipeline, or None (the kernel)
     SF: np.ndarray | None = None  # (NSF,) the safety machine's thresholds (mipctl.safety.Safety.vector)
+    IP: np.ndarray | None = None  # (NIP,) the plant's imperfections (mipctl.realism.Imperfections.plant_vector)
+    W: np.ndarray | None = None   # (NW,) the firmware's compensations (mipctl.realism.Imperfections.firmware_vector)
 
     @property
     def npz(self) -> int:
@@ -85,6 +90,8 @@ def robot_vector(rb: RobotChain) -> np.ndarray:
     RV[RV_LAW] = rb.law
     RV[RV_IND] = 1.0 if rb.inductive else 0.0
     RV[RV_SF:RV_SF + len(rb.SF)] = rb.SF
+    RV[RV_IP:RV_IP + NIP] = rb.IP
+    RV[RV_W:RV_W + NW] = rb.W
     return RV
 
 

@@ -8,31 +8,32 @@ import numpy as np  # BuildKernels.np of the build (mipctl.engine.bound)
 
 from .bound import NPZ, PIPE_INIT, PIPE_STEP, encoders_read, imu_read, robot_derivative, sensors_start
 from .layout import (
-    BLOCK, M_GO, NE, NPR, NQ, NSF, Q_ST, RV_EB, RV_IND, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_SF, RV_ST, RV_VBAT,
-    ax4, ax7, kx4, kx7, ld4, ld7, ldC, ldPR, ldSS, st4, st7, stSS)
+    BLOCK, M_GO, NE, NIP, NPR, NQ, NSF, NW, Q_ST, RV_EB, RV_IND, RV_IP, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_SF,
+    RV_ST, RV_VBAT, RV_W, ax4, ax7, kx4, kx7, ld4, ld7, ldC, ldPR, ldSS, st4, st7, stSS)
 
 
 def rderiv(y, a, dr, dl, P, RV, extra, fv, fc, fs):
-    """The robot's plant derivative (13 numbers: 7 + 4 auxiliary + motor torques)."""
+    """The robot's plant derivative (14 numbers: 7 + 4 auxiliary + motor torques + the battery's voltage)."""
     return robot_derivative(y[0], y[1], y[2], y[3], y[4], y[5], y[6], a[0], a[1], a[2], a[3], dr, dl, RV[RV_VBAT], P,
-                            RV[RV_MT:RV_MT + 7], extra, fv, fc, fs, RV[RV_IND])
+                            RV[RV_MT:RV_MT + 7], RV[RV_IP:RV_IP + NIP], extra, fv, fc, fs, RV[RV_IND])
 
 
 def sense(s, a, ss, dr, dl, P, RV, extra, fv, fc, fs, key, imu, enc, m):
     """The sensor state after this step's sensor samples (IMU sample number ``m``)."""
     if imu:
         kd = rderiv(s, a, dr, dl, P, RV, extra, fv, fc, fs)
-        ss = imu_read(ss, s[3], s[4], s[5], s[6], kd[4], kd[5], kd[6], key, np.uint64(2 * m + 1),
-                      np.uint64(2 * m + 2), RV[RV_ST:RV_ST + 22], P[7])
+        ss = imu_read(ss, s[3], s[4], s[5], s[6], kd[4], kd[5], kd[6], kd[13], key, np.uint64(2 * m + 1),
+                      np.uint64(2 * m + 2), RV[RV_ST:RV_ST + 22], RV[RV_IP:RV_IP + NIP], P[7])
     if enc:
-        ss = encoders_read(ss, a[0], a[1], s[3], RV[RV_ST:RV_ST + 22])
+        ss = encoders_read(ss, a[0], a[1], s[3], RV[RV_ST:RV_ST + 22], RV[RV_IP:RV_IP + NIP])
     return ss
 
 
 def pipe_start(s, ss, C, RV, ZP):
     """ZP = the pipeline state at the start (from the state and the counts)."""
-    z = PIPE_INIT(s[0], s[1], s[2], s[3], s[4], s[5], s[6], ss[12], ss[13], RV[RV_PB:RV_PB + NPR],
-                  RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], RV[RV_SF:RV_SF + NSF], C, RV[RV_LAW])
+    z = PIPE_INIT(s[0], s[1], s[2], s[3], s[4], s[5], s[6], ss[12], ss[13], ss[14], ss[15], ss[16],
+                  RV[RV_PB:RV_PB + NPR], RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], RV[RV_SF:RV_SF + NSF], C,
+                  RV[RV_W:RV_W + NW], RV[RV_LAW])
     for i in range(NPZ):
         ZP[i] = z[i]
 
@@ -40,9 +41,9 @@ def pipe_start(s, ss, C, RV, ZP):
 def pipe(ss, C, RV, ZP):
     """One sample of the on-board pipeline (ZP updated; no overrun in simulation): (duty_r,
     duty_l, estimate (7), the safety machine's state)."""
-    out = PIPE_STEP(ZP, ss[6], ss[7], ss[8], ss[9], ss[10], ss[11], ss[12], ss[13], RV[RV_VBAT], 0.0,
+    out = PIPE_STEP(ZP, ss[6], ss[7], ss[8], ss[9], ss[10], ss[11], ss[12], ss[13], ss[17], 0.0,
                     RV[RV_PB:RV_PB + NPR], RV[RV_MB:RV_MB + 7], RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE],
-                    RV[RV_SF:RV_SF + NSF], C, RV[RV_LAW])
+                    RV[RV_SF:RV_SF + NSF], C, RV[RV_W:RV_W + NW], RV[RV_LAW])
     zn = out[0]
     for i in range(NPZ):
         ZP[i] = zn[i]
@@ -67,7 +68,8 @@ def robot_start_pass(S, A, SSB, ZPB, ESTB, SAFB, QC, KB, RV, nb):
         s = ld7(S, j)
         a = (s[3], s[3], 0.0, 0.0)
         st4(A, j, a)
-        ss = sensors_start(a[0], a[1], s[3], KB[j], np.uint64(0), RV[RV_ST:RV_ST + 22])
+        ss = sensors_start(a[0], a[1], s[3], KB[j], np.uint64(0), RV[RV_ST:RV_ST + 22], RV[RV_IP:RV_IP + NIP],
+                           RV[RV_VBAT])
         stSS(SSB, j, ss)
         pipe_start(s, ss, ldC(QC, j), RV, ZPB[j])
         st7(ESTB, j, s)

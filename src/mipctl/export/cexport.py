@@ -107,6 +107,9 @@ typedef struct {{
 
 /* start from the state guess x0 and the encoder counts at the start */
 void {prefix}init({prefix}state *s, const {prefix}real x0[7], long count_r, long count_l);
+/* the same with the gyro offsets [rad/s] of the start-up calibration (the robot held still) */
+void {prefix}init_calibrated({prefix}state *s, const {prefix}real x0[7], long count_r, long count_l,
+                             const {prefix}real gyro0[3]);
 /* one sample: readings in, duty cycles (and the estimate) out */
 void {prefix}step({prefix}state *s, const {prefix}readings *r, {prefix}output *out);
 
@@ -130,6 +133,8 @@ def _call_args(pipeline: Pipeline, tr: Translator, kernel: str, prefix: str) -> 
                         {"cnt_r": f"({prefix}real)count_r", "cnt_l": f"({prefix}real)count_l"}[name])
         elif how == "init":
             args.append(f"x0[{_INIT_NAMES.index(name)}]")
+        elif how == "calibration":
+            args.append(f"gyro0[{('g0x', 'g0y', 'g0z').index(name)}]")
         elif how == "vector":
             args.append(f"{prefix}cfg_{name}")
         else:
@@ -212,8 +217,13 @@ def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", 
 {consts}
 
 {body}
-void {prefix}init({prefix}state *s, const {R} x0[7], long count_r, long count_l) {{
+void {prefix}init_calibrated({prefix}state *s, const {R} x0[7], long count_r, long count_l, const {R} gyro0[3]) {{
     {init_fn}({', '.join(_call_args(pipeline, tr, pipeline.init_kernel, prefix))}, s->z);
+}}
+
+void {prefix}init({prefix}state *s, const {R} x0[7], long count_r, long count_l) {{
+    const {R} gyro0[3] = {{0, 0, 0}};
+    {prefix}init_calibrated(s, x0, count_r, count_l, gyro0);
 }}
 
 void {prefix}step({prefix}state *s, const {prefix}readings *r, {prefix}output *out) {{
@@ -313,6 +323,10 @@ class CPipeline:
         self._init = getattr(self._lib, f"{pre}init")
         self._init.argtypes = [ctypes.POINTER(State), ctypes.POINTER(real * 7), ctypes.c_long, ctypes.c_long]
         self._init.restype = None
+        self._initc = getattr(self._lib, f"{pre}init_calibrated")
+        self._initc.argtypes = [ctypes.POINTER(State), ctypes.POINTER(real * 7), ctypes.c_long, ctypes.c_long,
+                                ctypes.POINTER(real * 3)]
+        self._initc.restype = None
         self._stepf = getattr(self._lib, f"{pre}step")
         self._stepf.argtypes = [ctypes.POINTER(State), ctypes.POINTER(Readings), ctypes.POINTER(Output)]
         self._stepf.restype = None
@@ -340,9 +354,10 @@ class CPipeline:
         return {"estimator": m["estimator"], "period": float(m["period"]), "goal": list(m["goal"]), "law": m["law"],
                 "implementation": f"c-{m['precision']}", "directory": str(self.directory)}
 
-    def reset(self, x0=(0.0,) * 7, counts=(0, 0)) -> None:
+    def reset(self, x0=(0.0,) * 7, counts=(0, 0), gyro0=(0.0, 0.0, 0.0)) -> None:
         x = (self._real * 7)(*[float(v) for v in x0])
-        self._init(ctypes.byref(self._s), ctypes.byref(x), int(counts[0]), int(counts[1]))
+        g = (self._real * 3)(*[float(v) for v in gyro0])
+        self._initc(ctypes.byref(self._s), ctypes.byref(x), int(counts[0]), int(counts[1]), ctypes.byref(g))
 
     def step(self, readings, vbat: float | None = None, overrun=0) -> PipelineOutput:
         r = [float(v) for v in readings]

@@ -23,6 +23,8 @@ from ..engine import libm
 from ..engine.robot import LAW_IDS
 from ..estimators import ESTIMATORS, CFTuning, EKFTuning, EstimatorError
 from ..params import Params
+from ..realism.imperfections import NONE as NO_IMPERFECTIONS
+from ..realism.imperfections import Imperfections
 from ..safety import Safety
 from ..sensors import Sensors
 
@@ -31,6 +33,8 @@ __all__ = ["Pipeline", "PipelineOutput", "LAWS", "READINGS", "OUTPUTS"]
 #: readings of one sample, in the order of the step kernels' parameters after ``Z`` (``ovr``:
 #: the loop-overrun flag the firmware sets when it missed the period)
 READINGS = ("gx", "gy", "gz", "ax", "ay", "az", "cnt_r", "cnt_l", "vbat", "ovr")
+#: the init kernels' gyro offsets of the start-up calibration [rad/s]
+CALIBRATION = ("g0x", "g0y", "g0z")
 #: results of a step kernel after the new pipeline state
 OUTPUTS = ("duty_r", "duty_l", "tau_r", "tau_l", "x", "y", "th", "al", "ald", "v", "thd", "state", "reason")
 #: controller laws of the pipeline (:func:`mipctl._kernels.onboard.law_step`) -> selector value: the
@@ -68,6 +72,9 @@ class Pipeline:
     goal : goal pose when ``controller`` is a name
     safety : the safety machine's thresholds (:class:`~mipctl.safety.Safety`; default
         ``Safety()``: armed at the start, as the closed loop's robot preset)
+    imperfections : the compensations the firmware applies (the firmware side of a
+        :class:`~mipctl.realism.Imperfections`: deadband, motor scalers, battery voltage,
+        balance-point trim); default none
 
     The same object is an *on-board pipeline* for the closed loop
     (``simulate(x0, controller=Pipeline(...), realism="robot")``, NumPy path, one row), as
@@ -85,7 +92,7 @@ class Pipeline:
     def __init__(self, controller: "str | Controller" = "posture", estimator: str = "ekf",
                  params: Params | None = None, sensors: Sensors | None = None, motor: DCMotor | None = None,
                  tuning: "EKFTuning | CFTuning | dict | None" = None, goal=(0.0, 0.0, 0.0),
-                 safety: Safety | None = None) -> None:
+                 safety: Safety | None = None, imperfections: Imperfections | None = None) -> None:
         if isinstance(controller, str):
             if controller not in LAWS:
                 raise EstimatorError(f"controller {controller!r}: the on-board pipeline has the laws "
@@ -112,6 +119,10 @@ class Pipeline:
         self.safety = safety if safety is not None else Safety()
         self.vectors["SF"] = self.safety.vector()
         self.vectors["C"] = np.asarray(controller.law_params(), dtype=float)
+        if imperfections is not None and not isinstance(imperfections, Imperfections):
+            raise EstimatorError(f"imperfections {imperfections!r:.60}: must be a mipctl.realism.Imperfections")
+        self.imperfections = imperfections if imperfections is not None else NO_IMPERFECTIONS
+        self.vectors["W"] = self.imperfections.firmware_vector(self.motor.battery_voltage)
         self.scalars: dict[str, float] = {"law": float(LAWS[self.law])}
         self.nz = _NP[estimator]
         # the kernels with the C library's elementary functions: the numbers of the exported C
@@ -145,6 +156,8 @@ class Pipeline:
                 out.append((name, "reading"))
             elif name in ("x", "y", "th", "al", "ald", "v", "thd"):
                 out.append((name, "init"))
+            elif name in CALIBRATION:
+                out.append((name, "calibration"))
             elif name in self.vectors:
                 out.append((name, "vector"))
             elif name in self.scalars:
@@ -156,7 +169,7 @@ class Pipeline:
     def _args(self, kernel: str, values: dict[str, Any]) -> list[Any]:
         args = []
         for name, how in self.bind(kernel):
-            if how in ("state", "reading", "init"):
+            if how in ("state", "reading", "init", "calibration"):
                 args.append(values[name])
             elif how == "vector":
                 args.append(self.vectors[name])
@@ -165,12 +178,15 @@ class Pipeline:
         return args
 
     # ------------------------------------------------------------------ running
-    def reset(self, x0=(0.0,) * 7, counts=(0.0, 0.0)) -> None:
-        """Start from the state guess ``x0`` and the encoder counts at the start."""
+    def reset(self, x0=(0.0,) * 7, counts=(0.0, 0.0), gyro0=(0.0, 0.0, 0.0)) -> None:
+        """Start from the state guess ``x0``, the encoder counts at the start and the gyro offsets
+        ``gyro0`` [rad/s] of the start-up calibration (:func:`mipctl.sensors.startup_calibration`)."""
         x = np.asarray(x0, dtype=float)
         c = np.asarray(counts, dtype=float)
+        g = np.asarray(gyro0, dtype=float)
         vals = dict(zip(("x", "y", "th", "al", "ald", "v", "thd"), (x[..., i] for i in range(7))))
         vals["cnt_r"], vals["cnt_l"] = c[..., 0], c[..., 1]
+        vals.update(zip(CALIBRATION, (g[..., i] for i in range(3))))
         Z = self._init(*self._args(self.init_kernel, vals))
         self.Z = np.stack(np.broadcast_arrays(*Z), axis=0)
 
@@ -195,6 +211,7 @@ class Pipeline:
     def describe(self) -> dict[str, Any]:
         return {"law": self.law, "estimator": self.estimator.name, "step_kernel": self.step_kernel,
                 "nz": self.nz, "params": self.params.to_dict(), "safety": self.safety.to_dict(),
+                "imperfections": self.imperfections.to_dict(),
                 "motor": self.motor.to_dict(),
                 "sensors": self.sensors.to_dict(), "scalars": dict(self.scalars), "goal": self.goal.tolist(),
                 "period": self.period, "vectors": {k: v.tolist() for k, v in self.vectors.items()}}

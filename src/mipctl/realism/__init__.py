@@ -40,6 +40,7 @@ from ..errors import RealismError
 from ..actuators import Motors
 from ..estimators import Estimator
 from ..sensors import Sensors
+from .imperfections import BUILDER, COMPENSATIONS, EFFECTS, Imperfections
 from .parts import (DEFAULT_NOISE_STD, PERTURBED, Delay, ParamMismatch, Sampler, Saturation, SensorNoise,
                     WheelFriction)
 from .plant import FrictionPlant, perturb_params, wheel_speeds
@@ -48,4 +49,4 @@ from .preset import REALISTIC, ROBOT_MISMATCH, ROBOT_MISMATCH_UNCALIBRATED, ROBO
 __all__ = ["Realism", "RealismError", "Sampler", "Delay", "SensorNoise", "Saturation", "WheelFriction",
            "ParamMismatch", "Sensors", "Motors", "Estimator", "FrictionPlant", "perturb_params", "run_keys",
            "wheel_speeds", "DEFAULT_NOISE_STD", "REALISTIC", "PERTURBED", "ROBOT_MISMATCH",
-           "ROBOT_MISMATCH_UNCALIBRATED", "ROBOT_PARTS"]
+           "ROBOT_MISMATCH_UNCALIBRATED", "ROBOT_PARTS", "Imperfections", "BUILDER", "EFFECTS", "COMPENSATIONS"]

@@ -15,6 +15,7 @@ from ..estimators import Estimator
 from ..params import Params
 from ..safety import ARM_MODES
 from ..sensors import IMU, Encoders, Sensors
+from .imperfections import BUILDER, POWER_UP_GYRO_BIAS_STD, Imperfections
 from .parts import Delay, ParamMismatch, Sampler, Saturation, SensorNoise, WheelFriction
 from .plant import perturb_params
 
@@ -26,7 +27,7 @@ _STREAM_NOISE, _STREAM_MISMATCH, _STREAM_SENSORS = 0, 1, 2
 
 _PARTS = {"sampling": Sampler, "delay": Delay, "noise": SensorNoise, "saturation": Saturation,
           "friction": WheelFriction, "mismatch": ParamMismatch, "sensors": Sensors, "motors": Motors,
-          "estimator": Estimator}
+          "estimator": Estimator, "imperfections": Imperfections}
 #: the parts of the robot as built (they go together: :meth:`Realism.robot`)
 ROBOT_PARTS = ("sensors", "motors", "estimator")
 #: masses and inertias of the robot preset: ±20 % (what a builder weighs or estimates)
@@ -97,6 +98,9 @@ class Realism:
         (or a :class:`~mipctl.actuators.DCMotor`), :class:`~mipctl.estimators.Estimator` (or
         "ekf" / "cf"); the controller then runs inside the on-board pipeline and sees only
         the readings, and the plant input is the duty cycle
+    imperfections : :class:`~mipctl.realism.Imperfections` of the robot as built (gyro drift and
+        start-up calibration, mount and balance point, deadband, motor gains, battery sag) and
+        their compensations on board; None: none (robot chain only)
     arm : how the on-board safety machine starts (:class:`mipctl.safety.Safety`): "start" —
         armed at the start, the run started upright counts as held upright; "hold" —
         DISARMED until held upright (|α̂| < 0.3 rad) for 0.4 s, then a soft start
@@ -127,6 +131,7 @@ class Realism:
     motors: Motors | None = None
     estimator: Estimator | None = None
     arm: str = "start"
+    imperfections: Imperfections | None = None
 
     def __post_init__(self) -> None:
         for name in _PARTS:
@@ -138,6 +143,9 @@ class Realism:
         if self.arm not in ARM_MODES:
             raise RealismError(f"arm = {self.arm!r}: must be one of {', '.join(map(repr, ARM_MODES))}")
         given = [p for p in ROBOT_PARTS if getattr(self, p) is not None]
+        if self.imperfections is not None and not given:
+            raise RealismError("imperfections: only with the robot chain (sensors, motors, estimator); start from "
+                               "Realism.robot()")
         if given and len(given) < len(ROBOT_PARTS):
             missing = [p for p in ROBOT_PARTS if p not in given]
             raise RealismError(f"{missing[0]}: the robot chain needs sensors, motors and estimator together "
@@ -155,13 +163,18 @@ class Realism:
                                    f"{self.sampling.period!r} (the filter runs once per pipeline sample)")
 
     @classmethod
-    def robot(cls, estimator: "str | Estimator" = "ekf", calibrated: bool = True, **changes: Any) -> "Realism":
+    def robot(cls, estimator: "str | Estimator" = "ekf", calibrated: bool = True, imperfect: bool = False,
+              **changes: Any) -> "Realism":
         """The robot as built: IMU and encoders (:class:`~mipctl.sensors.Sensors` defaults), the
         on-board pipeline at 200 Hz (``estimator`` → controller → torque to duty), DC motors
         (:class:`~mipctl.actuators.DCMotor` defaults), wheel friction, and the mismatch
         :data:`ROBOT_MISMATCH` — a robot after its odometry calibration (what UMBmark leaves of
         the wheel radii and track) — or, ``calibrated=False``, :data:`ROBOT_MISMATCH_UNCALIBRATED`
-        (±1 %); ``changes`` replace parts (e.g. ``seed=3``).
+        (±1 %); ``imperfect=True``: the imperfections builders fight, every one on with its
+        compensation (:data:`~mipctl.realism.imperfections.BUILDER`; the IMU's gyro bias then that
+        of an MPU-6050 at power-up, :data:`~mipctl.realism.imperfections.POWER_UP_GYRO_BIAS_STD`,
+        and the EKF's bias process noise that of the drift); ``changes`` replace parts (e.g.
+        ``seed=3``, ``imperfections=BUILDER.replace(trim=0.0)``).
 
         >>> r = Realism.robot()
         >>> r.estimator.kind, r.sampling.period, r.mismatch.ranges()["E_d"], r.noise is None
@@ -171,12 +184,18 @@ class Realism:
         >>> Realism.robot("cf").estimator.kind
         'cf'
         """
-        if not isinstance(calibrated, bool):
-            raise RealismError(f"calibrated = {calibrated!r}: must be True or False")
+        for name, flag in (("calibrated", calibrated), ("imperfect", imperfect)):
+            if not isinstance(flag, bool):
+                raise RealismError(f"{name} = {flag!r}: must be True or False")
+        est = _coerce("estimator", estimator)
+        sensors = Sensors()
+        if imperfect:
+            sensors = Sensors(imu=IMU(gyro_bias_std=POWER_UP_GYRO_BIAS_STD), encoders=sensors.encoders)
+            if est.kind == "ekf" and est.tuning.q_bias is None:   # the bias walks as the drift does over 1 s
+                est = Estimator("ekf", dataclasses.replace(est.tuning, q_bias=BUILDER.gyro_drift ** 2))
         base = cls(sampling=Sampler(0.005), delay=None, noise=None, saturation=None, friction=WheelFriction(),
                    mismatch=ParamMismatch(ROBOT_MISMATCH if calibrated else ROBOT_MISMATCH_UNCALIBRATED),
-                   sensors=Sensors(), motors=Motors(),
-                   estimator=_coerce("estimator", estimator))
+                   sensors=sensors, motors=Motors(), estimator=est, imperfections=BUILDER if imperfect else None)
         return base.replace(**changes) if changes else base
 
     @classmethod
@@ -223,6 +242,7 @@ class Realism:
                 "mismatch": self.mismatch.describe() if self.mismatch else None, "seed": self.seed,
                 **({"sensors": self.sensors.to_dict(), "motors": self.motors.to_dict(),
                     "estimator": self.estimator.to_dict()} if self.is_robot else {}),
+                **({"imperfections": self.imperfections.to_dict()} if self.imperfections is not None else {}),
                 **({"arm": self.arm} if self.arm != "start" else {})}
 
     # ------------------------------------------------------------------ per-run draws
