@@ -60,11 +60,18 @@ def test_mount_and_balance_point_turn_the_imu_and_the_trim_integrates_the_tilt_a
     g, a, e = 9.81, 0.05, 0.03
     x, z = KI.turn_pitch(-g * math.sin(a + e), g * math.cos(a + e), e)
     assert (x, z) == pytest.approx((-g * math.sin(a), g * math.cos(a)), abs=1e-12)
-    W = Imperfections(trim=0.5).firmware_vector(14.8)
-    assert KI.trim_step(0.0, 0.02, 0.0, 0.0, 0.005, W) == pytest.approx(0.005 * 0.5 * 0.02, abs=1e-18)
-    assert KI.trim_step(0.0, 0.02, 0.0, 0.3, 0.005, W) == 0.0     # moving: no update
-    assert KI.trim_step(0.0999, 1.0, 0.0, 0.0, 0.5, W) == 0.1     # the limit
-    assert KI.trim_step(0.01, 0.02, 0.0, 0.0, 0.005, Imperfections().firmware_vector(14.8)) == 0.01
+    W = Imperfections(trim=0.5, trim_speed=0.1, trim_time=1.0).firmware_vector(14.8)
+    # standing still for 1 s (200 samples of 5 ms) before the trim integrates the accelerometer's
+    # tilt: ε̂ + T k atan2(−a_x, a_z), here 0.02 rad
+    ax, az = -9.8 * math.sin(0.02), 9.8 * math.cos(0.02)
+    assert KI.trim_step(0.0, 198.0, ax, az, 0.0, 0.0, 0.0, 0.005, W) == (0.0, 199.0)
+    t, n = KI.trim_step(0.0, 199.0, ax, az, 0.0, 0.0, 0.0, 0.005, W)
+    assert (t, n) == (pytest.approx(0.005 * 0.5 * 0.02, abs=1e-17), 200.0)
+    assert KI.trim_step(0.0, 500.0, ax, az, 0.0, 0.3, 0.0, 0.005, W) == (0.0, 0.0)      # moving: no update
+    assert KI.trim_step(0.0, 500.0, ax, az, 0.0, 0.0, 0.5, 0.005, W) == (0.0, 0.0)      # turning on the spot
+    assert KI.trim_step(0.0999, 500.0, -9.8, 0.0, 0.0, 0.0, 0.0, 0.5, W)[0] == 0.1      # the limit
+    off = Imperfections().firmware_vector(14.8)
+    assert KI.trim_step(0.01, 500.0, ax, az, 0.0, 0.0, 0.0, 0.005, off) == (0.01, 500.0)
 
 
 def test_the_start_up_calibration_rejects_a_window_with_motion():

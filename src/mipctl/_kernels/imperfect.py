@@ -26,10 +26,16 @@ on-board pipeline of :mod:`.onboard`):
 * the gyro offsets of the start-up calibration are subtracted from every reading (the EKF's
   bias states track what is left);
 * a balance-point trim ε̂ (an integral term): the IMU readings are turned back by ε̂ about the
-  pitch axis before the estimator, and ε̂ integrates the estimated tilt at rate ``W_TRIM`` [1/s]
-  while the robot stands still (|v̂| < ``W_TRIM_V``, |α̇̂| < ``W_TRIM_W``): standing still, the
-  centre of mass is over the axle, so a tilt the estimate still shows is the mount and
-  balance-point error (:func:`trim_step`);
+  pitch axis before the estimator, and ε̂ integrates the accelerometer's tilt
+  atan2(−a_x, a_z) of those readings at rate ``W_TRIM`` [1/s] while the body is quasi-static
+  for ``W_TRIM_T`` seconds in a row (|v̂| < ``W_TRIM_V``, |α̇̂| and |θ̇̂| < ``W_TRIM_W``):
+  balanced and not pitching, the specific force at the IMU lies along the centre of mass'
+  axis (gravity at rest; gravity and the acceleration it balances when driving), so a tilt
+  the accelerometer still shows is the mount and balance-point error, and on average over the
+  pitching that remains it is (:func:`trim_step`).  (Not the estimated tilt: the EKF's model,
+  driven by the duty that holds the robot, pulls its α̂ away from the accelerometer's when the
+  two disagree — to −6.5° for a 3.5° offset in a run held at its goal — so that an integral
+  of α̂ runs away.);
 * the duty compensation: d / ĝ + d̂_b sign(d) (:func:`compensated_duty`, the inverse of
   :func:`effective_duty` with the gains and deadband the builder measured), and the duty
   computed with the measured battery voltage (``W_VBAT`` = 1: rc_balance's V_nominal / V_battery
@@ -66,11 +72,13 @@ W_TRIM = 5          # balance-point trim rate [1/s] (0: no trim)
 W_TRIM_V = 6        # standing still: |v̂| below this [m/s]
 W_TRIM_W = 7        # ... and |α̇̂| below this [rad/s]
 W_TRIM_MAX = 8      # |ε̂| at most this [rad]
-NW = 9
+W_TRIM_T = 9        # ... for this long in a row [s]
+NW = 10
 # ---------------------------------------------------------------- pipeline block X (gyro offsets, trim)
 X_GX = 0
 X_TRIM = 3
-NXP = 4
+X_STILL = 4         # samples in a row standing still
+NXP = 5
 
 
 def effective_duty(d, gain, db):
@@ -113,9 +121,9 @@ def adc_step(vread, left, v, IP):
     return np.where(now, adc_read(v, IP[IP_ADC_LSB]), vread), np.where(now, IP[IP_ADC_N] - 1.0, left - 1.0)
 
 
-def drift_step(b, rate, T):
-    """A gyro bias one IMU sample (period ``T`` [s]) later under a drift of ``rate`` [rad/s²]."""
-    return b + rate * T
+def drift_step(b, rate, per):
+    """A gyro bias one IMU sample (period ``per`` [s]) later under a drift of ``rate`` [rad/s²]."""
+    return b + rate * per
 
 
 def still_mean(b, n, sigma, IP):
@@ -145,13 +153,16 @@ def turn_pitch(x, z, ang):
     return c * x + s * z, c * z - s * x
 
 
-def trim_step(trim, al, ald, v, T, W):
-    """The balance-point trim ε̂ one sample (period ``T``) later from the estimate (α̂, α̇̂, v̂):
-    ε̂ + T W_TRIM α̂ while standing still, within ±W_TRIM_MAX (``trim`` itself with the trim off)."""
-    still = (np.abs(v) < W[W_TRIM_V]) & (np.abs(ald) < W[W_TRIM_W])
-    t = np.where(still, trim + T * W[W_TRIM] * al, trim)
+def trim_step(trim, n, ax, az, ald, v, thd, per, W):
+    """The balance-point trim ε̂ and the samples ``n`` standing still in a row, one sample
+    (period ``per`` [s]) later, from the accelerometer's readings (``ax``, ``az``, turned by the trim)
+    and the estimate (α̇̂, v̂, θ̇̂): ε̂ + T W_TRIM atan2(−a_x, a_z) once the robot has stood still
+    for W_TRIM_T, within ±W_TRIM_MAX (``trim`` itself with the trim off)."""
+    still = (np.abs(v) < W[W_TRIM_V]) & (np.abs(ald) < W[W_TRIM_W]) & (np.abs(thd) < W[W_TRIM_W])
+    n1 = np.where(still, n + 1.0, 0.0)
+    t = np.where(n1 * per >= W[W_TRIM_T], trim + per * W[W_TRIM] * np.arctan2(0.0 - ax, az), trim)
     t = np.minimum(np.maximum(t, -W[W_TRIM_MAX]), W[W_TRIM_MAX])
-    return np.where(W[W_TRIM] > 0.0, t, trim)
+    return np.where(W[W_TRIM] > 0.0, t, trim), np.where(W[W_TRIM] > 0.0, n1, n)
 
 
 def window_stats(s1, s2, n):

@@ -40,8 +40,8 @@ the firmware believes it (:func:`~.imperfect.effective_duty` of the duty).
 import numpy as np
 
 from .estimators import E_T, F_T, NZ_CF, NZ_EKF, Z_DL, Z_DR, cf_init, cf_step, ekf_init, ekf_step
-from .imperfect import (NXP, W_DB, W_GL, W_GR, X_GX, X_TRIM, compensated_duty, effective_duty, supply_voltage,
-                        trim_step, turn_pitch)
+from .imperfect import (NXP, W_DB, W_GL, W_GR, X_GX, X_STILL, X_TRIM, compensated_duty, effective_duty,
+                        supply_voltage, trim_step, turn_pitch)
 from .laws import (NZ, lqr_basic_controller, lqr_basic_init, lqr_controller, lqr_init, paper_controller, paper_init,
                    pathak_basic_controller, pathak_basic_init, pathak_controller, pathak_init, posture_controller,
                    posture_init)
@@ -146,12 +146,14 @@ def guarded(rok, k, per, x, y, th, al, ald, v, thd, tau_r, tau_l, vbat, cnt_r, c
 
 def compensations_init(g0x, g0y, g0z):
     """The compensations' block at the start: the start-up gyro offsets, no trim."""
-    return [g0x, g0y, g0z, 0.0 * g0x]
+    return [g0x, g0y, g0z, 0.0 * g0x, 0.0 * g0x]
 
 
-def compensations_step(X, ok, al, ald, v, T, W):
-    """The compensations' block one sample later (the trim from the estimate where it is finite)."""
-    return [X[X_GX], X[X_GX + 1], X[X_GX + 2], np.where(ok > 0.5, trim_step(X[X_TRIM], al, ald, v, T, W), X[X_TRIM])]
+def compensations_step(X, ok, ax, az, ald, v, thd, per, W):
+    """The compensations' block one sample later (the trim from the corrected accelerometer
+    readings ``ax``, ``az`` and the estimate, where everything is finite)."""
+    tr, n = trim_step(X[X_TRIM], X[X_STILL], ax, az, ald, v, thd, per, W)
+    return [X[X_GX], X[X_GX + 1], X[X_GX + 2], np.where(ok > 0.5, tr, X[X_TRIM]), np.where(ok > 0.5, n, X[X_STILL])]
 
 
 def init_ekf(x, y, th, al, ald, v, thd, cnt_r, cnt_l, g0x, g0y, g0z, P, S, E, SF, C, W, law):
@@ -192,7 +194,7 @@ def step_ekf(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, ovr, P, M, S, E, SF,
     out = law_step(law, k * E[E_T], x, y, th, al, ald, v, thd, C, LZ)
     Qn, duty_r, duty_l, LI, began, ok = guarded(rok, k, E[E_T], x, y, th, al, ald, v, thd, out[0], out[1], vb,
                                                 cnt_r, cnt_l, ovr, Q, P, M, S, SF, C, W, law)
-    Xn = compensations_step(X, ok, al, ald, v, E[E_T], W)
+    Xn = compensations_step(X, ok, cax, caz, ald, v, thd, E[E_T], W)
     Zn = [0.0] * NP_EKF
     for i in range(NZ_EKF):
         Zn[i] = np.where(ok > 0.5, Zf[i], Z[i])
@@ -246,7 +248,7 @@ def step_cf(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, ovr, P, M, S, E, SF, 
     out = law_step(law, k * E[F_T], x, y, th, al, ald, v, thd, C, LZ)
     Qn, duty_r, duty_l, LI, began, ok = guarded(rok, k, E[F_T], x, y, th, al, ald, v, thd, out[0], out[1], vb,
                                                 cnt_r, cnt_l, ovr, Q, P, M, S, SF, C, W, law)
-    Xn = compensations_step(X, ok, al, ald, v, E[F_T], W)
+    Xn = compensations_step(X, ok, cax, caz, ald, v, thd, E[F_T], W)
     Zn = [0.0] * NP_CF
     for i in range(NZ_CF):
         Zn[i] = np.where(ok > 0.5, Zf[i], Z[i])

@@ -14,12 +14,18 @@ from .._kernels import imperfect as KI
 from ..errors import RealismError
 from ..fields import check_fields
 
-__all__ = ["Imperfections", "BUILDER", "NONE", "EFFECTS", "COMPENSATIONS", "POWER_UP_GYRO_BIAS_STD"]
+__all__ = ["Imperfections", "BUILDER", "NONE", "EFFECTS", "COMPENSATIONS", "POWER_UP_GYRO_BIAS_STD",
+           "IMPERFECT_Q_BIAS"]
 
 DEG = np.pi / 180.0
 #: std of an MPU-6050's power-up zero-rate bias per axis drawn per run [rad/s]: 2 °/s (the
 #: datasheet bounds the initial zero-rate output at ±20 °/s; ten of these σ; docs/robot.md)
 POWER_UP_GYRO_BIAS_STD = 2.0 * DEG
+#: the EKF's process noise on the gyro biases with the imperfections on [(rad/s)²/s]: the bias
+#: left after the start-up calibration drifts, and the filter must follow it and unlearn what
+#: it took for bias before the balance-point trim settled (tuned on 16 runs of the random set:
+#: 1e-6 against the IMU's walk², 4.4e-12, and 1e-7; docs/robot.md)
+IMPERFECT_Q_BIAS = 1e-6
 
 
 @dataclass(frozen=True)
@@ -34,8 +40,10 @@ class Imperfections:
         still before the run; its mean is subtracted from every reading); 0: none
     mount : IMU mount-angle error about the pitch axis [rad]
     com : the centre of mass ahead of the body axis, as an angle [rad] (the chassis balances at −com)
-    trim : the firmware's balance-point trim rate [1/s] (0: none); ``trim_speed`` [m/s],
-        ``trim_rate`` [rad/s]: standing still below these; ``trim_max`` [rad]: the trim's limit
+    trim : the firmware's balance-point trim rate [1/s] (0: none); it integrates while the body
+        is quasi-static: speed below ``trim_speed`` [m/s] (default 2: any the posture law
+        drives), pitch and yaw rates below ``trim_rate`` [rad/s], for ``trim_time`` [s] in a
+        row; ``trim_max`` [rad]: the trim's limit
     deadband : the bridges' duty deadband; ``gains`` (right, left): their gains
     deadband_comp, motor_gains : the deadband and the gains the firmware compensates (what the
         builder measured: :func:`mipctl.actuators.motor_calibration`)
@@ -54,9 +62,10 @@ class Imperfections:
     mount: float = 0.0
     com: float = 0.0
     trim: float = 0.0
-    trim_speed: float = 0.05
-    trim_rate: float = 0.2
+    trim_speed: float = 2.0
+    trim_rate: float = 0.3
     trim_max: float = 0.1
+    trim_time: float = 0.1
     deadband: float = 0.0
     gains: tuple[float, float] = (1.0, 1.0)
     deadband_comp: float = 0.0
@@ -122,6 +131,7 @@ class Imperfections:
         W[KI.W_VBAT], W[KI.W_VNOM] = 1.0 if self.battery_comp else 0.0, nominal_voltage
         W[KI.W_TRIM], W[KI.W_TRIM_V], W[KI.W_TRIM_W], W[KI.W_TRIM_MAX] = (self.trim, self.trim_speed, self.trim_rate,
                                                                           self.trim_max)
+        W[KI.W_TRIM_T] = self.trim_time
         return W
 
     def open_circuit(self, motor_voltage: float) -> float:
@@ -140,8 +150,10 @@ BUILDER = Imperfections(gyro_drift=0.005 * DEG, startup_calibration=0.4, mount=1
                         deadband=0.05, gains=(1.05, 0.95), deadband_comp=0.05, motor_gains=(1.045, 0.955),
                         battery=16.0, resistance=0.15, adc_rate=5.0, adc_lsb=0.005, battery_comp=True)
 #: the effects (plant fields at their none value turn each off) and the compensations
-EFFECTS = {"gyro drift": {"gyro_drift": 0.0}, "mount and balance point": {"mount": 0.0, "com": 0.0},
-           "deadband": {"deadband": 0.0}, "gain mismatch": {"gains": (1.0, 1.0)},
+#: (an effect off takes its compensation with it: a compensation of what is not there is another error)
+EFFECTS = {"gyro drift": {"gyro_drift": 0.0}, "mount and balance point": {"mount": 0.0, "com": 0.0, "trim": 0.0},
+           "deadband": {"deadband": 0.0, "deadband_comp": 0.0},
+           "gain mismatch": {"gains": (1.0, 1.0), "motor_gains": (1.0, 1.0)},
            "battery sag": {"resistance": 0.0, "battery": None}}
 COMPENSATIONS = {"start-up calibration": {"startup_calibration": 0.0}, "balance-point trim": {"trim": 0.0},
                  "deadband compensation": {"deadband_comp": 0.0}, "motor scalers": {"motor_gains": (1.0, 1.0)},

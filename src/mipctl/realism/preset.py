@@ -15,7 +15,7 @@ from ..estimators import Estimator
 from ..params import Params
 from ..safety import ARM_MODES
 from ..sensors import IMU, Encoders, Sensors
-from .imperfections import BUILDER, POWER_UP_GYRO_BIAS_STD, Imperfections
+from .imperfections import BUILDER, IMPERFECT_Q_BIAS, POWER_UP_GYRO_BIAS_STD, Imperfections
 from .parts import Delay, ParamMismatch, Sampler, Saturation, SensorNoise, WheelFriction
 from .plant import perturb_params
 
@@ -173,7 +173,8 @@ class Realism:
         (±1 %); ``imperfect=True``: the imperfections builders fight, every one on with its
         compensation (:data:`~mipctl.realism.imperfections.BUILDER`; the IMU's gyro bias then that
         of an MPU-6050 at power-up, :data:`~mipctl.realism.imperfections.POWER_UP_GYRO_BIAS_STD`,
-        and the EKF's bias process noise that of the drift); ``changes`` replace parts (e.g.
+        and the EKF's bias process noise :data:`~mipctl.realism.imperfections.IMPERFECT_Q_BIAS`);
+        ``changes`` replace parts (e.g.
         ``seed=3``, ``imperfections=BUILDER.replace(trim=0.0)``).
 
         >>> r = Realism.robot()
@@ -191,8 +192,8 @@ class Realism:
         sensors = Sensors()
         if imperfect:
             sensors = Sensors(imu=IMU(gyro_bias_std=POWER_UP_GYRO_BIAS_STD), encoders=sensors.encoders)
-            if est.kind == "ekf" and est.tuning.q_bias is None:   # the bias walks as the drift does over 1 s
-                est = Estimator("ekf", dataclasses.replace(est.tuning, q_bias=BUILDER.gyro_drift ** 2))
+            if est.kind == "ekf" and est.tuning.q_bias is None:
+                est = Estimator("ekf", dataclasses.replace(est.tuning, q_bias=IMPERFECT_Q_BIAS))
         base = cls(sampling=Sampler(0.005), delay=None, noise=None, saturation=None, friction=WheelFriction(),
                    mismatch=ParamMismatch(ROBOT_MISMATCH if calibrated else ROBOT_MISMATCH_UNCALIBRATED),
                    sensors=sensors, motors=Motors(), estimator=est, imperfections=BUILDER if imperfect else None)
