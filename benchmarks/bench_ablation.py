@@ -9,8 +9,13 @@
    success = status ok, within 2 cm and 2° of the goal (true state) from some time ≤ 20 s to the
    end, peak |α| ≤ 0.35 rad (bench_robot.py's definition); falls; peak |α|. The paper's x(0) to
    the origin on 20 seeds: the time from which it stays within 2 cm / 2° (≤ 12 s counts).
-2. **The ablation**: the same runs with each effect off (the rest on) and with each
-   compensation off (the rest on), and the preset without imperfections.
+2. **The ablation**: the same runs with each effect off (the rest on; an effect off takes
+   its compensation with it) and with each compensation off (the rest on), and the preset
+   without imperfections.
+3. **Cortex-M4F** (when ``arm-none-eabi-gcc`` and ``qemu-system-arm`` are installed): the sizes
+   of the exported EKF + posture pipeline with the compensations (``mipctl.export.cortexm``, as
+   bench_safety.py) and without, and the emulated float build against the host's over the
+   samples of a recorded run.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,6 +34,8 @@ from _common import write  # noqa: E402
 
 import mipctl  # noqa: E402
 from mipctl.compare import random_set  # noqa: E402
+from mipctl.export import Pipeline, cortexm, export_c, load_c  # noqa: E402
+from mipctl.safety import Safety  # noqa: E402
 from mipctl.realism import BUILDER, COMPENSATIONS, EFFECTS  # noqa: E402
 from mipctl.sensors import IMU, Sensors  # noqa: E402
 
@@ -73,6 +81,31 @@ def paper_case(R, seeds: int) -> dict:
             "t_within_2cm_2deg": [None if not math.isfinite(v) else v for v in ts]}
 
 
+def cortex_m4() -> dict:
+    if not (cortexm.have_cross_compiler() and cortexm.have_qemu()):
+        return {"skipped": "arm-none-eabi-gcc or qemu-system-arm not installed"}
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from _robot_data import record
+    out = {}
+    rec = record(duration=1.0, seed=7)
+    with tempfile.TemporaryDirectory() as tmp:
+        for imp_name, imp in (("compensations", BUILDER), ("none", None)):
+            for prec in ("float", "double"):
+                d = export_c(Pipeline("posture", "ekf", safety=Safety(arm="hold"), imperfections=imp),
+                             Path(tmp) / f"{imp_name}{prec}", precision=prec)
+                obj, fw = cortexm.object_sizes(d), cortexm.firmware_sizes(d)
+                out[f"ekf_posture_{prec}_{imp_name}"] = {**obj, **fw, "ram_with_stack": fw["ram_static"] +
+                                                         obj["stack_step"]}
+        d = export_c(Pipeline("posture", "ekf", imperfections=BUILDER), Path(tmp) / "qemu", precision="float")
+        target = cortexm.run_qemu(d, rec.states[0], rec.readings[0, 6:], rec.readings[1:])
+        c = load_c(d)
+        c.reset(rec.states[0], rec.readings[0, 6:])
+        host = np.array([np.r_[o.duty, o.torque, o.estimate] for o in (c.step(r) for r in rec.readings[1:])])
+        out["qemu_float_compensations"] = {"samples": len(host), "max_rel_diff": float(
+            np.max(np.abs(target[:, :11] - host) / np.maximum(1.0, np.abs(host))))}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=200)
@@ -88,9 +121,12 @@ def main() -> None:
             rows[key]["paper_x0"] = paper_case(R, args.seeds)
         print(f"{key:40s} {rows[key]['success_rate']:.3f} fell {rows[key]['fell']} "
               f"peak {rows[key]['peak_alpha_max']:.3f} {rows[key]['final_pos_err_mm_p50_p90_max']}", file=sys.stderr)
+    cm = cortex_m4()
+    print("cortex-m4", cm, file=sys.stderr)
     write("bench_ablation", {"command": "python benchmarks/bench_ablation.py", "n": args.n,
                              "set": f"the first {args.n} of mipctl.compare.random_set(1000, seed=0)",
-                             "duration": DURATION, "success_by": BY, "builder": BUILDER.to_dict(), "rows": rows})
+                             "duration": DURATION, "success_by": BY, "builder": BUILDER.to_dict(), "rows": rows,
+                             "cortex_m4": cm})
 
 
 if __name__ == "__main__":

@@ -229,12 +229,12 @@ def test_translator_features_used_by_the_law_kernels(tmp_path):
 def test_pipeline_kernels_agree_under_numba(rec):
     K = compiled_kernels()["onboard"]
     for est in ("ekf", "cf"):
-        pipe = Pipeline("posture", est, goal=(0.3, 0.1, 0.2))
-        pipe.reset(rec.states[0], rec.readings[0, 6:])
+        pipe = Pipeline("posture", est, goal=(0.3, 0.1, 0.2), imperfections=mipctl.realism.BUILDER)
+        pipe.reset(rec.states[0], rec.readings[0, 6:], gyro0=(0.01, -0.02, 0.005))
         V = pipe.vectors
         Z = pipe.Z
         for j in (1, 2, 3, 50):
-            args = (Z, *rec.readings[j], 14.8, 0.0, V["P"], V["M"], V["S"], V["E"], V["SF"], V["C"],
+            args = (Z, *rec.readings[j], 14.8, 0.0, V["P"], V["M"], V["S"], V["E"], V["SF"], V["C"], V["W"],
                     pipe.scalars["law"])
             from mipctl._kernels import onboard as KO
 

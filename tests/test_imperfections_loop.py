@@ -58,8 +58,8 @@ def test_each_compensation_meets_the_goal_and_is_worse_switched_off(name):
 
 def test_the_balance_trim_holds_position_where_without_it_the_robot_creeps_away():
     """Held at its goal (started there, at rest) with the IMU 2° off and the centre of mass 1.5°
-    behind the axis: without the trim the robot drives off and stands 10–20 cm away; with it, it
-    learns the offset standing still and stays within 2 cm."""
+    behind the axis: without the trim the robot drives off and stands about 20 cm away; with it,
+    it learns the offset and stays within 2 cm."""
     imp = Imperfections(mount=2.0 * DEG, com=-1.5 * DEG, trim=0.5)
     X, G = np.zeros((8, 7)), np.zeros((8, 3))
     on = _batch(BASE.replace(imperfections=imp), 15.0, X, G)

@@ -34,7 +34,7 @@ on-board pipeline of :mod:`.onboard`):
   the accelerometer still shows is the mount and balance-point error, and on average over the
   pitching that remains it is (:func:`trim_step`).  (Not the estimated tilt: the EKF's model,
   driven by the duty that holds the robot, pulls its α̂ away from the accelerometer's when the
-  two disagree — to −6.5° for a 3.5° offset in a run held at its goal — so that an integral
+  two disagree — to the other side of zero in a run held at its goal — so that an integral
   of α̂ runs away.);
 * the duty compensation: d / ĝ + d̂_b sign(d) (:func:`compensated_duty`, the inverse of
   :func:`effective_duty` with the gains and deadband the builder measured), and the duty
