@@ -49,6 +49,24 @@ _ARMING = {"start": "armed by {p}init when its x0 is within the tip-over angle (
            "hold": "hold the robot upright until out.state is ARMED"}
 
 
+def _log_struct(prefix: str, P: str) -> str:
+    """The C of the log row (the logging hook's struct)."""
+    return f"""/* one row of the robot's log (docs/identification.md, "The log format"), for the builder to
+ * stream: zero it once, then call {prefix}log after each {prefix}step */
+typedef struct {{
+    unsigned long sample;       /* samples logged, 1 at the first */
+    {prefix}real t;             /* sample x the period [s] */
+    {prefix}real gyro[3];       /* the readings of the sample */
+    {prefix}real accel[3];
+    long counts[2];
+    {prefix}real duty[2];       /* the duty answered (right, left) */
+    {prefix}real vbat;          /* [V] */
+    int armed;                  /* 1 where out.state is {P}ARMED, else 0 */
+    {prefix}real est[4];        /* the estimate's alpha, alpha_dot, v, theta_dot */
+}} {prefix}log_t;
+"""
+
+
 def _header(prefix: str, precision: str, nz: int, info: dict[str, Any]) -> str:
     P = prefix.upper()
     return f"""/* {prefix}pipeline.h: the on-board pipeline of a mobile inverted pendulum.
@@ -106,20 +124,7 @@ typedef struct {{
     int reason;
 }} {prefix}output;
 
-/* one row of the robot's log (docs/identification.md, "The log format"), for the builder to
- * stream: zero it once, then call {prefix}log after each {prefix}step */
-typedef struct {{
-    unsigned long sample;       /* samples logged, 1 at the first */
-    {prefix}real t;             /* sample x the period [s] */
-    {prefix}real gyro[3];       /* the readings of the sample */
-    {prefix}real accel[3];
-    long counts[2];
-    {prefix}real duty[2];       /* the duty answered (right, left) */
-    {prefix}real vbat;          /* [V] */
-    int armed;                  /* 1 where out.state is {P}ARMED, else 0 */
-    {prefix}real est[4];        /* the estimate's alpha, alpha_dot, v, theta_dot */
-}} {prefix}log_t;
-
+{_log_struct(prefix, P)}
 /* start from the state guess x0 and the encoder counts at the start */
 void {prefix}init({prefix}state *s, const {prefix}real x0[7], long count_r, long count_l);
 /* the same with the gyro offsets [rad/s] of the start-up calibration (the robot held still) */

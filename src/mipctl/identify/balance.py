@@ -29,6 +29,7 @@ from .._kernels import sensors as KS
 from ..actuators import DCMotor
 from ..errors import IdentifyError
 from ..params import Params
+from ..realism import Imperfections
 from ..sensors import Sensors
 from .experiments import SIDES, robot_values
 from .fit import channel_sigma, ljung_box
@@ -115,11 +116,12 @@ def _simulate(seg: _Segments, P, M, fric, y0) -> np.ndarray:
     reps = N // seg.duty_r.shape[1]
     dr, dl, vb = (np.tile(a, (1, reps)) for a in (seg.duty_r, seg.duty_l, seg.vbat))
     z = np.zeros(N)
+    ip = Imperfections().plant_vector(seg.dt)   # the identified model: a robot without the builder's imperfections
     y = np.vstack([y0, y0[0], y0[0]])   # α, α̇, v, θ̇, φ_r, φ_l: the wheels' angles from α(0) (zero counts)
 
     def rate(y, j):
-        d = KRB.robot_derivative(z, z, z, y[0], y[1], y[2], y[3], y[4], y[5], z, z, dr[j], dl[j], vb[j], P, M, 1.0,
-                                 fric[0], fric[1], fric[2], 0.0)
+        d = KRB.robot_derivative(z, z, z, y[0], y[1], y[2], y[3], y[4], y[5], z, z, dr[j], dl[j], vb[j], P, M, ip,
+                                 1.0, fric[0], fric[1], fric[2], 0.0)
         return np.stack(np.broadcast_arrays(*d[3:9]))   # α̇, α̈, v̇, θ̈, φ̇_r, φ̇_l
 
     out = np.empty((N, len(CHANNELS), n_in - 1))
