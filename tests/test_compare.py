@@ -94,6 +94,11 @@ def test_compare_writes_table_json_and_figures(tmp_path, monkeypatch):
     assert "quantised" in md.split("The *robot* rows depend on the CPU")[1].split("\n")[0]
     assert (tmp_path / "figures" / "comparison_paper_x0.png").stat().st_size > 1000
     assert res["n_random"] == 2
+    # the summary at the top: each case's random-set success, as the random table has it
+    summary = md.split("## Summary")[1].split("## Random set")[0]
+    row = next(ln for ln in summary.splitlines() if ln.startswith("| posture |")).split(" | ")
+    for k, case in enumerate(("nominal", "realism", "robot"), start=1):
+        assert row[k].startswith(f"{100 * runs[case]['random']['success_rate']:.1f} % · ")
     # T*: the turn in place by 180° by hand (yaw a double integrator: |θ̈| ≤ 2 b τ_max/(R b4), |θ̇| ≤ 3)
     p = mipctl.Params.paper()
     b4 = (p.R**2 * (p.I_z + 2 * p.I_wd + 2 * p.b**2 * p.M_w) + 2 * p.b**2 * p.I_wa) / p.R**2

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import statistics
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -246,6 +247,32 @@ def _intro(res: dict[str, Any]) -> list[str]:
     return L
 
 
+def _summary_table(res: dict[str, Any]) -> list[str]:
+    """Per controller and case: the random set's success, the median over the named scenarios
+    that succeed of the time to 1 cm/1° over T*, the impulse survived; the compute per step."""
+    cases = ("nominal", "realism", "robot")
+    L = ["## Summary\n", "Per case: success on the random set · median time to 1 cm/1° over T* on the named "
+         "scenarios that succeed (— none, or no T*) · push survived [N·s] (— not run); the sections below have "
+         "the details.\n", "| controller | " + " | ".join(cases) + " | compute/step [ms] |",
+         "|---|" + "---|" * (len(cases) + 1)]
+    for c, e in res["controllers"].items():
+        if "skipped" in e:
+            continue
+        cells = []
+        for label in cases:
+            run = e["runs"].get(label)
+            if run is None:
+                cells.append("not run")
+                continue
+            a = run.get("random")
+            r = [m["t_over_t_star"] for m in run.get("scenarios", {}).values()
+                 if m["success"] and m.get("t_over_t_star") is not None]
+            cells.append(("—" if a is None else f"{100 * a['success_rate']:.1f} %") + " · "
+                         + (f"{statistics.median(r):.2f}" if r else "—") + f" · {_push_cell(e, label)}")
+        L.append(f"| {c} | " + " | ".join(cells) + f" | {1e3 * e['compute_time_per_step']['mean_s']:.3f} |")
+    return L + [""]
+
+
 def _random_table(res: dict[str, Any]) -> list[str]:
     """The random set's table: one row per controller and case."""
     L: list[str] = []
@@ -406,8 +433,8 @@ def _notes(res: dict[str, Any]) -> list[str]:
 def markdown(res: dict[str, Any], figs: Sequence[str], out: Path) -> str:
     """comparison.md: the sections in order, then the figures."""
     L: list[str] = []
-    for section in (_intro, _random_table, _push_note, _scenario_tables, _t_star_table, _controller_notes,
-                    _compute_table, _notes):
+    for section in (_intro, _summary_table, _random_table, _push_note, _scenario_tables, _t_star_table,
+                    _controller_notes, _compute_table, _notes):
         L += section(res)
     if figs:
         L.append("## Figures\n")
