@@ -85,7 +85,7 @@ class Client:
                 now = time.time()
                 m = json.loads(raw)
                 if m["type"] == "frame" and "re" not in m:
-                    self.frames.append((m["t"], now, now - m["wall"]))
+                    self.frames.append((m["t"], now, now - m["wall"], m["wall"]))
                     self.statuses.add(m["status"])
                 elif m["type"] == "error":
                     self.errors += 1
@@ -103,12 +103,13 @@ class Client:
             elif k % 5 == 0:
                 await ws.send(json.dumps({"type": "push", "impulse": self.rng.uniform(-1, 1)}))
 
-    def ratio(self, skip: float = 2.0) -> float:
-        """Simulated over wall time after the first ``skip`` seconds of frames."""
+    def ratio(self, skip: float = 2.0, clock: int = 1) -> float:
+        """Simulated over wall time after the first ``skip`` seconds of frames; the wall time of
+        the frames' receipt here (``clock`` 1) or of their being due on the server (3)."""
         f = [x for x in self.frames if x[1] >= self.frames[0][1] + skip] if self.frames else []
         if len(f) < 2:
             return float("nan")
-        return (f[-1][0] - f[0][0]) / (f[-1][1] - f[0][1])
+        return (f[-1][0] - f[0][0]) / (f[-1][clock] - f[0][clock])
 
 
 def fuzz_messages(n: int, seed: int = 1) -> list:
@@ -206,9 +207,13 @@ def rss(pid: int) -> int:
 
 def summary(clients) -> dict:
     ratios = [c.ratio() for c in clients]
+    on_server = [c.ratio(clock=3) for c in clients]
     lat = np.array([x[2] for c in clients for x in c.frames[100:]])   # (after the first 2 s)
     return {"sessions": len(clients), "ratio_min": float(np.nanmin(ratios)),
-            "ratio_median": float(np.nanmedian(ratios)), "latency_p50_ms": float(np.percentile(lat, 50) * 1e3),
+            "ratio_median": float(np.nanmedian(ratios)),
+            "ratio_server_clock_min": float(np.nanmin(on_server)),
+            "ratio_server_clock_median": float(np.nanmedian(on_server)),
+            "latency_p50_ms": float(np.percentile(lat, 50) * 1e3),
             "latency_p99_ms": float(np.percentile(lat, 99) * 1e3), "latency_max_ms": float(lat.max() * 1e3),
             "frames": int(sum(len(c.frames) for c in clients)), "closed": [c.closed for c in clients if c.closed],
             "statuses": sorted(set().union(*[c.statuses for c in clients]))}

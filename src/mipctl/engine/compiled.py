@@ -175,7 +175,9 @@ def _build(name: str) -> Variant:
     np_like = _fm.SCALAR_NP if name == "exact" else _fm.POLY_NP
     fm = FAST_FLAGS if name == "fast" else False
     tag = f"{name}_{SOURCE_TAG}"
-    opts = dict(error_model="numpy", fastmath=set(fm) if fm else False)
+    # nogil: a compiled run lets other Python threads go on (the playground's server runs its
+    # sessions' segments on worker threads beside its event loop)
+    opts = dict(error_model="numpy", fastmath=set(fm) if fm else False, nogil=True)
     compiled: dict[str, object] = {}        # function name -> compiled kernel (names are unique)
     kernels: dict[str, types.ModuleType] = {}
     for mname in KERNEL_MODULES:

@@ -17,6 +17,14 @@ shown is a sample of one run of the engine with those events: the run that
 a segment is therefore at most ``max_segment`` seconds long: there a new segment starts from
 the true state reached (as on a change of controller or realism), and the controller's memory,
 the delay ring, the sensors and the filter start afresh from that state.
+
+Where that run is computed: by default on the caller's thread, in the call that needs it.  With
+``defer=True`` (the server's sessions) no call computes beyond a short first horizon: an event
+or a present near the horizon leaves a :class:`Job` in :attr:`LiveLoop.pending`, for the caller
+to run on a worker thread (the compiled kernels release the GIL) and to hand back with
+:meth:`LiveLoop.install`.  Meanwhile the present is held at the last sample the new run shares
+with the old one (the step before the event), the wall time due carried, so that a shown sample
+is still a sample of the one run with those events and the clock catches up when the run lands.
 """
 
 from __future__ import annotations
@@ -30,7 +38,28 @@ from .events import GoalChange, Push
 from .loop import ClosedLoop
 from .spec import check_state
 
-__all__ = ["LiveLoop"]
+__all__ = ["LiveLoop", "Job"]
+
+#: the most wall time [s] carried while the present is held for a deferred run (beyond it the
+#: simulated time falls behind: a compile, a stalled worker)
+HOLD_MAX = 1.0
+
+
+class Job:
+    """A run of a segment asked for by a :class:`LiveLoop` (its set-up taken when asked, so that
+    :meth:`run` may run on any thread while the loop goes on): ``n`` steps with ``events``."""
+
+    def __init__(self, loop: ClosedLoop, x0: np.ndarray, goal: tuple, events: tuple, n: int, dt: float,
+                 every: int | None, gen: int) -> None:
+        self.loop, self.x0, self.goal, self.events = loop, x0, goal, events
+        self.n, self.dt, self.every, self.gen = n, dt, every, gen
+
+    def run(self):
+        """The segment's run (:meth:`ClosedLoop.response <mipctl.engine.ClosedLoop.response>`):
+        a :class:`~mipctl.Result`."""
+        opts = {} if self.every is None else {"record_every": self.every}
+        return self.loop.response(self.x0, duration=self.n * self.dt, dt=self.dt, goal=self.goal,
+                                  events=list(self.events) or None, **opts)
 
 
 class LiveLoop:
@@ -54,6 +83,9 @@ class LiveLoop:
         Steps between two samples kept (and shown): 10 (10 ms) by default.
     max_segment : float
         The longest segment [s] before a new one starts from the state reached.
+    defer : bool
+        False (default): every call computes what it needs.  True: the runs an event or the
+        horizon asks for are left in :attr:`pending` for the caller (see the module's text).
 
     Examples
     --------
@@ -65,11 +97,15 @@ class LiveLoop:
     """
 
     def __init__(self, x0, controller="posture", realism=None, goal=(0.0, 0.0, 0.0), *, model: str = "full",
-                 dt: float = 1e-3, record_every: int = 10, max_segment: float = 60.0) -> None:
+                 dt: float = 1e-3, record_every: int = 10, max_segment: float = 60.0, defer: bool = False) -> None:
         if not (isinstance(record_every, int) and record_every >= 1):
             raise SimulationError(f"record_every = {record_every!r}: must be an integer >= 1")
         if not (isinstance(max_segment, (int, float)) and 1.0 <= max_segment <= 3600.0):
             raise SimulationError(f"max_segment = {max_segment!r}: must be in [1, 3600] s")
+        if not isinstance(defer, bool):
+            raise SimulationError(f"defer = {defer!r}: must be True or False")
+        self.defer = defer
+        self._gen = 0           # the set-up's generation: a new segment or event makes the next
         self.dt = float(dt)
         self.every = record_every
         self.max_steps = int(round(max_segment / self.dt)) // record_every * record_every
@@ -85,9 +121,9 @@ class LiveLoop:
         self.events: list = []
         self.k = 0              # the step shown (a multiple of record_every)
         self._due = 0.0         # wall time not yet turned into steps [s]
-        self._res = None
-        self._n = 0             # the steps computed ahead
-        self._compute()
+        self._gen += 1
+        self.pending: Job | None = None   #: the run this loop waits for (``defer``), or None
+        self._install(self._job(), None)  # (a short first horizon: on this thread)
 
     def restart(self, x0=None, controller=None, realism=None, goal=None) -> None:
         """A new segment: from ``x0`` (None: the true state reached, at the time reached), with the
@@ -101,14 +137,35 @@ class LiveLoop:
         self._start(x0, self.loop.controller if controller is None else controller,
                     self.loop.realism if realism is None else realism, self.goal_now if goal is None else goal)
 
-    def _compute(self, lead: float = 1.0) -> None:
-        """Compute the segment from its start to ``lead`` [s] past the present (at least the half
-        of the time run so far more, so that the work per step stays bounded)."""
+    def _job(self, lead: float = 1.0) -> Job:
+        """The segment from its start to ``lead`` [s] past the present (at least the half of the
+        time run so far more, so that the work per step stays bounded)."""
         ahead = max(lead, 0.5 * self.k * self.dt)
         n = min(self.max_steps, self.k + int(math.ceil(ahead / self.dt / self.every)) * self.every)
-        self._res = self.loop.response(self.x0, duration=n * self.dt, dt=self.dt, goal=self.goal,
-                                       events=self.events or None, record_every=self.every)
-        self._n = n
+        return Job(self.loop, self.x0, self.goal, tuple(self.events), n, self.dt, self.every, self._gen)
+
+    def _ask(self) -> None:
+        """A run of the segment as it now is: computed now, or (``defer``) left in :attr:`pending`."""
+        job = self._job()
+        if self.defer:
+            self.pending = job
+        else:
+            self._install(job, None)
+
+    def install(self, job: Job, result) -> bool:
+        """Take ``result``, the run of ``job`` (a :attr:`pending` job run by the caller): True if
+        it is the run of the segment as it now is, False (dropped) if the segment changed since."""
+        if job.gen != self._gen:
+            return False
+        self._install(job, result)
+        return True
+
+    def _install(self, job: Job, result) -> None:
+        self._res = job.run() if result is None else result
+        self._n = job.n
+        self._shown = job.n     # the steps that may be shown: the run is the segment's as it is
+        if self.pending is not None and self.pending.gen == job.gen and self.pending.n <= job.n:
+            self.pending = None
 
     @property
     def ended(self) -> bool:
@@ -123,7 +180,9 @@ class LiveLoop:
     def advance(self, seconds: float) -> None:
         """Move the present on by ``seconds`` [s] of simulated time (in whole samples of
         ``record_every`` steps; what is left over is carried to the next call).  A segment that
-        reaches ``max_segment`` goes on as a new segment from the state reached."""
+        reaches ``max_segment`` goes on as a new segment from the state reached.  (``defer``: no
+        further than the run computed for the segment as it is; the rest is carried, up to
+        :data:`HOLD_MAX`.)"""
         self._due += seconds
         stride = self.every * self.dt
         n = int(self._due / stride + 1e-9)
@@ -133,11 +192,14 @@ class LiveLoop:
             if room == 0:
                 self.restart()
                 continue
-            m = min(n, room)
+            m = min(n, room, (self._shown - self.k) // self.every)
+            if m <= 0:          # held for the run pending
+                break
             self.k += m * self.every
             n -= m
             if self.k + int(0.25 / self.dt) > self._n and self._n < self.max_steps:   # 0.25 s left: on
-                self._compute()
+                self._ask()
+        self._due = min(self._due + n * stride, HOLD_MAX)
         if self.ended:
             self.k = min(self.k, int(self._res.t_end / self.dt + 0.5))
             self._due = 0.0
@@ -177,13 +239,18 @@ class LiveLoop:
         return e
 
     def _add(self, event) -> None:
-        self.events.append(event)
-        try:
-            self._compute()
-        except SimulationError:
-            self.events.pop()
-            self._compute()
-            raise
+        events = [*self.events, event]
+        if self.defer:   # the run's checks, at once (the run itself later)
+            self.loop.check(self.x0, duration=self._job().n * self.dt, dt=self.dt, goal=self.goal, events=events,
+                            record_every=self.every)
+            self.events = events
+            self._gen += 1
+            self._shown = min(self._shown, self.k)   # what the run with the event shares with this one
+            self._ask()
+            return
+        self._install(Job(self.loop, self.x0, self.goal, tuple(events), self._job().n, self.dt, self.every,
+                          self._gen), None)   # (raises before anything changed)
+        self.events = events
 
     # ---- what is shown
     def _index(self) -> int:
@@ -212,9 +279,19 @@ class LiveLoop:
     def result(self):
         """The segment up to the step shown, as :func:`mipctl.simulate` returns it (every step
         recorded): the run its download holds."""
+        return self.result_job().run()
+
+    def warm_job(self) -> Job:
+        """A run of two samples of the segment's set-up with an event (a push of nothing): run
+        on a worker, it compiles or loads the loop with events before the first event needs it."""
+        return Job(self.loop, self.x0, self.goal, (Push(self.dt, 0.0),), 2 * self.every, self.dt, self.every,
+                   self._gen)
+
+    def result_job(self) -> Job:
+        """The run :meth:`result` returns, as a :class:`Job` (to run on another thread)."""
         n = max(self.k, self.every)
-        ev = [e for e in self.events if e.t <= n * self.dt] or None
-        return self.loop.response(self.x0, duration=n * self.dt, dt=self.dt, goal=self.goal, events=ev)
+        ev = tuple(e for e in self.events if e.t <= n * self.dt)
+        return Job(self.loop, self.x0, self.goal, ev, n, self.dt, None, self._gen)
 
 
 def _finite(v) -> list:

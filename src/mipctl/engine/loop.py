@@ -104,15 +104,7 @@ class ClosedLoop:
             Ctrl-C during a batch that reports progress: after the chunk in flight, with the
             runs finished before it in ``partial``.
         """
-        opts = resolve_options(options, run, "ClosedLoop.response")
-        single = np.ndim(X0) <= 1
-        X = check_state(X0)[None, :] if single else check_states(X0)
-        if single:
-            opts.check_single()
-        else:
-            opts.check_batch()
-        spec = build(self.plant, self.controller, self.realism, X, opts, goal=goal, run_ids=run_ids, single=single,
-                     params=self.params, controller_params=self.controller_params, events=events)
+        spec, opts, single = self._spec(X0, options, goal, run_ids, events, run, "ClosedLoop.response")
         if opts.method == "adaptive":
             from .adaptive import run_adaptive
 
@@ -129,6 +121,25 @@ class ClosedLoop:
         if single:
             return _result(spec, out, wall)
         return _batch_result(spec, out, wall)
+
+    def check(self, X0, options: RunOptions | None = None, *, goal=None, run_ids=None, events=None,
+              **run: Any) -> None:
+        """Check a run as :meth:`response` would, without running it: the same arguments, the
+        same errors (:class:`~mipctl.MipctlError`, one line naming the field); None if it can run."""
+        self._spec(X0, options, goal, run_ids, events, run, "ClosedLoop.check")
+
+    def _spec(self, X0, options, goal, run_ids, events, run: dict, where: str):
+        """(the loop's :class:`LoopSpec`, its :class:`RunOptions`, whether one state was given)."""
+        opts = resolve_options(options, run, where)
+        single = np.ndim(X0) <= 1
+        X = check_state(X0)[None, :] if single else check_states(X0)
+        if single:
+            opts.check_single()
+        else:
+            opts.check_batch()
+        spec = build(self.plant, self.controller, self.realism, X, opts, goal=goal, run_ids=run_ids, single=single,
+                     params=self.params, controller_params=self.controller_params, events=events)
+        return spec, opts, single
 
 
 def run_spec(spec: LoopSpec, compiled: bool | None = None, fastmath: bool = True, threads: int | None = None,

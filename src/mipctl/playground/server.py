@@ -10,13 +10,22 @@ simulator); a message is at most 4 KB and a session takes at most 100 a second, 
 on; at most ``max_sessions`` sessions, the next one closed with code 1013 and its reason.  A
 session's fall or divergence is a status in its frames; an error in one session closes that
 session (code 1011), never the server.  Nothing the page sends is written on the server.
+
+Where the work is done: a session's runs of the engine (an event's rerun of its segment, the
+horizon moved on, a download) go to a pool of :data:`WORKERS` threads (the compiled kernels
+release the GIL), never on the event loop that sends every session's frames; a session waiting
+for its run holds its present (:class:`~mipctl.engine.live.LiveLoop`'s ``defer``) and catches
+up when the run lands.
 """
 
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
+import contextlib
 import json
 import logging
+import os
 import time
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -25,7 +34,7 @@ from ..errors import MipctlError, PlaygroundError
 from .protocol import RATE, parse
 from .session import Session, error_frame
 
-__all__ = ["app", "STATIC", "FRAME_HZ", "LOCAL_HOSTS"]
+__all__ = ["app", "STATIC", "FRAME_HZ", "LOCAL_HOSTS", "WORKERS"]
 
 STATIC = Path(__file__).parent / "static"
 #: frames a second a session gets
@@ -35,6 +44,8 @@ FRAME_HZ = 50
 CATCH_UP = 1.0
 #: the host names of the loopback interface
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "[::1]", "::1")
+#: the worker threads that run the sessions' segments (the machine's cores, at least 2)
+WORKERS = max(2, os.cpu_count() or 2)
 _LOG = logging.getLogger("mipctl.playground")
 _HEADERS = {"Content-Security-Policy": "default-src 'self'; connect-src 'self'; img-src 'self' data: blob:; "
                                        "style-src 'self'; object-src 'none'; base-uri 'none'",
@@ -96,7 +107,8 @@ def app(*, max_sessions: int = 64, hosts=LOCAL_HOSTS, frame_hz: int = FRAME_HZ):
 
     if isinstance(max_sessions, bool) or not isinstance(max_sessions, int) or max_sessions < 1:
         raise PlaygroundError("max_sessions", f"must be an integer >= 1, got {max_sessions!r}")
-    state = {"sessions": 0, "max": max_sessions}
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=WORKERS, thread_name_prefix="mipctl-playground")
+    state = {"sessions": 0, "max": max_sessions, "pool": pool}
 
     async def page(request):
         return FileResponse(STATIC / "index.html", headers=_HEADERS)
@@ -111,8 +123,16 @@ def app(*, max_sessions: int = 64, hosts=LOCAL_HOSTS, frame_hz: int = FRAME_HZ):
             return resp
 
     allowed = ["*"] if "*" in hosts else [h.strip("[]") for h in hosts] + [h for h in hosts if h.startswith("[")]
+    @contextlib.asynccontextmanager
+    async def lifespan(_app):
+        pool.submit(_warm_default)   # (the default session's loops, loaded before the first page asks)
+        try:
+            yield
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)
+
     return Starlette(routes=[Route("/", page), Mount("/static", _Static(directory=STATIC)), WebSocketRoute("/ws", ws)],
-                     middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=allowed)])
+                     middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=allowed)], lifespan=lifespan)
 
 
 async def _send(websocket, frame: dict) -> None:
@@ -132,11 +152,11 @@ async def run_session(websocket, state: dict, frame_hz: int) -> None:
         return
     state["sessions"] += 1
     try:
-        sess = Session()
-        await _send(websocket, sess.config_frame())
-        ticker = asyncio.create_task(_ticker(websocket, sess, frame_hz))
+        run = _Runner(Session(defer=True), state["pool"])
+        await _send(websocket, run.sess.config_frame())
+        ticker = asyncio.create_task(_ticker(websocket, run, frame_hz))
         try:
-            await _receive(websocket, sess)
+            await _receive(websocket, run)
         finally:
             ticker.cancel()
     except WebSocketDisconnect:
@@ -151,7 +171,69 @@ async def run_session(websocket, state: dict, frame_hz: int) -> None:
         state["sessions"] -= 1
 
 
-async def _receive(websocket, sess: Session) -> None:
+def _warm_default() -> None:
+    try:
+        Session(defer=True).live.warm_job().run()
+    except Exception:  # noqa: BLE001 (a warm-up only: a session meets the error itself)
+        _LOG.exception("playground warm-up failed")
+
+
+class _Runner:
+    """A session and the runs of its live loop on the pool's threads, one at a time."""
+
+    def __init__(self, sess: Session, pool) -> None:
+        self.sess, self.pool = sess, pool
+        self.busy = False
+        self.failed: BaseException | None = None   # a run that raised: the session's bug
+        self.warmed = None                          # the closed loop whose warm-up ran
+
+    def kick(self) -> None:
+        """Start the live loop's pending run, if there is one and none is running (a new live
+        loop's first: its warm-up, so that its first event finds its loop compiled)."""
+        live = self.sess.live
+        job, warm = live.pending, False
+        if self.warmed is not live.loop and not self.busy:
+            job, warm, self.warmed = live.warm_job(), True, live.loop
+        if job is None or self.busy or self.failed is not None:
+            return
+        self.busy = True
+        fut = asyncio.get_running_loop().run_in_executor(self.pool, job.run)
+
+        def landed(f) -> None:
+            self.busy = False
+            if f.cancelled():
+                return
+            if f.exception() is not None:
+                if not warm:     # (a warm-up's error: the session meets it on its own run)
+                    self.failed = f.exception()
+                return
+            if self.sess.live is live and not warm:
+                live.install(job, f.result())
+            self.kick()
+
+        fut.add_done_callback(landed)
+
+    def check(self) -> None:
+        if self.failed is not None:
+            raise self.failed
+
+    async def settle(self) -> None:
+        """Wait until the live loop has the run of its segment as it is (none pending)."""
+        while True:
+            self.check()
+            if not self.busy:
+                if self.sess.live.pending is None:
+                    return
+                self.kick()
+            await asyncio.sleep(0.002)
+
+    async def download(self, fmt: str) -> dict:
+        job = self.sess.live.result_job()
+        res = await asyncio.get_running_loop().run_in_executor(self.pool, job.run)
+        return self.sess.download(fmt, job, res)
+
+
+async def _receive(websocket, run: _Runner) -> None:
     limit = _Limit(RATE)
     while True:
         msg = await websocket.receive()
@@ -163,7 +245,14 @@ async def _receive(websocket, sess: Session) -> None:
             if not limit.take(time.monotonic()):
                 raise PlaygroundError("rate", f"more than {RATE} messages a second: this one is dropped")
             kind, fields = parse(text if text is not None else msg.get("bytes"))
-            replies = sess.handle(kind, fields)
+            run.check()
+            if kind == "download":
+                replies = [await run.download(fields["format"])]
+            else:
+                if kind == "step":   # (a single step shows the run with the events sent before it)
+                    await run.settle()
+                replies = run.sess.handle(kind, fields)
+                run.kick()
         except PlaygroundError as exc:
             replies = [error_frame(exc)]
         except MipctlError as exc:   # a rule of the engine (e.g. a goal the law refuses)
@@ -174,7 +263,7 @@ async def _receive(websocket, sess: Session) -> None:
             await _send(websocket, r)
 
 
-async def _ticker(websocket, sess: Session, frame_hz: int) -> None:
+async def _ticker(websocket, run: _Runner, frame_hz: int) -> None:
     """A frame every 1/frame_hz s; its ``wall`` is when it was due (time.time() [s]): a client's
     receive time minus it is the frame's latency, the server's lateness included."""
     try:
@@ -184,7 +273,9 @@ async def _ticker(websocket, sess: Session, frame_hz: int) -> None:
         while True:
             await asyncio.sleep(max(0.0, due - time.monotonic()))
             now = time.monotonic()
-            frame = sess.tick(min(now - last, CATCH_UP))
+            run.check()
+            frame = run.sess.tick(min(now - last, CATCH_UP))
+            run.kick()
             last = now
             frame["wall"] = time.time() - (time.monotonic() - due)
             await _send(websocket, frame)

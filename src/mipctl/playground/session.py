@@ -79,9 +79,13 @@ class Session:
     ----------
     config : dict, optional
         The checked ``hello`` configuration (controller, realism, goal, x0, speed, gains, paused).
+    defer : bool
+        The live loops' runs left to the caller (:class:`~mipctl.engine.live.LiveLoop`'s
+        ``defer``: the server runs them on worker threads); False: computed in each call.
     """
 
-    def __init__(self, config: dict | None = None) -> None:
+    def __init__(self, config: dict | None = None, *, defer: bool = False) -> None:
+        self.defer = defer
         self.cfg = dict(DEFAULTS)
         self.gains: dict[str, dict] = {}
         self.live: LiveLoop | None = None
@@ -107,7 +111,7 @@ class Session:
             self.live.restart(controller=ctrl, realism=_realism(c["realism"]))
         else:
             self.live = LiveLoop(x0, ctrl, realism=_realism(c["realism"]), goal=tuple(c["goal"]),
-                                 max_segment=MAX_SEGMENT)
+                                 max_segment=MAX_SEGMENT, defer=self.defer)
 
     # ---- messages
     def handle(self, kind: str, f: dict) -> list[dict]:
@@ -179,10 +183,11 @@ class Session:
                 "gains": {**gain_defaults(c["controller"]), **self.gains.get(c["controller"], {})},
                 "controllers": list(CONTROLLER_NAMES), "realisms": list(REALISM_NAMES)}
 
-    def command(self, out: str) -> str:
-        """The ``mipctl simulate`` command that computes the segment a download holds."""
+    def command(self, out: str, n: int | None = None) -> str:
+        """The ``mipctl simulate`` command that computes the segment a download holds (its first
+        ``n`` steps; None: up to the step shown)."""
         live, c = self.live, self.cfg
-        n = max(live.k, live.every)
+        n = max(live.k, live.every) if n is None else n
         args = ["mipctl", "simulate", "--model", live.model, "--controller", c["controller"],
                 "--x0=" + ",".join(repr(float(v)) for v in live.x0), "--goal=" + ",".join(repr(v) for v in live.goal),
                 "--duration", repr(round(n * live.dt, 9)), "--dt", repr(live.dt)]
@@ -192,11 +197,15 @@ class Session:
             args += ["--gain", f"{k}={v!r}"]
         return shlex.join(args + ["--events", "events.json", "--out", out])
 
-    def download(self, fmt: str) -> dict:
+    def download(self, fmt: str, job=None, res=None) -> dict:
         """The segment so far as the files ``mipctl simulate`` writes (``run.csv`` with its
-        sidecar, or ``run.npz``), its events (``events.json``) and the command that replays it.
-        The files are made in a private temporary directory, read, and removed."""
-        res = self.live.result()
+        sidecar, or ``run.npz``), its events (``events.json``) and the command that replays it;
+        ``job``, ``res``: :meth:`LiveLoop.result_job <mipctl.engine.live.LiveLoop.result_job>`
+        and its run, made on another thread (None: both made here).  The files are made in a
+        private temporary directory, read, and removed."""
+        if job is None:
+            job = self.live.result_job()
+            res = job.run()
         events = [e.to_dict() for e in res.events]
         files = {"events.json": json.dumps(events, indent=1)}
         with tempfile.TemporaryDirectory(prefix="mipctl-play-") as d:
@@ -206,7 +215,7 @@ class Session:
                     data = p.read_bytes()
                     files[p.name] = (data.decode("utf-8") if fmt == "csv"
                                      else {"base64": base64.b64encode(data).decode()})
-        return {"type": "download", "format": fmt, "files": files, "command": self.command(f"run.{fmt}"),
+        return {"type": "download", "format": fmt, "files": files, "command": self.command(f"run.{fmt}", job.n),
                 "t_end": res.t_end, "status": res.status}
 
 
