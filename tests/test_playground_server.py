@@ -148,6 +148,23 @@ def test_rate_limit_and_origin_check(client):
         assert exc.value.code in (1008, 403, 1000), origin
 
 
+def test_ipv6_loopback_host_and_origin():
+    """The default hosts take the IPv6 loopback ([::1], with or without a port) as they take
+    127.0.0.1; a WebSocket's Origin must then be that same [::1] host and port."""
+    with TestClient(app()) as c:
+        for host in ("[::1]:8765", "[::1]", "127.0.0.1:8765", "localhost:8765"):
+            assert c.get("/", headers={"host": host}).status_code == 200, host
+        for host in ("[::2]:8765", "evil.example:8765"):
+            assert c.get("/", headers={"host": host}).status_code == 400, host
+        with c.websocket_connect("/ws", headers={"host": "[::1]:8765", "origin": "http://[::1]:8765"}) as ws:
+            assert json.loads(ws.receive_text())["type"] == "config"
+        for origin in ("http://[::1]:9999", "http://127.0.0.1:8765"):
+            with pytest.raises(WebSocketDisconnect) as exc:
+                with c.websocket_connect("/ws", headers={"host": "[::1]:8765", "origin": origin}) as ws:
+                    ws.receive_text()
+            assert exc.value.code in (1008, 403, 1000), origin
+
+
 def test_session_limit_and_a_fall_is_a_status():
     with TestClient(app(hosts=("testserver",), max_sessions=2)) as c:
         with c.websocket_connect("/ws") as a, c.websocket_connect("/ws") as b:
