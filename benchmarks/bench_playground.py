@@ -205,8 +205,23 @@ def rss(pid: int) -> int:
     return 0
 
 
+def stalls(frames) -> list[float]:
+    """The spells [s] in which a session's picture stood still (consecutive frames with the same
+    simulated time, from the first such frame's receipt to the receipt of the frame that moved
+    on): how long an event's run took to land, as a user sees it."""
+    out, start = [], None
+    for (t0, r0, *_), (t1, r1, *_) in zip(frames, frames[1:]):
+        if t1 == t0 and start is None:
+            start = r0
+        elif t1 != t0 and start is not None:
+            out.append(r1 - start)
+            start = None
+    return out
+
+
 def summary(clients) -> dict:
     ratios = [c.ratio() for c in clients]
+    held = np.array([x for c in clients for x in stalls(c.frames)] or [0.0])
     on_server = [c.ratio(clock=3) for c in clients]
     lat = np.array([x[2] for c in clients for x in c.frames[100:]])   # (after the first 2 s)
     return {"sessions": len(clients), "ratio_min": float(np.nanmin(ratios)),
@@ -215,6 +230,8 @@ def summary(clients) -> dict:
             "ratio_server_clock_median": float(np.nanmedian(on_server)),
             "latency_p50_ms": float(np.percentile(lat, 50) * 1e3),
             "latency_p99_ms": float(np.percentile(lat, 99) * 1e3), "latency_max_ms": float(lat.max() * 1e3),
+            "stalls": int(held.size), "stall_p50_ms": float(np.percentile(held, 50) * 1e3),
+            "stall_p99_ms": float(np.percentile(held, 99) * 1e3), "stall_max_ms": float(held.max() * 1e3),
             "frames": int(sum(len(c.frames) for c in clients)), "closed": [c.closed for c in clients if c.closed],
             "statuses": sorted(set().union(*[c.statuses for c in clients]))}
 

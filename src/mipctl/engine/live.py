@@ -10,7 +10,7 @@ counter) in registers for the length of one call, so a :class:`LiveLoop` does no
 out: it keeps the segment's set-up and events and computes the segment ahead of the wall
 clock, with :meth:`ClosedLoop.response <mipctl.engine.ClosedLoop.response>` (the compiled
 loop, 1 kHz physics, the controller at its period), from the segment's start to a horizon
-``lead`` beyond the present.  An event (a push, a goal change) is appended at the step after
+(:data:`LEAD`) beyond the present.  An event (a push, a goal change) is appended at the step after
 the one shown and the segment is computed again from its start with it, so that every sample
 shown is a sample of one run of the engine with those events: the run that
 ``mipctl simulate --events`` replays.  The cost of an event is one run of the segment so far;
@@ -42,7 +42,10 @@ __all__ = ["LiveLoop", "Job"]
 
 #: the most wall time [s] carried while the present is held for a deferred run (beyond it the
 #: simulated time falls behind: a compile, a stalled worker)
-HOLD_MAX = 1.0
+HOLD_MAX = 2.0
+#: a run reaches at least LEAD [s] past the present, and the next is asked for when the present
+#: is within ASK [s] of the horizon (time for a worker to make it: ``defer``)
+LEAD, ASK = 2.0, 1.0
 
 
 class Job:
@@ -137,7 +140,7 @@ class LiveLoop:
         self._start(x0, self.loop.controller if controller is None else controller,
                     self.loop.realism if realism is None else realism, self.goal_now if goal is None else goal)
 
-    def _job(self, lead: float = 1.0) -> Job:
+    def _job(self, lead: float = LEAD) -> Job:
         """The segment from its start to ``lead`` [s] past the present (at least the half of the
         time run so far more, so that the work per step stays bounded)."""
         ahead = max(lead, 0.5 * self.k * self.dt)
@@ -146,6 +149,8 @@ class LiveLoop:
 
     def _ask(self) -> None:
         """A run of the segment as it now is: computed now, or (``defer``) left in :attr:`pending`."""
+        if self.defer and self.pending is not None and self.pending.gen == self._gen:
+            return   # (one is asked for already: it reaches at least a second past when it was asked)
         job = self._job()
         if self.defer:
             self.pending = job
@@ -173,6 +178,12 @@ class LiveLoop:
         return self._res.status != "ok" and self.k * self.dt >= self._res.t_end
 
     @property
+    def held(self) -> bool:
+        """Whether the present waits for the :attr:`pending` run (``defer``: an event's, or the
+        horizon reached)."""
+        return self.pending is not None and self.k + self.every > self._shown
+
+    @property
     def time(self) -> float:
         """The time shown [s] since the loop started (over every segment since the last reset)."""
         return self.t0 + self.k * self.dt
@@ -197,7 +208,7 @@ class LiveLoop:
                 break
             self.k += m * self.every
             n -= m
-            if self.k + int(0.25 / self.dt) > self._n and self._n < self.max_steps:   # 0.25 s left: on
+            if self.k + int(ASK / self.dt) > self._n and self._n < self.max_steps:   # the horizon near: on
                 self._ask()
         self._due = min(self._due + n * stride, HOLD_MAX)
         if self.ended:

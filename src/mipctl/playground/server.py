@@ -108,7 +108,7 @@ def app(*, max_sessions: int = 64, hosts=LOCAL_HOSTS, frame_hz: int = FRAME_HZ):
     if isinstance(max_sessions, bool) or not isinstance(max_sessions, int) or max_sessions < 1:
         raise PlaygroundError("max_sessions", f"must be an integer >= 1, got {max_sessions!r}")
     pool = concurrent.futures.ThreadPoolExecutor(max_workers=WORKERS, thread_name_prefix="mipctl-playground")
-    state = {"sessions": 0, "max": max_sessions, "pool": pool}
+    state = {"sessions": 0, "max": max_sessions, "sched": _Scheduler(pool)}
 
     async def page(request):
         return FileResponse(STATIC / "index.html", headers=_HEADERS)
@@ -152,12 +152,13 @@ async def run_session(websocket, state: dict, frame_hz: int) -> None:
         return
     state["sessions"] += 1
     try:
-        run = _Runner(Session(defer=True), state["pool"])
+        run = _Runner(Session(defer=True), state["sched"])
         await _send(websocket, run.sess.config_frame())
         ticker = asyncio.create_task(_ticker(websocket, run, frame_hz))
         try:
             await _receive(websocket, run)
         finally:
+            run.closed = True
             ticker.cancel()
     except WebSocketDisconnect:
         pass
@@ -178,29 +179,62 @@ def _warm_default() -> None:
         _LOG.exception("playground warm-up failed")
 
 
+class _Scheduler:
+    """The pool's work: at most :data:`WORKERS` runs in flight, the next one for a session whose
+    present is held (an event's run) before one that only moves a horizon on, else the oldest."""
+
+    def __init__(self, pool) -> None:
+        self.pool = pool
+        self.free = WORKERS
+        self.waiting: list[_Runner] = []
+
+    def want(self, runner: "_Runner") -> None:
+        if runner not in self.waiting:
+            self.waiting.append(runner)
+        self.dispatch()
+
+    def dispatch(self) -> None:
+        while self.free > 0 and self.waiting:
+            i = next((i for i, r in enumerate(self.waiting) if r.sess.live.held), 0)
+            if self.waiting.pop(i).start():
+                self.free -= 1
+
+    def done(self) -> None:
+        self.free += 1
+        self.dispatch()
+
+
 class _Runner:
     """A session and the runs of its live loop on the pool's threads, one at a time."""
 
-    def __init__(self, sess: Session, pool) -> None:
-        self.sess, self.pool = sess, pool
+    def __init__(self, sess: Session, sched: _Scheduler) -> None:
+        self.sess, self.sched = sess, sched
         self.busy = False
+        self.closed = False
         self.failed: BaseException | None = None   # a run that raised: the session's bug
         self.warmed = None                          # the closed loop whose warm-up ran
 
     def kick(self) -> None:
-        """Start the live loop's pending run, if there is one and none is running (a new live
-        loop's first: its warm-up, so that its first event finds its loop compiled)."""
+        """Ask for a worker if the live loop has a run pending (or a new closed loop its
+        warm-up, so that its first event finds its loop compiled) and none is running."""
+        live = self.sess.live
+        if not self.busy and self.failed is None and (live.pending is not None or self.warmed is not live.loop):
+            self.sched.want(self)
+
+    def start(self) -> bool:
+        """Start the run wanted on a worker (False: none is wanted any more)."""
         live = self.sess.live
         job, warm = live.pending, False
-        if self.warmed is not live.loop and not self.busy:
+        if self.warmed is not live.loop:
             job, warm, self.warmed = live.warm_job(), True, live.loop
-        if job is None or self.busy or self.failed is not None:
-            return
+        if job is None or self.busy or self.closed or self.failed is not None:
+            return False
         self.busy = True
-        fut = asyncio.get_running_loop().run_in_executor(self.pool, job.run)
+        fut = asyncio.get_running_loop().run_in_executor(self.sched.pool, job.run)
 
         def landed(f) -> None:
             self.busy = False
+            self.sched.done()
             if f.cancelled():
                 return
             if f.exception() is not None:
@@ -212,6 +246,7 @@ class _Runner:
             self.kick()
 
         fut.add_done_callback(landed)
+        return True
 
     def check(self) -> None:
         if self.failed is not None:
@@ -229,7 +264,7 @@ class _Runner:
 
     async def download(self, fmt: str) -> dict:
         job = self.sess.live.result_job()
-        res = await asyncio.get_running_loop().run_in_executor(self.pool, job.run)
+        res = await asyncio.get_running_loop().run_in_executor(self.sched.pool, job.run)
         return self.sess.download(fmt, job, res)
 
 
