@@ -50,11 +50,13 @@ def armed_pipeline(al=0.02, estimator="cf", **safety):
 
 
 def test_safety_thresholds_are_validated():
-    assert Safety().vector().shape == (10,)
+    assert Safety().vector().shape == (13,)
     for kw, msg in [({"arm": "now"}, "safety.arm = 'now': must be one of 'start', 'hold'"),
                     ({"tip_angle": -1.0}, "safety.tip_angle = -1.0: must be finite and > 0"),
                     ({"overruns": 2.5}, "safety.overruns = 2.5: must be an integer"),
-                    ({"saturation_duty": 1.0}, "safety.saturation_duty = 1.0: must be in (0, 1)")]:
+                    ({"saturation_duty": 1.0}, "safety.saturation_duty = 1.0: must be in (0, 1)"),
+                    ({"pickup_accel": 0.0}, "safety.pickup_accel = 0.0: must be finite and > 0"),
+                    ({"pickup_filter": float("nan")}, "safety.pickup_filter = nan: must be finite and > 0")]:
         with pytest.raises(SafetyError, match=msg.replace("(", r"\(").replace(")", r"\)")):
             Safety(**kw)
     with pytest.raises(mipctl.RealismError, match="arm = 'x': must be one of"):
@@ -116,6 +118,38 @@ def test_pick_up_disarms_when_the_wheels_spin_free():
     n = round(0.1 / T)                                       # spinning free for pickup_time = 0.1 s
     assert np.all(state[:20 + n - 1] == ARMED)
     assert state[20 + n - 1] == DISARMED and why[20 + n - 1] == WHY["pick-up"] and np.all(duty[20 + n - 1:] == 0)
+
+
+def spin_up(acc, ald=0.0, w0=-15.0, w1=19.0, lead=20):
+    """Readings of the body still at 0.02 rad (pitch rate ``ald``) while the wheels turn at ``w0``
+    [rad/s] for ``lead`` samples, then at ``acc`` [rad/s²] to ``w1`` and stay there (counts
+    rounded)."""
+    seq, phi = [], 0.0
+    for i in range(lead + 120):
+        w = w0 if i < lead else min(w0 + acc * T * (i - lead + 1), w1)
+        phi += w * T
+        c = round(phi * CPR / (2 * np.pi))
+        seq.append(still(0.02, ald, (c, c)))
+    return seq
+
+
+@pytest.mark.parametrize("acc, still_body, cue, disarm", [
+    (150.0, True, True, True),      # lifted: the wheels reverse fast, the body still -> pick-up
+    (150.0, True, False, False),    # the same without the acceleration cue: below 20 rad/s, never
+    (150.0, False, True, False),    # the body responds (on the ground it turns with the wheels)
+    (60.0, True, True, False),      # an acceleration a balancing robot has on the ground
+])
+def test_pick_up_by_the_wheels_acceleration_while_the_body_is_still(acc, still_body, cue, disarm):
+    """Wheels that go from −15 to 19 rad/s (below pickup_speed, 20 rad/s: the speed rule alone
+    never fires) at 150 rad/s² while the body does not move are a pick-up (within 0.2 s); not at
+    60 rad/s², not with the body turning at 0.5 rad/s, not with the acceleration cue off."""
+    p = armed_pipeline(0.02, **({} if cue else {"pickup_accel": 1e9}))
+    _, state, why, _ = run(p, spin_up(acc, ald=0.0 if still_body else 0.5))
+    off = np.flatnonzero(state == DISARMED)
+    if disarm:
+        assert off.size and why[off[0]] == WHY["pick-up"] and (off[0] - 20 + 1) * T <= 0.2
+    else:
+        assert off.size == 0
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf])

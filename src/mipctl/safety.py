@@ -57,6 +57,11 @@ class Safety:
     pickup_speed : rotation rate of a wheel (relative to the chassis from the encoders, plus
         the estimated pitch rate) above which it counts as spinning free [rad/s] (on the
         ground it is v/R ± bθ̇/R, which a balancing robot keeps lower: docs/robot.md)
+    pickup_accel : rotation acceleration of a wheel above which it counts as spinning free
+        while the body does not respond [rad/s²] (lifted, the motor's torque accelerates only the
+        wheel and rotor; on the ground it turns the body too: docs/robot.md)
+    pickup_still : |α̂̇| below which the body does not respond [rad/s]
+    pickup_filter : time constant of the wheel rate's and its acceleration's low-pass filters [s]
     pickup_time : spinning free this long disarms [s]
     overruns : missed periods in a row that disarm
 
@@ -80,6 +85,9 @@ class Safety:
     pickup_speed: float = 20.0
     pickup_time: float = 0.1
     overruns: int = 3
+    pickup_accel: float = 120.0
+    pickup_still: float = 0.3
+    pickup_filter: float = 0.025
 
     def __post_init__(self) -> None:
         if self.arm not in ARM_MODES:
@@ -104,6 +112,9 @@ class Safety:
         SF[KS.SF_W_PICK] = self.pickup_speed
         SF[KS.SF_T_PICK] = self.pickup_time
         SF[KS.SF_N_OVR] = float(self.overruns)
+        SF[KS.SF_A_PICK] = self.pickup_accel
+        SF[KS.SF_W_STILL] = self.pickup_still
+        SF[KS.SF_T_FILT] = self.pickup_filter
         return SF
 
     def to_dict(self) -> dict[str, Any]:

@@ -16,7 +16,11 @@ of period T (counts of samples: a time t is ``floor(t / T + 0.5)`` samples)::
                      for more than t_sat samples in a row (ARMED)
         pick-up      a wheel's rotation rate — relative to the chassis from the encoder counts
                      of two samples, plus the estimated pitch rate: on the ground v/R ± bθ̇/R —
-                     above w_pick for t_pick samples in a row (ARMED)
+                     above w_pick, or its acceleration above a_pick while the body does not
+                     respond (|α̂̇| < w_still: on the ground the torque that accelerates the
+                     wheels turns the body too), for t_pick samples in a row (ARMED); the
+                     acceleration is the rate low-passed (time constant t_filt) and
+                     differentiated, low-passed again
         overrun      the overrun input (the firmware missed its period) n_ovr samples in a row
 
 The duty is 0 whenever the state is not ARMED or anything is non-finite; ARMED, it is the
@@ -44,7 +48,10 @@ SF_T_SAT = 6        # saturation timeout [s]
 SF_W_PICK = 7       # wheel rotation rate above which a wheel spins free [rad/s]
 SF_T_PICK = 8       # time of free spinning that counts as a pick-up [s]
 SF_N_OVR = 9        # loop overruns in a row that disarm
-NSF = 10
+SF_A_PICK = 10      # a wheel's rotation acceleration above which it spins free (body still) [rad/s²]
+SF_W_STILL = 11     # |α̂̇| below which the body does not respond [rad/s]
+SF_T_FILT = 12      # time constant of the wheel rate's and acceleration's low-pass filters [s]
+NSF = 13
 # ---------------------------------------------------------------- safety state Q
 Q_ST = 0            # state (DISARMED, ARMING, ARMED)
 Q_WHY = 1           # reason of the last disarm (WHY_*)
@@ -60,7 +67,12 @@ Q_OV = 10           # overruns in a row
 Q_NOV = 11          # overruns in all
 Q_ER = 12           # wheel angle relative to the chassis at the previous sample, right [rad]
 Q_EL = 13           # ... left
-NQ = 14
+Q_WR = 14           # a wheel's rotation rate, low-passed, right [rad/s]
+Q_WL = 15           # ... left
+Q_AR = 16           # its acceleration, low-passed, right [rad/s²]
+Q_AL = 17           # ... left
+Q_FS = 18           # 1 once the filters have a rate (0 at the start)
+NQ = 19
 
 
 def samples(t, per):
@@ -82,6 +94,18 @@ def safety_init(al, cnt_r, cnt_l, per, S, SF):
     Q[Q_ER] = e_r
     Q[Q_EL] = e_l
     return Q
+
+
+def wheel_filter(wf, af, w, started, per, t_filt):
+    """One sample of a wheel's low-passed rotation rate ``wf`` and acceleration ``af`` from its
+    rate ``w`` [rad/s] (first order, time constant ``t_filt``; the first rate, ``started`` 0,
+    starts them: no acceleration).  Returns (wf, af)."""
+    c = per / (per + t_filt)
+    first = started < 0.5
+    wf0 = np.where(first, w, wf)
+    wf1 = wf0 + c * (w - wf0)
+    af1 = np.where(first, 0.0, af + c * ((wf1 - wf0) / per - af))
+    return wf1, af1
 
 
 def safety_fault(ok, a, sr, sl, pk, ov, per, SF):
@@ -119,8 +143,14 @@ def safety_step(Q, k, al, ald, ok, dr, dl, e_r, e_l, ovr, per, SF):
     sl = np.where(armed & (np.minimum(np.abs(dl), lim) > SF[SF_D_SAT]), Q[Q_SL] + 1.0, 0.0)
     fresh = good & np.isfinite(Q[Q_ER]) & np.isfinite(Q[Q_EL])
     # a wheel's rotation rate: relative to the chassis (encoders) plus the chassis' pitch rate
-    w = np.maximum(np.abs((e_r - Q[Q_ER]) / per + ald), np.abs((e_l - Q[Q_EL]) / per + ald))
-    pk = np.where(armed & fresh & (w > SF[SF_W_PICK]), Q[Q_PK] + 1.0, 0.0)
+    w_r = (e_r - Q[Q_ER]) / per + ald
+    w_l = (e_l - Q[Q_EL]) / per + ald
+    wf_r, af_r = wheel_filter(Q[Q_WR], Q[Q_AR], w_r, Q[Q_FS], per, SF[SF_T_FILT])
+    wf_l, af_l = wheel_filter(Q[Q_WL], Q[Q_AL], w_l, Q[Q_FS], per, SF[SF_T_FILT])
+    w = np.maximum(np.abs(w_r), np.abs(w_l))
+    jolt = (np.maximum(np.abs(af_r), np.abs(af_l)) > SF[SF_A_PICK]) & (np.abs(ald) < SF[SF_W_STILL])
+    spins = (w > SF[SF_W_PICK]) | jolt
+    pk = np.where(armed & fresh & spins, Q[Q_PK] + 1.0, 0.0)
     late = ovr != 0.0
     ov = np.where(late, Q[Q_OV] + 1.0, 0.0)
     why = safety_fault(ok, a, sr, sl, pk, ov, per, SF)
@@ -151,5 +181,10 @@ def safety_step(Q, k, al, ald, ok, dr, dl, e_r, e_l, ovr, per, SF):
     Qn[Q_NOV] = np.where(late, Q[Q_NOV] + 1.0, Q[Q_NOV])
     Qn[Q_ER] = np.where(good, e_r, Q[Q_ER])
     Qn[Q_EL] = np.where(good, e_l, Q[Q_EL])
+    Qn[Q_WR] = np.where(fresh, wf_r, Q[Q_WR])
+    Qn[Q_WL] = np.where(fresh, wf_l, Q[Q_WL])
+    Qn[Q_AR] = np.where(fresh, af_r, Q[Q_AR])
+    Qn[Q_AL] = np.where(fresh, af_l, Q[Q_AL])
+    Qn[Q_FS] = np.where(fresh, 1.0, Q[Q_FS])
     began = np.where((st1 == ARMED) & ~armed, 1.0, 0.0)
     return Qn, duty_r, duty_l, began
