@@ -85,7 +85,7 @@ class Safety:
     pickup_speed: float = 20.0
     pickup_time: float = 0.1
     overruns: int = 3
-    pickup_accel: float = 120.0
+    pickup_accel: float = 100.0
     pickup_still: float = 0.3
     pickup_filter: float = 0.025
 
