@@ -177,6 +177,7 @@ def test_balance_refines_every_parameter_from_the_bench_estimates():
     import types
 
     from mipctl.identify import refine
+    from mipctl.identify.fit import channel_sigma
     from mipctl.identify.spin import balance_log
 
     p = mipctl.Params.paper().replace(c_z=0.108, I_y=0.0165, I_z=0.0115)
@@ -189,7 +190,12 @@ def test_balance_refines_every_parameter_from_the_bench_estimates():
     err = {k: v * rel[stem[k]] for k, v in truth.items() if stem[k] in rel}
     start = types.SimpleNamespace(estimates=est, stderr=err, value=lambda k: est.get(k, truth[k]))
     idf = refine([log], start)
-    assert idf.converged and idf.variance < 3.0
+    assert idf.converged and idf.variance < 1.3
+    # every compared column's residual is its sensor's noise (accel_z against the IMU's z reading, the
+    # counts against the wheel's angle at the segment's start, not its rounded count): about 1 each
+    sigma = channel_sigma(Sensors())
+    weighted = {c: (idf.residual_rms[c] / sigma[c]) ** 2 for c in idf.residual_rms}
+    assert all(0.7 < w < 1.3 for w in weighted.values()), weighted
     for k in ("c_z", "I_y", "I_z"):
         assert abs(idf.estimates[k] - truth[k]) < 0.5 * abs(est[k] - truth[k]), k
         assert abs(idf.estimates[k] - truth[k]) < 3 * idf.stderr[k], k

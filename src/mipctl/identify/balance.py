@@ -8,7 +8,8 @@ under the logged duty cycles and battery voltage, through the complete model of 
 built (:func:`mipctl._kernels.robot.robot_derivative`: the full model, the motors, the wheel
 friction, RK4 at the log's step) and the IMU and encoder models (:func:`mipctl._kernels.sensors.imu_true`
 at the accelerations under the duty of the step just ended, plus per-log biases; the counts'
-change since the segment's first row).  The open loop is unstable; segments short against the
+change since the segment's first row, plus a per-segment offset: the wheel's angle at that row,
+of which its count is the rounding).  The open loop is unstable; segments short against the
 pendulum's divergence keep each prediction close to the log.  Compared (weighted by the sensor
 noise of :func:`mipctl.identify.fit` ): ``gyro_y``, ``gyro_z``, ``accel_x``, ``accel_z``,
 ``counts_r``, ``counts_l``.  Solved by SciPy's ``least_squares`` (Levenberg–Marquardt), the
@@ -33,7 +34,7 @@ from ..realism import Imperfections
 from ..sensors import Sensors
 from .experiments import SIDES, robot_values
 from .fit import channel_sigma, ljung_box
-from .log import check_log
+from .log import COLUMNS, check_log
 from .result import Identification
 
 __all__ = ["refine", "REFINED", "SEGMENT", "CHANNELS"]
@@ -43,7 +44,9 @@ REFINED = ("c_z", "I_y", "I_z", "I_wa", "torque_constant", "resistance", "viscou
 #: the compared columns and their per-log bias unknowns
 CHANNELS = ("gyro_y", "gyro_z", "accel_x", "accel_z", "counts_r", "counts_l")
 _BIASED = ("gyro_y", "gyro_z", "accel_x", "accel_z")
-_IMU = {"gyro_y": 1, "gyro_z": 2, "accel_x": 3, "accel_z": 4}
+#: each biased column's index in what the IMU kernels return (ωx, ωy, ωz, fx, fy, fz): the log's own
+#: order of its IMU columns (``COLUMNS[1:7]``)
+_IMU = {c: COLUMNS[1:7].index(c) for c in _BIASED}
 #: length of a segment [s]
 SEGMENT = 0.3
 
@@ -170,22 +173,33 @@ class _Problem:
         self.meas = meas
         self.n_p, self.n_b, self.S = len(REFINED), 4 * seg.n_logs, meas.shape[0]
 
+    @property
+    def n_x(self) -> int:
+        """Unknowns: the parameters, the per-log biases, per segment its initial state (4) and its
+        counts' offsets (2)."""
+        return self.n_p + self.n_b + 6 * self.S
+
     def unpack(self, x):
         vals = dict(self.base)
         for name, u in zip(REFINED, x[:self.n_p]):
             vals[name] = self.base[name] * math.exp(min(max(u, -5.0), 5.0))
         bias = x[self.n_p:self.n_p + self.n_b].reshape(self.seg.n_logs, 4)
-        y0 = self.seg.est.T + x[self.n_p + self.n_b:].reshape(self.S, 4).T
-        return vals, bias, y0
+        k = self.n_p + self.n_b
+        y0 = self.seg.est.T + x[k:k + 4 * self.S].reshape(self.S, 4).T
+        # the counts at a segment's first row are the wheels' angle there rounded: the angle itself
+        # (its offset from that row's count) is an unknown of the segment
+        coff = x[k + 4 * self.S:].reshape(self.S, 2)
+        return vals, bias, y0, coff
 
-    def residuals(self, pred, bias):
+    def residuals(self, pred, bias, coff):
         r = self.meas - pred
         for c in range(4):
             r[:, c] -= bias[self.seg.log_id, c][:, None]
+        r[:, 4:6] -= coff[:, :, None]
         return (r / self.sigma[None, :, None]).ravel()
 
     def evaluate(self, x, jac: bool, step: float = 1e-6):
-        vals, bias, y0 = self.unpack(x)
+        vals, bias, y0, coff = self.unpack(x)
         cols = [dict(vals)]
         for name in REFINED if jac else ():
             moved = dict(vals)
@@ -200,7 +214,7 @@ class _Problem:
         P, M, F = _vectors(cand, reps * self.S)
         with np.errstate(all="ignore"):
             pred = _simulate(self.seg, P, M, F, Y0)
-        r0 = self.residuals(pred[:self.S], bias)
+        r0 = self.residuals(pred[:self.S], bias, coff)
         r0 = np.where(np.isfinite(r0), r0, 1e12)
         rp = self.prior * x[:self.n_p]
         if not jac:
@@ -208,7 +222,7 @@ class _Problem:
         J = np.zeros((r0.size + self.n_p, x.size))
         J[r0.size:, :self.n_p] = np.diag(self.prior)
         for m in range(1, len(cols)):
-            rm = self.residuals(pred[m * self.S:(m + 1) * self.S], bias)
+            rm = self.residuals(pred[m * self.S:(m + 1) * self.S], bias, coff)
             J[:r0.size, m - 1] = (rm - r0) / step
         shape = self.meas.shape
         for c in range(4):   # a bias shifts its channel of its log's segments
@@ -218,11 +232,16 @@ class _Problem:
                 J[:r0.size, self.n_p + 4 * i + c] = e.ravel()
         for i in range(4):   # segment s's initial state moves its own rows only
             m = len(cols) + i
-            d = ((self.residuals(pred[m * self.S:(m + 1) * self.S], bias) - r0) / hs[i]).reshape(shape)
+            d = ((self.residuals(pred[m * self.S:(m + 1) * self.S], bias, coff) - r0) / hs[i]).reshape(shape)
             for s in range(self.S):
                 e = np.zeros(shape)
                 e[s] = d[s]
                 J[:r0.size, self.n_p + self.n_b + 4 * s + i] = e.ravel()
+        for s in range(self.S):   # a segment's counts offset shifts its own counts
+            for c in range(2):
+                e = np.zeros(shape)
+                e[s, 4 + c] = -1.0 / self.sigma[4 + c]
+                J[:r0.size, self.n_p + self.n_b + 4 * self.S + 2 * s + c] = e.ravel()
         return np.concatenate([r0, rp]), np.where(np.isfinite(J), J, 0.0)
 
 
@@ -277,7 +296,7 @@ def refine(logs, start=None, known: dict | None = None, *, sensors: Sensors | No
     if not (math.isfinite(segment) and segment > 0.0):
         raise IdentifyError(f"segment = {segment!r}: must be a positive number of seconds")
     problem = _Problem(_Segments(checked, sensors, segment), base, sensors, _prior(start))
-    n_x = problem.n_p + problem.n_b + 4 * problem.S
+    n_x = problem.n_x
     cache = {}
 
     def run(x):
@@ -310,7 +329,7 @@ def _checked(logs, sensors: Sensors) -> list:
 
 def _result(problem, sol, r, J, base, known, seconds) -> Identification:
     n_x = J.shape[1]
-    vals, bias, _ = problem.unpack(sol.x)
+    vals, bias, _, _ = problem.unpack(sol.x)
     dof = max(r.size - n_x, 1)
     s2 = float(r @ r) / dof
     cov = s2 * np.linalg.pinv(J.T @ J)[:problem.n_p, :problem.n_p]
