@@ -194,12 +194,20 @@ def test_balance_refines_every_parameter_from_the_bench_estimates():
     # every compared column's residual is its sensor's noise (accel_z against the IMU's z reading, the
     # counts against the wheel's angle at the segment's start, not its rounded count): about 1 each
     sigma = channel_sigma(Sensors())
-    weighted = {c: (idf.residual_rms[c] / sigma[c]) ** 2 for c in idf.residual_rms}
+    weighted = {c: (idf.residual_rms[f"<log 0>:{c}"] / sigma[c]) ** 2 for c in sigma}
     assert all(0.7 < w < 1.3 for w in weighted.values()), weighted
     for k in ("c_z", "I_y", "I_z"):
         assert abs(idf.estimates[k] - truth[k]) < 0.5 * abs(est[k] - truth[k]), k
         assert abs(idf.estimates[k] - truth[k]) < 3 * idf.stderr[k], k
     with pytest.raises(mipctl.IdentifyError, match="'est_v' missing"):
         refine([log.drop(columns="est_v")], start)
-    with pytest.raises(mipctl.IdentifyError, match="known 'c_z'"):
-        refine([log], start, known={"c_z": 0.1})
+    with pytest.raises(mipctl.IdentifyError, match="known 'mass'"):
+        refine([log], start, known={"mass": 0.1})
+    other = log.copy()
+    other.attrs = {**log.attrs, "experiment": "pendulum"}
+    with pytest.raises(mipctl.IdentifyError, match="experiment 'pendulum'"):
+        refine([other], start)
+    # a known refined parameter is held, not refined (both wheels': the refinement's one motor)
+    held = refine([log], start, known={"resistance": truth["resistance_r"], "M_b": p.M_b}, max_nfev=2)
+    assert "resistance" not in held.names and "resistance_r" not in held.estimates and "c_z" in held.names
+    assert held.to_motor().resistance == truth["resistance_r"] and held.to_params().M_b == p.M_b

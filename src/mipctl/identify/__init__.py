@@ -12,12 +12,13 @@
 """
 
 from .balance import refine
-from .experiments import EXPERIMENTS, KINDS, experiment, robot_values
+from .experiments import BALANCE, EXPERIMENTS, KINDS, LOG_KINDS, experiment, robot_values
 from .fit import fit
-from .log import COLUMNS, OPTIONAL, check_log, read_log, write_log
+from .log import COLUMNS, OPTIONAL, check_log, read_log, with_kind, write_log
 from .record import LOG_COLUMNS, LogRecorder, pipeline_of, simulate_logged
 from .result import Identification, combinations
 
-__all__ = ["COLUMNS", "OPTIONAL", "EXPERIMENTS", "KINDS", "check_log", "read_log", "write_log", "experiment",
+__all__ = ["COLUMNS", "OPTIONAL", "EXPERIMENTS", "KINDS", "BALANCE", "LOG_KINDS", "check_log", "read_log", "write_log",
+           "with_kind", "experiment",
            "robot_values", "fit", "Identification", "combinations", "LOG_COLUMNS", "LogRecorder", "pipeline_of",
            "simulate_logged", "refine"]

@@ -32,8 +32,8 @@ from ..errors import IdentifyError
 from ..params import Params
 from ..realism import Imperfections
 from ..sensors import Sensors
-from .experiments import SIDES, robot_values
-from .fit import channel_sigma, ljung_box
+from .experiments import BALANCE, SIDES, robot_values
+from .fit import channel_sigma, known_values, ljung_box
 from .log import COLUMNS, check_log
 from .result import Identification
 
@@ -88,8 +88,9 @@ class _Segments:
 
     def __init__(self, logs, sensors: Sensors, length: float):
         self.S = sensors.as_array()
-        duty_r, duty_l, vbat, meas, est, log_id = [], [], [], [], [], []
-        for i, df in enumerate(logs):
+        self.sources = [src for src, _ in logs]
+        duty_r, duty_l, vbat, meas, est, log_id, times = [], [], [], [], [], [], []
+        for i, (_, df) in enumerate(logs):
             t = np.asarray(df["t"], dtype=float)
             self.dt = float(np.median(np.diff(t)))
             n = max(int(round(length / self.dt)), 3)
@@ -101,6 +102,7 @@ class _Segments:
                 meas.append(np.stack([np.asarray(df[c], float)[k0:k0 + n] for c in CHANNELS]))
                 est.append([float(df[c].iloc[k0]) for c in ("est_alpha", "est_alpha_dot", "est_v", "est_theta_dot")])
                 log_id.append(i)
+                times.append(t[k0:k0 + n])
         if not meas:
             raise IdentifyError(f"balance logs: shorter than one segment ({length:g} s)")
         self.duty_r, self.duty_l = np.array(duty_r).T, np.array(duty_l).T   # (n + 1, S)
@@ -108,6 +110,7 @@ class _Segments:
         self.meas = np.array(meas)   # (S, channels, n)
         self.est = np.array(est)     # (S, 4)
         self.log_id = np.array(log_id)
+        self.t = np.array(times)     # (S, n)
         self.n_logs = len(logs)
 
 
@@ -162,16 +165,16 @@ def _vectors(values: dict, n: int):
 
 
 class _Problem:
-    def __init__(self, seg: _Segments, base: dict, sensors: Sensors, prior: dict):
-        self.seg, self.base = seg, base
+    def __init__(self, seg: _Segments, base: dict, sensors: Sensors, prior: dict, names: tuple):
+        self.seg, self.base, self.names = seg, base, names
         # the start's information: (log θ − log θ_start)/σ_rel per parameter it determined
-        self.prior = np.array([1.0 / prior[n] if n in prior and prior[n] > 0.0 else 0.0 for n in REFINED])
+        self.prior = np.array([1.0 / prior[n] if n in prior and prior[n] > 0.0 else 0.0 for n in names])
         sig = channel_sigma(sensors)
         self.sigma = np.array([sig[c] for c in CHANNELS])
         meas = seg.meas.copy()
         meas[:, 4:6] -= meas[:, 4:6, :1]   # the counts' change since the segment's first row
         self.meas = meas
-        self.n_p, self.n_b, self.S = len(REFINED), 4 * seg.n_logs, meas.shape[0]
+        self.n_p, self.n_b, self.S = len(names), 4 * seg.n_logs, meas.shape[0]
 
     @property
     def n_x(self) -> int:
@@ -181,7 +184,7 @@ class _Problem:
 
     def unpack(self, x):
         vals = dict(self.base)
-        for name, u in zip(REFINED, x[:self.n_p]):
+        for name, u in zip(self.names, x[:self.n_p]):
             vals[name] = self.base[name] * math.exp(min(max(u, -5.0), 5.0))
         bias = x[self.n_p:self.n_p + self.n_b].reshape(self.seg.n_logs, 4)
         k = self.n_p + self.n_b
@@ -201,7 +204,7 @@ class _Problem:
     def evaluate(self, x, jac: bool, step: float = 1e-6):
         vals, bias, y0, coff = self.unpack(x)
         cols = [dict(vals)]
-        for name in REFINED if jac else ():
+        for name in self.names if jac else ():
             moved = dict(vals)
             moved[name] = vals[name] * math.exp(step)
             cols.append(moved)
@@ -266,8 +269,11 @@ def refine(logs, start=None, known: dict | None = None, *, sensors: Sensors | No
         (log θ − log θ_start)/(σ/θ) joins the balance logs'), or values by name (no prior;
         default: the defaults); the per-wheel values are averaged.
     known : dict, optional
-        Values of the fixed fields (``M_b``, ``M_w``, ``b``, ``I_wd``, ``R``, ``g``, the motor's
-        ``gear_ratio``, ``efficiency``, ``current_limit``, ``rotor_inertia``, ``smoothing``).
+        Values taken as known, the names of :func:`mipctl.identify.fit`'s ``known``: the fixed
+        fields (``M_b``, ``M_w``, ``b``, ``I_wd``, ``R``, ``g``, the motor's ``gear_ratio``,
+        ``efficiency``, ``current_limit``, ``rotor_inertia``, ``smoothing``) and refined ones, which
+        are then held (``resistance`` or both ``resistance_r`` and ``resistance_l``: held at their
+        mean; one wheel's alone is not held, the refinement's one motor is both wheels'; k_t = k_e).
     sensors : Sensors, optional
         The robot's sensors (default the robot preset's).
     segment : float
@@ -278,9 +284,10 @@ def refine(logs, start=None, known: dict | None = None, *, sensors: Sensors | No
     Returns
     -------
     Identification
-        ``estimates``/``stderr`` of :data:`REFINED` (the motor's and the friction's per wheel,
+        ``estimates``/``stderr`` of :data:`REFINED` not held (the motor's and the friction's per wheel,
         equal: ``torque_constant_r`` = ``torque_constant_l``, …; ``stderr`` = s² (JᵀJ)⁻¹ over
-        all unknowns, the segments' states included), the residuals' RMS and whiteness per column.
+        all unknowns, the segments' states included), the residuals' RMS and whiteness per column,
+        ``traces`` per log (the rows its segments cover: measured and predicted per column).
     """
     from scipy.optimize import least_squares
 
@@ -288,14 +295,14 @@ def refine(logs, start=None, known: dict | None = None, *, sensors: Sensors | No
     sensors = Sensors() if sensors is None else sensors
     checked = _checked(logs, sensors)
     base = _start(start)
-    for k, v in dict(known or {}).items():
-        if k not in base or k in REFINED:
-            raise IdentifyError(f"known {k!r}: not a fixed field of the refinement (one of "
-                                f"{', '.join(sorted(set(base) - set(REFINED)))})")
-        base[k] = float(v)
+    given = known_values(known)
+    held = _held(given)
+    base.update({k: v for k, v in given.items() if k in base})
+    base.update(held)
     if not (math.isfinite(segment) and segment > 0.0):
         raise IdentifyError(f"segment = {segment!r}: must be a positive number of seconds")
-    problem = _Problem(_Segments(checked, sensors, segment), base, sensors, _prior(start))
+    names = tuple(n for n in REFINED if n not in held)
+    problem = _Problem(_Segments(checked, sensors, segment), base, sensors, _prior(start), names)
     n_x = problem.n_x
     cache = {}
 
@@ -309,45 +316,70 @@ def refine(logs, start=None, known: dict | None = None, *, sensors: Sensors | No
     sol = least_squares(lambda x: run(x)[0], np.zeros(n_x), jac=lambda x: run(x)[1], method="lm", x_scale="jac",
                         ftol=1e-10, xtol=1e-10, gtol=1e-10, max_nfev=max_nfev)
     r, J = run(sol.x)
-    return _result(problem, sol, r, J, base, known, time.perf_counter() - t0)
+    return _result(problem, sol, r, J, given, time.perf_counter() - t0)
+
+
+def _held(given: dict) -> dict:
+    """The refined parameters held at known values: a stem known for both wheels, at their mean."""
+    out = {}
+    for name in REFINED:
+        keys = [f"{name}_{s}" for s in SIDES] if _key(name) != name else [name]
+        if all(k in given for k in keys):
+            out[name] = float(np.mean([given[k] for k in keys]))
+    return out
 
 
 def _checked(logs, sensors: Sensors) -> list:
-    """The logs checked (:func:`check_log`), each with the on-board estimate's columns."""
+    """(source, log) of the logs checked (:func:`check_log`), each a balance log (or one that
+    names no experiment) with the on-board estimate's columns."""
     items = [logs] if hasattr(logs, "columns") else list(logs)
     checked = []
     for i, df in enumerate(items):
         src = str(df.attrs.get("source", f"<log {i}>"))
         df = check_log(df, src, sensors)
+        if df.attrs["experiment"] not in ("", BALANCE):
+            raise IdentifyError(f"log {src!r}: experiment {df.attrs['experiment']!r}: the refinement takes balance "
+                                "logs (the bench experiments go to mipctl.identify.fit, its start)")
         missing = [c for c in ("est_alpha", "est_alpha_dot", "est_v", "est_theta_dot") if c not in df]
         if missing:
             raise IdentifyError(f"log {src!r}: column {missing[0]!r} missing (a balance log carries the on-board "
                                 "estimate: its segments start from it)")
-        checked.append(df)
+        checked.append((src, df))
     return checked
 
 
-def _result(problem, sol, r, J, base, known, seconds) -> Identification:
+def _result(problem, sol, r, J, given, seconds) -> Identification:
     n_x = J.shape[1]
     vals, bias, _, _ = problem.unpack(sol.x)
     dof = max(r.size - n_x, 1)
     s2 = float(r @ r) / dof
     cov = s2 * np.linalg.pinv(J.T @ J)[:problem.n_p, :problem.n_p]
     est, err = {}, {}
-    for j, name in enumerate(REFINED):
+    for j, name in enumerate(problem.names):
         e = vals[name] * math.sqrt(max(cov[j, j], 0.0))
         for key in ([f"{name}_{s}" for s in SIDES] if _key(name) != name else [name]):
             est[key], err[key] = vals[name], e
     for s in SIDES:
-        est[f"emf_constant_{s}"], err[f"emf_constant_{s}"] = est[f"torque_constant_{s}"], err[f"torque_constant_{s}"]
+        if f"torque_constant_{s}" in est:   # k_t = k_e
+            est[f"emf_constant_{s}"] = est[f"torque_constant_{s}"]
+            err[f"emf_constant_{s}"] = err[f"torque_constant_{s}"]
     sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
     res = r[:problem.meas.size].reshape(problem.meas.shape) * problem.sigma[None, :, None]
-    rms = {c: float(np.sqrt(np.mean(res[:, i] ** 2))) for i, c in enumerate(CHANNELS)}
-    white = {c: ljung_box(res[:, i].ravel()) for i, c in enumerate(CHANNELS)}
-    nuis = {f"bias_{c}[{i}]": float(bias[i, j]) for i in range(problem.seg.n_logs) for j, c in enumerate(_BIASED)}
+    seg = problem.seg
+    rms, white, traces = {}, {}, []
+    for i, src in enumerate(seg.sources):
+        mine = seg.log_id == i
+        channels = {}
+        for j, c in enumerate(CHANNELS):
+            e = res[mine, j].ravel()
+            rms[f"{src}:{c}"], white[f"{src}:{c}"] = float(np.sqrt(np.mean(e ** 2))), ljung_box(e)
+            meas = seg.meas[mine, j].ravel()
+            channels[c] = (meas, meas - e)   # (measured, predicted): the residual is measured − predicted
+        traces.append((src, BALANCE, seg.t[mine].ravel(), channels))
+    nuis = {f"bias_{c}[{seg.sources[i]}]": float(bias[i, j]) for i in range(seg.n_logs) for j, c in enumerate(_BIASED)}
     poor = {name: f"the balance logs determine it poorly (σ = {100 * err[_key(name)] / est[_key(name)]:.0f} % of it)"
-            for name in REFINED if err[_key(name)] > 0.5 * est[_key(name)]}
-    return Identification(estimates=est, stderr=err, names=REFINED, correlation=cov / np.outer(sd, sd),
-                          undetermined=poor, known={k: base[k] for k in (known or {})}, combinations={},
-                          residual_rms=rms, whiteness=white, nuisance=nuis, variance=s2,
-                          seconds=seconds, evaluations=int(sol.nfev), converged=bool(sol.status > 0))
+            for name in problem.names if err[_key(name)] > 0.5 * est[_key(name)]}
+    return Identification(estimates=est, stderr=err, names=problem.names, correlation=cov / np.outer(sd, sd),
+                          undetermined=poor, known=dict(given), combinations={}, residual_rms=rms, whiteness=white,
+                          nuisance=nuis, variance=s2, seconds=seconds, evaluations=int(sol.nfev),
+                          converged=bool(sol.status > 0), traces=tuple(traces))

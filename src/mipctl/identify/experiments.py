@@ -27,7 +27,8 @@ from ..sensors import Sensors
 from . import loops
 from .log import COLUMNS, META
 
-__all__ = ["Experiment", "EXPERIMENTS", "KINDS", "experiment", "robot_values", "PARAMETERS", "SIDES", "integrate"]
+__all__ = ["Experiment", "EXPERIMENTS", "KINDS", "BALANCE", "LOG_KINDS", "experiment", "robot_values", "PARAMETERS",
+           "SIDES", "integrate"]
 
 SIDES = ("r", "l")
 #: the parameters an identification can estimate, in the order the fit keeps them when logs
@@ -254,8 +255,12 @@ EXPERIMENTS = {
         "1.5 s each) of its goal"),
 }
 KINDS = tuple(EXPERIMENTS)
+#: the closed-loop log that refines every parameter together (:func:`mipctl.identify.refine`)
+BALANCE = "balance"
+#: every kind of log: the experiments the fit compares (:data:`KINDS`) and the balance log
+LOG_KINDS = KINDS + (BALANCE,)
 #: the default length of each experiment's log [s]
-DURATION = {"pendulum": 8.0, "wheels-free": 16.0, "spin": 12.0}
+DURATION = {"pendulum": 8.0, "wheels-free": 16.0, "spin": 12.0, BALANCE: 12.0}
 
 
 def wheels_profile(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -280,8 +285,9 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
     Parameters
     ----------
     kind : str
-        One of :data:`KINDS`: ``"pendulum"``, ``"wheels-free"`` or ``"spin"`` (procedures in
-        ``docs/identification.md``; ``spin`` is simulated by :func:`mipctl.identify.spin.spin_log`).
+        One of :data:`LOG_KINDS`: ``"pendulum"``, ``"wheels-free"``, ``"spin"`` or ``"balance"``
+        (procedures in ``docs/identification.md``; ``spin`` and ``balance`` are the closed loop of
+        the robot as built: :func:`mipctl.identify.spin.spin_log`, :func:`~mipctl.identify.spin.balance_log`).
     params : Params, optional
         The robot (default Table 2).
     motor : DCMotor or (DCMotor, DCMotor), optional
@@ -311,8 +317,8 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
     """
     import pandas as pd
 
-    if kind not in EXPERIMENTS:
-        raise IdentifyError(f"experiment {kind!r}: must be one of {', '.join(KINDS)}")
+    if kind not in LOG_KINDS:
+        raise IdentifyError(f"experiment {kind!r}: must be one of {', '.join(LOG_KINDS)}")
     sensors = Sensors() if sensors is None else sensors
     T = sensors.imu.period
     if abs(sensors.encoders.period - T) > 1e-12 * T:
@@ -321,10 +327,14 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
     dur = DURATION[kind] if duration is None else float(duration)
     if not (math.isfinite(dur) and dur >= 10 * T):
         raise IdentifyError(f"duration = {duration!r}: must be at least 10 samples ({10 * T:g} s)")
-    if kind == "spin":   # the closed loop of the robot as built
-        from .spin import spin_log
+    if kind in ("spin", BALANCE):   # the closed loop of the robot as built
+        from . import spin
 
-        return spin_log(params, motor, seed, dur, friction=friction, sensors=sensors, noise=noise)
+        if not noise:
+            raise IdentifyError(f"noise = False: the {kind} log is read by the robot's sensors; give sensors without "
+                                "noise")
+        make = spin.balance_log if kind == BALANCE else spin.spin_log
+        return make(params, motor, seed, dur, friction=friction, sensors=sensors)
     exp = EXPERIMENTS[kind]
     sub = 4 * exp.substeps if substeps is None else int(substeps)
     values = robot_values(params, motor, friction)

@@ -26,11 +26,11 @@ import numpy as np
 
 from ..errors import IdentifyError
 from ..sensors import Sensors
-from .experiments import EXPERIMENTS, KNOWN, PARAMETERS, SIDES, robot_values
+from .experiments import BALANCE, EXPERIMENTS, KNOWN, PARAMETERS, SIDES, robot_values
 from .log import check_log, read_log
 from .result import Identification, combinations
 
-__all__ = ["Identification", "fit", "LAGS", "HAC_LAGS", "combinations", "channel_sigma", "ljung_box"]
+__all__ = ["Identification", "fit", "known_values", "LAGS", "HAC_LAGS", "combinations", "channel_sigma", "ljung_box"]
 
 #: a trial value of a parameter is held within a factor e^±BOUND of its start
 BOUND = 30.0
@@ -76,6 +76,9 @@ def _load(logs, sensors: Sensors) -> list[tuple[str, object]]:
             src = str(item.attrs.get("source", f"<log {i}>"))
             df = check_log(item, src, sensors)
         kind = df.attrs.get("experiment", "")
+        if kind == BALANCE:
+            raise IdentifyError(f"log {src!r}: a balance log is refined (mipctl.identify.refine, start= this fit), "
+                                "not fitted with the bench experiments")
         if kind not in EXPERIMENTS:
             raise IdentifyError(f"log {src!r}: experiment {kind!r}: must be one of {', '.join(EXPERIMENTS)} "
                                 "(a CSV's '# experiment = ...' line, df.attrs['experiment'])")
@@ -85,7 +88,10 @@ def _load(logs, sensors: Sensors) -> list[tuple[str, object]]:
     return out
 
 
-def _known(known, tie: bool) -> dict[str, float]:
+def known_values(known, tie: bool = True) -> dict[str, float]:
+    """The ``known`` values checked (names of the identification, finite and > 0: one
+    :class:`IdentifyError` line naming the first that is not), a per-wheel name without ``_r``/``_l``
+    given for both wheels, and with ``tie`` k_t = k_e where only one of them is given."""
     out = {}
     for name, value in dict(known or {}).items():
         names = [f"{name}_{s}" for s in SIDES] if f"{name}_r" in PARAMETERS else [name]
@@ -292,7 +298,7 @@ def fit(logs, known: dict | None = None, *, sensors: Sensors | None = None, tie_
 
     t0 = time.perf_counter()
     sensors = Sensors() if sensors is None else sensors
-    given = _known(known, tie_kt_ke)
+    given = known_values(known, tie_kt_ke)
     data = _load(logs, sensors)
     base = robot_values()
     base.update(given)

@@ -12,10 +12,14 @@ Columns (units; ``docs/identification.md`` describes each):
 ``armed`` (optional)      0/1       the motor driver enabled (0: outputs off, the motors coast)
 ``est_*`` (optional)      state     the on-board estimate (``est_alpha``, ``est_alpha_dot``,
                                     ``est_v``, ``est_theta_dot``)
+``experiment`` (optional) text      the experiment's kind, the same in every row
 ========================  ========  ==========================================================
 
 The experiment and its known loads travel with the data: in a CSV file as leading comment
-lines ``# key = value``, in Parquet as the schema's metadata, in a DataFrame as ``df.attrs``.
+lines ``# key = value``, in Parquet as the schema's metadata, in a DataFrame as ``df.attrs``;
+a logger that cannot write metadata names the kind in an ``experiment`` column instead
+(:func:`check_log` moves it into ``df.attrs``), and ``mipctl identify --kind`` names it on the
+command line (:func:`with_kind`).
 """
 
 from __future__ import annotations
@@ -32,7 +36,8 @@ from ..errors import IdentifyError
 from ..fileio import Writer, write_file
 from ..sensors import G0, Sensors
 
-__all__ = ["COLUMNS", "OPTIONAL", "UNITS", "META", "GAP", "MAX_WHEEL_SPEED", "read_log", "write_log", "check_log"]
+__all__ = ["COLUMNS", "OPTIONAL", "UNITS", "META", "GAP", "MAX_WHEEL_SPEED", "KIND_COLUMN", "read_log", "write_log",
+           "check_log", "with_kind"]
 
 COLUMNS = ("t", "gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z", "counts_r", "counts_l",
            "duty_r", "duty_l", "vbat")
@@ -41,6 +46,8 @@ UNITS = {"t": "s", "gyro_x": "rad/s", "gyro_y": "rad/s", "gyro_z": "rad/s", "acc
          "accel_y": "m/s²", "accel_z": "m/s²", "counts_r": "counts", "counts_l": "counts", "duty_r": "1",
          "duty_l": "1", "vbat": "V", "armed": "0/1", "est_alpha": "rad", "est_alpha_dot": "rad/s",
          "est_v": "m/s", "est_theta_dot": "rad/s"}
+#: the optional text column that names the experiment (moved into ``df.attrs["experiment"]``)
+KIND_COLUMN = "experiment"
 #: metadata keys (``df.attrs``) and their defaults: the experiment and the known loads added for it
 META = {"experiment": "", "added_mass": 0.0, "added_height": 0.0, "added_inertia": 0.0}
 #: a step of time longer than GAP × the median step is a gap (a lost sample)
@@ -145,7 +152,7 @@ def write_log(path, df) -> str:
 def _columns(df, where: str) -> None:
     names = [str(c) for c in df.columns]
     for name in names:
-        if name not in COLUMNS and name not in OPTIONAL:
+        if name not in COLUMNS and name not in OPTIONAL and name != KIND_COLUMN:
             close = difflib.get_close_matches(name, COLUMNS + OPTIONAL, n=1, cutoff=0.6)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise IdentifyError(f"{where}: column {name!r} is not a column of the log format{hint}; "
@@ -195,11 +202,16 @@ def check_log(df, source: str = "<DataFrame>", sensors: Sensors | None = None):
     than :data:`GAP` × the median step; counts whole numbers that change by at most
     :data:`MAX_WHEEL_SPEED` × Δt × cpr/2π + 1 per row; gyro values within the gyroscope's full
     scale (beyond it a log in °/s); a median |accelerometer| from 0.5 g to 2 g (about 1: a log
-    in g); |duty| ≤ 1 (up to 100: percent); 0 < vbat ≤ 60 V (above 1000: mV); ``armed`` 0 or 1.
+    in g); |duty| ≤ 1 (up to 100: percent); 0 < vbat ≤ 60 V (above 1000: mV); ``armed`` 0 or 1;
+    an ``experiment`` column one name in every row and not another than the metadata's (it is
+    moved into ``attrs["experiment"]``).
     """
     sensors = Sensors() if sensors is None else sensors
     where = _where(source)
     _columns(df, where)
+    kind = _kind_column(df, where)
+    if kind is not None:
+        df = with_kind(df.drop(columns=KIND_COLUMN), kind, source, what=f"its column {KIND_COLUMN!r}")
     col = _numbers(df, where)
     _time(col["t"], where)
     dt = np.diff(col["t"])
@@ -252,3 +264,28 @@ def _units(col: dict, where: str, sensors: Sensors) -> None:
         bad = np.flatnonzero((col["armed"] != 0.0) & (col["armed"] != 1.0))
         if bad.size:
             raise IdentifyError(f"{where}: column 'armed' row {bad[0]}: {col['armed'][bad[0]]:g} must be 0 or 1")
+
+
+def _kind_column(df, where: str):
+    """The kind named by the ``experiment`` column (None without one): one name in every row."""
+    if KIND_COLUMN not in df.columns:
+        return None
+    values = [str(v).strip() for v in df[KIND_COLUMN]]
+    other = [k for k, v in enumerate(values) if v != values[0]]
+    if other:
+        k = other[0]
+        raise IdentifyError(f"{where}: column {KIND_COLUMN!r} row {k}: {values[k]!r} after {values[0]!r} in row 0 "
+                            "(one experiment per log)")
+    return values[0]
+
+
+def with_kind(df, kind: str, source: str = "<DataFrame>", what: str = "--kind"):
+    """The log ``df`` with its experiment set to ``kind`` (a copy), refused with one line naming
+    the log where its metadata names another (``what``: where ``kind`` comes from)."""
+    kind = str(kind).strip()
+    have = str(df.attrs.get("experiment", "") or "")
+    if have and kind != have:
+        raise IdentifyError(f"{_where(source)}: {what} says experiment {kind!r}, its metadata {have!r}")
+    out = df.copy()
+    out.attrs = {**dict(df.attrs), "experiment": kind}
+    return out

@@ -1,7 +1,9 @@
 """An identification written out: ``params.toml`` (read by every ``--params`` option,
-:meth:`mipctl.Params.from_toml`), ``motor.toml`` (the motors and the wheels' friction),
-``identification.json``, ``report.md`` and its figures (measured against predicted for each
-log, the residuals), all through :func:`mipctl.fileio.write_group`: every file or none."""
+:meth:`mipctl.Params.from_toml`), ``motor.toml`` (the motors and the wheels' friction, read by
+:func:`read_motor_toml`: ``mipctl export c --motor``), ``identification.json``, ``report.md`` and
+its figures (measured against predicted for each log, the residuals), all through
+:func:`mipctl.fileio.write_group`: every file or none.  With a balance refinement the files hold
+the refined parameters, and the report and the JSON the bench fit it started from as well."""
 
 from __future__ import annotations
 
@@ -12,12 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MipctlWarning
-from ..fileio import figure_writer, write_group
+from ..actuators import DCMotor
+from ..errors import IdentifyError, MipctlError, MipctlWarning
+from ..fileio import figure_writer, read_toml, write_group
+from ..realism import WheelFriction
 from .log import UNITS
 from .result import Identification
 
-__all__ = ["write_identification", "params_toml", "motor_toml", "report_markdown", "FILES"]
+__all__ = ["write_identification", "params_toml", "motor_toml", "read_motor_toml", "report_markdown", "FILES"]
 
 #: the files of an identification's directory (figures apart: ``fit_<n>.png``, one per log)
 FILES = ("params.toml", "motor.toml", "identification.json", "report.md")
@@ -56,10 +60,19 @@ def params_toml(idf: Identification, sources) -> str:
     return head + _toml_table("params", p.to_dict())
 
 
+def _stem(name: str) -> str:
+    return name[:-2] if name[-2:] in ("_r", "_l") else name
+
+
+def _estimated(idf: Identification, name: str) -> bool:
+    """``name`` (a per-wheel name, or a stem for both wheels) has an estimate."""
+    return name in idf.estimates or f"{name}_r" in idf.estimates
+
+
 def motor_toml(idf: Identification) -> str:
     """The motors (``[motor]`` the mean of the wheels, ``[motor_r]``, ``[motor_l]``: DCMotor
     fields) and the friction (``[friction]``, ``[friction_r]``, ``[friction_l]``: WheelFriction)."""
-    undetermined = sorted(n for n in idf.defaults() if n.rsplit("_", 1)[0] in
+    undetermined = sorted(n for n in idf.defaults() if not _estimated(idf, n) and _stem(n) in
                           ("torque_constant", "emf_constant", "resistance", "viscous", "coulomb"))
     out = [f"# not determined by these logs, at their defaults: {', '.join(undetermined) or 'none'}\n"]
     for suffix, side in (("", None), ("_r", "r"), ("_l", "l")):
@@ -70,40 +83,73 @@ def motor_toml(idf: Identification) -> str:
     return "\n".join(out)
 
 
-def _as_json(idf: Identification) -> str:
-    data = {"estimates": idf.estimates, "stderr": idf.stderr, "names": list(idf.names),
+def read_motor_toml(path) -> tuple[DCMotor, WheelFriction]:
+    """The motor (``[motor]``: :class:`~mipctl.DCMotor` fields) and the friction (``[friction]``:
+    :class:`~mipctl.WheelFriction` fields) of a ``motor.toml`` (:func:`motor_toml`; the mean of the
+    wheels: the firmware drives both with one motor model); one :class:`IdentifyError` line naming
+    the file, the table and the rule."""
+    data = read_toml(path, "motor file", IdentifyError)
+    out = []
+    for table, cls, names in (("motor", DCMotor, DCMotor().to_dict()),
+                              ("friction", WheelFriction, ("viscous", "coulomb", "smoothing"))):
+        values = data.get(table)
+        if not isinstance(values, dict):
+            raise IdentifyError(f"motor file {str(path)!r}: no [{table}] table (mipctl identify's motor.toml has "
+                                "[motor] and [friction])")
+        extra = sorted(set(values) - set(names))
+        if extra:
+            raise IdentifyError(f"motor file {str(path)!r}: [{table}] {extra[0]!r} is not a field (one of "
+                                f"{', '.join(names)})")
+        try:
+            out.append(cls(**values))
+        except (MipctlError, TypeError) as exc:
+            raise IdentifyError(f"motor file {str(path)!r}: [{table}]: {exc}") from None
+    return out[0], out[1]
+
+
+def _as_dict(idf: Identification) -> dict:
+    return {"estimates": idf.estimates, "stderr": idf.stderr, "names": list(idf.names),
             "correlation": np.asarray(idf.correlation).tolist(), "undetermined": idf.undetermined,
             "known": idf.known, "combinations": {k: list(v) for k, v in idf.combinations.items()},
             "residual_rms": idf.residual_rms, "whiteness": {k: list(v) for k, v in idf.whiteness.items()},
             "nuisance": idf.nuisance, "variance": idf.variance, "seconds": idf.seconds}
+
+
+def _as_json(idf: Identification, bench: Identification | None) -> str:
+    data = _as_dict(idf)
+    if bench is not None:   # the refinement's start
+        data["bench"] = _as_dict(bench)
     return json.dumps(data, indent=1, allow_nan=False) + "\n"
 
 
-def report_markdown(idf: Identification, figures: list[str]) -> str:
+def report_markdown(idf: Identification, figures: list[str], title: str = "# Identification") -> str:
     """The report: the estimates with their 3σ intervals, what the logs do not determine and why,
-    the known values, the combinations, the residuals and their whiteness, the figures."""
-    out = ["# Identification", "", f"Fit in {idf.seconds:.1f} s; residual variance s² = {idf.variance:.3g} "
+    the known values, the combinations, the residuals and their whiteness, the figures (``title``:
+    its heading; the sections one level below it)."""
+    h = title.split(" ", 1)[0] + "#"
+    out = [title, "", f"Fit in {idf.seconds:.1f} s; residual variance s² = {idf.variance:.3g} "
            "(1 when the residuals are the sensors' noise).", "",
            "| parameter | estimate | std. error | 3σ interval | unit |", "|---|---|---|---|---|"]
     for name in idf.estimates:
         v, e = idf.estimates[name], idf.stderr[name]
         out.append(f"| {name} | {v:.6g} | {e:.2g} | [{v - 3 * e:.6g}, {v + 3 * e:.6g}] | {_unit(name)} |")
     if idf.undetermined:
-        out += ["", "## Not determined by these logs (kept at their defaults or known values)", ""]
-        out += [f"- `{k}`: {why}" for k, why in idf.undetermined.items()]
+        out += ["", f"{h} Not determined by these logs", ""]
+        out += [f"- `{k}` ({'estimated, poorly' if _estimated(idf, k) else 'kept at its default or known value'}): "
+                f"{why}" for k, why in idf.undetermined.items()]
     if idf.known:
-        out += ["", "## Known", "", ", ".join(f"`{k}` = {v:g}" for k, v in idf.known.items())]
+        out += ["", f"{h} Known", "", ", ".join(f"`{k}` = {v:g}" for k, v in idf.known.items())]
     if idf.combinations:
-        out += ["", "## Combinations the logs determine", "", "| combination | value | std. error |", "|---|---|---|"]
+        out += ["", f"{h} Combinations the logs determine", "", "| combination | value | std. error |", "|---|---|---|"]
         out += [f"| {k} | {v:.6g} | {e:.2g} |" for k, (v, e) in idf.combinations.items()]
-    out += ["", "## Residuals", "",
+    out += ["", f"{h} Residuals", "",
             "RMS per column (its unit) and the Ljung–Box statistic Q over 20 lags with its χ²(20) p-value "
             "(p < 0.01: the residuals are not white — model error, or the encoders' quantisation of a slow wheel).",
             "", "| log:column | RMS | unit | Q | p |", "|---|---|---|---|---|"]
     for key, rms in idf.residual_rms.items():
         q, p = idf.whiteness[key]
         out.append(f"| {key} | {rms:.3g} | {UNITS.get(key.rsplit(':', 1)[1], '')} | {q:.1f} | {p:.2g} |")
-    out += ["", "## Measured and predicted", ""]
+    out += ["", f"{h} Measured and predicted", ""]
     out += [f"![{name}]({name})" for name in figures]
     return "\n".join(out) + "\n"
 
@@ -131,21 +177,32 @@ def _figure(trace):
     return fig
 
 
-def write_identification(idf: Identification, out_dir, sources=None, figures: bool = True) -> list[Path]:
+def write_identification(idf: Identification, out_dir, sources=None, figures: bool = True,
+                         bench: Identification | None = None) -> list[Path]:
     """Write the identification into ``out_dir`` (an existing directory): :data:`FILES` and, with
     ``figures``, ``fit_<n>.png`` per log; every file or none (:func:`mipctl.fileio.write_group`).
-    Returns the paths written."""
+    ``bench``: the bench fit a balance refinement ``idf`` started from (the files hold ``idf``;
+    the report and the JSON both, the figures of both's logs).  Returns the paths written."""
     out = Path(out_dir)
-    sources = [tr[0] for tr in idf.traces] if sources is None else list(sources)
-    names = [f"fit_{i}.png" for i in range(len(idf.traces))] if figures else []
+    parts = [(idf, "# Identification" if bench is None else "# Identification: the balance refinement")]
+    if bench is not None:
+        parts.append((bench, "## The bench fit (the refinement's start)"))
+    traces = [tr for part, _ in parts for tr in part.traces]
+    sources = [tr[0] for tr in traces] if sources is None else list(sources)
+    names = [f"fit_{i}.png" for i in range(len(traces))] if figures else []
+    report, k = [], 0
+    for part, title in parts:
+        mine = names[k:k + len(part.traces)]
+        k += len(part.traces)
+        report.append(report_markdown(part, mine, title))
     written = []
     with write_group() as g:
-        for name, trace in zip(names, idf.traces):
+        for name, trace in zip(names, traces):
             fig = _figure(trace)
             g.write(out / name, figure_writer(out / name, fig, dpi=90))
             written.append(out / name)
-        for name, text in zip(FILES, (params_toml(idf, sources), motor_toml(idf), _as_json(idf),
-                                      report_markdown(idf, names))):
+        for name, text in zip(FILES, (params_toml(idf, sources), motor_toml(idf), _as_json(idf, bench),
+                                      "\n".join(report))):
             g.write(out / name, text)
             written.append(out / name)
     return written
