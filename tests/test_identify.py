@@ -47,6 +47,9 @@ BAD = {
     "percent": (lambda d: _set(d, "duty_r", 4, 35.0), ["'duty_r'", "row 4", "percent"]),
     "millivolts": (lambda d: _set(d, "vbat", 6, 14800.0), ["'vbat'", "row 6", "mV"]),
     "armed": (lambda d: d.assign(armed=[0] * 30 + [2] * 10), ["'armed'", "row 30", "0 or 1"]),
+    "kinds": (lambda d: d.assign(experiment=["wheels-free"] * 17 + ["spin"] * 23),
+              ["'experiment'", "row 17", "'spin'", "one experiment"]),
+    "kind": (lambda d: d.assign(experiment="pendulum"), ["'experiment'", "'pendulum'", "'wheels-free'"]),
 }
 
 
@@ -61,6 +64,15 @@ def test_a_bad_log_is_refused_naming_the_column_and_row(case, tmp_path):
     assert "\n" not in msg and "robot.csv" in msg
     for needle in needles:
         assert needle in msg, (needle, msg)
+
+
+def test_a_log_names_its_kind_in_a_column(tmp_path):
+    """A logger that writes no metadata names the experiment in a column: read as the metadata."""
+    log = _resting()
+    log.attrs = {}
+    write_log(tmp_path / "log.csv", log.assign(experiment="spin"))
+    back = read_log(tmp_path / "log.csv")
+    assert back.attrs["experiment"] == "spin" and "experiment" not in back.columns
 
 
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
@@ -223,12 +235,22 @@ def test_cli_identify_writes_the_files(tmp_path, capsys):
     assert "c_z" in out and "not determined" in out
 
 
-@pytest.mark.parametrize("case", ["missing", "syntax", "value", "name", "degrees", "out"])
+CLI_BAD = ["missing", "syntax", "value", "name", "degrees", "jump", "backwards", "out", "kind", "kinds", "conflict",
+           "nokind", "balance-kt"]
+
+
+@pytest.mark.parametrize("case", CLI_BAD)
 def test_cli_identify_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
     log = tmp_path / "log.csv"
     df = experiment("pendulum", duration=0.5)
     if case == "degrees":
         df = df.assign(gyro_y=np.degrees(df["gyro_y"]) * 100)
+    if case == "jump":
+        df = _set(df, "counts_r", 40, df["counts_r"].iloc[39] + 900)
+    if case == "backwards":
+        df = _set(df, "t", 50, df["t"].iloc[48])
+    if case in ("nokind", "balance-kt"):
+        df.attrs["experiment"] = ""
     write_log(log, df)
     (tmp_path / "file").write_text("")
     argv = {"missing": [str(tmp_path / "none.csv"), "--out", str(tmp_path / "o")],
@@ -236,9 +258,19 @@ def test_cli_identify_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
             "value": [str(log), "--known", "M_b=heavy", "--out", str(tmp_path / "o")],
             "name": [str(log), "--known", "mass=1.2", "--out", str(tmp_path / "o")],
             "degrees": [str(log), "--out", str(tmp_path / "o")],
-            "out": [str(log), "--out", str(tmp_path / "file")]}[case]
+            "jump": [str(log), "--out", str(tmp_path / "o")],
+            "backwards": [str(log), "--out", str(tmp_path / "o")],
+            "out": [str(log), "--out", str(tmp_path / "file")],
+            "kind": [str(log), "--kind", "swing", "--out", str(tmp_path / "o")],
+            "kinds": [str(log), "--kind", "pendulum,spin", "--out", str(tmp_path / "o")],
+            "conflict": [str(log), "--kind", "spin", "--out", str(tmp_path / "o")],
+            "nokind": [str(log), "--out", str(tmp_path / "o")],
+            "balance-kt": [str(log), "--kind", "balance", "--separate-kt-ke", "--out", str(tmp_path / "o")]}[case]
     needle = {"missing": "none.csv", "syntax": "--known 'M_b'", "value": "not a number", "name": "known 'mass'",
-              "degrees": "looks like °/s", "out": "--out"}[case]
+              "degrees": "looks like °/s", "jump": "'counts_r' row 40: a jump", "backwards": "'t' row 50",
+              "out": "--out", "kind": "--kind 'swing'", "kinds": "2 kinds for 1 logs",
+              "conflict": "--kind says experiment 'spin', its metadata 'pendulum'", "nokind": "experiment ''",
+              "balance-kt": "--separate-kt-ke"}[case]
     rc, out, err = _cli(["identify", *argv], capsys)
     assert rc == 2 and len(err.strip().splitlines()) == 1 and needle in err, err
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())

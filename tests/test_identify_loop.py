@@ -170,18 +170,23 @@ def test_export_c_believes_identified_params_as_the_simulator_does(tmp_path, cap
     assert believed == pytest.approx(m.reflected_params(p).to_dict(), rel=1e-12)
 
 
-def test_balance_refines_every_parameter_from_the_bench_estimates():
-    """2 s of the robot balancing while its goal steps forward and turns; the refinement starts 2σ
-    off the truth (a prior of 1 % on the inertias and the motor, 5 % on the friction, as a bench
-    fit gives) and moves the estimates toward it, within 3σ."""
+@pytest.fixture(scope="module")
+def balance():
+    """2 s of a robot (c_z, I_y, I_z off Table 2's) balancing while its goal steps forward and turns."""
+    p = mipctl.Params.paper().replace(c_z=0.108, I_y=0.0165, I_z=0.0115)
+    return p, experiment("balance", p, seed=4, duration=2.0)
+
+
+def test_balance_refines_every_parameter_from_the_bench_estimates(balance):
+    """The refinement of a balance log starts 2σ off the truth (a prior of 1 % on the inertias and
+    the motor, 5 % on the friction, as a bench fit gives) and moves the estimates toward it, within 3σ."""
     import types
 
     from mipctl.identify import refine
     from mipctl.identify.fit import channel_sigma
-    from mipctl.identify.spin import balance_log
 
-    p = mipctl.Params.paper().replace(c_z=0.108, I_y=0.0165, I_z=0.0115)
-    log = balance_log(p, seed=4, duration=2.0)
+    p, log = balance
+    assert log.attrs["experiment"] == "balance"
     truth = robot_values(p)
     rel = {"c_z": 0.01, "I_y": 0.01, "I_z": 0.02, "I_wa": 0.01, "torque_constant": 0.01, "resistance": 0.01,
            "viscous": 0.05, "coulomb": 0.05}
@@ -211,3 +216,83 @@ def test_balance_refines_every_parameter_from_the_bench_estimates():
     held = refine([log], start, known={"resistance": truth["resistance_r"], "M_b": p.M_b}, max_nfev=2)
     assert "resistance" not in held.names and "resistance_r" not in held.estimates and "c_z" in held.names
     assert held.to_motor().resistance == truth["resistance_r"] and held.to_params().M_b == p.M_b
+
+
+def _c_array(source: str, name: str) -> np.ndarray:
+    """The values of the C array ``name`` in the exported source (double literals)."""
+    body = source.split(f"{name}[", 1)[1].split("{", 1)[1].split("}", 1)[0]
+    return np.array([float(v) for v in body.split(",")])
+
+
+def test_cli_identify_refines_on_a_balance_log_and_export_c_believes_its_motor(tmp_path, capsys, balance):
+    """``mipctl identify`` with two pendulum logs and a balance log (its kind in a column): the bench
+    fit, then the refinement from it, in the report (both, the balance log's figure and residuals) and
+    in params.toml / motor.toml; ``export c --params --motor`` bakes the identified motor and friction
+    into the C, which, compiled and run, answers as the Python pipeline on that motor."""
+    import json
+
+    from mipctl.estimators import EKFTuning
+    from mipctl.export import Pipeline, load_c
+    from mipctl.identify import write_log
+    from mipctl.safety import Safety
+
+    p, log = balance
+    a, b, c = tmp_path / "bare.csv", tmp_path / "mass.parquet", tmp_path / "balance.csv"
+    write_log(a, experiment("pendulum", p, duration=2.0, seed=1))
+    write_log(b, experiment("pendulum", p, duration=2.0, seed=2, added=(0.5, 0.25)))
+    untagged = log.assign(experiment="balance")
+    untagged.attrs = {}
+    write_log(c, untagged)
+    out = tmp_path / "id"
+    rc, text, err = _cli(["identify", str(a), str(b), str(c), "--known", "M_b=3.9", "--out", str(out)], capsys)
+    assert rc == 0, err
+    assert "bench fit of 2 log(s)" in text and "refined on 1 balance log(s)" in text
+    data = json.loads((out / "identification.json").read_text())
+    refined, bench = data["estimates"], data["bench"]["estimates"]
+    assert set(refined) > {"c_z", "I_y", "I_z", "I_wa_r", "torque_constant_r"} and "I_z" not in bench
+    for k in ("c_z", "I_y", "I_z"):   # the refined values, within 3σ of the truth, are what params.toml holds
+        assert abs(refined[k] - getattr(p, k)) < 3 * data["stderr"][k], k
+        assert getattr(mipctl.Params.from_toml(out / "params.toml"), k) == refined[k]
+    report = (out / "report.md").read_text()
+    assert "# Identification: the balance refinement" in report and "## The bench fit" in report
+    assert f"| {c}:accel_z |" in report and "![fit_0.png](fit_0.png)" in report
+    assert {q.name for q in out.iterdir()} >= {"fit_0.png", "fit_1.png", "fit_2.png", "motor.toml"}
+    # the firmware on the identified parameters and motor
+    rc, text, err = _cli(["export", "c", "--params", str(out / "params.toml"), "--motor", str(out / "motor.toml"),
+                          "--out", str(tmp_path / "fw"), "--precision", "double", "--arm", "start"], capsys)
+    assert rc == 0, err
+    src = (tmp_path / "fw" / "mip_pipeline.c").read_text()
+    motor = mipctl.DCMotor(**{**mipctl.DCMotor().to_dict(), "torque_constant": refined["torque_constant_r"],
+                              "emf_constant": refined["torque_constant_r"], "resistance": refined["resistance_r"]})
+    np.testing.assert_array_equal(_c_array(src, "mip_cfg_M"), motor.as_array())
+    E = _c_array(src, "mip_cfg_E")
+    np.testing.assert_array_equal(E[15:17], [refined["viscous_r"], refined["coulomb_r"]])   # the EKF's friction
+    ident = mipctl.Params.from_toml(out / "params.toml")
+    np.testing.assert_array_equal(_c_array(src, "mip_cfg_P")[:10], motor.reflected_params(ident).as_array())
+    ctrl = mipctl.get_controller("posture", params=motor.reflected_params(ident))
+    py = Pipeline(ctrl, "ekf", params=motor.reflected_params(ident), motor=motor, safety=Safety(arm="start"),
+                  tuning=EKFTuning(friction_viscous=refined["viscous_r"], friction_coulomb=refined["coulomb_r"]))
+    fw, table2 = load_c(tmp_path / "fw"), Pipeline("posture", "ekf", safety=Safety(arm="start"))
+    duty = []
+    for pipe in (fw, py, table2):
+        pipe.reset([0, 0, 0, 0.05, 0, 0, 0])
+        for _ in range(20):   # 0.1 s leaning forward, the wheels turning
+            last = pipe.step([0, 0.1, 0, -0.49, 0, 9.79, 3, -3], vbat=14.8)
+        duty.append(np.asarray(last.duty, dtype=float))
+    np.testing.assert_array_equal(duty[0], duty[1])
+    assert np.abs(duty[0] - duty[2]).max() > 1e-6 and np.abs(duty[0]).max() > 1e-3
+
+
+@pytest.mark.parametrize("case", ["missing", "table", "field", "value"])
+def test_export_c_refuses_a_bad_motor_file_in_one_line(tmp_path, capsys, case):
+    f = tmp_path / "motor.toml"
+    text = {"missing": None, "table": "[params]\nM_b = 1.0\n",
+            "field": "[motor]\nresistance = 2.0\nohms = 2.0\n[friction]\nviscous = 0.01\n",
+            "value": "[motor]\nresistance = -2.0\n[friction]\nviscous = 0.01\n"}[case]
+    if text is not None:
+        f.write_text(text)
+    needle = {"missing": "motor file", "table": "no [motor] table", "field": "[motor] 'ohms' is not a field",
+              "value": "resistance = -2.0"}[case]
+    rc, out, err = _cli(["export", "c", "--motor", str(f), "--out", str(tmp_path / "fw")], capsys)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and needle in err and str(f) in err, err
+    assert not (tmp_path / "fw").exists()

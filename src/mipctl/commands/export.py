@@ -26,6 +26,11 @@ def add_parser(sub):
                    help="TOML file of the robot's parameters, I_wa the wheel's own as every --params option and "
                         "mipctl identify's params.toml mean it (default: Table 2); the robot believes them with the "
                         "motors' rotor inertia on the wheel axle, as the robot preset of the simulator does")
+    p.add_argument("--motor", default=None,
+                   help="motor.toml of mipctl identify: its [motor] (DCMotor fields) is the motor the firmware's "
+                        "torque-to-duty, the EKF's model and the rotor inertia on the wheel axle believe, its "
+                        "[friction] the EKF's wheel friction (the complementary filter has none); default: DCMotor() "
+                        "and WheelFriction()")
     p.add_argument("--arm", default="hold", choices=["hold", "start"],
                    help="how the firmware arms: hold (default: DISARMED at power-up, armed once held upright for "
                         "0.4 s, as firmware to flash must) or start (armed at once when started upright, as the "
@@ -40,6 +45,7 @@ def add_parser(sub):
 def run(args) -> int:
     from ..actuators import DCMotor
     from ..controllers import get_controller
+    from ..estimators import EKFTuning
     from ..export import LAWS, ExportError, Pipeline, compile_shared, export_c
     from ..safety import Safety
 
@@ -47,8 +53,16 @@ def run(args) -> int:
         raise ExportError(f"--controller: {args.controller!r} is not one of {', '.join(LAWS)}")
     if args.stage is not None and args.controller != "paper":
         raise UsageError(f"--stage: only for --controller paper (not {args.controller})")
+    motor, tuning = DCMotor(), None
+    if args.motor is not None:   # the identified motor and friction (mipctl identify's motor.toml)
+        from ..identify.report import read_motor_toml
+
+        motor, friction = read_motor_toml(args.motor)
+        if args.estimator == "ekf":
+            tuning = EKFTuning(friction_viscous=friction.viscous, friction_coulomb=friction.coulomb,
+                               friction_smoothing=friction.smoothing)
     # the rotor's N² J on the wheel axle, as `simulate --realism robot --params FILE` believes FILE
-    params = DCMotor().reflected_params(load_params(args.params))
+    params = motor.reflected_params(load_params(args.params))
     goal = tuple(floats(args.goal, 3, "--goal", most=STATE_BOUND))
     check_controller_options(args, params, goal)
     opts = {"params": params, "goal": goal}
@@ -57,8 +71,8 @@ def run(args) -> int:
         opts["gains"] = gains
     if args.controller == "paper" and args.stage is not None:
         opts["stage"] = args.stage
-    pipe = Pipeline(get_controller(args.controller, **opts), args.estimator, params=params,
-                    safety=Safety(arm=args.arm))
+    pipe = Pipeline(get_controller(args.controller, **opts), args.estimator, params=params, motor=motor,
+                    tuning=tuning, safety=Safety(arm=args.arm))
     out = export_c(pipe, args.out, precision=args.precision, prefix=args.prefix, check=args.check)
     files = sorted(p.name for p in out.iterdir() if p.suffix in (".c", ".h", ".json"))
     print(f"wrote {', '.join(files)} to {out}")
