@@ -253,8 +253,13 @@ def test_cli_identify_refines_on_a_balance_log_and_export_c_believes_its_motor(t
     for k in ("c_z", "I_y", "I_z"):   # the refined values, within 3σ of the truth, are what params.toml holds
         assert abs(refined[k] - getattr(p, k)) < 3 * data["stderr"][k], k
         assert getattr(mipctl.Params.from_toml(out / "params.toml"), k) == refined[k]
+    # no wheels-free log: the balance log gives the motor's torque per volt, not k_t and R_a apart, and says so
+    for k in ("torque_constant", "resistance"):
+        assert "no log involves it" in data["bench"]["undetermined"][f"{k}_r"], k
+        assert "determine it poorly" in data["undetermined"][k], k
     report = (out / "report.md").read_text()
     assert "# Identification: the balance refinement" in report and "## The bench fit" in report
+    assert "`torque_constant` (estimated, poorly)" in report
     assert f"| {c}:accel_z |" in report and "![fit_0.png](fit_0.png)" in report
     assert {q.name for q in out.iterdir()} >= {"fit_0.png", "fit_1.png", "fit_2.png", "motor.toml"}
     # the firmware on the identified parameters and motor
