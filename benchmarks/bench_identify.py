@@ -123,8 +123,10 @@ def one_loop(i: int, starts: int) -> dict:
     from mipctl.actuators import Motors
     from mipctl.compare import random_set
     from mipctl.identify import refine
+    from mipctl.identify.fit import channel_sigma
     from mipctl.identify.spin import balance_log
     from mipctl.realism import ROBOT_MISMATCH
+    from mipctl.sensors import Sensors
 
     p, motor, friction = spin_robot(i)
     kw = dict(friction=friction)
@@ -144,8 +146,12 @@ def one_loop(i: int, starts: int) -> dict:
     geometry = {k: ROBOT_MISMATCH[k] for k in ("R", "b", "E_d")}
     rl = mipctl.Realism.robot(motors=Motors(motor), friction=friction, mismatch=geometry)
     X, G = random_set(starts, seed=0)
+    sigma = channel_sigma(Sensors())
+    channel_variance = {k.rsplit(":", 1)[1]: float((v / sigma[k.rsplit(":", 1)[1]]) ** 2)
+                        for k, v in ref.residual_rms.items()}
     out = {"robot": i, "seconds_fit": idf.seconds, "seconds_refine": ref.seconds, "refine_converged": ref.converged,
            "refine_evaluations": ref.evaluations, "refine_variance": ref.variance,
+           "refine_channel_variance": channel_variance,
            "undetermined": sorted(idf.undetermined), "refine_poor": sorted(ref.undetermined),
            "rel_error_bench": {k: float(idf.value(k) / truth[k] - 1.0) for k in names},
            "rel_error_refined": {k: float(ref.value(k) / truth[k] - 1.0) for k in names},
@@ -226,6 +232,10 @@ def main(argv=None) -> int:
                    "refined_inside_3sigma": int(sum(abs(v) <= 3.0 for r in rows for v in r["z_refined"].values())),
                    "refined_estimates": int(sum(len(r["z_refined"]) for r in rows)),
                    "seconds_refine_max": float(max(r["seconds_refine"] for r in rows)),
+                   "refine_variance_range": [float(min(r["refine_variance"] for r in rows)),
+                                             float(max(r["refine_variance"] for r in rows))],
+                   "refine_channel_variance_max": {c: float(max(r["refine_channel_variance"][c] for r in rows))
+                                                   for c in rows[0]["refine_channel_variance"]},
                    "refine_all_converged": bool(all(r["refine_converged"] for r in rows))}
         print(summary, file=sys.stderr)
         write("bench_identify_loop", {"summary": summary, "target_pp": 1.0, "runs": rows})
