@@ -19,6 +19,5 @@ from .record import LOG_COLUMNS, LogRecorder, pipeline_of, simulate_logged
 from .result import Identification, combinations
 
 __all__ = ["COLUMNS", "OPTIONAL", "EXPERIMENTS", "KINDS", "BALANCE", "LOG_KINDS", "check_log", "read_log", "write_log",
-           "with_kind", "experiment",
-           "robot_values", "fit", "Identification", "combinations", "LOG_COLUMNS", "LogRecorder", "pipeline_of",
-           "simulate_logged", "refine"]
+           "with_kind", "experiment", "robot_values", "fit", "Identification", "combinations", "LOG_COLUMNS",
+           "LogRecorder", "pipeline_of", "simulate_logged", "refine"]
