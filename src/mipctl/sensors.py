@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ._kernels import fix as KF
 from ._kernels import imperfect as KI
 from ._kernels import sensors as KS
 from .errors import SensorError
@@ -29,7 +30,7 @@ from .fields import check_fields
 from .limits import whole_steps
 
 __all__ = ["IMU", "Encoders", "Sensors", "SensorError", "check_period", "wheel_angle_rates", "DEG",
-           "startup_calibration"]
+           "startup_calibration", "PositionFix", "FIX_PRESETS"]
 
 DEG = math.pi / 180.0
 G0 = 9.80665  # standard gravity: the unit "g" of the datasheet
@@ -336,3 +337,101 @@ def startup_calibration(gyro, period: float = 0.005, window: float = 0.4, max_st
             return mean, start
     raise SensorError(f"gyro: no window of {window!r} s held still (spread below {max_std!r} rad/s on every axis) "
                       f"in {g.shape[0]} samples")
+
+
+#: the presets of :meth:`PositionFix.preset` (sources: ``docs/robot.md``, "An absolute position fix")
+FIX_PRESETS = {
+    "mocap": {"rate": 200.0, "noise": 0.0005, "latency": 0.004, "heading_noise": 0.1 * DEG},
+    "uwb": {"rate": 10.0, "noise": 0.15, "latency": 0.05, "dropout": 0.05, "outliers": 0.02, "outlier_size": 1.0},
+    "camera": {"rate": 20.0, "noise": 0.01, "latency": 0.04, "heading_noise": 1.0 * DEG, "dropout": 0.5,
+               "burst": 20},
+}
+#: the pose filter's chi-square gates (99.9 %: 2 degrees of freedom for the position, 1 for the heading)
+FIX_GATES = (13.8155, 10.8276)
+
+
+@dataclass(frozen=True)
+class PositionFix:
+    """An absolute position fix of the robot's pose: motion capture, UWB beacons, a camera.
+
+    Attributes
+    ----------
+    rate : samples per second [Hz] (> 0; its period a whole number of simulation steps)
+    noise : white noise std of x and y each [m]
+    latency : delay from capture to delivery [s] (>= 0, shorter than the period 1/rate; each
+        sample is stamped with its capture time)
+    dropout : probability that a sample (a burst of ``burst`` samples) is not delivered, in [0, 1)
+    outliers : fraction of delivered samples whose position is off by ``outlier_size`` [m]
+        in a random direction, in [0, 1)
+    heading_noise : the heading's noise std [rad]; None: the fix does not measure the heading
+    burst : samples per dropout decision (1: independent; more: the fix lost for whole bursts,
+        as a camera that sees its tags intermittently)
+
+    Examples
+    --------
+    >>> PositionFix.preset("uwb").rate, PositionFix.preset("mocap").heading_noise is None
+    (10.0, False)
+    >>> PositionFix(rate=10.0, noise=0.1, latency=0.2)
+    Traceback (most recent call last):
+    ...
+    mipctl.errors.SensorError: fix.latency = 0.2: must be shorter than the period 1/rate = 0.1 s
+    """
+
+    rate: float
+    noise: float
+    latency: float = 0.0
+    dropout: float = 0.0
+    outliers: float = 0.0
+    outlier_size: float = 1.0
+    heading_noise: float | None = None
+    burst: int = 1
+
+    def __post_init__(self) -> None:
+        check_fields(self, "fix", SensorError, zero_ok=("noise", "latency", "dropout", "outliers", "outlier_size",
+                                                        "heading_noise"), integers=("burst",))
+        for name in ("dropout", "outliers"):
+            if getattr(self, name) >= 1.0:
+                raise SensorError(f"fix.{name} = {getattr(self, name)!r}: must be within [0, 1)")
+        if self.latency >= 1.0 / self.rate:
+            raise SensorError(f"fix.latency = {self.latency!r}: must be shorter than the period 1/rate = "
+                              f"{1.0 / self.rate:g} s")
+
+    @classmethod
+    def preset(cls, name: str) -> "PositionFix":
+        """``"mocap"`` (motion capture), ``"uwb"`` (UWB beacons) or ``"camera"`` (AprilTags)."""
+        if name not in FIX_PRESETS:
+            raise SensorError(f"fix = {name!r}: must be one of {', '.join(map(repr, FIX_PRESETS))} or a PositionFix")
+        return cls(**FIX_PRESETS[name])
+
+    def replace(self, **changes) -> "PositionFix":
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def check_steps(self, dt: float, period: float) -> tuple[int, int]:
+        """(steps per sample, latency in steps) at the simulation step ``dt``; the pipeline
+        (period ``period`` [s]) must still hold the pose of a sample's capture time when it arrives."""
+        hold = check_period("fix.period", 1.0 / self.rate, dt)
+        lat = whole_steps("fix.latency", self.latency, dt, 0, SensorError, of=f"the simulation step dt = {dt!r}")
+        if self.latency + period > (KF.NR - 2) * period:
+            raise SensorError(f"fix.latency = {self.latency!r}: must be at most {(KF.NR - 3) * period:g} s (the "
+                              f"pose history of {KF.NR} pipeline samples)")
+        return hold, lat
+
+    def vector(self, period: float, track: float) -> np.ndarray:
+        """The fix's vector ``FV`` (:mod:`mipctl._kernels.fix`): its model, and the pose filter's
+        tuning at the pipeline's ``period`` [s] for the believed half-track ``track`` [m]."""
+        head = self.heading_noise is not None
+        hn = self.heading_noise if head else 0.0
+        V = np.zeros(KF.NFV)
+        V[[KF.FV_LAT, KF.FV_NOISE, KF.FV_HNOISE, KF.FV_HEAD, KF.FV_DROP, KF.FV_OUT, KF.FV_OUTMAG, KF.FV_T]] = (
+            self.latency, self.noise, hn, 1.0 if head else 0.0, self.dropout, self.outliers, self.outlier_size, period)
+        # the filter assumes the fix's noise (at least 1 mm, 0.1°), the odometry's random error per
+        # metre and radian, a slow walk, and the uncalibrated robot's ±1 % geometry as the scales' prior
+        V[KF.FV_RP] = max(self.noise, 1e-3) ** 2
+        V[KF.FV_RH] = max(hn, 0.1 * DEG) ** 2
+        V[KF.FV_GATE2], V[KF.FV_GATE1] = FIX_GATES
+        V[[KF.FV_QP, KF.FV_QH, KF.FV_QT, KF.FV_QTH, KF.FV_QS]] = (1e-6, 1e-5, 1e-8, 1e-9, 1e-10)
+        V[[KF.FV_S0P, KF.FV_S0H, KF.FV_S0D, KF.FV_S0T, KF.FV_S0K]] = (0.005, 0.01, 0.01, 0.015, 0.01 / (2.0 * track))
+        return V

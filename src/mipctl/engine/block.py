@@ -36,16 +36,18 @@ from __future__ import annotations
 import numpy as np  # BuildKernels.np of the build (mipctl.engine.bound)
 from numba import prange
 
+from .._kernels.fix import NFS, NFZ
 from .._kernels.robot import NSS
 from .bound import EVENTS, NPZ, ROBOT
 from .layout import (
     BLOCK, EV_GI, EV_NEVER, EV_STEP, EV_TI, I_ENC_HOLD, I_IMU_HOLD, LANE_GROUP, M_A, M_GO, NC, NM, NOUT, NQ, NZ,
-    O_DIS_K, O_DIS_WHY, O_LAST_POSE, O_REACH_POSE, Q_KD, Q_WHY, unpack_cfg, unpack_icfg)
+    O_DIS_K, O_DIS_WHY, O_LAST_POSE, O_REACH_POSE, Q_KD, Q_WHY, RV_FON, unpack_cfg, unpack_icfg)
 from .passes import (
     axpy_pass, deriv_friction_pass, deriv_pass, init_pass, law_pass, noise_pass, stage_pass, status_pass,
     tolerance_pass, update_pass, event_pass)
 from .robot_passes import (
-    axpy_aux_pass, robot_deriv_pass, robot_pipe_pass, robot_sense_pass, robot_start_pass, sensor_clocks,
+    axpy_aux_pass, robot_deriv_pass, robot_fix_pass, robot_fix_pipe_pass, robot_fix_start_pass, robot_pipe_pass,
+    robot_sense_pass, robot_start_pass, sensor_clocks,
     update_aux_pass)
 from .row import run_row
 
@@ -111,6 +113,11 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REAC
         DPR = np.zeros(2 * B)
         TQ = np.zeros(2 * B)
         robot_start_pass(S, A, SSB, ZPB, ESTB, SAFB, QC, KB, RV, L)
+        fon = RV[RV_FON] > 0.5   # the position fix: its state and its pose filter's
+        FSB = np.zeros((B, NFS))
+        FZB = np.zeros((B, NFZ))
+        if fon:
+            robot_fix_start_pass(S, ZPB, FSB, FZB, RV, L)
         m_imu = 0
         to_imu = 0
         to_enc = 0
@@ -130,6 +137,8 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REAC
             if to_imu == 0 or to_enc == 0:
                 robot_sense_pass(S, A, DPR, SSB, QP, KB, RV, extra, fv, fc, fs, to_imu == 0, to_enc == 0, m_imu, L)
             to_imu, to_enc, m_imu = sensor_clocks(to_imu, to_enc, m_imu, imu_hold, enc_hold)
+            if fon:
+                robot_fix_pass(S, FSB, KB, step, dt, RV, L)
         # ---- the control sample: the law on the state seen (with noise), saturated
         # (no array variable is reassigned in this loop: each reassignment costs atomic
         # reference-count updates)
@@ -138,6 +147,8 @@ def run_block(g0, nb, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REAC
             if ROBOT:   # the on-board pipeline (zero duty until its first step)
                 if step > 0:
                     robot_pipe_pass(SSB, QC, RV, ZPB, CMD, ESTB, SAFB, L)
+                    if fon:
+                        robot_fix_pipe_pass(ZPB, FZB, FSB, RV, L)
                 else:
                     for j in range(2 * B):
                         CMD[j] = 0.0

@@ -28,7 +28,8 @@ from ..errors import CompileError
 __all__ = ["BuildKernels", "LAW", "LAW_INIT", "ROBOT", "EVENTS", "NPZ", "PIPE_INIT", "PIPE_STEP", "derivative",
            "derivative_friction", "saturate", "state_noise", "status_step", "tolerance_step", "goal_trig",
            "impulse_jump", "observation", "reward_end", "robot_derivative", "sensors_start", "imu_read",
-           "encoders_read"]
+           "encoders_read",
+           "fix_start", "fix_capture", "fix_deliver", "fix_init", "fix_update", "pipeline_pose"]
 
 
 def _unbound(name: str) -> CompileError:
@@ -141,6 +142,36 @@ def encoders_read(SS, phi_r, phi_l, al, S, IP):
     raise _unbound("encoders_read")
 
 
+def fix_start(x, y, th):
+    """:func:`mipctl._kernels.fix.fix_start` in the build."""
+    raise _unbound("fix_start")
+
+
+def fix_capture(FS, t, x, y, th, key, cm, cb, FV):
+    """:func:`mipctl._kernels.fix.fix_capture` in the build."""
+    raise _unbound("fix_capture")
+
+
+def fix_deliver(FS, t, dt):
+    """:func:`mipctl._kernels.fix.fix_deliver` in the build."""
+    raise _unbound("fix_deliver")
+
+
+def fix_init(x, y, th, FV):
+    """:func:`mipctl._kernels.fix.fix_init` in the build."""
+    raise _unbound("fix_init")
+
+
+def fix_update(Z, F, fx, fy, fth, ftc, fn, P, E, FV):
+    """:func:`mipctl._kernels.fix.fix_update` in the build."""
+    raise _unbound("fix_update")
+
+
+def pipeline_pose(Z, P, E):
+    """:func:`mipctl._kernels.fix.pipeline_pose` in the build."""
+    raise _unbound("pipeline_pose")
+
+
 class BuildKernels(NamedTuple):
     """What the loop's functions call, for one build: each field binds the name of this module
     it is called (``np``: what ``np.*`` means in the loop's functions)."""
@@ -167,3 +198,9 @@ class BuildKernels(NamedTuple):
     sensors_start: Any = sensors_start
     imu_read: Any = imu_read
     encoders_read: Any = encoders_read
+    fix_start: Any = fix_start
+    fix_capture: Any = fix_capture
+    fix_deliver: Any = fix_deliver
+    fix_init: Any = fix_init
+    fix_update: Any = fix_update
+    pipeline_pose: Any = pipeline_pose

@@ -63,12 +63,19 @@ def _robot_chain(rl: Realism, controller, law, dt: float, believed: Params, exte
     S = rl.sensors.as_array()
     M = motor.as_array()
     imp = rl.imperfections if rl.imperfections is not None else NO_IMPERFECTIONS
+    fix = {}
+    if rl.fix is not None:
+        if external is not None:
+            raise SimulationError("realism.fix: not with an exported pipeline (the fix is fused by the pipeline "
+                                  "kernel of the compiled or NumPy loop)")
+        fix = {"FV": rl.fix.vector(rl.sampling.period, believed.b), "fix_hold": rl.fix.check_steps(dt,
+               rl.sampling.period)[0], "fix_burst": rl.fix.burst}
     return RB.RobotChain(estimator=kind, law=law_id, PB=believed.as_array(wheels=True), MB=M, SB=S,
                          EB=rl.estimator.vector(rl.sensors), MT=M.copy(), ST=S.copy(),
                          vbat=imp.open_circuit(motor.battery_voltage), inductive=motor.inductance > 0.0,
                          imu_hold=holds["imu"], enc_hold=holds["encoders"], pipeline=external,
                          SF=Safety(arm=rl.arm).vector(), IP=imp.plant_vector(rl.sensors.imu.period),
-                         W=imp.firmware_vector(motor.battery_voltage))
+                         W=imp.firmware_vector(motor.battery_voltage), **fix)
 
 
 def resolve_chain(rl: Realism, ids: np.ndarray, dt: float, hold_steps: int, *, stepped: bool, controller=None,

@@ -81,7 +81,7 @@ VARIANTS = ("exact", "poly", "fast")
 #: kernel modules in dependency order
 KERNEL_MODULES = ("dynamics", "motors", "laws", "realism", "metrics", "task", "mlp", "sensors", "imperfect",
                   "estimators",
-                  "safety", "onboard", "robot")
+                  "safety", "onboard", "robot", "fix")
 
 _KDIR = Path(_kernels.__file__).parent
 #: the loop's modules (their functions call each other by global name, and the kernels by the
@@ -107,14 +107,16 @@ _LOOP_PER_LAW = ("init_pass", "law_pass", "stage_pass", "deriv", "row_stage", "r
                  "run_row", "run_rows", "run_serial")
 #: the robot chain's parts of the loop, compiled in the robot builds only
 _LOOP_ROBOT = ("rderiv", "sense", "sensor_clocks", "pipe_start", "pipe", "robot_start_pass", "robot_sense_pass",
-               "robot_pipe_pass", "robot_deriv_pass", "axpy_aux_pass", "update_aux_pass")
+               "robot_pipe_pass", "robot_deriv_pass", "axpy_aux_pass", "update_aux_pass", "fix_begin", "fix_sample",
+               "fix_pipe", "robot_fix_start_pass", "robot_fix_pass", "robot_fix_pipe_pass")
 #: the nominal loop's functions compiled with LLVM's own vectoriser, not 8 lanes, because their
 #: own code library has a loop LLVM leaves scalar (at a forced width it prints a remark on stderr
 #: for each): the drivers (their loops call the block or the row out of line) and three passes
 #: whose loop over lanes vectorises only once inlined into the block; and the environment's passes
 _AUTO_WIDTH = frozenset({"run_rows", "run_serial", "run_parallel", "deriv_pass", "deriv_friction_pass",
                          "update_pass", "observation_pass", "reward_pass", "event_pass", "row_event"})
-_ROBOT_KERNELS = ("robot_derivative", "sensors_start", "imu_read", "encoders_read")
+_ROBOT_KERNELS = ("robot_derivative", "sensors_start", "imu_read", "encoders_read", "fix_start", "fix_capture",
+                  "fix_deliver", "fix_init", "fix_update", "pipeline_pose")
 #: the robot builds: estimator -> (pipeline init, pipeline step, pipeline state size)
 ROBOT_BUILDS = {"ekf": ("init_ekf", "step_ekf", "NP_EKF"), "cf": ("init_cf", "step_cf", "NP_CF")}
 _KERNEL_NAMES = ("derivative", "derivative_friction", "saturate", "state_noise", "status_step", "tolerance_step",

@@ -14,6 +14,7 @@ The kernels the loop calls (different in every build) are the names of
 
 from __future__ import annotations
 
+from .._kernels.fix import NFV
 from .._kernels.imperfect import NIP, NW
 from .._kernels.robot import NSS
 from .._kernels.safety import NQ, NSF, Q_KD, Q_ST, Q_WHY
@@ -72,7 +73,10 @@ EV_NEVER = 2 ** 62
 RV_PB, RV_MB, RV_SB, RV_EB, RV_MT, RV_ST, RV_VBAT, RV_LAW, RV_IND, RV_SF = 0, 11, 18, 40, 60, 67, 89, 90, 91, 92
 RV_IP = RV_SF + NSF
 RV_W = RV_IP + NIP
-NRV = RV_W + NW
+#: the absolute position fix: 1 with one, its steps per sample and samples per dropout burst, its vector FV
+RV_FON = RV_W + NW
+RV_FHOLD, RV_FBURST, RV_FV = RV_FON + 1, RV_FON + 2, RV_FON + 3
+NRV = RV_FV + NFV
 #: the robot chain's parameter vector (:meth:`mipctl.Params.as_array` with ``wheels=True``):
 #: the rows of QP in the robot builds and the believed P in RV
 NPR = 11

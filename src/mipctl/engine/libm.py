@@ -95,7 +95,7 @@ def kernels() -> types.SimpleNamespace:
             pkg.__path__ = [str(Path(_kernels.__file__).parent)]
             sys.modules[name] = pkg
             for m in ("dynamics", "motors", "laws", "realism", "sensors", "imperfect", "estimators", "safety",
-                      "onboard", "robot"):
+                      "onboard", "robot", "fix"):
                 mod = importlib.import_module(f"{name}.{m}")
                 mod.np = LIBM_NP
                 _mods[m] = mod

@@ -141,20 +141,29 @@ class _Onboard:
         self.init_fn = getattr(KO, f"init_{rb.estimator}")
         self.step_fn = getattr(KO, f"step_{rb.estimator}")
         self.rb, self.C, self.n = rb, C, n
-        self.Z = None
+        self.Z = self.F = None
 
     def init(self, s, cnt_r, cnt_l, cal):
         rb = self.rb
         self.Z = _rows_of(self.init_fn(*_cols(s), cnt_r, cnt_l, *cal, rb.PB, rb.SB, rb.EB, rb.SF, self.C, rb.W, rb.law),
                           self.n)
+        if rb.FV is not None:   # the pose filter of the position fix
+            KF = libm.kernels().fix
+            self.F = _rows_of(KF.fix_init(*KF.pipeline_pose(self.Z, rb.PB, rb.EB), rb.FV), self.n)
         return self.Z[self.Z.shape[0] - B.NQ + B.Q_ST]
 
-    def step(self, SS):
-        """(duty (N, 2), estimate (N, 7), the safety machine's state (N,)); no overrun in simulation."""
+    def step(self, SS, FS=None):
+        """(duty (N, 2), estimate (N, 7), the safety machine's state (N,)); no overrun in simulation;
+        ``FS`` the position fix's state (with a fix)."""
         rb = self.rb
         out = self.step_fn(self.Z, *(SS[KRB.SS_IMU + i] for i in range(8)), SS[KRB.SS_VB], 0.0, rb.PB, rb.MB, rb.SB,
                            rb.EB, rb.SF, self.C, rb.W, rb.law)
         self.Z = _rows_of(out[0], self.n)
+        if self.F is not None:   # the fix corrects the pipeline's pose
+            KF = libm.kernels().fix
+            fo = KF.fix_update(self.Z, self.F, *(FS[KF.FS_X + i] for i in range(5)), rb.PB, rb.EB, rb.FV)
+            self.Z[[KF.Z_PX, KF.Z_PY, KF.Z_TH0, KF.Z_TH]] = _rows_of(fo[:4], self.n)
+            self.F = _rows_of(fo[4], self.n)
         return _rows_of(out[1:3], self.n).T, _rows_of(out[5:12], self.n).T, _rows_of(out[12:13], self.n)[0]
 
     def disarm(self):
@@ -176,7 +185,7 @@ class _External:
         Z = getattr(self.pipe, "Z", None)   # (the protocol has no state: NaN unless it shows one)
         return np.array([np.nan]) if Z is None else np.asarray(Z, dtype=float).reshape(-1)[-B.NQ + B.Q_ST:][:1]
 
-    def step(self, SS):
+    def step(self, SS, FS=None):
         out = self.pipe.step([float(SS[KRB.SS_IMU + i][0]) for i in range(8)], float(SS[KRB.SS_VB][0]))
         self.k += 1
         st, why = float(getattr(out, "state", np.nan)), float(getattr(out, "reason", 0.0))
@@ -298,6 +307,18 @@ def _robot_start(spec, S, Cw, n: int):
     return A, LK, SS, pipe, saf
 
 
+def _fix_sample(rb, FS, S, keys, step: int, dt: float):
+    """The position fix's state after this step's sample (every ``fix_hold`` steps) and delivery."""
+    KF = libm.kernels().fix
+    n = S.shape[0]
+    if step % rb.fix_hold == 0:
+        m = step // rb.fix_hold
+        cm = np.full(n, KF.FIX_BASE + np.uint64(m), dtype=np.uint64)
+        cb = np.full(n, KF.FIX_BASE + np.uint64(m // rb.fix_burst), dtype=np.uint64)
+        FS = _rows_of(KF.fix_capture(FS, step * dt, S[:, 0], S[:, 1], S[:, 2], keys, cm, cb, rb.FV), n)
+    return _rows_of(KF.fix_deliver(FS, step * dt, dt), n)
+
+
 def _command(spec, ctrl, S, t: float, first: bool, sample: int):
     """The controller's torques at a control sample, on the state it sees (with the run's noise
     of sample ``sample``), saturated."""
@@ -339,6 +360,7 @@ def _run(spec, advance, report=None) -> Outputs:
         dprev = np.zeros((n, 2))
         m_imu = 0
         g = spec.QP[:, 7]
+        FS = _rows_of(libm.kernels().fix.fix_start(S[:, 0], S[:, 1], S[:, 2]), n) if rb.FV is not None else None
     for step in range(spec.n_steps + 1):
         if report is not None and step:
             report(step)
@@ -354,11 +376,13 @@ def _run(spec, advance, report=None) -> Outputs:
                 m_imu += 1
             if step % rb.enc_hold == 0:
                 SS = _rows_of(LK.encoders_read(SS, A[:, 0], A[:, 1], S[:, 3], rb.ST, rb.IP), n)
+            if FS is not None:
+                FS = _fix_sample(rb, FS, S, keys, step, dt)
         if cont or step % hold == 0:
             if rb is not None:   # the on-board pipeline on the readings (zero duty until its first step)
                 cmd = np.zeros((n, 2))
                 if step > 0:
-                    cmd, est, saf = pipe.step(SS)
+                    cmd, est, saf = pipe.step(SS, FS)
             else:
                 cmd = _command(spec, ctrl, S, t, step == 0, sample)
             if nd > 0:

@@ -28,8 +28,8 @@ from .._kernels import onboard as KO
 from .._kernels import robot as KRB
 from .._kernels.sensors import NS as KRB_NS
 from .._kernels.imperfect import NIP, NW
-from .layout import (NQ, NRV, Q_KD, Q_WHY, RV_EB, RV_IND, RV_IP, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_SF, RV_ST,
-                     RV_VBAT, RV_W)
+from .layout import (NQ, NRV, Q_KD, Q_WHY, RV_EB, RV_FBURST, RV_FHOLD, RV_FON, RV_FV, RV_IND, RV_IP, RV_LAW, RV_MB,
+                     RV_MT, RV_PB, RV_SB, RV_SF, RV_ST, RV_VBAT, RV_W)
 
 __all__ = ["RobotChain", "LAW_IDS", "robot_vector", "is_external_pipeline", "last_disarm", "NRV",
            "RV_PB", "RV_MB", "RV_SB", "RV_EB", "RV_MT", "RV_ST", "RV_VBAT", "RV_LAW", "RV_IND", "RV_SF"]
@@ -67,6 +67,9 @@ class RobotChain:
     SF: np.ndarray | None = None  # (NSF,) the safety machine's thresholds (mipctl.safety.Safety.vector)
     IP: np.ndarray | None = None  # (NIP,) the plant's imperfections (mipctl.realism.Imperfections.plant_vector)
     W: np.ndarray | None = None   # (NW,) the firmware's compensations (mipctl.realism.Imperfections.firmware_vector)
+    FV: np.ndarray | None = None  # (NFV,) the position fix and its pose filter (PositionFix.vector); None: none
+    fix_hold: int = 0             # steps per fix sample
+    fix_burst: int = 1            # fix samples per dropout decision
 
     @property
     def npz(self) -> int:
@@ -92,6 +95,11 @@ def robot_vector(rb: RobotChain) -> np.ndarray:
     RV[RV_SF:RV_SF + len(rb.SF)] = rb.SF
     RV[RV_IP:RV_IP + NIP] = rb.IP
     RV[RV_W:RV_W + NW] = rb.W
+    if rb.FV is not None:
+        RV[RV_FON] = 1.0
+        RV[RV_FHOLD] = rb.fix_hold
+        RV[RV_FBURST] = rb.fix_burst
+        RV[RV_FV:RV_FV + len(rb.FV)] = rb.FV
     return RV
 
 

@@ -6,10 +6,13 @@ from __future__ import annotations
 
 import numpy as np  # BuildKernels.np of the build (mipctl.engine.bound)
 
-from .bound import NPZ, PIPE_INIT, PIPE_STEP, encoders_read, imu_read, robot_derivative, sensors_start
+from .._kernels.estimators import Z_PX, Z_PY, Z_TH, Z_TH0
+from .._kernels.fix import FIX_BASE, FS_N, FS_TC, FS_TH, FS_X, FS_Y, NFS, NFZ
+from .bound import (NPZ, PIPE_INIT, PIPE_STEP, encoders_read, fix_capture, fix_deliver, fix_init, fix_start,
+                    fix_update, imu_read, pipeline_pose, robot_derivative, sensors_start)
 from .layout import (
-    BLOCK, M_GO, NE, NIP, NPR, NQ, NSF, NW, Q_ST, RV_EB, RV_IND, RV_IP, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_SF,
-    RV_ST, RV_VBAT, RV_W, ax4, ax7, kx4, kx7, ld4, ld7, ldC, ldPR, ldSS, st4, st7, stSS)
+    BLOCK, M_GO, NE, NFV, NIP, NPR, NQ, NSF, NW, Q_ST, RV_EB, RV_FBURST, RV_FHOLD, RV_FV, RV_IND, RV_IP, RV_LAW, RV_MB,
+    RV_MT, RV_PB, RV_SB, RV_SF, RV_ST, RV_VBAT, RV_W, ax4, ax7, kx4, kx7, ld4, ld7, ldC, ldPR, ldSS, st4, st7, stSS)
 
 
 def rderiv(y, a, dr, dl, P, RV, extra, fv, fc, fs):
@@ -128,3 +131,59 @@ def update_aux_pass(A, ACA, w, M, nb):
     for j in range(nb):
         if M[M_GO * B + j] > 0.5:
             st4(A, j, ax4(ld4(A, j), w, ld4(ACA, j)))
+
+
+def fix_begin(s, ZP, RV, FS, FZ):
+    """FS, FZ = the position fix's state and its pose filter's at the start."""
+    f = fix_start(s[0], s[1], s[2])
+    for i in range(NFS):
+        FS[i] = f[i]
+    p = pipeline_pose(ZP, RV[RV_PB:RV_PB + NPR], RV[RV_EB:RV_EB + NE])
+    z = fix_init(p[0], p[1], p[2], RV[RV_FV:RV_FV + NFV])
+    for i in range(NFZ):
+        FZ[i] = z[i]
+
+
+def fix_sample(s, key, step, dt, RV, FS):
+    """FS = the position fix's state after this step's sample (every ``RV_FHOLD`` steps) and delivery."""
+    hold = int(RV[RV_FHOLD])
+    if step % hold == 0:
+        m = step // hold
+        c = fix_capture(FS, step * dt, s[0], s[1], s[2], key, FIX_BASE + np.uint64(m),
+                        FIX_BASE + np.uint64(m // int(RV[RV_FBURST])), RV[RV_FV:RV_FV + NFV])
+        for i in range(NFS):
+            FS[i] = c[i]
+    f = fix_deliver(FS, step * dt, dt)
+    for i in range(NFS):
+        FS[i] = f[i]
+
+
+def fix_pipe(ZP, FZ, FS, RV):
+    """The pose filter after a sample of the pipeline: ZP's pose corrected, FZ updated."""
+    out = fix_update(ZP, FZ, FS[FS_X], FS[FS_Y], FS[FS_TH], FS[FS_TC], FS[FS_N], RV[RV_PB:RV_PB + NPR],
+                     RV[RV_EB:RV_EB + NE], RV[RV_FV:RV_FV + NFV])
+    ZP[Z_PX] = out[0]
+    ZP[Z_PY] = out[1]
+    ZP[Z_TH0] = out[2]
+    ZP[Z_TH] = out[3]
+    z = out[4]
+    for i in range(NFZ):
+        FZ[i] = z[i]
+
+
+def robot_fix_start_pass(S, ZPB, FSB, FZB, RV, nb):
+    """The position fix's and its pose filter's state of each trajectory at the start."""
+    for j in range(nb):
+        fix_begin(ld7(S, j), ZPB[j], RV, FSB[j], FZB[j])
+
+
+def robot_fix_pass(S, FSB, KB, step, dt, RV, nb):
+    """This step's position fix sample and delivery."""
+    for j in range(nb):
+        fix_sample(ld7(S, j), KB[j], step, dt, RV, FSB[j])
+
+
+def robot_fix_pipe_pass(ZPB, FZB, FSB, RV, nb):
+    """The pose filter of each trajectory after its pipeline's sample."""
+    for j in range(nb):
+        fix_pipe(ZPB[j], FZB[j], FSB[j], RV)

@@ -14,7 +14,9 @@ from .layout import (
     NIP, NQ, O_DIS_K, O_DIS_WHY, O_LAST_POSE, O_REACH_POSE, Q_KD, Q_ST, Q_WHY, RV_IP, RV_ST, RV_VBAT, ax4, ax7, col10,
     col11, colC, col7, kx4, kx7, unpack_cfg, unpack_icfg)
 from .passes import row_event
-from .robot_passes import pipe, pipe_start, rderiv, sense, sensor_clocks
+from .._kernels.fix import NFS, NFZ
+from .layout import RV_FON
+from .robot_passes import fix_begin, fix_pipe, fix_sample, pipe, pipe_start, rderiv, sense, sensor_clocks
 
 
 def deriv(y, tr, tl, P, extra, fric, fv, fc, fs):
@@ -101,6 +103,11 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAS
         pipe_start(s, ss, C, RV, ZP)
         est = s
         saf = ZP[NPZ - NQ + Q_ST]
+        fon = RV[RV_FON] > 0.5   # the position fix: its state and its pose filter's
+        FSr = np.zeros(NFS)
+        FZr = np.zeros(NFZ)
+        if fon:
+            fix_begin(s, ZP, RV, FSr, FZr)
         dpr = 0.0
         dpl = 0.0
         m_imu = 0
@@ -126,6 +133,8 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAS
         if ROBOT:   # the sensors' samples of this step (before the control sample)
             ss = sense(s, a, ss, dpr, dpl, P, RV, extra, fv, fc, fs, key, to_imu == 0, to_enc == 0, m_imu)
             to_imu, to_enc, m_imu = sensor_clocks(to_imu, to_enc, m_imu, imu_hold, enc_hold)
+            if fon:
+                fix_sample(s, key, step, dt, RV, FSr)
         # ---- stage 0 of RK4 is the control sample (when due)
         cr = tr
         cl = tl
@@ -135,6 +144,8 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAS
                 cl = 0.0
                 if step > 0:
                     cr, cl, est, saf = pipe(ss, C, RV, ZP)
+                    if fon:
+                        fix_pipe(ZP, FZr, FSr, RV)
         elif due:
             seen = s
             if noise:

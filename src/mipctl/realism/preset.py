@@ -14,7 +14,7 @@ from ..errors import RealismError
 from ..estimators import Estimator
 from ..params import Params
 from ..safety import ARM_MODES
-from ..sensors import IMU, Encoders, Sensors
+from ..sensors import IMU, Encoders, PositionFix, Sensors
 from .imperfections import BUILDER, IMPERFECT_Q_BIAS, POWER_UP_GYRO_BIAS_STD, Imperfections
 from .parts import Delay, ParamMismatch, Sampler, Saturation, SensorNoise, WheelFriction
 from .plant import perturb_params
@@ -27,7 +27,7 @@ _STREAM_NOISE, _STREAM_MISMATCH, _STREAM_SENSORS = 0, 1, 2
 
 _PARTS = {"sampling": Sampler, "delay": Delay, "noise": SensorNoise, "saturation": Saturation,
           "friction": WheelFriction, "mismatch": ParamMismatch, "sensors": Sensors, "motors": Motors,
-          "estimator": Estimator, "imperfections": Imperfections}
+          "estimator": Estimator, "imperfections": Imperfections, "fix": PositionFix}
 #: the parts of the robot as built (they go together: :meth:`Realism.robot`)
 ROBOT_PARTS = ("sensors", "motors", "estimator")
 #: masses and inertias of the robot preset: ±20 % (what a builder weighs or estimates)
@@ -55,6 +55,10 @@ def _coerce(name: str, value):
             return Motors(DCMotor(**value))
         except TypeError as exc:
             raise RealismError(f"motors: {exc}") from None
+    if name == "fix" and isinstance(value, str):
+        return PositionFix.preset(value)
+    if name == "fix" and not isinstance(value, dict):
+        raise RealismError(f"fix = {value!r}: must be None, a PositionFix, its fields or 'mocap', 'uwb', 'camera'")
     if name == "estimator" and isinstance(value, str):
         return Estimator(value)
     if name == "sensors" and isinstance(value, dict):
@@ -104,6 +108,8 @@ class Realism:
     arm : how the on-board safety machine starts (:class:`mipctl.safety.Safety`): "start" —
         armed at the start, the run started upright counts as held upright; "hold" —
         DISARMED until held upright (|α̂| < 0.3 rad) for 0.4 s, then a soft start
+    fix : an absolute position fix (:class:`~mipctl.sensors.PositionFix`, or a preset's name
+        "mocap", "uwb", "camera") fused by the EKF pipeline (robot chain with the EKF only); None: none
 
     Noise and delay need a sampled loop: without ``sampling`` the controller is then sampled
     at every step.
@@ -132,6 +138,7 @@ class Realism:
     estimator: Estimator | None = None
     arm: str = "start"
     imperfections: Imperfections | None = None
+    fix: PositionFix | None = None
 
     def __post_init__(self) -> None:
         for name in _PARTS:
@@ -146,6 +153,8 @@ class Realism:
         if self.imperfections is not None and not given:
             raise RealismError("imperfections: only with the robot chain (sensors, motors, estimator); start from "
                                "Realism.robot()")
+        if self.fix is not None and (not given or self.estimator.kind != "ekf"):
+            raise RealismError("fix: only with the robot chain and its EKF (Realism.robot(estimator='ekf'))")
         if given and len(given) < len(ROBOT_PARTS):
             missing = [p for p in ROBOT_PARTS if p not in given]
             raise RealismError(f"{missing[0]}: the robot chain needs sensors, motors and estimator together "
@@ -164,7 +173,7 @@ class Realism:
 
     @classmethod
     def robot(cls, estimator: "str | Estimator" = "ekf", calibrated: bool = True, imperfect: bool = False,
-              **changes: Any) -> "Realism":
+              fix: "str | PositionFix | None" = None, **changes: Any) -> "Realism":
         """The robot as built: IMU and encoders (:class:`~mipctl.sensors.Sensors` defaults), the
         on-board pipeline at 200 Hz (``estimator`` → controller → torque to duty), DC motors
         (:class:`~mipctl.actuators.DCMotor` defaults), wheel friction, and the mismatch
@@ -174,7 +183,8 @@ class Realism:
         compensation (:data:`~mipctl.realism.imperfections.BUILDER`; the IMU's gyro bias then that
         of an MPU-6050 at power-up, :data:`~mipctl.realism.imperfections.POWER_UP_GYRO_BIAS_STD`,
         and the EKF's bias process noise :data:`~mipctl.realism.imperfections.IMPERFECT_Q_BIAS`);
-        ``changes`` replace parts (e.g.
+        ``fix``: an absolute position fix fused on board (:class:`~mipctl.sensors.PositionFix`
+        or "mocap", "uwb", "camera"; None: none); ``changes`` replace parts (e.g.
         ``seed=3``, ``imperfections=BUILDER.replace(trim=0.0)``).
 
         >>> r = Realism.robot()
@@ -196,7 +206,8 @@ class Realism:
                 est = Estimator("ekf", dataclasses.replace(est.tuning, q_bias=IMPERFECT_Q_BIAS))
         base = cls(sampling=Sampler(0.005), delay=None, noise=None, saturation=None, friction=WheelFriction(),
                    mismatch=ParamMismatch(ROBOT_MISMATCH if calibrated else ROBOT_MISMATCH_UNCALIBRATED),
-                   sensors=sensors, motors=Motors(), estimator=est, imperfections=BUILDER if imperfect else None)
+                   sensors=sensors, motors=Motors(), estimator=est, imperfections=BUILDER if imperfect else None,
+                   fix=fix)
         return base.replace(**changes) if changes else base
 
     @classmethod
@@ -244,7 +255,8 @@ class Realism:
                 **({"sensors": self.sensors.to_dict(), "motors": self.motors.to_dict(),
                     "estimator": self.estimator.to_dict()} if self.is_robot else {}),
                 **({"imperfections": self.imperfections.to_dict()} if self.imperfections is not None else {}),
-                **({"arm": self.arm} if self.arm != "start" else {})}
+                **({"arm": self.arm} if self.arm != "start" else {}),
+                **({"fix": self.fix.to_dict()} if self.fix is not None else {})}
 
     # ------------------------------------------------------------------ per-run draws
     def noise_keys(self, run_ids) -> np.ndarray:
