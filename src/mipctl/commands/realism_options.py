@@ -7,6 +7,7 @@ from typing import Any
 from . import UsageError
 from ..limits import whole_steps
 from ..realism import DEFAULT_NOISE_STD, REALISTIC, Realism, RealismError
+from ..sensors import FIX_PRESETS
 from .common import floats
 
 __all__ = ["add_realism_options", "realism_from_args", "realism_text"]
@@ -41,6 +42,10 @@ def add_realism_options(p) -> None:
     p.add_argument("--estimator", default=None, choices=("ekf", "cf"),
                    help="the robot's on-board estimator, with --realism robot: ekf (default) or cf "
                         "(complementary filter)")
+    p.add_argument("--fix", default=None, metavar="KIND",
+                   help="an absolute position fix fused by the robot's EKF, with --realism robot: mocap (motion "
+                        "capture, 0.5 mm at 200 Hz, with heading), uwb (UWB beacons, 15 cm at 10 Hz) or camera "
+                        "(AprilTags, 1 cm at 20 Hz, seen intermittently); docs/robot.md (default: none)")
     p.add_argument("--delay", default=None,
                    help="computation delay [s], a whole multiple of --dt (default: none)")
     p.add_argument("--noise", default=None,
@@ -112,6 +117,12 @@ def realism_from_args(args) -> Realism | None:
     est = getattr(args, "estimator", None)
     if est is not None and profile != "robot":
         raise UsageError(f"--estimator {est}: only with --realism robot")
+    fix = getattr(args, "fix", None)
+    if fix is not None:
+        if profile != "robot" or (est or "ekf") != "ekf":
+            raise UsageError(f"--fix {fix}: only with --realism robot and its EKF")
+        if fix not in FIX_PRESETS:
+            raise UsageError(f"--fix {fix}: must be one of {', '.join(FIX_PRESETS)}")
     if profile == "robot":
         for part, option, why in (("saturation", "--torque-limit", "the motors' current limit and the battery "
                                    "bound the torque"), ("noise", "--noise", "the robot's sensors model the noise"),
@@ -121,7 +132,7 @@ def realism_from_args(args) -> Realism | None:
                 raise UsageError(f"{option}: not with --realism robot ({why})")
     try:
         if profile == "robot":
-            return Realism.robot(est or "ekf").replace(**parts)
+            return Realism.robot(est or "ekf", fix=fix).replace(**parts)
         if profile == "default":
             return REALISTIC.replace(**parts)
         if not parts or set(parts) == {"seed"}:
@@ -139,6 +150,8 @@ def realism_text(realism: Realism | None) -> str:
     parts = []
     if realism.is_robot:
         parts.append(f"robot ({realism.estimator.kind.upper()}, IMU and encoders, DC motors)")
+        if realism.fix is not None:
+            parts.append(f"position fix {realism.fix.rate:g} Hz")
     if d.get("control_period"):
         parts.append(f"sampled {1 / d['control_period']:.0f} Hz")
     if d.get("delay"):

@@ -1,0 +1,80 @@
+"""The uncalibrated robot with an absolute position fix: the targets of issue 22 (docs/robot.md,
+"An absolute position fix").
+
+    python benchmarks/bench_fix.py            # writes benchmarks/results/bench_fix.json
+    python benchmarks/bench_fix.py --n 50     # fewer runs (not for the docs)
+
+The uncalibrated robot (``Realism.robot(calibrated=False)``: R, E_d and b each ±1 %, masses and
+inertias ±20 %; EKF, posture law on board; compiled loop) on the first ``n`` (200) runs of
+``mipctl.compare.random_set(1000, seed=0)``, 25 s, without a fix and with each preset of
+``mipctl.sensors.PositionFix``.  Success: status ok, within the row's tolerance of the goal
+(true state: 2 cm and 2°; UWB 5 cm and 2°, the issue's targets) from some time ≤ 20 s to the
+end, peak |α| ≤ 0.35 rad (bench_robot.py's definition).  Also: falls, peak |α|, the final
+position and heading errors, and what the pose filter did (fixes accepted and rejected are not
+outputs of the loop: the final errors of the estimate against the truth show it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import write  # noqa: E402
+
+import mipctl  # noqa: E402
+from mipctl.compare import random_set  # noqa: E402
+from mipctl.sensors import FIX_PRESETS  # noqa: E402
+
+DURATION, BY, ALPHA_MAX = 25.0, 20.0, 0.35
+DEG2 = math.radians(2.0)
+#: case -> (the fix, the target's position tolerance [m], the target's success rate)
+CASES = {"none": (None, 0.02, None), "mocap": ("mocap", 0.02, 0.99), "uwb": ("uwb", 0.05, 0.95),
+         "camera": ("camera", 0.02, None)}
+
+
+def run_case(X, G, fix, tol) -> dict:
+    R = mipctl.Realism.robot(calibrated=False, fix=fix)
+    t = time.perf_counter()
+    b = mipctl.simulate_batch(X, controller="posture", goal=G, realism=R, duration=DURATION,
+                              pose_tolerance=(tol, DEG2), tolerances=(0.02, 0.05))
+    ok = (b.status_code == 0) & (b.t_settle_pose <= BY) & (b.peak_alpha <= ALPHA_MAX)
+    e = b.final_states[:, 2] - G[:, 2]
+    he = np.degrees(np.abs((e + np.pi) % (2 * np.pi) - np.pi))
+    pe = b.final_pos_err
+    return {"n": len(X), "wall_s": time.perf_counter() - t, "tolerance_m": tol, "tolerance_deg": 2.0,
+            "success_rate": float(ok.mean()), "fell": int((b.status_code != 0).sum()),
+            "peak_alpha_max": float(b.peak_alpha.max()),
+            "final_pos_err_mm_p50_p90_max": [float(v) for v in 1e3 * np.percentile(pe, [50, 90, 100])],
+            "final_heading_err_deg_p50_p90_max": [float(v) for v in np.percentile(he, [50, 90, 100])],
+            "final_within_2cm": float((pe <= 0.02).mean()), "final_within_5cm": float((pe <= 0.05).mean())}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=200)
+    args = ap.parse_args()
+    X, G = random_set(1000, seed=0)
+    X, G = X[:args.n], G[:args.n]
+    mipctl.simulate_batch(X[:64], controller="posture", goal=G[:64], realism=mipctl.Realism.robot(fix="mocap"),
+                          duration=0.1)  # compile / load
+    rows = {}
+    for key, (fix, tol, target) in CASES.items():
+        rows[key] = {"fix": FIX_PRESETS.get(fix), "target": target, **run_case(X, G, fix, tol)}
+        r = rows[key]
+        print(f"{key:8s} {r['success_rate']:.3f} fell {r['fell']} peak {r['peak_alpha_max']:.3f} "
+              f"pos {r['final_pos_err_mm_p50_p90_max']} head {r['final_heading_err_deg_p50_p90_max']} "
+              f"{r['wall_s']:.0f} s", file=sys.stderr)
+    write("bench_fix", {"command": "python benchmarks/bench_fix.py", "n": args.n,
+                        "set": f"the first {args.n} of mipctl.compare.random_set(1000, seed=0)",
+                        "realism": "Realism.robot(calibrated=False, fix=...)", "duration": DURATION,
+                        "success_by": BY, "rows": rows})
+
+
+if __name__ == "__main__":
+    main()
