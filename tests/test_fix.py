@@ -156,7 +156,7 @@ def test_pose_filter_uses_the_pose_at_the_capture_time_and_gates_an_outlier():
 
 
 def _final_errors(b, G):
-    e = b.states[:, -1, :3] - G
+    e = b.final_states[:, :3] - G
     return np.hypot(e[:, 0], e[:, 1]), np.abs((e[:, 2] + np.pi) % (2 * np.pi) - np.pi)
 
 
@@ -169,6 +169,7 @@ def test_uncalibrated_robot_reaches_its_goals_with_the_fix_and_not_without():
     d0, _ = _final_errors(mipctl.simulate_batch(X, realism=Realism.robot(calibrated=False), **kw), G)
     dm, am = _final_errors(mipctl.simulate_batch(X, realism=Realism.robot(calibrated=False, fix="mocap"), **kw), G)
     du, _ = _final_errors(mipctl.simulate_batch(X, realism=Realism.robot(calibrated=False, fix="uwb"), **kw), G)
+    print(d0, dm, du, np.degrees(am))
     assert d0.max() > 0.05, d0
     assert dm.max() < 0.02 and np.degrees(am).max() < 2.0, (dm, am)
     assert du.max() < 0.05, du

@@ -252,17 +252,15 @@ def fix_update(Z, F, fx, fy, fth, ftc, fn, P, E, FV):
     """The pose filter one pipeline sample on (after the EKF pipeline's step, state ``Z``),
     with the latest delivered fix (fx, fy, fθ captured at ``ftc`` [s], ``fn`` the number
     delivered so far): (the pipeline's corrected x, y, θ_0, gyro-aided heading; the new
-    pose filter state)."""
+    pose filter state): the pipeline's pose becomes the filter's."""
     x, y, th = pipeline_pose(Z, P, E)
     dth = th - F[2]
     thm = F[2] + 0.5 * dth
     ds = (x - F[0]) * np.cos(thm) + (y - F[1]) * np.sin(thm)
     Pp = pose_propagate(F, ds, dth, thm, FV)
-    # the scales' correction of this increment
-    ex = F[FZ_SD] * ds * np.cos(thm)
-    ey = F[FZ_SD] * ds * np.sin(thm)
-    et = F[FZ_SD + 1] * dth + F[FZ_SD + 2] * ds
-    X = [x + ex, y + ey, th + et, F[FZ_SD], F[FZ_SD + 1], F[FZ_SD + 2]]
+    # the filter's pose: the odometry's increment with the scales' correction
+    X = [F[0] + (1.0 + F[FZ_SD]) * ds * np.cos(thm), F[1] + (1.0 + F[FZ_SD]) * ds * np.sin(thm),
+         F[2] + (1.0 + F[FZ_SD + 1]) * dth + F[FZ_SD + 2] * ds, F[FZ_SD], F[FZ_SD + 1], F[FZ_SD + 2]]
     k = Z[K_EKF]
     T = FV[FV_T]
     slot = ring_slot(k, NR)
@@ -294,6 +292,4 @@ def fix_update(Z, F, fx, fy, fth, ftc, fn, P, E, FV):
     Fn[FZ_N] = np.where(new, fn, F[FZ_N])
     Fn[FZ_ACC] = np.where(up, F[FZ_ACC] + 1.0, F[FZ_ACC])
     Fn[FZ_REJ] = np.where(new & (nis > FV[FV_GATE2]), F[FZ_REJ] + 1.0, F[FZ_REJ])
-    turn = Xn[2] - th
-    return Xn[0], Xn[1], Z[Z_TH0] + turn, Z[Z_TH] + turn, Fn
-
+    return Xn[0], Xn[1], Z[Z_TH0] + (Xn[2] - th), Z[Z_TH] + (Xn[2] - th), Fn

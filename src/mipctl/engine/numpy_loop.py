@@ -295,7 +295,8 @@ def _bookkeeping(spec, S, trq, G, alive, step: int, prev, O, reach, last):
 def _robot_start(spec, S, Cw, n: int):
     """The robot at the start: auxiliary plant states (φ_r, φ_l from α(0): zero counts; no
     current), its kernels (the C library's elementary functions, see :mod:`.libm`), the sensor
-    state, the pipeline started from the initial state and counts, its safety state."""
+    state, the pipeline started from the initial state and counts, its safety state, the
+    position fix's state (None without one)."""
     rb = spec.robot
     A = np.zeros((n, KRB.NAUX))
     A[:, 0] = A[:, 1] = S[:, 3]
@@ -304,11 +305,15 @@ def _robot_start(spec, S, Cw, n: int):
                                    rb.vbat), n)
     pipe = _Onboard(rb, Cw.T, n) if rb.pipeline is None else _External(rb.pipeline)
     saf = pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1], [SS[KRB.SS_CAL + i] for i in range(3)])
-    return A, LK, SS, pipe, saf
+    FS = _rows_of(libm.kernels().fix.fix_start(S[:, 0], S[:, 1], S[:, 2]), n) if rb.FV is not None else None
+    return A, LK, SS, pipe, saf, FS
 
 
 def _fix_sample(rb, FS, S, keys, step: int, dt: float):
-    """The position fix's state after this step's sample (every ``fix_hold`` steps) and delivery."""
+    """The position fix's state after this step's sample (every ``fix_hold`` steps) and delivery
+    (None without a fix)."""
+    if FS is None:
+        return None
     KF = libm.kernels().fix
     n = S.shape[0]
     if step % rb.fix_hold == 0:
@@ -355,12 +360,10 @@ def _run(spec, advance, report=None) -> Outputs:
     cont = hold == 0
     sample = 0
     if rb is not None:
-        A, LK, SS, pipe, saf = _robot_start(spec, S, Cw, n)
-        est = S.copy()
-        dprev = np.zeros((n, 2))
+        A, LK, SS, pipe, saf, FS = _robot_start(spec, S, Cw, n)
+        est, dprev = S.copy(), np.zeros((n, 2))
         m_imu = 0
         g = spec.QP[:, 7]
-        FS = _rows_of(libm.kernels().fix.fix_start(S[:, 0], S[:, 1], S[:, 2]), n) if rb.FV is not None else None
     for step in range(spec.n_steps + 1):
         if report is not None and step:
             report(step)
@@ -376,8 +379,7 @@ def _run(spec, advance, report=None) -> Outputs:
                 m_imu += 1
             if step % rb.enc_hold == 0:
                 SS = _rows_of(LK.encoders_read(SS, A[:, 0], A[:, 1], S[:, 3], rb.ST, rb.IP), n)
-            if FS is not None:
-                FS = _fix_sample(rb, FS, S, keys, step, dt)
+            FS = _fix_sample(rb, FS, S, keys, step, dt)
         if cont or step % hold == 0:
             if rb is not None:   # the on-board pipeline on the readings (zero duty until its first step)
                 cmd = np.zeros((n, 2))
