@@ -52,12 +52,41 @@ def run_case(X, G, fix, tol) -> dict:
             "peak_alpha_max": float(b.peak_alpha.max()),
             "final_pos_err_mm_p50_p90_max": [float(v) for v in 1e3 * np.percentile(pe, [50, 90, 100])],
             "final_heading_err_deg_p50_p90_max": [float(v) for v in np.percentile(he, [50, 90, 100])],
-            "final_within_2cm": float((pe <= 0.02).mean()), "final_within_5cm": float((pe <= 0.05).mean())}
+            "final_within_2cm": float((pe <= 0.02).mean()), "final_within_5cm": float((pe <= 0.05).mean()),
+            # the position alone (no heading): stays within 2 cm / 5 cm from some time <= 20 s
+            "position_only_2cm": float(pos_ok(b, 0, BY).mean()), "position_only_5cm": float(pos_ok(b, 1, BY).mean()),
+            "failed_t_settle_pose": [float(v) for v in b.t_settle_pose[~ok]]}
+
+
+def wrapped_deg(a) -> np.ndarray:
+    return np.degrees(np.abs((a + np.pi) % (2 * np.pi) - np.pi))
+
+
+def diagnosis(X, G, fix) -> dict:
+    """Where the heading error comes from: the estimate against the truth and the estimate (what the
+    law sees) against the goal, recorded every 0.5 s (percentiles 50 / 90 / 100 over the runs)."""
+    b = mipctl.simulate_batch(X, controller="posture", goal=G, realism=mipctl.Realism.robot(calibrated=False, fix=fix),
+                              duration=DURATION, mode="trajectories", record_every=500)
+    est, st = b.estimates, b.states
+    pct = lambda v: [float(x) for x in np.percentile(v, [50, 90, 100])]   # noqa: E731
+    late = slice(2, None)   # from 1 s on
+    return {"n": len(X), "estimate_pos_err_mm_max_from_1s": float(1e3 * np.hypot(
+                *(est[:, late, :2] - st[:, late, :2]).transpose(2, 0, 1)).max()),
+            "estimate_heading_err_deg_max_from_1s": float(wrapped_deg(est[:, late, 2] - st[:, late, 2]).max()),
+            "at_end_estimate_heading_err_deg": pct(wrapped_deg(st[:, -1, 2] - est[:, -1, 2])),
+            "at_end_estimate_pos_err_mm": pct(1e3 * np.hypot(*(est[:, -1, :2] - st[:, -1, :2]).T)),
+            "at_end_law_heading_from_goal_deg": pct(wrapped_deg(est[:, -1, 2] - G[:, 2])),
+            "at_end_law_distance_to_goal_mm": pct(1e3 * np.hypot(*(est[:, -1, :2] - G[:, :2]).T))}
+
+
+def pos_ok(b, k, by) -> np.ndarray:
+    return (b.status_code == 0) & (b.t_settle[:, k] <= by) & (b.peak_alpha <= ALPHA_MAX)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--probe", type=int, default=40, help="runs of the diagnosis (trajectories)")
     args = ap.parse_args()
     X, G = random_set(1000, seed=0)
     X, G = X[:args.n], G[:args.n]
@@ -69,7 +98,11 @@ def main() -> None:
         r = rows[key]
         print(f"{key:8s} {r['success_rate']:.3f} fell {r['fell']} peak {r['peak_alpha_max']:.3f} "
               f"pos {r['final_pos_err_mm_p50_p90_max']} head {r['final_heading_err_deg_p50_p90_max']} "
-              f"{r['wall_s']:.0f} s", file=sys.stderr)
+              f"pos-only {r['position_only_2cm']:.3f} / {r['position_only_5cm']:.3f} {r['wall_s']:.0f} s",
+              file=sys.stderr)
+        if fix is not None:
+            r["diagnosis"] = diagnosis(X[:args.probe], G[:args.probe], fix)
+            print(f"         {r['diagnosis']}", file=sys.stderr)
     write("bench_fix", {"command": "python benchmarks/bench_fix.py", "n": args.n,
                         "set": f"the first {args.n} of mipctl.compare.random_set(1000, seed=0)",
                         "realism": "Realism.robot(calibrated=False, fix=...)", "duration": DURATION,

@@ -169,7 +169,6 @@ def test_uncalibrated_robot_reaches_its_goals_with_the_fix_and_not_without():
     d0, _ = _final_errors(mipctl.simulate_batch(X, realism=Realism.robot(calibrated=False), **kw), G)
     dm, am = _final_errors(mipctl.simulate_batch(X, realism=Realism.robot(calibrated=False, fix="mocap"), **kw), G)
     du, _ = _final_errors(mipctl.simulate_batch(X, realism=Realism.robot(calibrated=False, fix="uwb"), **kw), G)
-    print(d0, dm, du, np.degrees(am))
     assert d0.max() > 0.05, d0
     assert dm.max() < 0.02 and np.degrees(am).max() < 2.0, (dm, am)
     assert du.max() < 0.05, du
