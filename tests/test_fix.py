@@ -189,3 +189,45 @@ def test_compiled_exact_build_equals_numpy_with_a_fix():
     np.testing.assert_array_equal(c.estimates, bn.estimates[0])
     plain = mipctl.ClosedLoop("full", "posture", R.replace(fix=None)).response(X, compiled=False, **kw)
     assert np.abs(plain.estimates[:, :, :2] - bn.estimates[:, :, :2]).max() > 1e-4   # (the fix acted)
+
+
+def test_exported_c_fix_equals_the_python_filter_bit_for_bit(tmp_path):
+    """mip_fix (double) after each mip_step equals FixFilter after each Pipeline step, bit for bit,
+    in the pipeline's state and in the filter's, over 300 samples of a recorded run with a fix of
+    the true pose every 4th sample, 10 ms old, noisy, and an outlier now and then."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).parent))
+    from _robot_data import record
+
+    from mipctl.export import Pipeline, export_c, load_c
+    from mipctl.export.cfix import FixFilter, export_fix_c, load_fix_c
+
+    rec = record(duration=1.5, seed=7)
+    fix = PositionFix(rate=50.0, noise=0.01, latency=0.01, heading_noise=0.01)
+    pipe = Pipeline("posture", "ekf")
+    flt = FixFilter(pipe, fix)
+    d = export_fix_c(flt, export_c(pipe, tmp_path, precision="double"), precision="double")
+    c = load_c(d)
+    cf = load_fix_c(c)
+    x0, c0 = rec.states[0], rec.readings[0, 6:]
+    pipe.reset(x0, c0)
+    flt.reset()
+    c.reset(x0, c0)
+    cf.reset()
+    np.testing.assert_array_equal(cf.F, flt.F)
+    rng = np.random.default_rng(0)
+    reading, n = (0.0, 0.0, 0.0, 0.0, 0.0), 0
+    for k, r in enumerate(rec.readings[1:301], start=1):
+        pipe.step(r)
+        c.step(r)
+        if k % 4 == 0 and k >= 2:
+            n += 1
+            s = rec.states[k - 2, :3] + np.r_[0.01 * rng.normal(size=2), 0.0]
+            s[0] += 1.0 if n % 7 == 0 else 0.0
+            reading = (s[0], s[1], s[2] + 0.01 * rng.normal(), (k - 2) * pipe.period, n)
+        flt.update(reading)
+        cf.update(reading)
+        np.testing.assert_array_equal(c.Z, pipe.Z)
+        np.testing.assert_array_equal(cf.F, flt.F)
+    assert flt.F[KF.FZ_ACC] > 50 and flt.F[KF.FZ_REJ] >= 5   # fixes fused, outliers gated

@@ -196,9 +196,10 @@ def pose_propagate(F, ds, dth, thm, FV):
     return Pn
 
 
-def ring_pose(F, tc, k, T):
-    """The pose at time ``tc`` [s], interpolated between the ring's samples (sample k the newest)."""
-    j = tc / T
+def ring_pose(F, tc, k, per):
+    """The pose at time ``tc`` [s], interpolated between the ring's samples (sample k the newest,
+    ``per`` the period [s])."""
+    j = tc / per
     j0 = np.minimum(np.floor(j), k)
     w = np.where(j0 >= k, 0.0, j - j0)
     s0 = ring_slot(j0, NR)
@@ -225,9 +226,9 @@ def fix_nis(Pp, nx, ny, nth, FV):
     return nis, nis_h
 
 
-def pose_update(X, Pp, nu, use, Rv):
+def pose_update(X, Pp, Nu, U, Rv):
     """The three scalar measurements (x, y, θ) of the pose one at a time: (X (6,), P (36,))
-    updated where ``use`` (3 flags) is set; ``nu`` the innovations at X."""
+    updated where ``U`` (3 flags) is set; ``Nu`` the innovations at X."""
     Xn = [0.0] * 6
     Pn = [0.0] * 36
     for i in range(6):
@@ -236,15 +237,15 @@ def pose_update(X, Pp, nu, use, Rv):
         Pn[i] = Pp[i]
     PH = [0.0] * 6
     for m in range(3):
-        y = nu[m] - (Xn[m] - X[m])
+        y = Nu[m] - (Xn[m] - X[m])
         s = Pn[7 * m] + Rv[m]
         for i in range(6):
             PH[i] = Pn[6 * i + m]
         for i in range(6):
-            Xn[i] = np.where(use[m], Xn[i] + PH[i] * y / s, Xn[i])
+            Xn[i] = np.where(U[m] > 0.5, Xn[i] + PH[i] * y / s, Xn[i])
         for i in range(6):
             for j in range(6):
-                Pn[6 * i + j] = np.where(use[m], Pn[6 * i + j] - PH[i] * PH[j] / s, Pn[6 * i + j])
+                Pn[6 * i + j] = np.where(U[m] > 0.5, Pn[6 * i + j] - PH[i] * PH[j] / s, Pn[6 * i + j])
     return Xn, Pn
 
 
@@ -273,11 +274,13 @@ def fix_update(Z, F, fx, fy, fth, ftc, fn, P, E, FV):
         Fn[FZ_R + 3 * i + 2] = np.where(slot == i, X[2], F[FZ_R + 3 * i + 2])
     new = fn > F[FZ_N] + 0.5
     cx, cy, ct = ring_pose(Fn, ftc, k, T)
-    nu = [fx - cx, fy - cy, wrap_angle(fth - ct)]
-    nis, nis_h = fix_nis(Pp, nu[0], nu[1], nu[2], FV)
+    Nu = [fx - cx, fy - cy, wrap_angle(fth - ct)]
+    nis, nis_h = fix_nis(Pp, Nu[0], Nu[1], Nu[2], FV)
     up = new & (nis <= FV[FV_GATE2])
     uh = new & (FV[FV_HEAD] > 0.5) & (nis_h <= FV[FV_GATE1])
-    Xn, Pn = pose_update(X, Pp, nu, [up, up, uh], [FV[FV_RP], FV[FV_RP], FV[FV_RH]])
+    U = [np.where(up, 1.0, 0.0), np.where(up, 1.0, 0.0), np.where(uh, 1.0, 0.0)]
+    Rv = [FV[FV_RP], FV[FV_RP], FV[FV_RH]]
+    Xn, Pn = pose_update(X, Pp, Nu, U, Rv)
     dx = Xn[0] - X[0]
     dy = Xn[1] - X[1]
     dt = Xn[2] - X[2]
