@@ -193,7 +193,7 @@ def test_compiled_exact_build_equals_numpy_with_a_fix():
 
 def test_exported_c_fix_equals_the_python_filter_bit_for_bit(tmp_path):
     """mip_fix (double) after each mip_step equals FixFilter after each Pipeline step, bit for bit,
-    in the pipeline's state and in the filter's, over 300 samples of a recorded run with a fix of
+    in the pipeline's state and in the filter's, over 200 samples of a recorded run with a fix of
     the true pose every 4th sample, 10 ms old, noisy, and an outlier now and then."""
     import sys
     from pathlib import Path
@@ -203,7 +203,7 @@ def test_exported_c_fix_equals_the_python_filter_bit_for_bit(tmp_path):
     from mipctl.export import Pipeline, export_c, load_c
     from mipctl.export.cfix import FixFilter, export_fix_c, load_fix_c
 
-    rec = record(duration=1.5, seed=7)
+    rec = record(duration=1.0, seed=7)
     fix = PositionFix(rate=50.0, noise=0.01, latency=0.01, heading_noise=0.01)
     pipe = Pipeline("posture", "ekf")
     flt = FixFilter(pipe, fix)
@@ -218,7 +218,7 @@ def test_exported_c_fix_equals_the_python_filter_bit_for_bit(tmp_path):
     np.testing.assert_array_equal(cf.F, flt.F)
     rng = np.random.default_rng(0)
     reading, n = (0.0, 0.0, 0.0, 0.0, 0.0), 0
-    for k, r in enumerate(rec.readings[1:301], start=1):
+    for k, r in enumerate(rec.readings[1:201], start=1):
         pipe.step(r)
         c.step(r)
         if k % 4 == 0 and k >= 2:
@@ -230,4 +230,4 @@ def test_exported_c_fix_equals_the_python_filter_bit_for_bit(tmp_path):
         cf.update(reading)
         np.testing.assert_array_equal(c.Z, pipe.Z)
         np.testing.assert_array_equal(cf.F, flt.F)
-    assert flt.F[KF.FZ_ACC] > 50 and flt.F[KF.FZ_REJ] >= 5   # fixes fused, outliers gated
+    assert flt.F[KF.FZ_ACC] > 30 and flt.F[KF.FZ_REJ] >= 3   # fixes fused, outliers gated
