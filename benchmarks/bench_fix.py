@@ -7,7 +7,8 @@
 The uncalibrated robot (``Realism.robot(calibrated=False)``: R, E_d and b each ±1 %, masses and
 inertias ±20 %; EKF, posture law on board; compiled loop) on the first ``n`` (200) runs of
 ``mipctl.compare.random_set(1000, seed=0)``, 25 s, without a fix and with each preset of
-``mipctl.sensors.PositionFix``.  Success: status ok, within the row's tolerance of the goal
+``mipctl.sensors.PositionFix`` (and, for contrast, the calibrated robot
+``Realism.robot(fix="mocap")``).  Success: status ok, within the row's tolerance of the goal
 (true state: 2 cm and 2°; UWB 5 cm and 2°, the issue's targets) from some time ≤ 20 s to the
 end, peak |α| ≤ 0.35 rad (bench_robot.py's definition).  Also: falls, peak |α|, the final
 position and heading errors, and what the pose filter did (fixes accepted and rejected are not
@@ -33,13 +34,14 @@ from mipctl.sensors import FIX_PRESETS  # noqa: E402
 
 DURATION, BY, ALPHA_MAX = 25.0, 20.0, 0.35
 DEG2 = math.radians(2.0)
-#: case -> (the fix, the target's position tolerance [m], the target's success rate)
-CASES = {"none": (None, 0.02, None), "mocap": ("mocap", 0.02, 0.99), "uwb": ("uwb", 0.05, 0.95),
-         "camera": ("camera", 0.02, None)}
+#: case -> (the fix, the target's position tolerance [m], the target's success rate, the robot calibrated)
+CASES = {"none": (None, 0.02, None, False), "mocap": ("mocap", 0.02, 0.99, False),
+         "uwb": ("uwb", 0.05, 0.95, False), "camera": ("camera", 0.02, None, False),
+         "mocap, calibrated robot": ("mocap", 0.02, None, True)}
 
 
-def run_case(X, G, fix, tol) -> dict:
-    R = mipctl.Realism.robot(calibrated=False, fix=fix)
+def run_case(X, G, fix, tol, calibrated=False) -> dict:
+    R = mipctl.Realism.robot(calibrated=calibrated, fix=fix)
     t = time.perf_counter()
     b = mipctl.simulate_batch(X, controller="posture", goal=G, realism=R, duration=DURATION,
                               pose_tolerance=(tol, DEG2), tolerances=(0.02, 0.05))
@@ -93,14 +95,15 @@ def main() -> None:
     mipctl.simulate_batch(X[:64], controller="posture", goal=G[:64], realism=mipctl.Realism.robot(fix="mocap"),
                           duration=0.1)  # compile / load
     rows = {}
-    for key, (fix, tol, target) in CASES.items():
-        rows[key] = {"fix": FIX_PRESETS.get(fix), "target": target, **run_case(X, G, fix, tol)}
+    for key, (fix, tol, target, cal) in CASES.items():
+        rows[key] = {"fix": FIX_PRESETS.get(fix), "target": target, "calibrated": cal,
+                     **run_case(X, G, fix, tol, cal)}
         r = rows[key]
         print(f"{key:8s} {r['success_rate']:.3f} fell {r['fell']} peak {r['peak_alpha_max']:.3f} "
               f"pos {r['final_pos_err_mm_p50_p90_max']} head {r['final_heading_err_deg_p50_p90_max']} "
               f"pos-only {r['position_only_2cm']:.3f} / {r['position_only_5cm']:.3f} {r['wall_s']:.0f} s",
               file=sys.stderr)
-        if fix is not None:
+        if fix is not None and not cal:
             r["diagnosis"] = diagnosis(X[:args.probe], G[:args.probe], fix)
             print(f"         {r['diagnosis']}", file=sys.stderr)
     write("bench_fix", {"command": "python benchmarks/bench_fix.py", "n": args.n,
