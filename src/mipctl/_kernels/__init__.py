@@ -16,6 +16,8 @@ Submodules:
 * :mod:`.bench` — the bench experiments of system identification (:mod:`mipctl.identify`);
 * :mod:`.robot` — the robot in the closed loop: the plant driven by duty cycles through its
   motors (with the wheel angles and currents as auxiliary states), its sensors' samples.
+* :mod:`.fix` — an absolute position fix: its samples in the plant, and its pose filter on board
+  (after the EKF pipeline's step: the odometry pose corrected, latency and outliers handled).
 
 The kernel subset
 -----------------
