@@ -187,7 +187,7 @@ def test_compiled_exact_build_equals_numpy_with_a_fix():
     np.testing.assert_array_equal(b.estimates, bn.estimates)
     c = simulate(X[0], controller="posture", goal=G[0], realism=R, duration=0.6, fastmath="exact")
     np.testing.assert_array_equal(c.estimates, bn.estimates[0])
-    plain = mipctl.ClosedLoop("full", "posture", R.replace(fix=None)).response(X, compiled=False, **kw)
+    plain = mipctl.ClosedLoop("full", "posture", R.replace(fix=None)).response(X, fastmath="exact", **kw)
     assert np.abs(plain.estimates[:, :, :2] - bn.estimates[:, :, :2]).max() > 1e-4   # (the fix acted)
 
 
