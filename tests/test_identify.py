@@ -142,8 +142,10 @@ def test_fit_wheels_noise_off_returns_the_true_values():
     truth = robot_values(None, motors, fr)
     wheel = {f"{q}_{s}" for s in "rl" for q in ("torque_constant", "emf_constant", "resistance", "I_wa", "viscous",
                                                  "coulomb")}
-    assert set(idf.estimates) == wheel
-    assert max(_rel(idf, truth).values()) < 1e-6, _rel(idf, truth)
+    assert set(idf.estimates) == wheel | {"deadband_r", "deadband_l"}
+    rel = {k: abs(idf.estimates[k] / truth[k] - 1) for k in wheel}
+    assert max(rel.values()) < 1e-6, rel
+    assert max(abs(idf.estimates[f"deadband_{s}"]) for s in "rl") < 1e-7   # the truth: no deadband
 
 
 def test_what_a_log_cannot_determine_is_said():
@@ -184,6 +186,59 @@ def test_the_standard_errors_are_honest():
         for k, v in idf.estimates.items():
             worst[k] = max(worst.get(k, 0.0), abs(v - truth[k]) / idf.stderr[k])
     assert max(worst.values()) < 3.0, worst
+
+
+#: two hand-chosen motors and frictions of the wheels-free tests
+MOTORS = (DCMotor(torque_constant=0.0105, emf_constant=0.0105, resistance=2.3),
+          DCMotor(torque_constant=0.0118, emf_constant=0.0118, resistance=2.05))
+FRICTION = (WheelFriction(0.012, 0.025), WheelFriction(0.008, 0.035))
+
+
+@pytest.mark.parametrize("deadband", [0.05, 0.0])
+def test_the_wheels_free_fit_gives_the_deadband(deadband):
+    """A robot whose bridges have a 5 % duty deadband (the plant's, Realism.robot's imperfections):
+    the wheels-free fit gives it within 3σ and 20 %, with every other estimate within 3σ of the
+    truth; the default robot (no deadband) gives ≈ 0 and no bias elsewhere."""
+    from mipctl import Realism
+    from mipctl.realism import Imperfections
+
+    rl = Realism.robot(imperfections=Imperfections(deadband=deadband)) if deadband else "robot"
+    logs = [experiment("wheels-free", None, MOTORS, seed=3, friction=FRICTION, duration=9.0, realism=rl),
+            experiment("wheels-free", None, MOTORS, seed=13, friction=FRICTION, duration=9.0, added=1.5e-3,
+                       realism=rl)]
+    idf = fit(logs)
+    truth = {**robot_values(None, MOTORS, FRICTION), "deadband_r": deadband, "deadband_l": deadband}
+    for s in "rl":
+        est, err = idf.estimates[f"deadband_{s}"], idf.stderr[f"deadband_{s}"]
+        assert abs(est - deadband) < 3.0 * err and abs(est - deadband) < 0.2 * 0.05, (s, est, err)
+    worst = {k: abs(v - truth[k]) / idf.stderr[k] for k, v in idf.estimates.items()}
+    assert max(worst.values()) < 3.0, worst
+    comp = idf.to_compensation().deadband_comp   # what motor.toml gives the firmware
+    assert (abs(comp - 0.05) < 0.01) if deadband else comp == 0.0
+
+
+def test_experiment_realism_and_its_refusals():
+    """``realism=``: "robot" is the default's log; a Realism's imperfections act on the plant (the
+    builder's 16.0 V pack sags under the motors and is read at 5 Hz to 5 mV); sensors and
+    realism together, a realism without the robot's sensors, or not a realism: one clear error."""
+    from mipctl import Realism
+    from mipctl.errors import MipctlError
+
+    base = experiment("wheels-free", duration=1.0, seed=4)
+    pd.testing.assert_frame_equal(experiment("wheels-free", duration=1.0, seed=4, realism="robot"), base)
+    v = experiment("wheels-free", duration=1.0, seed=4, realism=Realism.robot(imperfect=True))["vbat"].to_numpy()
+    assert v[0] == 16.0 and 15.0 < v.min() < 15.99                      # at rest, then sagging (0.3 duty from 0.5 s)
+    assert np.allclose(np.round(v / 0.005) * 0.005, v, atol=1e-9)      # the ADC's 5 mV
+    steps = np.flatnonzero(np.diff(v))
+    assert steps.size >= 2 and np.all(np.diff(steps) % 40 == 0)          # one reading per 40 samples (5 Hz)
+    with pytest.raises(IdentifyError, match="realism and sensors: give one"):
+        experiment("wheels-free", duration=1.0, realism="robot", sensors=FINE)
+    with pytest.raises(IdentifyError, match="robot's sensors"):
+        experiment("wheels-free", duration=1.0, realism="ideal")
+    with pytest.raises(IdentifyError, match="must be a mipctl.Realism"):
+        experiment("wheels-free", duration=1.0, realism=3)
+    with pytest.raises(MipctlError, match="'robott'"):
+        experiment("wheels-free", duration=1.0, realism="robott")
 
 
 def test_compiled_prediction_equals_the_numpy_reference():

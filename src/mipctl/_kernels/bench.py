@@ -14,9 +14,10 @@ speed relative to the chassis, −α̇, whose reaction damps the body.  The moto
 
 ``wheels-free``: the body held (α̇ = 0) and the wheels in the air; each wheel turns at ω
 relative to the chassis under its motor (:func:`mipctl._kernels.motors.motor_torques`, driver
-``armed`` 1, or coasting, 0) and its friction::
+``armed`` 1, or coasting, 0) at the duty its bridge applies (:func:`mipctl._kernels.imperfect.effective_duty`:
+gain g, deadband d_b) and its friction::
 
-    I_w ω̇ = armed · τ_m(d, ω, V_bat) + τ_f(ω),      I_w = I_wa + N² J + added inertia
+    I_w ω̇ = armed · τ_m(g sign(d) max(|d| − d_b, 0), ω, V_bat) + τ_f(ω),      I_w = I_wa + N² J + added inertia
 
 ``spin``: the robot balancing in place and turning; the model's yaw row
 (:func:`mipctl._kernels.dynamics.accelerations`) at α = α̇ = v = 0 (balancing in place: the
@@ -30,6 +31,7 @@ with ``u`` the wheels' common speed relative to the chassis (v/R − α̇; the f
 import numpy as np
 
 from .dynamics import accelerations
+from .imperfect import effective_duty
 from .motors import motor_torques, wheel_speeds
 from .realism import friction_of_speeds, friction_torques
 
@@ -46,12 +48,14 @@ def pendulum_accel(al, ald, P, j_extra, m_add, h_add, cv_r, tc_r, cv_l, tc_l, ep
     return (moment * P[7] * np.sin(al) - fr - fl) / inertia
 
 
-def free_wheel_accel(w, duty, vbat, armed, M, P, inertia, cv, tc, eps):
+def free_wheel_accel(w, duty, vbat, armed, M, P, inertia, cv, tc, eps, gain, db):
     """ω̇ [rad/s²] of a wheel in the air (module docstring) at ω = ``w`` [rad/s] relative to the
-    chassis: motor ``M`` (:meth:`mipctl.DCMotor.as_array`) at duty ``duty`` and battery
-    ``vbat`` [V] when ``armed`` is 1, friction (viscous ``cv``, Coulomb ``tc``, smoothing ``eps``);
-    ``inertia`` [kg m²] the wheel's about its axle with the rotor's N² J; ``P`` for R."""
-    tm, tm2 = motor_torques(duty, duty, w, w, vbat, M)
+    chassis: motor ``M`` (:meth:`mipctl.DCMotor.as_array`) at duty ``duty`` through a bridge of
+    gain ``gain`` and duty deadband ``db`` and battery ``vbat`` [V] when ``armed`` is 1, friction
+    (viscous ``cv``, Coulomb ``tc``, smoothing ``eps``); ``inertia`` [kg m²] the wheel's about its
+    axle with the rotor's N² J; ``P`` for R."""
+    d = effective_duty(duty, gain, db)
+    tm, tm2 = motor_torques(d, d, w, w, vbat, M)
     tf, tf2 = friction_torques(0.0, P[5] * w, 0.0, P, cv, tc, eps)
     return (armed * tm + tf) / inertia
 

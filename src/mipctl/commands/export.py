@@ -29,8 +29,9 @@ def add_parser(sub):
     p.add_argument("--motor", default=None,
                    help="motor.toml of mipctl identify: its [motor] (DCMotor fields) is the motor the firmware's "
                         "torque-to-duty, the EKF's model and the rotor inertia on the wheel axle believe, its "
-                        "[friction] the EKF's wheel friction (the complementary filter has none); default: DCMotor() "
-                        "and WheelFriction()")
+                        "[friction] the EKF's wheel friction (the complementary filter has none), its "
+                        "[compensation] deadband_comp the duty deadband the firmware compensates; default: DCMotor(), "
+                        "WheelFriction() and no compensation")
     p.add_argument("--arm", default="hold", choices=["hold", "start"],
                    help="how the firmware arms: hold (default: DISARMED at power-up, armed once held upright for "
                         "0.4 s, as firmware to flash must) or start (armed at once when started upright, as the "
@@ -53,11 +54,12 @@ def run(args) -> int:
         raise ExportError(f"--controller: {args.controller!r} is not one of {', '.join(LAWS)}")
     if args.stage is not None and args.controller != "paper":
         raise UsageError(f"--stage: only for --controller paper (not {args.controller})")
-    motor, tuning = DCMotor(), None
-    if args.motor is not None:   # the identified motor and friction (mipctl identify's motor.toml)
-        from ..identify.report import read_motor_toml
+    motor, tuning, comp = DCMotor(), None, None
+    if args.motor is not None:   # the identified motor, friction and deadband (mipctl identify's motor.toml)
+        from ..identify.report import read_compensation, read_motor_toml
 
         motor, friction = read_motor_toml(args.motor)
+        comp = read_compensation(args.motor)
         if args.estimator == "ekf":
             tuning = EKFTuning(friction_viscous=friction.viscous, friction_coulomb=friction.coulomb,
                                friction_smoothing=friction.smoothing)
@@ -72,7 +74,7 @@ def run(args) -> int:
     if args.controller == "paper" and args.stage is not None:
         opts["stage"] = args.stage
     pipe = Pipeline(get_controller(args.controller, **opts), args.estimator, params=params, motor=motor,
-                    tuning=tuning, safety=Safety(arm=args.arm))
+                    tuning=tuning, safety=Safety(arm=args.arm), imperfections=comp)
     out = export_c(pipe, args.out, precision=args.precision, prefix=args.prefix, check=args.check)
     files = sorted(p.name for p in out.iterdir() if p.suffix in (".c", ".h", ".json"))
     print(f"wrote {', '.join(files)} to {out}")

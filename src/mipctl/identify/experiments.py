@@ -17,43 +17,49 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._kernels import bench as KB
+from .._kernels import imperfect as KI
 from .._kernels import sensors as KS
 from ..actuators import DCMotor
 from ..errors import IdentifyError
 from ..integrators import rk4_step
 from ..params import Params
-from ..realism import WheelFriction
+from ..realism import Imperfections, WheelFriction
 from ..sensors import Sensors
-from . import loops
+from . import loops, plant
 from .log import COLUMNS, META
 
 __all__ = ["Experiment", "EXPERIMENTS", "KINDS", "BALANCE", "LOG_KINDS", "experiment", "robot_values", "PARAMETERS",
-           "SIDES", "integrate"]
+           "LINEAR", "SIDES", "integrate"]
 
 SIDES = ("r", "l")
 #: the parameters an identification can estimate, in the order the fit keeps them when logs
 #: determine only a combination (the later ones are then reported as undetermined)
 PARAMETERS = ("viscous_r", "viscous_l", "coulomb_r", "coulomb_l", "c_z", "I_y", "torque_constant_r",
               "torque_constant_l", "I_wa_r", "I_wa_l", "resistance_r", "resistance_l", "emf_constant_r",
-              "emf_constant_l", "I_z", "M_b")
+              "emf_constant_l", "deadband_r", "deadband_l", "I_z", "M_b")
+#: the parameters fitted as they are, not in log space (they may be 0): the bridges' duty deadband
+LINEAR = ("deadband_r", "deadband_l")
 #: fields taken as known (their defaults unless given): Params, DCMotor and WheelFriction fields
 KNOWN = ("g", "R", "b", "M_w", "I_wd", "gear_ratio", "efficiency", "current_limit", "rotor_inertia", "smoothing")
 
 
-def robot_values(params: Params | None = None, motor=None, friction=None) -> dict[str, float]:
+def robot_values(params: Params | None = None, motor=None, friction=None,
+                 imperfections: Imperfections | None = None) -> dict[str, float]:
     """The values an identification speaks of, from a robot: ``params`` (default Table 2),
     ``motor`` a :class:`DCMotor` or a pair (right, left), ``friction`` a :class:`WheelFriction`
-    or a pair.  Per-wheel names end in ``_r`` / ``_l``; ``I_wa_*`` is the wheel's own axle
-    inertia (the rotor's N² J is added by the models)."""
+    or a pair, ``imperfections`` the bridges' deadband and gains (``deadband_*``, ``bridge_gain_*``;
+    default none: 0 and 1).  Per-wheel names end in ``_r`` / ``_l``; ``I_wa_*`` is the wheel's own
+    axle inertia (the rotor's N² J is added by the models)."""
     p = Params.paper() if params is None else params
+    imp = Imperfections() if imperfections is None else imperfections
     motors = _pair(DCMotor() if motor is None else motor, DCMotor, "motor")
     frictions = _pair(WheelFriction() if friction is None else friction, WheelFriction, "friction")
     out = {"M_b": p.M_b, "c_z": p.c_z, "I_y": p.I_y, "I_z": p.I_z, "g": p.g, "R": p.R, "b": p.b, "M_w": p.M_w,
            "I_wd": p.I_wd}
-    for s, m, f in zip(SIDES, motors, frictions):
+    for s, m, f, gain in zip(SIDES, motors, frictions, imp.gains):
         out.update({f"torque_constant_{s}": m.torque_constant, f"emf_constant_{s}": m.emf_constant,
                     f"resistance_{s}": m.resistance, f"I_wa_{s}": p.I_wa, f"viscous_{s}": f.viscous,
-                    f"coulomb_{s}": f.coulomb})
+                    f"coulomb_{s}": f.coulomb, f"deadband_{s}": imp.deadband, f"bridge_gain_{s}": gain})
     m = motors[0]
     out.update({"gear_ratio": m.gear_ratio, "efficiency": m.efficiency, "current_limit": m.current_limit,
                 "rotor_inertia": m.rotor_inertia, "smoothing": frictions[0].smoothing})
@@ -179,28 +185,30 @@ def _wheel_rate(side, P, arr, n, added):
 
     def rate(s, u):
         acc = KB.free_wheel_accel(s[1], u[0], u[1], u[2], M, P, inertia, arr[f"viscous_{side}"],
-                                  arr[f"coulomb_{side}"], arr["smoothing"])
+                                  arr[f"coulomb_{side}"], arr["smoothing"], arr[f"bridge_gain_{side}"],
+                                  arr[f"deadband_{side}"])
         return np.stack([s[1], acc])
     return rate, M, inertia
 
 
 def _wheel_angles(log, side, t, P, arr, n, substeps, compiled):
-    """The wheel's angle relative to the chassis (len(t), n) from rest, for the candidates."""
+    """The wheel's angle and rate relative to the chassis (len(t), n) from rest, for the candidates."""
     armed = np.asarray(log["armed"], dtype=float) if "armed" in log else np.ones(len(log))
     vbat = np.asarray(log["vbat"], dtype=float)
     duty = np.asarray(log[f"duty_{side}"], dtype=float)
     rate, M, inertia = _wheel_rate(side, P, arr, n, log.attrs["added_inertia"])
     if compiled:
         return loops.run_wheels(t, duty, vbat, armed, M, P, inertia, arr[f"viscous_{side}"], arr[f"coulomb_{side}"],
-                                arr["smoothing"], substeps)
+                                arr["smoothing"], arr[f"bridge_gain_{side}"], arr[f"deadband_{side}"], substeps)
     inputs = np.stack([duty, vbat, armed], axis=1)[:, :, None]
-    return integrate(rate, np.zeros((2, n)), t, substeps, inputs)[:, 0]
+    st = integrate(rate, np.zeros((2, n)), t, substeps, inputs)
+    return st[:, 0], st[:, 1]
 
 
 def _predict_wheels(log, t, P, arr, n, sensors, substeps, compiled):
     S = sensors.as_array()
     kc = S[KS.S_CPR] / KS.TWO_PI
-    return {f"counts_{side}": pol * _wheel_angles(log, side, t, P, arr, n, substeps, compiled) * kc
+    return {f"counts_{side}": pol * _wheel_angles(log, side, t, P, arr, n, substeps, compiled)[0] * kc
             for side, pol in zip(SIDES, (S[KS.S_POL_R], S[KS.S_POL_L]))}
 
 
@@ -243,7 +251,7 @@ EXPERIMENTS = {
         "rest about 30° from the vertical; once bare and once with a known mass at a known height"),
     "wheels-free": Experiment(
         "wheels-free", tuple(f"{p}_{s}" for s in SIDES for p in ("torque_constant", "emf_constant", "resistance",
-                                                                 "I_wa", "viscous", "coulomb")),
+                                                                 "I_wa", "viscous", "coulomb", "deadband")),
         ("counts_r", "counts_l"), (), 5,
         "the body held level, the wheels in the air; duty steps, coasting phases (driver off) and a chirp on "
         "both wheels; once bare and once with a known inertia added to each wheel"),
@@ -278,8 +286,8 @@ def wheels_profile(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 0, duration: float | None = None, *,
-               friction=None, sensors: Sensors | None = None, added=None, release: float = 0.5,
-               substeps: int | None = None, noise: bool = True):
+               friction=None, realism=None, sensors: Sensors | None = None, added=None,
+               release: float = 0.5, substeps: int | None = None, noise: bool = True):
     """A simulated log of a bench experiment on a robot, as the robot would write it.
 
     Parameters
@@ -298,8 +306,18 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
         Length of the log [s] (default :data:`DURATION`).
     friction : WheelFriction or a pair, optional
         The wheels' friction (default :class:`WheelFriction`).
+    realism : Realism or str, optional
+        The robot chain whose sensors read the log and whose plant imperfections
+        (:class:`~mipctl.realism.Imperfections`) act: a robot :class:`~mipctl.Realism`
+        (e.g. ``Realism.robot(imperfect=True)``) or a preset name ("robot"); default "robot".
+        In the bench logs (``pendulum``, ``wheels-free``) the plant side of its imperfections acts
+        on the motor driver: each bridge's duty deadband and gain, the battery's open-circuit
+        voltage and its sag under the motors' current, read by the battery ADC (its rate and
+        resolution) into ``vbat``; the IMU's (drift, mount, centre of mass) are not simulated
+        there.  ``spin`` and ``balance`` run the closed loop with all of them and the firmware's
+        compensations.  The motors and the friction are ``motor`` and ``friction``.
     sensors : Sensors, optional
-        Default the robot preset's (IMU and encoders at 200 Hz).
+        The sensors alone (those of a robot realism with no imperfection); not with ``realism``.
     added : optional
         The known load: ``(mass [kg], height [m])`` on the body's axis (pendulum), an inertia
         [kg m²] added to each wheel (wheels-free); default none.
@@ -319,7 +337,7 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
 
     if kind not in LOG_KINDS:
         raise IdentifyError(f"experiment {kind!r}: must be one of {', '.join(LOG_KINDS)}")
-    sensors = Sensors() if sensors is None else sensors
+    sensors, imperfections = plant.chain(realism, sensors)
     T = sensors.imu.period
     if abs(sensors.encoders.period - T) > 1e-12 * T:
         raise IdentifyError(f"sensors.encoders.period = {sensors.encoders.period!r}: the experiments log the "
@@ -334,16 +352,18 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
             raise IdentifyError(f"noise = False: the {kind} log is read by the robot's sensors; give sensors without "
                                 "noise")
         make = spin.balance_log if kind == BALANCE else spin.spin_log
-        return make(params, motor, seed, dur, friction=friction, sensors=sensors)
+        return make(params, motor, seed, dur, friction=friction, sensors=sensors, imperfections=imperfections)
     exp = EXPERIMENTS[kind]
     sub = 4 * exp.substeps if substeps is None else int(substeps)
-    values = robot_values(params, motor, friction)
+    values = robot_values(params, motor, friction, imperfections)
     t = np.arange(int(round(dur / T)) + 1) * T
     attrs = dict(META, experiment=kind)
     if kind == "pendulum":
         m, h = (0.0, 0.0) if added is None else (float(added[0]), float(added[1]))
         attrs.update(added_mass=m, added_height=h)
-        log = pd.DataFrame({"t": t, "vbat": np.full(len(t), _battery(motor))})
+        vbat = _battery(motor) if imperfections is None else float(KI.adc_read(
+            imperfections.open_circuit(_battery(motor)), imperfections.adc_lsb))   # (the driver is off: no sag)
+        log = pd.DataFrame({"t": t, "vbat": np.full(len(t), vbat)})
         log.attrs = attrs
         values.update(alpha0=math.pi + float(release), alpha_dot0=0.0)
         truth = _pendulum_truth(log, values, sensors, sub)
@@ -352,7 +372,7 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
         duty, armed = wheels_profile(t)
         log = pd.DataFrame({"t": t, "duty_r": duty, "duty_l": duty, "vbat": _battery(motor), "armed": armed})
         log.attrs = attrs
-        truth = _wheels_truth(log, values, sensors, sub)
+        truth = _wheels_truth(log, values, sensors, sub, imperfections, motor)
     return _read_sensors(log, truth, sensors, np.random.default_rng(seed), noise)
 
 
@@ -370,12 +390,26 @@ def _pendulum_truth(log, values, sensors, substeps):
             "g": values["g"]}
 
 
-def _wheels_truth(log, values, sensors, substeps):
+def _wheels_truth(log, values, sensors, substeps, imperfections=None, motor=None):
+    """The wheels' true motion; with ``imperfections`` the battery sags under the motors' current
+    (the bus voltage of the first pass's speeds drives the second) and ``vbat`` is its ADC reading."""
     P, arr = _vectors(values, 1)
     t = np.asarray(log["t"], dtype=float)
     out = {"al": np.zeros(len(t)), "ald": np.zeros(len(t)), "aldd": np.zeros(len(t)), "g": values["g"]}
+    if imperfections is not None:
+        IP = imperfections.plant_vector(sensors.imu.period)
+        voc = imperfections.open_circuit(_battery(motor))
+        log["vbat"] = voc
+        speeds = [_wheel_angles(log, s, t, P, arr, 1, substeps, True)[1][:, 0] for s in SIDES]
+        log["vbat"] = plant.bus_voltages(np.asarray(log["armed"], dtype=float),
+                                         [np.asarray(log[f"duty_{s}"], dtype=float) for s in SIDES], speeds, voc, IP,
+                                         [_motor_vector(arr, s, 1)[:, 0] for s in SIDES],
+                                         [arr[f"bridge_gain_{s}"][0] for s in SIDES],
+                                         [arr[f"deadband_{s}"][0] for s in SIDES])
     for side in SIDES:   # the body is held at α = 0: φ − α is the wheel's turn
-        out[f"phi_{side}"] = _wheel_angles(log, side, t, P, arr, 1, substeps, True)[:, 0]
+        out[f"phi_{side}"] = _wheel_angles(log, side, t, P, arr, 1, substeps, True)[0][:, 0]
+    if imperfections is not None:   # what the battery ADC reads of the bus voltage
+        log["vbat"] = plant.adc_readings(np.asarray(log["vbat"], dtype=float), voc, IP)
     return out
 
 

@@ -3,12 +3,13 @@
 Each log's experiment (:mod:`mipctl.identify.experiments`) is simulated at the candidate
 parameters from the log's own inputs and compared with the measured columns, each weighted by
 its sensor's noise: σ² = white noise per sample + LSB²/12 (counts: 1/12 count²).  The
-parameters are fitted in log space (they are positive), the per-log unknowns (initial state,
-sensor biases) as they are.  Before the fit, the Jacobian at the starting point (the defaults
-and the ``known`` values; central differences) says which parameters the logs determine: in the
-order of :data:`~mipctl.identify.experiments.PARAMETERS`, a parameter is kept if its column
-raises the rank of the (column-normalised) Jacobian; one that no log involves, that no log
-excites (its column is zero) or that enters only in combination with kept ones is reported in
+parameters are fitted in log space (they are positive; the deadbands as they are: they may be
+0), the per-log unknowns (initial state, sensor biases) as they are.  Before the fit, the
+Jacobian at the starting point (the defaults and the ``known`` values; central differences)
+says which parameters the logs determine: in the order of
+:data:`~mipctl.identify.experiments.PARAMETERS`, a parameter is kept if its column raises the
+rank of the (column-normalised) Jacobian; one that no log involves, that no log excites (its
+column is zero) or that enters only in combination with kept ones is reported in
 ``undetermined`` with the reason and stays at its default.  The standard errors come from the
 Jacobian at the optimum scaled by the residual variance, ``cov = s² (JᵀJ)⁻¹`` with
 ``s² = |r|²/(n − p)``; the whiteness of each channel's residuals is the Ljung–Box statistic
@@ -26,7 +27,7 @@ import numpy as np
 
 from ..errors import IdentifyError
 from ..sensors import Sensors
-from .experiments import BALANCE, EXPERIMENTS, KNOWN, PARAMETERS, SIDES, robot_values
+from .experiments import BALANCE, EXPERIMENTS, KNOWN, LINEAR, PARAMETERS, SIDES, robot_values
 from .log import check_log, read_log
 from .result import Identification, combinations
 
@@ -34,6 +35,8 @@ __all__ = ["Identification", "fit", "known_values", "LAGS", "HAC_LAGS", "combina
 
 #: a trial value of a parameter is held within a factor e^±BOUND of its start
 BOUND = 30.0
+#: a trial deadband (:data:`~mipctl.identify.experiments.LINEAR`, fitted as it is) is held within ±this
+LINEAR_BOUND = 0.5
 #: lags of the Newey–West covariance of the estimates (samples; 1 s at 200 Hz)
 HAC_LAGS = 200
 #: lags of the Ljung–Box whiteness test
@@ -47,6 +50,7 @@ _HINT = {"c_z": "pendulum logs bare and with a known added mass (added_mass, add
          "I_y": "pendulum logs bare and with a known added mass", "M_b": "known={'M_b': ...} (weigh the body)",
          "viscous": "a pendulum or a wheels-free log", "coulomb": "a pendulum or a wheels-free log",
          "torque_constant": "wheels-free logs", "emf_constant": "wheels-free logs",
+         "deadband": "wheels-free logs (duty steps of several sizes)",
          "I_wa": "wheels-free logs bare and with a known inertia added to the wheels (added_inertia)",
          "resistance": "wheels-free logs bare and with a known added inertia, or known={'resistance': ...}",
          "I_z": "a spin log with the wheels-free logs (the motors' constants scale the yaw torque)"}
@@ -103,7 +107,9 @@ def known_values(known, tie: bool = True) -> dict[str, float]:
                 v = float(value)
             except (TypeError, ValueError):
                 raise IdentifyError(f"known {name!r} = {value!r}: must be a number") from None
-            if not (math.isfinite(v) and v > 0.0):
+            if n in LINEAR and not (math.isfinite(v) and 0.0 <= v < LINEAR_BOUND):
+                raise IdentifyError(f"known {name!r} = {value!r}: must be finite, >= 0 and < {LINEAR_BOUND}")
+            if n not in LINEAR and not (math.isfinite(v) and v > 0.0):
                 raise IdentifyError(f"known {name!r} = {value!r}: must be finite and > 0")
             out[n] = v
     if tie:
@@ -129,13 +135,17 @@ class _Problem:
                 self.nuis.append((i, k, v))
 
     def x0(self) -> np.ndarray:
-        """The start: x = (log(θ/θ_start) per parameter, offset from its guess per nuisance) = 0."""
+        """The start: x = (log(θ/θ_start) per parameter — θ − θ_start for those of
+        :data:`~mipctl.identify.experiments.LINEAR` —, offset from its guess per nuisance) = 0."""
         return np.zeros(len(self.free) + len(self.nuis))
 
     def values(self, x) -> dict:
         v = dict(self.base)
         for p, u in zip(self.free, x):    # (a trial step far out saturates: every trial stays simulable)
-            v[p] = self.base[p] * math.exp(min(max(u, -BOUND), BOUND))
+            if p in LINEAR:
+                v[p] = self.base[p] + min(max(u, -LINEAR_BOUND), LINEAR_BOUND)
+            else:
+                v[p] = self.base[p] * math.exp(min(max(u, -BOUND), BOUND))
         return self.tied(v)
 
     def nuisance(self, x) -> list[float]:
@@ -341,7 +351,8 @@ def _result(problem, x, r, J, preds, undetermined, nulls, given, seconds) -> Ide
     cov = _hac(problem, r, J) * dof / r.size
     values = problem.values(x)
     est = {p: values[p] for p in problem.free}
-    err = {p: values[p] * math.sqrt(max(cov[j, j], 0.0)) for j, p in enumerate(problem.free)}
+    # (d θ = θ d log θ; d θ itself for the parameters fitted as they are)
+    err = {p: (1.0 if p in LINEAR else values[p]) * math.sqrt(max(cov[j, j], 0.0)) for j, p in enumerate(problem.free)}
     if problem.tie:
         for s in SIDES:
             if f"torque_constant_{s}" in est:

@@ -82,8 +82,8 @@ def _rate_loop(t, U, C, w0, substeps, ang, rate):
 
 def _wheels_accel(w, u, c):
     """free_wheel_accel on the packed inputs u = (duty, vbat, armed) and constants
-    c = (M (7), P (10), inertia, viscous, Coulomb, smoothing)."""
-    return free_wheel_accel(w, u[0], u[1], u[2], c[0:7], c[7:17], c[17], c[18], c[19], c[20])  # noqa: F821
+    c = (M (7), P (10), inertia, viscous, Coulomb, smoothing, bridge gain, deadband)."""
+    return free_wheel_accel(w, u[0], u[1], u[2], c[0:7], c[7:17], c[17], c[18], c[19], c[20], c[21], c[22])  # noqa: F821,E501
 
 
 def _spin_accel(w, u, c):
@@ -106,7 +106,7 @@ def _loops():
     exec(compile(path.read_text(encoding="utf-8"), str(path), "exec"), mod.__dict__)
     mod.np = build.np
     mod.motor_torques = build.compiled["motor_torques"]
-    for name in ("friction_torques", "friction_of_speeds", "wheel_speeds", "accelerations"):
+    for name in ("friction_torques", "friction_of_speeds", "wheel_speeds", "accelerations", "effective_duty"):
         setattr(mod, name, build.compiled[name])
     opts = dict(cache=False, error_model="numpy")
     names = {}
@@ -147,17 +147,19 @@ def run_pendulum(t, P, arr, m_add, h_add, substeps):
     return al, ald
 
 
-def run_wheels(t, duty, vbat, armed, M, P, inertia, cv, tc, eps, substeps):
-    """The wheel's angle (len(t), n) relative to the chassis from rest, for n candidates."""
+def run_wheels(t, duty, vbat, armed, M, P, inertia, cv, tc, eps, gain, db, substeps):
+    """The wheel's angle and rate (len(t), n) relative to the chassis from rest, for n candidates
+    (``gain``, ``db``: the bridge's, :func:`mipctl._kernels.imperfect.effective_duty`)."""
     with _lock:
         loop = _loops()["wheels"]
     n = P.shape[1]
     phi = np.empty((len(t), n))
     rate = np.empty((len(t), n))
     U = np.ascontiguousarray(np.stack([duty, vbat, armed], axis=1), dtype=float)
-    C = np.ascontiguousarray(np.vstack([M, P, _f(inertia, n), _f(cv, n), _f(tc, n), _f(eps, n)]))
+    C = np.ascontiguousarray(np.vstack([M, P, _f(inertia, n), _f(cv, n), _f(tc, n), _f(eps, n), _f(gain, n),
+                                        _f(db, n)]))
     loop(np.ascontiguousarray(t, dtype=float), U, C, np.zeros(n), int(substeps), phi, rate)
-    return phi
+    return phi, rate
 
 
 def run_spin(t, duty_r, duty_l, vbat, u, Mr, Ml, P, arr, substeps):

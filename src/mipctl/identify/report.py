@@ -1,6 +1,7 @@
 """An identification written out: ``params.toml`` (read by every ``--params`` option,
-:meth:`mipctl.Params.from_toml`), ``motor.toml`` (the motors and the wheels' friction, read by
-:func:`read_motor_toml`: ``mipctl export c --motor``), ``identification.json``, ``report.md`` and
+:meth:`mipctl.Params.from_toml`), ``motor.toml`` (the motors, the wheels' friction and the
+bridges' deadband compensation, read by :func:`read_motor_toml` and :func:`read_compensation`:
+``mipctl export c --motor``), ``identification.json``, ``report.md`` and
 its figures (measured against predicted for each log, the residuals), all through
 :func:`mipctl.fileio.write_group`: every file or none.  With a balance refinement the files hold
 the refined parameters, and the report and the JSON the bench fit it started from as well."""
@@ -17,17 +18,19 @@ import numpy as np
 from ..actuators import DCMotor
 from ..errors import IdentifyError, MipctlError, MipctlWarning
 from ..fileio import figure_writer, read_toml, write_group
-from ..realism import WheelFriction
+from ..realism import Imperfections, WheelFriction
 from .log import UNITS
 from .result import Identification
 
-__all__ = ["write_identification", "params_toml", "motor_toml", "read_motor_toml", "report_markdown", "FILES"]
+__all__ = ["write_identification", "params_toml", "motor_toml", "read_motor_toml", "read_compensation",
+           "report_markdown", "FILES"]
 
 #: the files of an identification's directory (figures apart: ``fit_<n>.png``, one per log)
 FILES = ("params.toml", "motor.toml", "identification.json", "report.md")
 
 _UNITS = {"c_z": "m", "I_y": "kg m²", "I_z": "kg m²", "M_b": "kg", "I_wa": "kg m²", "viscous": "N m s/rad",
-          "coulomb": "N m", "torque_constant": "N m/A", "emf_constant": "V s/rad", "resistance": "Ω"}
+          "coulomb": "N m", "torque_constant": "N m/A", "emf_constant": "V s/rad", "resistance": "Ω",
+          "deadband": "duty"}
 
 
 def _unit(name: str) -> str:
@@ -71,7 +74,9 @@ def _estimated(idf: Identification, name: str) -> bool:
 
 def motor_toml(idf: Identification) -> str:
     """The motors (``[motor]`` the mean of the wheels, ``[motor_r]``, ``[motor_l]``: DCMotor
-    fields) and the friction (``[friction]``, ``[friction_r]``, ``[friction_l]``: WheelFriction)."""
+    fields), the friction (``[friction]``, ``[friction_r]``, ``[friction_l]``: WheelFriction) and
+    the firmware's deadband compensation (``[compensation]`` ``deadband_comp``:
+    :meth:`Identification.to_compensation`)."""
     undetermined = sorted(n for n in idf.defaults() if not _estimated(idf, n) and _stem(n) in
                           ("torque_constant", "emf_constant", "resistance", "viscous", "coulomb"))
     out = [f"# not determined by these logs, at their defaults: {', '.join(undetermined) or 'none'}\n"]
@@ -80,6 +85,12 @@ def motor_toml(idf: Identification) -> str:
     for suffix, side in (("", None), ("_r", "r"), ("_l", "l")):
         f = idf.to_friction(side)
         out.append(_toml_table(f"friction{suffix}", dict(zip(("viscous", "coulomb", "smoothing"), f.as_tuple()))))
+    est = {s: idf.estimates.get(f"deadband_{s}") for s in ("r", "l")}
+    note = ("the wheels' mean deadband" if idf.to_compensation().deadband_comp > 0.0 else
+            "none: " + ("the deadband is within 3σ of 0" if None not in est.values() else "no deadband estimated"))
+    est_text = ", ".join(f"{s} {v:.4g}" for s, v in est.items() if v is not None) or "none"
+    out.append(f"# the firmware's duty deadband compensation ({note}; estimates: {est_text})\n"
+               + _toml_table("compensation", {"deadband_comp": idf.to_compensation().deadband_comp}))
     return "\n".join(out)
 
 
@@ -105,6 +116,21 @@ def read_motor_toml(path) -> tuple[DCMotor, WheelFriction]:
         except (MipctlError, TypeError) as exc:
             raise IdentifyError(f"motor file {str(path)!r}: [{table}]: {exc}") from None
     return out[0], out[1]
+
+
+def read_compensation(path) -> Imperfections:
+    """The firmware's compensations of a ``motor.toml`` (:func:`motor_toml`): its optional
+    ``[compensation]`` table (``deadband_comp``) as the firmware side of an
+    :class:`~mipctl.realism.Imperfections` (none without the table); one :class:`IdentifyError`
+    line naming the file and the rule."""
+    values = read_toml(path, "motor file", IdentifyError).get("compensation", {})
+    if not isinstance(values, dict) or set(values) - {"deadband_comp"}:
+        extra = sorted(set(values) - {"deadband_comp"}) if isinstance(values, dict) else [values]
+        raise IdentifyError(f"motor file {str(path)!r}: [compensation] {extra[0]!r} is not a field (deadband_comp)")
+    try:
+        return Imperfections(**values)
+    except (MipctlError, TypeError) as exc:
+        raise IdentifyError(f"motor file {str(path)!r}: [compensation]: {exc}") from None
 
 
 def _as_dict(idf: Identification) -> dict:

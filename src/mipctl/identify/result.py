@@ -11,7 +11,7 @@ import numpy as np
 from ..actuators import DCMotor
 from ..errors import IdentifyError, MipctlWarning
 from ..params import Params
-from ..realism import WheelFriction
+from ..realism import Imperfections, WheelFriction
 from .experiments import SIDES, robot_values
 
 __all__ = ["Identification", "combinations"]
@@ -106,6 +106,18 @@ class Identification:
                  if k in self.known}
         fitted = {k: self._side(k, side) for k in ("torque_constant", "emf_constant", "resistance")}
         return DCMotor(**{**base.to_dict(), **extra, **fitted})
+
+    def to_compensation(self) -> Imperfections:
+        """The firmware's duty deadband compensation (:class:`~mipctl.realism.Imperfections`,
+        ``deadband_comp``, what ``mipctl export c --motor`` bakes in): the mean of the wheels'
+        estimated deadbands if it is more than 3 standard errors above 0 (one duty for both
+        bridges), else 0 (none: a deadband the logs do not show is not compensated)."""
+        est = [self.estimates.get(f"deadband_{s}") for s in SIDES]
+        if None in est:
+            return Imperfections()
+        mean = 0.5 * (est[0] + est[1])
+        err = 0.5 * float(np.hypot(self.stderr[f"deadband_{SIDES[0]}"], self.stderr[f"deadband_{SIDES[1]}"]))
+        return Imperfections(deadband_comp=float(min(mean, 0.5))) if mean > 3.0 * err else Imperfections()
 
     def to_friction(self, side: str | None = None) -> WheelFriction:
         """A :class:`WheelFriction` of wheel ``side`` (None: the mean of both)."""

@@ -92,7 +92,7 @@ def _one(value, cls, name):
 
 
 def spin_log(params: Params | None = None, motor=None, seed: int = 0, duration: float = 12.0, *, friction=None,
-             sensors: Sensors | None = None, noise: bool = True):
+             sensors: Sensors | None = None, noise: bool = True, imperfections=None):
     """A simulated log of the ``spin`` experiment (``docs/identification.md``).
 
     Parameters
@@ -110,6 +110,8 @@ def spin_log(params: Params | None = None, motor=None, seed: int = 0, duration: 
         Default the robot preset's.
     noise : bool
         Must be True (the closed loop's sensors are the robot's; give noise-free ``sensors``).
+    imperfections : Imperfections, optional
+        The robot's imperfections and the firmware's compensations (default none).
 
     Returns
     -------
@@ -120,25 +122,25 @@ def spin_log(params: Params | None = None, motor=None, seed: int = 0, duration: 
     """
     if not noise:
         raise IdentifyError("noise = False: the spin log is read by the robot's sensors; give sensors without noise")
-    return _closed_loop_log("spin", _spin_goal, params, motor, seed, duration, friction, sensors)
+    return _closed_loop_log("spin", _spin_goal, params, motor, seed, duration, friction, sensors, imperfections)
 
 
 def balance_log(params: Params | None = None, motor=None, seed: int = 0, duration: float = 12.0, *, friction=None,
-                sensors: Sensors | None = None):
+                sensors: Sensors | None = None, imperfections=None):
     """A simulated log of the robot balancing under its on-board pipeline while its goal steps
     forward and back and turns (:func:`balance_goal`): ``attrs["experiment"] = "balance"``; the arguments
     as :func:`spin_log`'s; refined by :func:`mipctl.identify.balance.refine`."""
-    return _closed_loop_log("balance", balance_goal, params, motor, seed, duration, friction, sensors)
+    return _closed_loop_log("balance", balance_goal, params, motor, seed, duration, friction, sensors, imperfections)
 
 
-def _closed_loop_log(kind, goal, params, motor, seed, duration, friction, sensors):
+def _closed_loop_log(kind, goal, params, motor, seed, duration, friction, sensors, imperfections=None):
     from ..simulate import simulate
 
     p = Params.paper() if params is None else params
     m = _one(DCMotor() if motor is None else motor, DCMotor, "motor")
     f = _one(WheelFriction() if friction is None else friction, WheelFriction, "friction")
     rl = Realism.robot(sensors=Sensors() if sensors is None else sensors, motors=Motors(m), friction=f,
-                       mismatch=None, seed=int(seed))
+                       mismatch=None, seed=int(seed), imperfections=imperfections)
     period = rl.sampling.period
     if not (math.isfinite(duration) and duration >= 10 * period):
         raise IdentifyError(f"duration = {duration!r}: must be at least 10 samples ({10 * period:g} s)")
