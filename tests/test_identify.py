@@ -10,6 +10,7 @@ import pytest
 
 from mipctl import DCMotor, IdentifyError, MipctlWarning, Params, WheelFriction
 from mipctl.identify import EXPERIMENTS, check_log, experiment, fit, read_log, robot_values, write_log
+from mipctl.identify.report import motor_toml, read_compensation, report_markdown
 from mipctl.sensors import IMU, Encoders, Sensors
 
 #: sensors with no noise and resolutions far below the signals: what "noise off" means here
@@ -195,7 +196,7 @@ FRICTION = (WheelFriction(0.012, 0.025), WheelFriction(0.008, 0.035))
 
 
 @pytest.mark.parametrize("deadband", [0.05, 0.0])
-def test_the_wheels_free_fit_gives_the_deadband(deadband):
+def test_the_wheels_free_fit_gives_the_deadband(deadband, tmp_path):
     """A robot whose bridges have a 5 % duty deadband (the plant's, Realism.robot's imperfections):
     the wheels-free fit gives it within 3σ and 20 %, with every other estimate within 3σ of the
     truth; the default robot (no deadband) gives ≈ 0 and no bias elsewhere."""
@@ -213,8 +214,10 @@ def test_the_wheels_free_fit_gives_the_deadband(deadband):
         assert abs(est - deadband) < 3.0 * err and abs(est - deadband) < 0.2 * 0.05, (s, est, err)
     worst = {k: abs(v - truth[k]) / idf.stderr[k] for k, v in idf.estimates.items()}
     assert max(worst.values()) < 3.0, worst
-    comp = idf.to_compensation().deadband_comp   # what motor.toml gives the firmware
+    (tmp_path / "motor.toml").write_text(motor_toml(idf))   # what the firmware is given
+    comp = read_compensation(tmp_path / "motor.toml").deadband_comp
     assert (abs(comp - 0.05) < 0.01) if deadband else comp == 0.0
+    assert "| deadband_r |" in report_markdown(idf, [])
 
 
 def test_experiment_realism_and_its_refusals():

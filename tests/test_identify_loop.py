@@ -288,16 +288,30 @@ def test_cli_identify_refines_on_a_balance_log_and_export_c_believes_its_motor(t
     assert np.abs(duty[0] - duty[2]).max() > 1e-6 and np.abs(duty[0]).max() > 1e-3
 
 
-@pytest.mark.parametrize("case", ["missing", "table", "field", "value"])
+def test_export_c_compensates_the_deadband_of_the_motor_file(tmp_path, capsys):
+    """motor.toml's [compensation] deadband_comp (the identified deadband) is the duty the exported
+    firmware adds in the duty's direction (its W vector's first entry); without it, none."""
+    f = tmp_path / "motor.toml"
+    for text, expected in (("[compensation]\ndeadband_comp = 0.04\n", 0.04), ("", 0.0)):
+        f.write_text("[motor]\nresistance = 2.0\n[friction]\nviscous = 0.01\n" + text)
+        rc, out, err = _cli(["export", "c", "--motor", str(f), "--out", str(tmp_path / "fw"), "--precision", "double"],
+                            capsys)
+        assert rc == 0, err
+        assert _c_array((tmp_path / "fw" / "mip_pipeline.c").read_text(), "mip_cfg_W")[0] == expected
+
+
+@pytest.mark.parametrize("case", ["missing", "table", "field", "value", "compensation"])
 def test_export_c_refuses_a_bad_motor_file_in_one_line(tmp_path, capsys, case):
     f = tmp_path / "motor.toml"
     text = {"missing": None, "table": "[params]\nM_b = 1.0\n",
             "field": "[motor]\nresistance = 2.0\nohms = 2.0\n[friction]\nviscous = 0.01\n",
-            "value": "[motor]\nresistance = -2.0\n[friction]\nviscous = 0.01\n"}[case]
+            "value": "[motor]\nresistance = -2.0\n[friction]\nviscous = 0.01\n",
+            "compensation": "[motor]\nresistance = 2.0\n[friction]\nviscous = 0.01\n[compensation]\n"
+                            "deadband_comp = 0.7\n"}[case]
     if text is not None:
         f.write_text(text)
     needle = {"missing": "motor file", "table": "no [motor] table", "field": "[motor] 'ohms' is not a field",
-              "value": "resistance = -2.0"}[case]
+              "value": "resistance = -2.0", "compensation": "deadband_comp = 0.7"}[case]
     rc, out, err = _cli(["export", "c", "--motor", str(f), "--out", str(tmp_path / "fw")], capsys)
     assert rc == 2 and len(err.strip().splitlines()) == 1 and needle in err and str(f) in err, err
     assert not (tmp_path / "fw").exists()
