@@ -5,6 +5,7 @@
     python benchmarks/bench_identify.py --resummarize   # the summary of the committed runs again
     python benchmarks/bench_identify.py --part spin  # the yaw inertia from spin logs (20 robots)
     python benchmarks/bench_identify.py --part loop --n 5 --starts 1000   # closing the loop
+    python benchmarks/bench_identify.py --part deadband   # the bridges' deadband (20 robots)
 
 Each hidden robot draws, uniformly and independently: M_b, c_z, I_y, I_wa within ±20 % of Table 2;
 per motor k_t = k_e and R_a within ±10 % of the default DCMotor; per wheel the viscous and the
@@ -33,6 +34,12 @@ the true parameters'.  Also the ``balance`` refinement: a 12 s balance log of ea
 (``mipctl.identify.spin.balance_log``), ``refine`` started from the fit (its prior), the errors
 before and after, and the random set on the refined parameters too.
 Writes ``benchmarks/results/bench_identify_loop.json``.
+
+``--part deadband``: the bench part's hidden robots (their motors, frictions and I_wa) with a duty
+deadband drawn uniformly within 3–6 % (both bridges: ``Realism.robot(imperfections=
+Imperfections(deadband=...))``, the robot preset's sensors otherwise); their ``wheels-free`` logs
+bare and with 1.5e-3 kg m² (16 s each), one fit.  Target: each wheel's deadband within 20 % for
+>= 18 of the 20, its true error inside 3σ.  Writes ``benchmarks/results/bench_identify_deadband.json``.
 """
 
 from __future__ import annotations
@@ -45,7 +52,7 @@ import time
 import numpy as np
 
 from _common import RESULTS, write
-from mipctl import DCMotor, Params, WheelFriction
+from mipctl import DCMotor, Params, Realism, WheelFriction
 from mipctl.identify import experiment, fit, robot_values
 
 GROUPS = {"c_z": ("c_z",), "I_y": ("I_y",), "torque_constant": ("torque_constant_r", "torque_constant_l"),
@@ -53,6 +60,8 @@ GROUPS = {"c_z": ("c_z",), "I_y": ("I_y",), "torque_constant": ("torque_constant
           "friction": ("viscous_r", "viscous_l", "coulomb_r", "coulomb_l")}
 TARGET = {"c_z": 0.03, "I_y": 0.03, "torque_constant": 0.03, "resistance": 0.03, "friction": 0.20}
 SPIN_TARGET = 0.05
+DEADBAND_TARGET = 0.20
+DEADBANDS = ("deadband_r", "deadband_l")
 
 
 def hidden_robot(i: int):
@@ -79,7 +88,8 @@ def one(i: int) -> dict:
     t_sim = time.perf_counter() - t0
     idf = fit(logs, known={"M_b": p.M_b})
     truth = robot_values(p, motors, frictions)
-    rel = {k: float(v / truth[k] - 1.0) for k, v in idf.estimates.items()}
+    # (the deadbands' truth is 0: their error is absolute, in z)
+    rel = {k: float(v / truth[k] - 1.0) for k, v in idf.estimates.items() if truth[k] != 0.0}
     z = {k: float((v - truth[k]) / idf.stderr[k]) for k, v in idf.estimates.items()}
     ok = {g: bool(all(abs(rel[n]) <= TARGET[g] for n in names)) for g, names in GROUPS.items()}
     return {"robot": i, "seconds_fit": idf.seconds, "seconds_simulate": t_sim, "rel_error": rel, "z": z,
@@ -97,6 +107,36 @@ def spin_robot(i: int):
     k = m0.torque_constant * u(0.1)
     return p, DCMotor(torque_constant=k, emf_constant=k, resistance=m0.resistance * u(0.1)), \
         WheelFriction(f0.viscous * u(0.3), f0.coulomb * u(0.3))
+
+
+def one_deadband(i: int) -> dict:
+    from mipctl.realism import Imperfections
+
+    p, motors, frictions = hidden_robot(i)
+    db = float(np.random.default_rng(np.random.SeedSequence([2028, i])).uniform(0.03, 0.06))
+    imp = Imperfections(deadband=db)
+    kw = dict(friction=frictions, realism=Realism.robot(imperfections=imp))
+    logs = [experiment("wheels-free", p, motors, seed=2 * i, **kw),
+            experiment("wheels-free", p, motors, seed=2 * i + 1, added=1.5e-3, **kw)]
+    idf = fit(logs)
+    truth = robot_values(p, motors, frictions, imp)
+    rel = {k: float(v / truth[k] - 1.0) for k, v in idf.estimates.items()}
+    z = {k: float((v - truth[k]) / idf.stderr[k]) for k, v in idf.estimates.items()}
+    return {"robot": i, "deadband": db, "seconds_fit": idf.seconds, "rel_error": rel, "z": z,
+            "within_target": bool(all(abs(rel[k]) <= DEADBAND_TARGET for k in DEADBANDS)),
+            "evaluations": idf.evaluations, "converged": idf.converged}
+
+
+def summarize_deadband(rows: list[dict]) -> dict:
+    err = [abs(r["rel_error"][k]) for r in rows for k in DEADBANDS]
+    zs = [abs(r["z"][k]) for r in rows for k in DEADBANDS]
+    others = [abs(v) for r in rows for k, v in r["z"].items() if k not in DEADBANDS and not k.startswith("emf")]
+    return {"robots": len(rows), "deadband_within_target": int(sum(r["within_target"] for r in rows)),
+            "deadband_max_rel_error": float(max(err)), "deadband_median_rel_error": float(np.median(err)),
+            "deadband_inside_3sigma": int(sum(z <= 3.0 for z in zs)), "deadband_estimates": len(zs),
+            "others_inside_3sigma": float(np.mean(np.array(others) <= 3.0)),
+            "seconds_fit_max": float(max(r["seconds_fit"] for r in rows)),
+            "all_converged": bool(all(r["converged"] for r in rows))}
 
 
 def one_spin(i: int) -> dict:
@@ -201,8 +241,10 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=20, help="hidden robots (default 20)")
     ap.add_argument("--resummarize", action="store_true",
                     help="recompute the summary of the committed results' runs (no fit)")
-    ap.add_argument("--part", default="bench", choices=["bench", "spin", "loop"],
-                    help="bench: the bench experiments (default); spin: the yaw inertia; loop: closing the loop")
+    ap.add_argument("--part", default="bench",
+                    choices=["bench", "spin", "loop", "deadband"],
+                    help="bench: the bench experiments (default); spin: the yaw inertia; loop: closing the loop; "
+                         "deadband: the bridges' deadband")
     ap.add_argument("--starts", type=int, default=1000, help="--part loop: starts of the random set (default 1000)")
     args = ap.parse_args(argv)
     if args.part == "loop":
@@ -239,6 +281,18 @@ def main(argv=None) -> int:
                    "refine_all_converged": bool(all(r["refine_converged"] for r in rows))}
         print(summary, file=sys.stderr)
         write("bench_identify_loop", {"summary": summary, "target_pp": 1.0, "runs": rows})
+        return 0
+    if args.part == "deadband":
+        rows = []
+        for i in range(args.n):
+            rows.append(one_deadband(i))
+            r = rows[-1]
+            print(f"robot {i}: deadband {100 * r['deadband']:.2f} %: "
+                  + ", ".join(f"{k} {100 * r['rel_error'][k]:+.2f} % ({r['z'][k]:+.2f} sigma)" for k in DEADBANDS)
+                  + f", fit {r['seconds_fit']:.1f} s", file=sys.stderr)
+        summary = summarize_deadband(rows)
+        print(summary, file=sys.stderr)
+        write("bench_identify_deadband", {"summary": summary, "targets": {"deadband": DEADBAND_TARGET}, "runs": rows})
         return 0
     if args.part == "spin":
         rows = []
