@@ -236,6 +236,19 @@ def summarize(rows: list[dict]) -> dict:
             "all_converged": bool(all(r["converged"] for r in rows))}
 
 
+def _part(n: int, one_robot, line, summarize_rows, name: str, targets: dict) -> int:
+    """Run ``one_robot`` on the first ``n`` robots (``line``: the progress line of a row), write
+    ``name``'s results with their summary and ``targets``."""
+    rows = []
+    for i in range(n):
+        rows.append(one_robot(i))
+        print(f"robot {i}: {line(rows[-1])}", file=sys.stderr)
+    summary = summarize_rows(rows)
+    print(summary, file=sys.stderr)
+    write(name, {"summary": summary, "targets": targets, "runs": rows})
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=20, help="hidden robots (default 20)")
@@ -283,28 +296,14 @@ def main(argv=None) -> int:
         write("bench_identify_loop", {"summary": summary, "target_pp": 1.0, "runs": rows})
         return 0
     if args.part == "deadband":
-        rows = []
-        for i in range(args.n):
-            rows.append(one_deadband(i))
-            r = rows[-1]
-            print(f"robot {i}: deadband {100 * r['deadband']:.2f} %: "
-                  + ", ".join(f"{k} {100 * r['rel_error'][k]:+.2f} % ({r['z'][k]:+.2f} sigma)" for k in DEADBANDS)
-                  + f", fit {r['seconds_fit']:.1f} s", file=sys.stderr)
-        summary = summarize_deadband(rows)
-        print(summary, file=sys.stderr)
-        write("bench_identify_deadband", {"summary": summary, "targets": {"deadband": DEADBAND_TARGET}, "runs": rows})
-        return 0
+        return _part(args.n, one_deadband, lambda r: f"deadband {100 * r['deadband']:.2f} %: " + ", ".join(
+            f"{k} {100 * r['rel_error'][k]:+.2f} % ({r['z'][k]:+.2f} sigma)" for k in DEADBANDS)
+            + f", fit {r['seconds_fit']:.1f} s", summarize_deadband, "bench_identify_deadband",
+            {"deadband": DEADBAND_TARGET})
     if args.part == "spin":
-        rows = []
-        for i in range(args.n):
-            rows.append(one_spin(i))
-            r = rows[-1]
-            print(f"robot {i}: I_z {100 * r['rel_error']['I_z']:+.2f} % ({r['z']['I_z']:+.2f} sigma), fit "
-                  f"{r['seconds_fit']:.1f} s, simulated in {r['seconds_simulate']:.1f} s", file=sys.stderr)
-        summary = summarize_spin(rows)
-        print(summary, file=sys.stderr)
-        write("bench_identify_spin", {"summary": summary, "targets": {"I_z": SPIN_TARGET}, "runs": rows})
-        return 0
+        return _part(args.n, one_spin, lambda r: f"I_z {100 * r['rel_error']['I_z']:+.2f} % ({r['z']['I_z']:+.2f} "
+                     f"sigma), fit {r['seconds_fit']:.1f} s, simulated in {r['seconds_simulate']:.1f} s",
+                     summarize_spin, "bench_identify_spin", {"I_z": SPIN_TARGET})
     if args.resummarize:
         data = json.loads((RESULTS / "bench_identify.json").read_text())
         data["summary"] = summarize(data["runs"])

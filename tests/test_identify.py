@@ -234,6 +234,9 @@ def test_experiment_realism_and_its_refusals():
     assert np.allclose(np.round(v / 0.005) * 0.005, v, atol=1e-9)      # the ADC's 5 mV
     steps = np.flatnonzero(np.diff(v))
     assert steps.size >= 2 and np.all(np.diff(steps) % 40 == 0)          # one reading per 40 samples (5 Hz)
+    spin = experiment("spin", duration=0.5, seed=4, realism=Realism.robot(imperfect=True))   # the closed loop's
+    assert 15.5 < spin["vbat"].min() <= spin["vbat"].max() <= 16.0   # the builder's 16.0 V pack (not 14.8 V)
+    assert np.allclose(np.round(spin["vbat"] / 0.005) * 0.005, spin["vbat"])
     with pytest.raises(IdentifyError, match="realism and sensors: give one"):
         experiment("wheels-free", duration=1.0, realism="robot", sensors=FINE)
     with pytest.raises(IdentifyError, match="robot's sensors"):

@@ -314,8 +314,9 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
         on the motor driver: each bridge's duty deadband and gain, the battery's open-circuit
         voltage and its sag under the motors' current, read by the battery ADC (its rate and
         resolution) into ``vbat``; the IMU's (drift, mount, centre of mass) are not simulated
-        there.  ``spin`` and ``balance`` run the closed loop with all of them and the firmware's
-        compensations.  The motors and the friction are ``motor`` and ``friction``.
+        there.  ``spin`` and ``balance`` run the closed loop of this robot chain (its estimator,
+        all its imperfections and the firmware's compensations).  The motors and the friction are
+        ``motor`` and ``friction``.
     sensors : Sensors, optional
         The sensors alone (those of a robot realism with no imperfection); not with ``realism``.
     added : optional
@@ -333,11 +334,9 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
     pandas.DataFrame
         The log (:mod:`mipctl.identify.log`), ``df.attrs["experiment"] = kind`` and the load.
     """
-    import pandas as pd
-
     if kind not in LOG_KINDS:
         raise IdentifyError(f"experiment {kind!r}: must be one of {', '.join(LOG_KINDS)}")
-    sensors, imperfections = plant.chain(realism, sensors)
+    sensors, imperfections, chain = plant.chain(realism, sensors)
     T = sensors.imu.period
     if abs(sensors.encoders.period - T) > 1e-12 * T:
         raise IdentifyError(f"sensors.encoders.period = {sensors.encoders.period!r}: the experiments log the "
@@ -352,10 +351,18 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
             raise IdentifyError(f"noise = False: the {kind} log is read by the robot's sensors; give sensors without "
                                 "noise")
         make = spin.balance_log if kind == BALANCE else spin.spin_log
-        return make(params, motor, seed, dur, friction=friction, sensors=sensors, imperfections=imperfections)
-    exp = EXPERIMENTS[kind]
-    sub = 4 * exp.substeps if substeps is None else int(substeps)
+        return make(params, motor, seed, dur, friction=friction, sensors=None if chain else sensors, realism=chain)
+    sub = 4 * EXPERIMENTS[kind].substeps if substeps is None else int(substeps)
+    log, truth = _bench_truth(kind, params, motor, friction, imperfections, sensors, dur, added, release, sub)
+    return _read_sensors(log, truth, sensors, np.random.default_rng(seed), noise)
+
+
+def _bench_truth(kind, params, motor, friction, imperfections, sensors, dur, added, release, sub):
+    """The inputs of a bench experiment's log (a DataFrame) and its true motion."""
+    import pandas as pd
+
     values = robot_values(params, motor, friction, imperfections)
+    T = sensors.imu.period
     t = np.arange(int(round(dur / T)) + 1) * T
     attrs = dict(META, experiment=kind)
     if kind == "pendulum":
@@ -373,7 +380,7 @@ def experiment(kind: str, params: Params | None = None, motor=None, seed: int = 
         log = pd.DataFrame({"t": t, "duty_r": duty, "duty_l": duty, "vbat": _battery(motor), "armed": armed})
         log.attrs = attrs
         truth = _wheels_truth(log, values, sensors, sub, imperfections, motor)
-    return _read_sensors(log, truth, sensors, np.random.default_rng(seed), noise)
+    return log, truth
 
 
 def _battery(motor) -> float:

@@ -17,21 +17,22 @@ from ..sensors import Sensors
 __all__ = ["chain", "bus_voltages", "adc_readings"]
 
 
-def chain(realism, sensors) -> tuple[Sensors, Imperfections | None]:
-    """The sensors and the imperfections (None: none) of ``experiment``'s ``realism`` (a robot
-    :class:`~mipctl.Realism` or a preset name) or ``sensors`` (not both: one :class:`IdentifyError`)."""
+def chain(realism, sensors) -> tuple[Sensors, Imperfections | None, Realism | None]:
+    """The sensors, the imperfections (None: none) and the robot :class:`~mipctl.Realism` (None:
+    ``sensors`` alone) of ``experiment``'s ``realism`` (a robot realism or a preset name) or
+    ``sensors`` (not both: one :class:`IdentifyError`)."""
     if realism is not None and sensors is not None:
         raise IdentifyError("realism and sensors: give one, not both (the realism's sensors read the log; "
                             "e.g. realism=Realism.robot(sensors=...))")
     if realism is None:
-        return (Sensors() if sensors is None else sensors), None
+        return (Sensors() if sensors is None else sensors), None, None
     rl = Realism.preset(realism) if isinstance(realism, str) else realism
     if not isinstance(rl, Realism):
         raise IdentifyError(f"realism = {realism!r:.60}: must be a mipctl.Realism or a preset name ('robot')")
     if rl.sensors is None:
         raise IdentifyError(f"realism = {realism!r:.60}: the log is read by the robot's sensors; give a robot "
                             "realism (Realism.robot(...) or 'robot')")
-    return rl.sensors, rl.imperfections
+    return rl.sensors, rl.imperfections, rl
 
 
 def bus_voltages(armed, duties, speeds, voc, IP, motors, gains, deadbands) -> np.ndarray:

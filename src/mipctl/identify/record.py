@@ -80,10 +80,11 @@ class LogRecorder:
     def onboard_info(self) -> dict[str, Any]:
         return self.pipeline.onboard_info()
 
-    def reset(self, x0=(0.0,) * 7, counts=(0.0, 0.0)) -> None:
-        """Start the wrapped pipeline and an empty log."""
+    def reset(self, x0=(0.0,) * 7, counts=(0.0, 0.0), gyro0=(0.0, 0.0, 0.0)) -> None:
+        """Start the wrapped pipeline (``gyro0``: the start-up calibration's gyro offsets [rad/s])
+        and an empty log."""
         self.rows = []
-        self.pipeline.reset(x0, counts)
+        self.pipeline.reset(x0, counts, gyro0)
 
     def step(self, readings, vbat: float | None = None, overrun=0.0):
         """One sample of the wrapped pipeline, logged; returns its output."""
@@ -121,13 +122,14 @@ def _robot(realism):
 def pipeline_of(controller, realism):
     """The Python on-board pipeline that the robot chain of ``realism`` runs with ``controller``
     (a controller object of a pipeline law, built on the parameters the robot believes): its
-    estimator and tuning, sensors, motor and safety machine."""
+    estimator and tuning, sensors, motor, safety machine and the firmware's compensations of its
+    imperfections."""
     from ..export import Pipeline
     from ..safety import Safety
 
     rl = _robot(realism)
     return Pipeline(controller, rl.estimator.kind, sensors=rl.sensors, motor=rl.motors.motor,
-                    tuning=rl.estimator.tuning, safety=Safety(arm=rl.arm))
+                    tuning=rl.estimator.tuning, safety=Safety(arm=rl.arm), imperfections=rl.imperfections)
 
 
 def simulate_logged(x0, controller="posture", realism="robot", *, params=None, goal=(0.0, 0.0, 0.0),

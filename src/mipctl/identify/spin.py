@@ -71,9 +71,9 @@ class GoalDriver:
     def onboard_info(self):
         return self.pipeline.onboard_info()
 
-    def reset(self, x0=(0.0,) * 7, counts=(0.0, 0.0)) -> None:
+    def reset(self, x0=(0.0,) * 7, counts=(0.0, 0.0), gyro0=(0.0, 0.0, 0.0)) -> None:
         self.k = 0
-        self.pipeline.reset(x0, counts)
+        self.pipeline.reset(x0, counts, gyro0)
 
     def step(self, readings, vbat=None, overrun=0.0):
         self.k += 1
@@ -92,7 +92,7 @@ def _one(value, cls, name):
 
 
 def spin_log(params: Params | None = None, motor=None, seed: int = 0, duration: float = 12.0, *, friction=None,
-             sensors: Sensors | None = None, noise: bool = True, imperfections=None):
+             sensors: Sensors | None = None, noise: bool = True, realism: Realism | None = None):
     """A simulated log of the ``spin`` experiment (``docs/identification.md``).
 
     Parameters
@@ -110,8 +110,9 @@ def spin_log(params: Params | None = None, motor=None, seed: int = 0, duration: 
         Default the robot preset's.
     noise : bool
         Must be True (the closed loop's sensors are the robot's; give noise-free ``sensors``).
-    imperfections : Imperfections, optional
-        The robot's imperfections and the firmware's compensations (default none).
+    realism : Realism, optional
+        The robot chain (its sensors, estimator, imperfections and compensations; not with
+        ``sensors``); default ``Realism.robot(sensors=sensors)``.
 
     Returns
     -------
@@ -122,25 +123,27 @@ def spin_log(params: Params | None = None, motor=None, seed: int = 0, duration: 
     """
     if not noise:
         raise IdentifyError("noise = False: the spin log is read by the robot's sensors; give sensors without noise")
-    return _closed_loop_log("spin", _spin_goal, params, motor, seed, duration, friction, sensors, imperfections)
+    return _closed_loop_log("spin", _spin_goal, params, motor, seed, duration, friction, sensors, realism)
 
 
 def balance_log(params: Params | None = None, motor=None, seed: int = 0, duration: float = 12.0, *, friction=None,
-                sensors: Sensors | None = None, imperfections=None):
+                sensors: Sensors | None = None, realism: Realism | None = None):
     """A simulated log of the robot balancing under its on-board pipeline while its goal steps
     forward and back and turns (:func:`balance_goal`): ``attrs["experiment"] = "balance"``; the arguments
     as :func:`spin_log`'s; refined by :func:`mipctl.identify.balance.refine`."""
-    return _closed_loop_log("balance", balance_goal, params, motor, seed, duration, friction, sensors, imperfections)
+    return _closed_loop_log("balance", balance_goal, params, motor, seed, duration, friction, sensors, realism)
 
 
-def _closed_loop_log(kind, goal, params, motor, seed, duration, friction, sensors, imperfections=None):
+def _closed_loop_log(kind, goal, params, motor, seed, duration, friction, sensors, realism=None):
     from ..simulate import simulate
 
     p = Params.paper() if params is None else params
     m = _one(DCMotor() if motor is None else motor, DCMotor, "motor")
     f = _one(WheelFriction() if friction is None else friction, WheelFriction, "friction")
-    rl = Realism.robot(sensors=Sensors() if sensors is None else sensors, motors=Motors(m), friction=f,
-                       mismatch=None, seed=int(seed), imperfections=imperfections)
+    if realism is not None and sensors is not None:
+        raise IdentifyError("realism and sensors: give one, not both (the realism's sensors read the log)")
+    base = Realism.robot(sensors=Sensors() if sensors is None else sensors) if realism is None else realism
+    rl = base.replace(motors=Motors(m), friction=f, mismatch=None, seed=int(seed))
     period = rl.sampling.period
     if not (math.isfinite(duration) and duration >= 10 * period):
         raise IdentifyError(f"duration = {duration!r}: must be at least 10 samples ({10 * period:g} s)")
