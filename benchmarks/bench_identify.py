@@ -148,7 +148,7 @@ def one_spin(i: int) -> dict:
     t_sim = time.perf_counter() - t0
     idf = fit(logs, known={"M_b": p.M_b})
     truth = robot_values(p, motor, friction)
-    rel = {k: float(v / truth[k] - 1.0) for k, v in idf.estimates.items()}
+    rel = {k: float(v / truth[k] - 1.0) for k, v in idf.estimates.items() if truth[k] != 0.0}
     z = {k: float((v - truth[k]) / idf.stderr[k]) for k, v in idf.estimates.items()}
     return {"robot": i, "seconds_fit": idf.seconds, "seconds_simulate": t_sim, "rel_error": rel, "z": z,
             "within_target": {"I_z": bool(abs(rel["I_z"]) <= SPIN_TARGET)}, "evaluations": idf.evaluations,
