@@ -8,7 +8,8 @@ Plant side (what really happens; vector ``IP``, :meth:`mipctl.realism.Imperfecti
 * the start-up calibration window: before the run the robot is held still for ``IP_CAL_N``
   IMU samples and the firmware averages the gyro: its mean is the power-up bias plus the mean
   of that many white-noise samples (:func:`still_mean`; the readings' quantisation is
-  neglected — the MPU-6050's 1/131 °/s is below the noise);
+  neglected — the MPU-6050's 1/131 °/s is below the noise); the accelerometer's means over the
+  same window are gravity at the IMU's pitch plus its biases and the mean of its noise;
 * the IMU's pitch on the chassis is off by ``IP_MOUNT`` [rad], and the centre of mass lies
   ``IP_COM`` [rad] ahead of the body axis: the plant's pitch α is that of the centre of mass
   (the model's), the chassis is at α − com (the encoders count against it) and the IMU at
@@ -26,7 +27,9 @@ on-board pipeline of :mod:`.onboard`):
 * the gyro offsets of the start-up calibration are subtracted from every reading (the EKF's
   bias states track what is left);
 * a balance-point trim ε̂ (an integral term): the IMU readings are turned back by ε̂ about the
-  pitch axis before the estimator, and ε̂ integrates the accelerometer's tilt
+  pitch axis before the estimator; ε̂ starts from the start-up window's accelerometer tilt less
+  the pitch the robot was held at (``W_TRIM0`` = 1, :func:`startup_trim`: the mount and
+  balance-point offset, up to the accelerometer's bias and noise) and integrates the accelerometer's tilt
   atan2(−a_x, a_z) of those readings at rate ``W_TRIM`` [1/s] while the body is quasi-static
   for ``W_TRIM_T`` seconds in a row (|v̂| < ``W_TRIM_V``, |α̇̂| and |θ̇̂| < ``W_TRIM_W``):
   balanced and not pitching, the specific force at the IMU lies along the centre of mass'
@@ -73,7 +76,8 @@ W_TRIM_V = 6        # standing still: |v̂| below this [m/s]
 W_TRIM_W = 7        # ... and |α̇̂| below this [rad/s]
 W_TRIM_MAX = 8      # |ε̂| at most this [rad]
 W_TRIM_T = 9        # ... for this long in a row [s]
-NW = 10
+W_TRIM0 = 10        # 1: the trim starts from the start-up window's accelerometer tilt (0: from zero)
+NW = 11
 # ---------------------------------------------------------------- pipeline block X (gyro offsets, trim)
 X_GX = 0
 X_TRIM = 3
@@ -163,6 +167,15 @@ def trim_step(trim, n, ax, az, ald, v, thd, per, W):
     t = np.where(n1 * per >= W[W_TRIM_T], trim + per * W[W_TRIM] * np.arctan2(0.0 - ax, az), trim)
     t = np.minimum(np.maximum(t, -W[W_TRIM_MAX]), W[W_TRIM_MAX])
     return np.where(W[W_TRIM] > 0.0, t, trim), np.where(W[W_TRIM] > 0.0, n1, n)
+
+
+def startup_trim(a0x, a0z, al, W):
+    """The balance-point trim at the start [rad]: the tilt atan2(−ā_x, ā_z) of the accelerometer's
+    means (``a0x``, ``a0z`` [m/s²]) over the start-up window, while the robot was held still at the
+    pitch ``al`` the pipeline is started from, less that pitch, within ±W_TRIM_MAX; 0 without
+    (W_TRIM0 = 0, or no window: ā_z = 0)."""
+    e = np.minimum(np.maximum(np.arctan2(0.0 - a0x, a0z) - al, -W[W_TRIM_MAX]), W[W_TRIM_MAX])
+    return np.where((W[W_TRIM0] > 0.5) & (a0z > 0.0), e, 0.0 * al)
 
 
 def window_stats(s1, s2, n):

@@ -5,7 +5,7 @@ selects one of the kernels of :mod:`.laws` in :func:`law_step`)::
 
     step_<est>(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, ovr, P, M, S, E, SF, C, W, law)
         -> (Z_new, duty_r, duty_l, tau_r, tau_l, x, y, th, al, ald, v, thd, state, reason)
-    init_<est>(x, y, th, al, ald, v, thd, cnt_r, cnt_l, g0x, g0y, g0z, P, S, E, SF, C, W, law) -> Z
+    init_<est>(x, y, th, al, ald, v, thd, cnt_r, cnt_l, g0x, g0y, g0z, a0x, a0z, P, S, E, SF, C, W, law) -> Z
 
 ``Z``: the pipeline state — the filter state (:data:`~.estimators.NZ_EKF` or ``NZ_CF``
 entries), then the law's internal state (:data:`~.laws.NZ` entries, from :data:`L_EKF` /
@@ -21,7 +21,9 @@ estimator's tuning, ``SF`` the safety thresholds (:mod:`.safety`), ``C`` the law
 vector (that of the simulator: :meth:`mipctl.controllers.Controller.law_params`, goal
 included), ``W`` the firmware's compensations (:mod:`.imperfect`); (``g0x``, ``g0y``, ``g0z``)
 the gyro offsets the start-up calibration measured [rad/s] (0: none), subtracted from every
-gyro reading; the IMU's readings are then turned back by the balance-point trim.
+gyro reading, and (``a0x``, ``a0z``) the accelerometer's means over the same window [m/s²] (0:
+none), whose tilt less the initial pitch starts the balance-point trim
+(:func:`~.imperfect.startup_trim`); the IMU's readings are then turned back by the trim.
 Out: the next state, the duty cycles to apply until the next sample (those of the
 safety machine, :func:`~.safety.safety_step`: 0 unless ARMED and finite), the torques the law
 asked for, the estimate it saw, the machine's state (0 DISARMED, 1 ARMING, 2 ARMED) and the
@@ -41,7 +43,7 @@ import numpy as np
 
 from .estimators import E_T, F_T, NZ_CF, NZ_EKF, Z_DL, Z_DR, cf_init, cf_step, ekf_init, ekf_step
 from .imperfect import (NXP, W_DB, W_GL, W_GR, X_GX, X_STILL, X_TRIM, compensated_duty, effective_duty,
-                        supply_voltage, trim_step, turn_pitch)
+                        startup_trim, supply_voltage, trim_step, turn_pitch)
 from .laws import (NZ, lqr_basic_controller, lqr_basic_init, lqr_controller, lqr_init, paper_controller, paper_init,
                    pathak_basic_controller, pathak_basic_init, pathak_controller, pathak_init, posture_controller,
                    posture_init)
@@ -144,9 +146,10 @@ def guarded(rok, k, per, x, y, th, al, ald, v, thd, tau_r, tau_l, vbat, cnt_r, c
     return Qn, duty_r, duty_l, LI, began, ok
 
 
-def compensations_init(g0x, g0y, g0z):
-    """The compensations' block at the start: the start-up gyro offsets, no trim."""
-    return [g0x, g0y, g0z, 0.0 * g0x, 0.0 * g0x]
+def compensations_init(g0x, g0y, g0z, a0x, a0z, al, W):
+    """The compensations' block at the start: the start-up gyro offsets, the trim the start-up
+    window gives (:func:`~.imperfect.startup_trim`; 0 without), no sample standing still yet."""
+    return [g0x, g0y, g0z, startup_trim(a0x, a0z, al, W) + 0.0 * g0x, 0.0 * g0x]
 
 
 def compensations_step(X, ok, ax, az, ald, v, thd, per, W):
@@ -156,12 +159,12 @@ def compensations_step(X, ok, ax, az, ald, v, thd, per, W):
     return [X[X_GX], X[X_GX + 1], X[X_GX + 2], np.where(ok > 0.5, tr, X[X_TRIM]), np.where(ok > 0.5, n, X[X_STILL])]
 
 
-def init_ekf(x, y, th, al, ald, v, thd, cnt_r, cnt_l, g0x, g0y, g0z, P, S, E, SF, C, W, law):
+def init_ekf(x, y, th, al, ald, v, thd, cnt_r, cnt_l, g0x, g0y, g0z, a0x, a0z, P, S, E, SF, C, W, law):
     """First pipeline state of the EKF pipeline (see the module docstring)."""
     Zf = ekf_init(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E)
     LZ = law_init(law, 0.0 * x, x, y, th, al, ald, v, thd, C)
     Q = safety_init(al, cnt_r, cnt_l, E[E_T], S, SF)
-    X = compensations_init(g0x, g0y, g0z)
+    X = compensations_init(g0x, g0y, g0z, a0x, a0z, al, W)
     Z = [0.0] * NP_EKF
     for i in range(NZ_EKF):
         Z[i] = Zf[i]
@@ -211,12 +214,12 @@ def step_ekf(Z, gx, gy, gz, ax, ay, az, cnt_r, cnt_l, vbat, ovr, P, M, S, E, SF,
     return Zn, duty_r, duty_l, out[0], out[1], x, y, th, al, ald, v, thd, Qn[Q_ST], Qn[Q_WHY]
 
 
-def init_cf(x, y, th, al, ald, v, thd, cnt_r, cnt_l, g0x, g0y, g0z, P, S, E, SF, C, W, law):
+def init_cf(x, y, th, al, ald, v, thd, cnt_r, cnt_l, g0x, g0y, g0z, a0x, a0z, P, S, E, SF, C, W, law):
     """First pipeline state of the complementary-filter pipeline (see the module docstring)."""
     Zf = cf_init(x, y, th, al, ald, v, thd, cnt_r, cnt_l, P, S, E)
     LZ = law_init(law, 0.0 * x, x, y, th, al, ald, v, thd, C)
     Q = safety_init(al, cnt_r, cnt_l, E[F_T], S, SF)
-    X = compensations_init(g0x, g0y, g0z)
+    X = compensations_init(g0x, g0y, g0z, a0x, a0z, al, W)
     Z = [0.0] * NP_CF
     for i in range(NZ_CF):
         Z[i] = Zf[i]

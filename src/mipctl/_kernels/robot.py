@@ -11,7 +11,8 @@ The closed loop integrates all eleven with the same RK4 step.
 Sensors (:func:`sensors_start`, :func:`imu_read`, :func:`encoders_read`): the sensor state
 ``SS`` of :data:`NSS` numbers — IMU biases (gyro x, y, z, accelerometer x, y, z), the latest
 IMU readings, the latest encoder counts, the gyro means of the start-up calibration window,
-the latest battery reading and the IMU samples to the next one, the run's gyro drift rate —
+the latest battery reading and the IMU samples to the next one, the run's gyro drift rate, the
+accelerometer's means (x, z) of the start-up window —
 advanced at each sensor's own sample.  The imperfections (``IP``, :mod:`.imperfect`): the
 bridges' deadband and gains and the battery's sag in the plant, the mount and balance-point
 angles in the IMU's pitch and the encoders', the gyro drift, the battery ADC.  The standard
@@ -19,8 +20,8 @@ normal draws come from the counter-based source (:func:`~.realism.state_noise`):
 0 of a run's sensor key gives the constant biases, IMU sample m draws its white noise from
 number 2m + 1 and its bias walk from 2m + 2 (the loop passes those counters), so a run's
 readings depend on its key and the sample index only; the drift rate is number 6 of draw 0,
-the start-up window's noise means the pairs 8·0 + 4 and 8·0 + 5 of the Box–Muller source (those
-``state_noise`` leaves unused).
+the start-up window's noise means the pairs 8·0 + 4, 8·0 + 5 (gyro) and 8·0 + 6 (accelerometer x,
+z) of the Box–Muller source (those ``state_noise`` leaves unused).
 """
 
 import numpy as np
@@ -34,11 +35,13 @@ from .sensors import (S_T_IMU, encoder_counts, ground_torques, imu_bias_init, im
                       imu_sample, imu_true, wheel_angle_rates, wheel_rates)
 
 #: sensor state SS: biases 0..5, IMU readings 6..11 (gx, gy, gz, ax, ay, az), counts 12, 13, the gyro
-#: means of the start-up window 14..16, the battery reading 17, IMU samples to the next 18, drift rate 19
-SS_B, SS_IMU, SS_CNT, SS_CAL, SS_VB, SS_ADC, SS_DRIFT, NSS = 0, 6, 12, 14, 17, 18, 19, 20
+#: means of the start-up window 14..16, the battery reading 17, IMU samples to the next 18, drift rate 19,
+#: the accelerometer's means (x, z) of the start-up window 20, 21
+SS_B, SS_IMU, SS_CNT, SS_CAL, SS_VB, SS_ADC, SS_DRIFT, SS_CAL_A, NSS = 0, 6, 12, 14, 17, 18, 19, 20, 22
 #: Box–Muller pairs of draw 0 that ``state_noise`` leaves unused (its pairs are 8k .. 8k + 3)
 PAIR_CAL_A = np.uint64(4)
 PAIR_CAL_B = np.uint64(5)
+PAIR_CAL_C = np.uint64(6)
 PAIRS = np.uint64(8)
 #: auxiliary plant states: φ_r, φ_l, i_r, i_l
 NAUX = 4
@@ -78,21 +81,24 @@ def robot_derivative(x, y, th, al, ald, v, thd, phi_r, phi_l, i_r, i_l, duty_r, 
     return v * np.cos(th), v * np.sin(th), thd, ald, aldd, vd, thdd, pr, pl, di_r, di_l, tr, tl, vb
 
 
-def sensors_start(phi_r, phi_l, al, key, c0, S, IP, vbat):
+def sensors_start(phi_r, phi_l, al, key, c0, S, IP, vbat, g):
     """The sensor state at the start of a run: constant biases from draw ``c0`` (0), no IMU
-    reading yet, the encoder counts of the initial wheel angles, the gyro means of the start-up
-    window (the robot held still before the run), the battery read at rest (open-circuit
-    ``vbat``), the run's gyro drift rate."""
+    reading yet, the encoder counts of the initial wheel angles, the gyro and accelerometer
+    means of the start-up window (the robot held still at its initial pitch before the run,
+    under gravity ``g`` [m/s²]), the battery read at rest (open-circuit ``vbat``), the run's
+    gyro drift rate."""
     n = state_noise(key, c0)
     b0, b1, b2, b3, b4, b5 = imu_bias_init(n[0], n[1], n[2], n[3], n[4], n[5], S)
     cr, cl = encoder_counts(phi_r, phi_l, chassis_pitch(al, IP), S)
     m0, m1 = normal_pair(key, c0 * PAIRS + PAIR_CAL_A)
     m2, m3 = normal_pair(key, c0 * PAIRS + PAIR_CAL_B)
+    m4, m5 = normal_pair(key, c0 * PAIRS + PAIR_CAL_C)
     sg, sa = imu_noise_std(S)
     z = 0.0 * b0
+    wx, wy, wz, fx, fy, fz = imu_true(imu_pitch(al, IP), z, z, z, z, z, z, S, g)
     return (b0, b1, b2, b3, b4, b5, z, z, z, z, z, z, cr, cl, still_mean(b0, m0, sg, IP), still_mean(b1, m1, sg, IP),
             still_mean(b2, m2, sg, IP), adc_read(vbat + z, IP[IP_ADC_LSB]), IP[IP_ADC_N] - 1.0 + z,
-            IP[IP_DRIFT] * n[6])
+            IP[IP_DRIFT] * n[6], still_mean(fx + b3, m4, sa, IP), still_mean(fz + b5, m5, sa, IP))
 
 
 def imu_read(SS, al, ald, v, thd, aldd, vd, thdd, vb, key, cw, cb, S, IP, g):
@@ -111,11 +117,12 @@ def imu_read(SS, al, ald, v, thd, aldd, vd, thdd, vb, key, cw, cb, S, IP, g):
     T = S[S_T_IMU]
     vr, left = adc_step(SS[SS_VB], SS[SS_ADC], vb, IP)
     return (drift_step(b0, SS[SS_DRIFT], T), drift_step(b1, SS[SS_DRIFT], T), drift_step(b2, SS[SS_DRIFT], T), b3, b4,
-            b5, gx, gy, gz, ax, ay, az, SS[12], SS[13], SS[14], SS[15], SS[16], vr, left, SS[SS_DRIFT])
+            b5, gx, gy, gz, ax, ay, az, SS[12], SS[13], SS[14], SS[15], SS[16], vr, left, SS[SS_DRIFT], SS[20],
+            SS[21])
 
 
 def encoders_read(SS, phi_r, phi_l, al, S, IP):
     """One encoder sample: the counts of the wheel angles relative to the chassis."""
     cr, cl = encoder_counts(phi_r, phi_l, chassis_pitch(al, IP), S)
     return (SS[0], SS[1], SS[2], SS[3], SS[4], SS[5], SS[6], SS[7], SS[8], SS[9], SS[10], SS[11], cr, cl, SS[14],
-            SS[15], SS[16], SS[17], SS[18], SS[19])
+            SS[15], SS[16], SS[17], SS[18], SS[19], SS[20], SS[21])

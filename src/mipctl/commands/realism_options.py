@@ -41,6 +41,10 @@ def add_realism_options(p) -> None:
     p.add_argument("--estimator", default=None, choices=("ekf", "cf"),
                    help="the robot's on-board estimator, with --realism robot: ekf (default) or cf "
                         "(complementary filter)")
+    p.add_argument("--imperfect", action="store_true",
+                   help="with --realism robot: the robot with every imperfection builders fight and the firmware's "
+                        "compensation of each (gyro power-up bias and drift, IMU mount and balance point, duty "
+                        "deadband, motor gain mismatch, battery sag: Realism.robot(imperfect=True), docs/robot.md)")
     p.add_argument("--delay", default=None,
                    help="computation delay [s], a whole multiple of --dt (default: none)")
     p.add_argument("--noise", default=None,
@@ -112,6 +116,9 @@ def realism_from_args(args) -> Realism | None:
     est = getattr(args, "estimator", None)
     if est is not None and profile != "robot":
         raise UsageError(f"--estimator {est}: only with --realism robot")
+    imperfect = bool(getattr(args, "imperfect", False))
+    if imperfect and profile != "robot":
+        raise UsageError("--imperfect: only with --realism robot (the imperfections are the robot's)")
     if profile == "robot":
         for part, option, why in (("saturation", "--torque-limit", "the motors' current limit and the battery "
                                    "bound the torque"), ("noise", "--noise", "the robot's sensors model the noise"),
@@ -121,7 +128,7 @@ def realism_from_args(args) -> Realism | None:
                 raise UsageError(f"{option}: not with --realism robot ({why})")
     try:
         if profile == "robot":
-            return Realism.robot(est or "ekf").replace(**parts)
+            return Realism.robot(est or "ekf", imperfect=imperfect).replace(**parts)
         if profile == "default":
             return REALISTIC.replace(**parts)
         if not parts or set(parts) == {"seed"}:
@@ -139,6 +146,8 @@ def realism_text(realism: Realism | None) -> str:
     parts = []
     if realism.is_robot:
         parts.append(f"robot ({realism.estimator.kind.upper()}, IMU and encoders, DC motors)")
+        if realism.imperfections is not None:
+            parts.append("imperfections")
     if d.get("control_period"):
         parts.append(f"sampled {1 / d['control_period']:.0f} Hz")
     if d.get("delay"):

@@ -110,7 +110,7 @@ ROBOT = False
 NPZ = 1
 
 
-def PIPE_INIT(x, y, th, al, ald, v, thd, cnt_r, cnt_l, g0x, g0y, g0z, P, S, E, SF, C, W, law):
+def PIPE_INIT(x, y, th, al, ald, v, thd, cnt_r, cnt_l, g0x, g0y, g0z, a0x, a0z, P, S, E, SF, C, W, law):
     """The on-board pipeline's start: ``init_ekf`` or ``init_cf`` of :mod:`mipctl._kernels.onboard`."""
     raise _unbound("PIPE_INIT")
 
@@ -126,7 +126,7 @@ def robot_derivative(x, y, th, al, ald, v, thd, phi_r, phi_l, i_r, i_l, duty_r, 
     raise _unbound("robot_derivative")
 
 
-def sensors_start(phi_r, phi_l, al, key, c0, S, IP, vbat):
+def sensors_start(phi_r, phi_l, al, key, c0, S, IP, vbat, g):
     """:func:`mipctl._kernels.robot.sensors_start` in the build."""
     raise _unbound("sensors_start")
 

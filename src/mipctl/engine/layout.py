@@ -79,7 +79,7 @@ NPR = 11
 #: the pipeline state ends with the safety state (NQ entries: Q_KD, Q_WHY read at a run's end)
 assert NQ > max(Q_KD, Q_ST, Q_WHY)
 #: the sensor state ldSS loads
-assert NSS == 20
+assert NSS == 22
 NE = RV_MT - RV_EB
 
 def ld7(A, j):
@@ -138,7 +138,7 @@ def ldSS(A, j):
     return (A[j], A[B + j], A[2 * B + j], A[3 * B + j], A[4 * B + j], A[5 * B + j], A[6 * B + j],
             A[7 * B + j], A[8 * B + j], A[9 * B + j], A[10 * B + j], A[11 * B + j], A[12 * B + j],
             A[13 * B + j], A[14 * B + j], A[15 * B + j], A[16 * B + j], A[17 * B + j], A[18 * B + j],
-            A[19 * B + j])
+            A[19 * B + j], A[20 * B + j], A[21 * B + j])
 
 
 def stSS(A, j, v):

@@ -169,9 +169,10 @@ class _External:
         self.pipe = pipe
 
     def init(self, s, cnt_r, cnt_l, cal):
-        g0 = tuple(float(c[0]) for c in cal)   # (given only with a start-up calibration: the protocol's reset)
+        g0 = tuple(float(c[0]) for c in cal[:3])   # (given only with a start-up calibration: the protocol's reset)
+        a0 = tuple(float(c[0]) for c in cal[3:])
         self.pipe.reset(np.asarray(s[0], dtype=float), (float(cnt_r[0]), float(cnt_l[0])),
-                        **({"gyro0": g0} if any(g0) else {}))
+                        **({"gyro0": g0, "accel0": a0} if any(g0) else {}))
         self.k, self.prev, self.dis = 0, np.nan, (np.array([-1.0]), np.array([0.0]))
         Z = getattr(self.pipe, "Z", None)   # (the protocol has no state: NaN unless it shows one)
         return np.array([np.nan]) if Z is None else np.asarray(Z, dtype=float).reshape(-1)[-B.NQ + B.Q_ST:][:1]
@@ -292,9 +293,10 @@ def _robot_start(spec, S, Cw, n: int):
     A[:, 0] = A[:, 1] = S[:, 3]
     LK = libm.kernels().robot
     SS = _rows_of(LK.sensors_start(A[:, 0], A[:, 1], S[:, 3], spec.keys, np.zeros(n, dtype=np.uint64), rb.ST, rb.IP,
-                                   rb.vbat), n)
+                                   rb.vbat, rb.PB[7]), n)
     pipe = _Onboard(rb, Cw.T, n) if rb.pipeline is None else _External(rb.pipeline)
-    saf = pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1], [SS[KRB.SS_CAL + i] for i in range(3)])
+    saf = pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1], [SS[KRB.SS_CAL + i] for i in range(3)]
+                    + [SS[KRB.SS_CAL_A], SS[KRB.SS_CAL_A + 1]])
     return A, LK, SS, pipe, saf
 
 

@@ -10,8 +10,9 @@ whose duty cycles are the plant's input.
 
 The pipeline is either the kernel of the chosen estimator, generic in the law (paper, posture,
 lqr, pathak: compiled or NumPy), or an *external pipeline* — an object with
-``reset(x0, counts[, gyro0])`` (``gyro0``: the start-up calibration's gyro offsets, given
-when there is one), ``step(readings, vbat) -> out`` (``out.duty``, ``out.estimate``) and
+``reset(x0, counts[, gyro0, accel0])`` (``gyro0``, ``accel0``: the start-up calibration's gyro
+offsets and accelerometer means (x, z), given when there is one), ``step(readings, vbat) -> out``
+(``out.duty``, ``out.estimate``) and
 ``onboard_info()`` (estimator, period, goal), such as the exported C of
 :func:`mipctl.export.load_c` — called once per sample with the same readings (NumPy path).
 """

@@ -31,7 +31,7 @@ def sense(s, a, ss, dr, dl, P, RV, extra, fv, fc, fs, key, imu, enc, m):
 
 def pipe_start(s, ss, C, RV, ZP):
     """ZP = the pipeline state at the start (from the state and the counts)."""
-    z = PIPE_INIT(s[0], s[1], s[2], s[3], s[4], s[5], s[6], ss[12], ss[13], ss[14], ss[15], ss[16],
+    z = PIPE_INIT(s[0], s[1], s[2], s[3], s[4], s[5], s[6], ss[12], ss[13], ss[14], ss[15], ss[16], ss[20], ss[21],
                   RV[RV_PB:RV_PB + NPR], RV[RV_SB:RV_SB + 22], RV[RV_EB:RV_EB + NE], RV[RV_SF:RV_SF + NSF], C,
                   RV[RV_W:RV_W + NW], RV[RV_LAW])
     for i in range(NPZ):
@@ -69,7 +69,7 @@ def robot_start_pass(S, A, SSB, ZPB, ESTB, SAFB, QC, KB, RV, nb):
         a = (s[3], s[3], 0.0, 0.0)
         st4(A, j, a)
         ss = sensors_start(a[0], a[1], s[3], KB[j], np.uint64(0), RV[RV_ST:RV_ST + 22], RV[RV_IP:RV_IP + NIP],
-                           RV[RV_VBAT])
+                           RV[RV_VBAT], RV[RV_PB + 7])
         stSS(SSB, j, ss)
         pipe_start(s, ss, ldC(QC, j), RV, ZPB[j])
         st7(ESTB, j, s)

@@ -11,7 +11,8 @@ from .bound import (
     status_step, tolerance_step)
 from .layout import (
     EV_NEVER, EV_STEP, F_AWAY_D2, F_AWAY_V, F_CONV_POS, F_CONV_TOL, F_POSE_ANG, F_POSE_POS, I_ENC_HOLD, I_IMU_HOLD,
-    NIP, NQ, O_DIS_K, O_DIS_WHY, O_LAST_POSE, O_REACH_POSE, Q_KD, Q_ST, Q_WHY, RV_IP, RV_ST, RV_VBAT, ax4, ax7, col10,
+    NIP, NQ, O_DIS_K, O_DIS_WHY, O_LAST_POSE, O_REACH_POSE, Q_KD, Q_ST, Q_WHY, RV_IP, RV_PB, RV_ST, RV_VBAT, ax4, ax7,
+    col10,
     col11, colC, col7, kx4, kx7, unpack_cfg, unpack_icfg)
 from .passes import row_event
 from .robot_passes import pipe, pipe_start, rderiv, sense, sensor_clocks
@@ -96,7 +97,7 @@ def run_row(jj, X, QCg, QPg, Gg, KEYS, TOL2, CFG, ICFG, RV, EV, F, O, REACH, LAS
         enc_hold = ICFG[I_ENC_HOLD]
         a = (s[3], s[3], 0.0, 0.0)
         ss = sensors_start(a[0], a[1], s[3], key, np.uint64(0), RV[RV_ST:RV_ST + 22], RV[RV_IP:RV_IP + NIP],
-                           RV[RV_VBAT])
+                           RV[RV_VBAT], RV[RV_PB + 7])
         ZP = np.zeros(NPZ)
         pipe_start(s, ss, C, RV, ZP)
         est = s

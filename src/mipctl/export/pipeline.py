@@ -33,8 +33,9 @@ __all__ = ["Pipeline", "PipelineOutput", "LAWS", "READINGS", "OUTPUTS"]
 #: readings of one sample, in the order of the step kernels' parameters after ``Z`` (``ovr``:
 #: the loop-overrun flag the firmware sets when it missed the period)
 READINGS = ("gx", "gy", "gz", "ax", "ay", "az", "cnt_r", "cnt_l", "vbat", "ovr")
-#: the init kernels' gyro offsets of the start-up calibration [rad/s]
-CALIBRATION = ("g0x", "g0y", "g0z")
+#: the init kernels' start-up calibration: the gyro offsets [rad/s] and the accelerometer's means (x, z)
+#: [m/s²] of the window held still
+CALIBRATION = ("g0x", "g0y", "g0z", "a0x", "a0z")
 #: results of a step kernel after the new pipeline state
 OUTPUTS = ("duty_r", "duty_l", "tau_r", "tau_l", "x", "y", "th", "al", "ald", "v", "thd", "state", "reason")
 #: controller laws of the pipeline (:func:`mipctl._kernels.onboard.law_step`) -> selector value: the
@@ -178,15 +179,18 @@ class Pipeline:
         return args
 
     # ------------------------------------------------------------------ running
-    def reset(self, x0=(0.0,) * 7, counts=(0.0, 0.0), gyro0=(0.0, 0.0, 0.0)) -> None:
-        """Start from the state guess ``x0``, the encoder counts at the start and the gyro offsets
-        ``gyro0`` [rad/s] of the start-up calibration (:func:`mipctl.sensors.startup_calibration`)."""
+    def reset(self, x0=(0.0,) * 7, counts=(0.0, 0.0), gyro0=(0.0, 0.0, 0.0), accel0=(0.0, 0.0)) -> None:
+        """Start from the state guess ``x0``, the encoder counts at the start, the gyro offsets
+        ``gyro0`` [rad/s] of the start-up calibration (:func:`mipctl.sensors.startup_calibration`)
+        and the accelerometer's means (x, z) [m/s²] over its window, ``accel0`` ((0, 0): none; with
+        ``Imperfections.startup_trim`` their tilt less the pitch of ``x0`` starts the balance-point
+        trim)."""
         x = np.asarray(x0, dtype=float)
         c = np.asarray(counts, dtype=float)
-        g = np.asarray(gyro0, dtype=float)
+        g = np.r_[np.asarray(gyro0, dtype=float), np.asarray(accel0, dtype=float)]
         vals = dict(zip(("x", "y", "th", "al", "ald", "v", "thd"), (x[..., i] for i in range(7))))
         vals["cnt_r"], vals["cnt_l"] = c[..., 0], c[..., 1]
-        vals.update(zip(CALIBRATION, (g[..., i] for i in range(3))))
+        vals.update(zip(CALIBRATION, (g[..., i] for i in range(5))))
         Z = self._init(*self._args(self.init_kernel, vals))
         self.Z = np.stack(np.broadcast_arrays(*Z), axis=0)
 

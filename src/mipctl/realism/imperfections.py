@@ -40,6 +40,9 @@ class Imperfections:
         still before the run; its mean is subtracted from every reading); 0: none
     mount : IMU mount-angle error about the pitch axis [rad]
     com : the centre of mass ahead of the body axis, as an angle [rad] (the chassis balances at −com)
+    startup_trim : the firmware starts the balance-point trim from the start-up window (the
+        accelerometer's mean tilt while the robot is held still, less the pitch it is held at:
+        the mount and balance-point offset); needs ``startup_calibration``
     trim : the firmware's balance-point trim rate [1/s] (0: none); it integrates while the body
         is quasi-static: speed below ``trim_speed`` [m/s] (default 2: any the posture law
         drives), pitch and yaw rates below ``trim_rate`` [rad/s], for ``trim_time`` [s] in a
@@ -61,6 +64,7 @@ class Imperfections:
     startup_calibration: float = 0.0
     mount: float = 0.0
     com: float = 0.0
+    startup_trim: bool = False
     trim: float = 0.0
     trim_speed: float = 2.0
     trim_rate: float = 0.3
@@ -77,9 +81,12 @@ class Imperfections:
     battery_comp: bool = True
 
     def __post_init__(self) -> None:
-        if not isinstance(self.battery_comp, bool):
-            raise RealismError(f"imperfections.battery_comp = {self.battery_comp!r}: must be True or False")
-        check_fields(self, "imperfections", RealismError, skip=("battery_comp",),
+        for name in ("battery_comp", "startup_trim"):
+            if not isinstance(getattr(self, name), bool):
+                raise RealismError(f"imperfections.{name} = {getattr(self, name)!r}: must be True or False")
+        if self.startup_trim and self.startup_calibration == 0.0:
+            raise RealismError("imperfections.startup_trim = True: needs the start-up window (startup_calibration > 0)")
+        check_fields(self, "imperfections", RealismError, skip=("battery_comp", "startup_trim"),
                      zero_ok=("gyro_drift", "startup_calibration", "trim", "deadband", "deadband_comp", "resistance",
                               "adc_lsb"),
                      free=("mount", "com"), vectors={"gains": 2, "motor_gains": 2},
@@ -131,7 +138,7 @@ class Imperfections:
         W[KI.W_VBAT], W[KI.W_VNOM] = 1.0 if self.battery_comp else 0.0, nominal_voltage
         W[KI.W_TRIM], W[KI.W_TRIM_V], W[KI.W_TRIM_W], W[KI.W_TRIM_MAX] = (self.trim, self.trim_speed, self.trim_rate,
                                                                           self.trim_max)
-        W[KI.W_TRIM_T] = self.trim_time
+        W[KI.W_TRIM_T], W[KI.W_TRIM0] = self.trim_time, 1.0 if self.startup_trim else 0.0
         return W
 
     def open_circuit(self, motor_voltage: float) -> float:
@@ -143,18 +150,22 @@ class Imperfections:
 NONE = Imperfections()
 #: every effect on, with its compensation (docs/robot.md, "Imperfections"): a drifting gyro
 #: calibrated at start-up over rc_balance's 0.4 s, an IMU 1.5° off on a chassis whose centre of
-#: mass is 1° behind its axis with a balance-point trim, 5 % deadband, motors 5 % stronger and
+#: mass is 1° behind its axis with a balance-point trim learned over the same window and then
+#: followed slowly (0.02 /s: a time constant of 50 s), 5 % deadband, motors 5 % stronger and
 #: weaker than nominal (compensated as measured to within 0.5 %), a 4S pack at 16.0 V with 0.15 Ω
 #: read at 5 Hz to 5 mV
-BUILDER = Imperfections(gyro_drift=0.005 * DEG, startup_calibration=0.4, mount=1.5 * DEG, com=-1.0 * DEG, trim=0.5,
+BUILDER = Imperfections(gyro_drift=0.005 * DEG, startup_calibration=0.4, mount=1.5 * DEG, com=-1.0 * DEG,
+                        startup_trim=True, trim=0.02,
                         deadband=0.05, gains=(1.05, 0.95), deadband_comp=0.05, motor_gains=(1.045, 0.955),
                         battery=16.0, resistance=0.15, adc_rate=5.0, adc_lsb=0.005, battery_comp=True)
 #: the effects (plant fields at their none value turn each off) and the compensations
 #: (an effect off takes its compensation with it: a compensation of what is not there is another error)
-EFFECTS = {"gyro drift": {"gyro_drift": 0.0}, "mount and balance point": {"mount": 0.0, "com": 0.0, "trim": 0.0},
+EFFECTS = {"gyro drift": {"gyro_drift": 0.0},
+           "mount and balance point": {"mount": 0.0, "com": 0.0, "trim": 0.0, "startup_trim": False},
            "deadband": {"deadband": 0.0, "deadband_comp": 0.0},
            "gain mismatch": {"gains": (1.0, 1.0), "motor_gains": (1.0, 1.0)},
            "battery sag": {"resistance": 0.0, "battery": None}}
-COMPENSATIONS = {"start-up calibration": {"startup_calibration": 0.0}, "balance-point trim": {"trim": 0.0},
+COMPENSATIONS = {"start-up calibration": {"startup_calibration": 0.0, "startup_trim": False},
+                 "start-up trim": {"startup_trim": False}, "balance-point trim": {"trim": 0.0},
                  "deadband compensation": {"deadband_comp": 0.0}, "motor scalers": {"motor_gains": (1.0, 1.0)},
                  "battery compensation": {"battery_comp": False}}
