@@ -11,7 +11,9 @@
    the origin on 20 seeds: the time from which it stays within 2 cm / 2° (≤ 12 s counts).
 2. **The ablation**: the same runs with each effect off (the rest on; an effect off takes
    its compensation with it) and with each compensation off (the rest on), and the preset
-   without imperfections.
+   without imperfections; then the balance-point trim's choice: the on-line trim at 0.1 and
+   0.5 /s with the start-up trim, and the firmware before the start-up trim (on-line at 0.5 /s
+   only; with the paper's x(0) too).
 3. **Cortex-M4F** (when ``arm-none-eabi-gcc`` and ``qemu-system-arm`` are installed): the sizes
    of the exported EKF + posture pipeline with the compensations (``mipctl.export.cortexm``, as
    bench_safety.py) and without, and the emulated float build against the host's over the
@@ -52,6 +54,12 @@ def cases() -> dict[str, tuple[str, mipctl.Realism]]:
         out[f"effect: {name}"] = (f"{name} off", FULL.replace(imperfections=BUILDER.replace(**change)))
     for name, change in COMPENSATIONS.items():
         out[f"compensation: {name}"] = (f"{name} off", FULL.replace(imperfections=BUILDER.replace(**change)))
+    # the balance-point trim's choice: the on-line trim's rate with the start-up trim, and the firmware before it
+    for rate in (0.1, 0.5):
+        out[f"trim: on-line {rate:g} /s"] = (f"the on-line trim at {rate:g} /s (start-up trim on)",
+                                             FULL.replace(imperfections=BUILDER.replace(trim=rate)))
+    out["trim: before"] = ("no start-up trim, the on-line trim at 0.5 /s (the firmware before the start-up trim)",
+                           FULL.replace(imperfections=BUILDER.replace(startup_trim=False, trim=0.5)))
     return out
 
 
@@ -117,7 +125,7 @@ def main() -> None:
     rows = {}
     for key, (label, R) in cases().items():
         rows[key] = {"label": label, **random_case(X, G, R)}
-        if key in ("all", "none"):
+        if key in ("all", "none", "trim: before"):
             rows[key]["paper_x0"] = paper_case(R, args.seeds)
         print(f"{key:40s} {rows[key]['success_rate']:.3f} fell {rows[key]['fell']} "
               f"peak {rows[key]['peak_alpha_max']:.3f} {rows[key]['final_pos_err_mm_p50_p90_max']}", file=sys.stderr)

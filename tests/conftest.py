@@ -32,7 +32,8 @@ def random_states(rng, n, alpha_max=1.2):
 #: front, so that the workers compile side by side instead of one waiting on the other's compile
 #: lock when both first need the same build (the numbers are the same either way: a build
 #: compiles once, into the cache, and every process loads it)
-WARM_BUILDS = (("robot-ekf", "exact", 400), ("robot-ekf", "fast", 290), ("robot-cf", "fast", 190),
+WARM_BUILDS = (("robot-ekf", "exact", 400), ("robot-ekf", "fast", 290), ("robot-ekf+backlash", "fast", 290),
+               ("robot-cf", "fast", 190),
                ("robot-ekf+events", "fast", 180), ("posture+events", "fast", 130), ("posture", "fast", 130),
                ("pathak", "fast", 110), ("rl", "fast", 90), ("held", "fast", 75), ("lqr", "fast", 75),
                ("paper", "fast", 70))

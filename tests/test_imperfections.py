@@ -12,7 +12,10 @@ from mipctl._kernels import imperfect as KI
 from mipctl.actuators import DCMotor, motor_calibration
 from mipctl.errors import ActuatorError, RealismError, SensorError
 from mipctl.realism import BUILDER, Imperfections
-from mipctl.sensors import DEG, startup_calibration
+from mipctl._kernels import motors as KM
+from mipctl._kernels import robot as KR
+from mipctl._kernels import sensors as KS
+from mipctl.sensors import DEG, IMU, Sensors, startup_calibration
 
 from _kernel_check import compiled_kernels
 
@@ -74,6 +77,68 @@ def test_mount_and_balance_point_turn_the_imu_and_the_trim_integrates_the_tilt_a
     assert KI.trim_step(0.01, 500.0, ax, az, 0.0, 0.0, 0.0, 0.005, off) == (0.01, 500.0)
 
 
+def test_the_start_up_trim_is_the_held_windows_accelerometer_tilt_less_the_pitch_held_at():
+    # the robot held still at α0 = 0.1 rad with the IMU 0.02 rad off and the centre of mass 0.01 rad
+    # ahead: the IMU sits at 0.1 + 0.01 + 0.02 = 0.13 rad; with neither accelerometer bias nor noise the
+    # window's means are gravity there, and the firmware's trim is 0.13 − 0.1 = 0.03 rad
+    imp = Imperfections(startup_calibration=0.4, mount=0.02, com=-0.01, startup_trim=True)
+    S = Sensors(imu=IMU(accel_bias_std=0.0, accel_noise_density=0.0, gyro_bias_std=0.0)).as_array()
+    one = np.ones(1)
+    SS = KR.sensors_start(0.1 * one, 0.1 * one, 0.1 * one, np.array([12345], dtype=np.uint64), np.zeros(1, np.uint64),
+                          S, imp.plant_vector(0.005), 16.0, 9.81)
+    a0x, a0z = float(SS[KR.SS_CAL_A][0]), float(SS[KR.SS_CAL_A + 1][0])
+    assert math.atan2(-a0x, a0z) == pytest.approx(0.13, abs=1e-12) and math.hypot(a0x, a0z) == pytest.approx(9.81)
+    W = imp.firmware_vector(14.8)
+    assert KI.startup_trim(a0x, a0z, 0.1, W) == pytest.approx(0.03, abs=1e-12)
+    assert KI.startup_trim(-9.81 * math.sin(0.4), 9.81 * math.cos(0.4), 0.0, W) == imp.trim_max     # the limit
+    assert KI.startup_trim(a0x, a0z, 0.1, imp.replace(startup_trim=False).firmware_vector(14.8)) == 0.0
+    assert KI.startup_trim(0.0, 0.0, 0.1, W) == 0.0        # no window: no trim from it
+    # without the start-up calibration there is no window to learn from
+    with pytest.raises(RealismError, match="imperfections.startup_trim = True: needs the start-up window"):
+        Imperfections(startup_trim=True)
+
+
+def test_the_cli_switch_gives_the_imperfect_robot_and_refuses_it_without_the_robot(capsys):
+    from mipctl.cli import build_parser, main
+    from mipctl.commands.realism_options import realism_from_args
+    args = build_parser().parse_args(["simulate", "--realism", "robot", "--imperfect"])
+    assert realism_from_args(args).imperfections == BUILDER
+    assert realism_from_args(build_parser().parse_args(["simulate", "--realism", "robot"])).imperfections is None
+    for extra in ([], ["--realism"]):
+        assert main(["simulate", "--duration", "0.1", "--imperfect", *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--imperfect: only with --realism robot" in err[0]
+
+
+def test_backlash_drives_the_wheel_only_once_the_play_is_closed():
+    M = DCMotor().as_array()
+    IP = Imperfections(backlash=0.04).plant_vector(0.005)       # a play of ±0.02 rad at the wheel
+    f = KM.no_load_speed(0.5, 14.8, M)                            # half the free speed: 44.23 / 2 rad/s
+    assert f == pytest.approx(0.5 * DCMotor().free_speed(), rel=1e-15) and f == pytest.approx(22.11, abs=0.01)
+    # at the upper stop with the motor pushing up (its no-load speed above the wheel's 5 rad/s): in contact
+    assert KI.play_open(0.02, 0.5, 5.0, 14.8, M, IP) == 0.0 and KI.play_open(0.021, 0.5, 5.0, 14.8, M, IP) == 0.0
+    assert KI.motor_side_speed(0.0, 0.5, 5.0, 14.8, M) == 5.0 and KI.play_rate(0.0, 0.5, 5.0, 14.8, M) == 0.0
+    # in the middle of the play, or leaving the lower stop: open, the motor at its no-load speed; the
+    # play closes at f − w, so from stop to stop with the wheel at rest it takes 0.04 / f = 1.8 ms
+    for gap in (0.0, -0.02):
+        assert KI.play_open(gap, 0.5, 5.0, 14.8, M, IP) == 1.0
+    assert KI.play_rate(1.0, 0.5, 5.0, 14.8, M) == pytest.approx(f - 5.0, rel=1e-15)
+    assert 0.04 / KI.play_rate(1.0, 0.5, 0.0, 14.8, M) == pytest.approx(0.04 / 22.11, rel=1e-3)
+    assert KI.play_open(-0.02, -0.5, 0.0, 14.8, M, IP) == 0.0        # the lower stop, pushed down: contact
+    # the plant: open, no torque reaches the wheel and the battery gives that motor no current; in
+    # contact it is the plant without backlash (whose states 2, 3 are then unused currents: 0)
+    P, none = mipctl.Params.paper().as_array(wheels=True), Imperfections().plant_vector(0.005)
+    st = (0.0, 0.0, 0.0, 0.05, 0.1, 0.3, 0.2)
+    for gap, duty in ((0.0, 0.4), (0.02, 0.4)):
+        g = KR.geared_derivative(*st, 0.0, 0.0, gap, gap, duty, duty, 16.0, P, M, IP, 1.0, 0.0, 0.0, 1.0, 0.0)
+        r = KR.robot_derivative(*st, 0.0, 0.0, 0.0, 0.0, duty, duty, 16.0, P, M, none, 1.0, 0.0, 0.0, 1.0, 0.0)
+        if gap == 0.0:
+            assert abs(g[11]) < 1e-12 and abs(g[12]) < 1e-12 and abs(r[11]) > 0.1 and g[13] == 16.0
+            assert g[9] == pytest.approx(KM.no_load_speed(0.4, 16.0, M) - KS.wheel_rates(0.1, 0.3, 0.2, P)[0])
+        else:
+            assert g[:9] == r[:9] and g[11:] == r[11:] and g[9] == g[10] == 0.0
+
+
 def test_the_start_up_calibration_rejects_a_window_with_motion():
     rng = np.random.default_rng(0)
     bias = np.array([0.03, -0.05, 0.02])
@@ -109,6 +174,8 @@ def test_motor_calibration_recovers_the_bridges_gains_and_deadband_from_the_plan
                                          ({"gains": (1.0, 2.0)}, r"imperfections.gains = \(1.0, 2.0\)"),
                                          ({"resistance": -0.1}, r"imperfections.resistance = -0.1"),
                                          ({"battery_comp": 1}, r"imperfections.battery_comp = 1"),
+                                         ({"startup_trim": 1}, r"imperfections.startup_trim = 1"),
+                                         ({"backlash": 0.5}, r"imperfections.backlash = 0.5: must be"),
                                          ({"mount": math.nan}, r"imperfections.mount = nan")])
 def test_every_field_is_validated(bad, match):
     with pytest.raises(RealismError, match=match):
@@ -132,3 +199,9 @@ def test_compiled_kernels_equal_the_plain_ones():
         assert K.compensated_duty(d, g, db) == KI.compensated_duty(d, g, db)
     assert K.bus_voltage(16.0, 0.5, -0.4, 3.0, 1.0, 0.0, 0.0, 0.0, 0.15, M) == \
         KI.bus_voltage(16.0, 0.5, -0.4, 3.0, 1.0, 0.0, 0.0, 0.0, 0.15, M)
+    IP = Imperfections(backlash=0.04).plant_vector(0.005)
+    for gap, d, w in ((0.02, 0.5, 5.0), (0.0, 0.5, 5.0), (-0.02, -0.5, 0.0), (-0.021, 0.3, -2.0)):
+        o = KI.play_open(gap, d, w, 14.8, M, IP)
+        assert K.play_open(gap, d, w, 14.8, M, IP) == o
+        assert K.motor_side_speed(o, d, w, 14.8, M) == KI.motor_side_speed(o, d, w, 14.8, M)
+        assert K.play_rate(o, d, w, 14.8, M) == KI.play_rate(o, d, w, 14.8, M)

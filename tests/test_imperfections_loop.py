@@ -68,6 +68,38 @@ def test_the_balance_trim_holds_position_where_without_it_the_robot_creeps_away(
     assert np.median(off.final_pos_err) > 0.08
 
 
+def test_the_start_up_trim_starts_the_estimate_at_the_true_tilt_where_without_it_the_robot_drives_off():
+    """Every effect on, held at its goal (started there, at rest) for 4 s: with the trim learned over
+    the start-up window the tilt estimate is right from the start and the robot stays put; without it
+    (the slow on-line trim alone) the estimate is the IMU's 2.5° off and the robot drives off."""
+    X, G = np.zeros((8, 7)), np.zeros((8, 3))
+    full = mipctl.Realism.robot(imperfect=True)
+    on = _batch(full, 4.0, X, G)
+    off = _batch(full.replace(imperfections=BUILDER.replace(startup_trim=False)), 4.0, X, G)
+    e_on, e_off = _rms_estimate_error(on, 3), _rms_estimate_error(off, 3)
+    assert e_on < 0.3 * DEG and e_off > 1.5 * DEG, (e_on / DEG, e_off / DEG)
+    assert np.all(on.final_pos_err < 0.01) and np.median(off.final_pos_err) > 0.02, (on.final_pos_err,
+                                                                                     off.final_pos_err)
+
+
+def test_backlash_compiled_equals_numpy_and_changes_the_run():
+    """The plant through the gearbox's play (the robot's build "+backlash"): the compiled single run =
+    the NumPy path over 0.5 s (the fast build to 1e-9 while the quantised readings agree), and the
+    play changes the run (against the same robot without it); with inductance it is refused."""
+    R = BASE.replace(imperfections=Imperfections(backlash=2.0 * DEG))
+    kw = dict(controller="posture", goal=G8[0], duration=0.5)
+    n = mipctl.simulate(X8[0], realism=R, compiled=False, **kw)
+    c = mipctl.simulate(X8[0], realism=R, **kw)
+    assert c.meta["engine"].startswith("compiled")
+    np.testing.assert_allclose(c.states, n.states, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(c.torques, n.torques, rtol=0, atol=1e-9)
+    plain = mipctl.simulate(X8[0], realism=BASE, **kw)
+    assert np.abs(plain.torques - c.torques).max() > 0.05
+    inductive = R.replace(motors=mipctl.actuators.Motors(mipctl.actuators.DCMotor(inductance=0.05)))
+    with pytest.raises(mipctl.RealismError, match=r"imperfections.backlash = 0.0349.*: only with motors without"):
+        mipctl.simulate(X8[0], realism=inductive, **kw)
+
+
 def test_every_effect_on_meets_the_goal():
     b = _batch(mipctl.Realism.robot(imperfect=True), 20.0)
     assert np.all(b.status_code == 0) and np.all(b.t_settle_pose <= 20.0) and b.peak_alpha.max() <= 0.35

@@ -110,7 +110,7 @@ class DCMotor:
     def free_speed(self, voltage: float | None = None) -> float:
         """Wheel speed relative to the chassis at zero torque and full duty [rad/s]."""
         v = self.battery_voltage if voltage is None else float(voltage)
-        return v / (self.emf_constant * self.gear_ratio)
+        return float(KM.no_load_speed(1.0, v, self.as_array()))
 
     def torques(self, duty, wheel_speeds, voltage: float | None = None) -> np.ndarray:
         """Wheel torques (..., 2) for duty cycles (..., 2) at relative wheel speeds (..., 2)

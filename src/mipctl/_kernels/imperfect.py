@@ -19,7 +19,16 @@ Plant side (what really happens; vector ``IP``, :meth:`mipctl.realism.Imperfecti
   motors differ): the bridge applies g · sign(d) · max(|d| − d_b, 0) (:func:`effective_duty`);
 * battery: internal resistance ``IP_RINT`` [Ω]: the bus voltage sags with the battery current,
   V = V_oc − R_int (d_r i_r + d_l i_l) (:func:`bus_voltage`), read by an ADC every
-  ``IP_ADC_N`` IMU samples to a resolution ``IP_ADC_LSB`` [V] (:func:`adc_read`).
+  ``IP_ADC_N`` IMU samples to a resolution ``IP_ADC_LSB`` [V] (:func:`adc_read`);
+* gearbox backlash at the wheel: a play of full width ``IP_BL`` [rad] between the gearbox's output
+  (the motor side) and the wheel; its position δ ∈ [−IP_BL/2, IP_BL/2] (the motor side's angle
+  less the wheel's, at the wheel) is an auxiliary plant state (the slot of the motor current,
+  which a motor without inductance does not use).  The motor side is taken as massless (its rotor
+  inertia stays in the wheel's, as without backlash): in contact — δ at the stop the motor pushes
+  towards — the wheel gets the motor torque and δ stays; otherwise the wheel gets none and the
+  motor side turns at its no-load speed d V / (k_e N) relative to the chassis, so that δ̇ is that
+  speed less the wheel's (:func:`play_open`, :func:`motor_side_speed`, :func:`play_rate`): after a
+  reversal of the torque the wheel is driven again once the play is crossed.
 
 Firmware side (vector ``W``, :meth:`mipctl.realism.Imperfections.firmware_vector`; the
 on-board pipeline of :mod:`.onboard`):
@@ -51,7 +60,7 @@ imperfections computes exactly what it computed before them.
 
 import numpy as np
 
-from .motors import clip_duty, motor_current
+from .motors import clip_duty, motor_current, no_load_speed
 
 # ---------------------------------------------------------------- plant vector IP
 IP_DRIFT = 0        # std of the per-run gyro drift rate [rad/s per s]
@@ -64,7 +73,8 @@ IP_GL = 6           # ... left
 IP_RINT = 7         # battery internal resistance [Ω]
 IP_ADC_N = 8        # IMU samples between two battery ADC readings (>= 1)
 IP_ADC_LSB = 9      # battery ADC resolution [V] (0: exact)
-NIP = 10
+IP_BL = 10          # gearbox backlash at the wheel: the play's full width [rad] (0: none)
+NIP = 11
 # ---------------------------------------------------------------- firmware vector W
 W_DB = 0            # deadband compensation (duty added in the duty's direction)
 W_GR = 1            # the motor gain the firmware believes, right (the motor scaler is 1 / W_GR)
@@ -182,6 +192,28 @@ def window_stats(s1, s2, n):
     """Mean and standard deviation of ``n`` samples from their sum ``s1`` and sum of squares ``s2``."""
     m = s1 / n
     return m, np.sqrt(np.maximum(s2 / n - m * m, 0.0))
+
+
+def play_open(gap, duty, w, voc, M, IP):
+    """1 where the gearbox's play (position ``gap`` [rad], full width ``IP[IP_BL]``) is open: not at
+    the stop the motor pushes towards — the upper one when its no-load speed (under the applied
+    ``duty`` at the open-circuit ``voc``) is above the wheel's relative speed ``w``, the lower one when
+    below; 0 in contact."""
+    h = 0.5 * IP[IP_BL]
+    f = no_load_speed(duty, voc, M)
+    return np.where(((gap >= h) & (f > w)) | ((gap <= 0.0 - h) & (f < w)), 0.0, 1.0)
+
+
+def motor_side_speed(opened, duty, w, vbat, M):
+    """The speed the motor turns at [rad/s, at the wheel, relative to the chassis]: the wheel's ``w``
+    in contact, its no-load speed at ``vbat`` where the play is open (then it gives no torque)."""
+    return np.where(opened > 0.5, no_load_speed(duty, vbat, M), w)
+
+
+def play_rate(opened, duty, w, voc, M):
+    """The play's rate dδ/dt [rad/s]: the motor's no-load speed (at the open-circuit ``voc``) less the
+    wheel's where it is open, 0 in contact."""
+    return np.where(opened > 0.5, no_load_speed(duty, voc, M) - w, 0.0 * w)
 
 
 def supply_voltage(vbat, W):

@@ -48,6 +48,12 @@ def motor_current(duty, w, vbat, M):
     return np.minimum(np.maximum(i, -M[M_IMAX]), M[M_IMAX])
 
 
+def no_load_speed(duty, vbat, M):
+    """The speed [rad/s] at the wheel, relative to the chassis, at which a motor under the duty
+    ``duty`` and the voltage ``vbat`` gives no torque: d V / (k_e N)."""
+    return clip_duty(duty) * vbat / (M[M_KE] * M[M_N])
+
+
 def motor_torques(duty_r, duty_l, w_r, w_l, vbat, M):
     """Wheel torques (τ_r, τ_l) [N m] of the two motors for duty cycles ``duty_*`` at the
     relative wheel speeds ``w_*`` [rad/s] (:func:`wheel_speeds`), no inductance."""

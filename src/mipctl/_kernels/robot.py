@@ -28,7 +28,8 @@ import numpy as np
 
 from .dynamics import accelerations
 from .imperfect import (IP_ADC_LSB, IP_ADC_N, IP_DB, IP_DRIFT, IP_GL, IP_GR, IP_RINT, adc_read, adc_step,
-                        bus_voltage, chassis_pitch, drift_step, effective_duty, imu_pitch, still_mean)
+                        bus_voltage, chassis_pitch, drift_step, effective_duty, imu_pitch, motor_side_speed, play_open,
+                        play_rate, still_mean)
 from .motors import motor_current_rates, motor_torques, torques_from_currents
 from .realism import friction_of_speeds, normal_pair, state_noise
 from .sensors import (S_T_IMU, encoder_counts, ground_torques, imu_bias_init, imu_bias_step, imu_noise_std,
@@ -58,7 +59,7 @@ def robot_derivative(x, y, th, al, ald, v, thd, phi_r, phi_l, i_r, i_l, duty_r, 
     speeds, the wheel angles and the ground forces τ_i/R_i, the mean radius in the model's
     inertia), ``M`` the motor vector, ``vbat`` the battery's open-circuit voltage, ``IP`` the
     imperfections (:mod:`.imperfect`: the bridges apply :func:`~.imperfect.effective_duty`, the
-    motors see :func:`~.imperfect.bus_voltage`), ``extra``
+    motors see :func:`~.imperfect.bus_voltage`; with backlash :func:`geared_derivative` instead), ``extra``
     1 for the complete model, (``fv``, ``fc``, ``fs``) the wheel friction; ``inductive`` = 1:
     the torques come from the currents (i_r, i_l), which integrate
     :func:`~.motors.motor_current_rates`; 0: the current settles within a step
@@ -79,6 +80,33 @@ def robot_derivative(x, y, th, al, ald, v, thd, phi_r, phi_l, i_r, i_l, duty_r, 
     thdd, vd, aldd = accelerations(al, ald, v, thd, gr, gl, P, extra)
     pr, pl = wheel_angle_rates(v, thd, P)
     return v * np.cos(th), v * np.sin(th), thd, ald, aldd, vd, thdd, pr, pl, di_r, di_l, tr, tl, vb
+
+
+def geared_derivative(x, y, th, al, ald, v, thd, phi_r, phi_l, gap_r, gap_l, duty_r, duty_l, vbat, P, M, IP, extra,
+                      fv, fc, fs, inductive):
+    """:func:`robot_derivative` through the gearbox's play (backlash ``IP[IP_BL]`` > 0; motors
+    without inductance, ``inductive`` = 0): the auxiliary states 2, 3 are the plays' positions
+    (δ_r, δ_l) [rad] and the last two of the eleven rates theirs.  Where a play is open the motor
+    turns at its no-load speed and gives no torque (:func:`~.imperfect.play_open`,
+    :func:`~.imperfect.motor_side_speed`, :func:`~.imperfect.play_rate`); the battery then gives
+    that motor no current.  The robot builds with backlash call it in place of
+    :func:`robot_derivative` (``"robot-ekf+backlash"``: a robot without backlash runs the machine
+    code of before)."""
+    w_r, w_l = wheel_rates(ald, v, thd, P)
+    dr = effective_duty(duty_r, IP[IP_GR], IP[IP_DB])
+    dl = effective_duty(duty_l, IP[IP_GL], IP[IP_DB])
+    o_r = play_open(gap_r, dr, w_r, vbat, M, IP)
+    o_l = play_open(gap_l, dl, w_l, vbat, M, IP)
+    vb = bus_voltage(vbat, dr, dl, motor_side_speed(o_r, dr, w_r, vbat, M), motor_side_speed(o_l, dl, w_l, vbat, M),
+                     gap_r, gap_l, 0.0 * inductive, IP[IP_RINT], M)
+    tr, tl = motor_torques(dr, dl, motor_side_speed(o_r, dr, w_r, vb, M), motor_side_speed(o_l, dl, w_l, vb, M), vb,
+                           M)
+    fr, fl = friction_of_speeds(w_r, w_l, fv, fc, fs)
+    gr, gl = ground_torques(tr + fr, tl + fl, P)
+    thdd, vd, aldd = accelerations(al, ald, v, thd, gr, gl, P, extra)
+    pr, pl = wheel_angle_rates(v, thd, P)
+    return (v * np.cos(th), v * np.sin(th), thd, ald, aldd, vd, thdd, pr, pl, play_rate(o_r, dr, w_r, vbat, M),
+            play_rate(o_l, dl, w_l, vbat, M), tr, tl, vb)
 
 
 def sensors_start(phi_r, phi_l, al, key, c0, S, IP, vbat, g):

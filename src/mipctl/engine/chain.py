@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SimulationError
+from ..errors import RealismError, SimulationError
 from ..params import Params
 from ..realism import Realism
 from ..realism.imperfections import NONE as NO_IMPERFECTIONS
@@ -63,6 +63,9 @@ def _robot_chain(rl: Realism, controller, law, dt: float, believed: Params, exte
     S = rl.sensors.as_array()
     M = motor.as_array()
     imp = rl.imperfections if rl.imperfections is not None else NO_IMPERFECTIONS
+    if imp.backlash > 0.0 and motor.inductance > 0.0:
+        raise RealismError(f"imperfections.backlash = {imp.backlash!r}: only with motors without inductance "
+                           f"(motor.inductance = {motor.inductance!r}; the play takes the current's state)")
     return RB.RobotChain(estimator=kind, law=law_id, PB=believed.as_array(wheels=True), MB=M, SB=S,
                          EB=rl.estimator.vector(rl.sensors), MT=M.copy(), ST=S.copy(),
                          vbat=imp.open_circuit(motor.battery_voltage), inductive=motor.inductance > 0.0,

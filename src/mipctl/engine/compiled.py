@@ -124,6 +124,10 @@ _KERNEL_NAMES = ("derivative", "derivative_friction", "saturate", "state_noise",
 #: which every other loop prunes (``bound.EVENTS`` false): a run without events runs the same
 #: machine code as before events existed, and pays nothing for them
 EVENTS_SUFFIX = "+events"
+#: a robot build's name + this (before ``EVENTS_SUFFIX``): the plant through the gearbox's play
+#: (``robot_derivative`` bound to :func:`mipctl._kernels.robot.geared_derivative`), so that a robot
+#: without backlash runs the machine code of before
+BACKLASH_SUFFIX = "+backlash"
 
 _lock = threading.RLock()
 
@@ -252,21 +256,25 @@ def law_loop(law: str, name: str = "fast") -> Loop:
             return v.loops[law]
         events = law.endswith(EVENTS_SUFFIX)   # the loop with the events' code (else pruned)
         base = law[:-len(EVENTS_SUFFIX)] if events else law
+        backlash = base.endswith(BACKLASH_SUFFIX)
+        base = base.removesuffix(BACKLASH_SUFFIX)
         robot = base[6:] if base.startswith("robot-") else None
         if robot is None and base not in _laws_py.LAWS:
             raise SimulationError(f"law {law!r}: must be one of {sorted(_laws_py.LAWS)} or robot-ekf, robot-cf")
-        if robot is not None and robot not in ROBOT_BUILDS:
+        if (robot is not None and robot not in ROBOT_BUILDS) or (backlash and robot is None):
             raise SimulationError(f"law {law!r}: the robot builds are robot-ekf, robot-cf")
         fn_law, fn_init, _ = _laws_py.LAWS["held" if robot else base]
         law_fn, wtag = _policy_law(v) if base == "rl" else (v.compiled[fn_law], "")
         kernels = v.bound._replace(LAW=law_fn, LAW_INIT=v.compiled[fn_init], EVENTS=events)
-        tag = f"{base.replace('-', '_')}{wtag}{'_ev' if events else ''}_{v.tag}"
+        tag = f"{base.replace('-', '_')}{wtag}{'_bl' if backlash else ''}{'_ev' if events else ''}_{v.tag}"
         names = (*_LOOP_PER_LAW, "run_parallel")
         if robot is not None:
             fi, fs, npz = ROBOT_BUILDS[robot]
             kernels = kernels._replace(ROBOT=True, NPZ=int(getattr(v.kernels["onboard"], npz)),
                                        PIPE_INIT=v.compiled[fi], PIPE_STEP=v.compiled[fs],
                                        **{k: v.compiled[k] for k in _ROBOT_KERNELS})
+            if backlash:
+                kernels = kernels._replace(robot_derivative=v.compiled["geared_derivative"])
             # copies of their own of the loop's shared functions (LLVM's own vector width there)
             names = (*_LOOP_HELPERS, *_LOOP_SHARED, *_LOOP_ROBOT, *names)
         ns = bind_loop(kernels, names, tag, v.opts, nominal=robot is None, namespace=dict(v.loop_globals))

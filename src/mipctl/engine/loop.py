@@ -169,6 +169,8 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
     n = spec.n
     kernel = choose_kernel(n, spec.n_steps, threads, fused)
     build = spec.law if spec.robot is None else f"robot-{spec.robot.estimator}"
+    if spec.robot is not None and spec.robot.backlash:
+        build += CP.BACKLASH_SUFFIX
     if spec.events is not None:
         build += CP.EVENTS_SUFFIX
     loop = CP.prepare(build, variant, kernels_to_load(kernel))

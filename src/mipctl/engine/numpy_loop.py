@@ -196,8 +196,10 @@ def _robot_deriv(spec, y, duty):
     battery's terminal voltage (N,)."""
     rb = spec.robot
     fv, fc, fs = spec.friction if spec.friction is not None else (0.0, 0.0, 1.0)
-    k = libm.kernels().robot.robot_derivative(*_cols(y), duty[:, 0], duty[:, 1], rb.vbat, spec.QP.T, rb.MT, rb.IP,
-                                              spec.extra, fv, fc, fs, 1.0 if rb.inductive else 0.0)
+    K = libm.kernels().robot
+    k = (K.geared_derivative if rb.backlash else K.robot_derivative)(*_cols(y), duty[:, 0], duty[:, 1], rb.vbat,
+                                                                     spec.QP.T, rb.MT, rb.IP, spec.extra, fv, fc,
+                                                                     fs, 1.0 if rb.inductive else 0.0)
     n = y.shape[0]
     return _rows_of(k[:11], n).T, _rows_of(k[11:13], n).T, _rows_of(k[13:14], n)[0]
 

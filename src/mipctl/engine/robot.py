@@ -28,6 +28,7 @@ from .._kernels import estimators as KE
 from .._kernels import onboard as KO
 from .._kernels import robot as KRB
 from .._kernels.sensors import NS as KRB_NS
+from .._kernels import imperfect as KIP
 from .._kernels.imperfect import NIP, NW
 from .layout import (NQ, NRV, Q_KD, Q_WHY, RV_EB, RV_IND, RV_IP, RV_LAW, RV_MB, RV_MT, RV_PB, RV_SB, RV_SF, RV_ST,
                      RV_VBAT, RV_W)
@@ -68,6 +69,11 @@ class RobotChain:
     SF: np.ndarray | None = None  # (NSF,) the safety machine's thresholds (mipctl.safety.Safety.vector)
     IP: np.ndarray | None = None  # (NIP,) the plant's imperfections (mipctl.realism.Imperfections.plant_vector)
     W: np.ndarray | None = None   # (NW,) the firmware's compensations (mipctl.realism.Imperfections.firmware_vector)
+
+    @property
+    def backlash(self) -> bool:
+        """The plant has gearbox backlash (:func:`mipctl._kernels.robot.geared_derivative`)."""
+        return self.IP is not None and self.IP[KIP.IP_BL] > 0.0
 
     @property
     def npz(self) -> int:

@@ -11,8 +11,7 @@ of two functions on a caller-owned state struct (no dynamic memory, no I/O, noth
     void mip_log(const mip_readings *r, const mip_output *out, mip_log_t *log);   /* the logging hook */
 
 :func:`load_c` compiles such a directory with the system C compiler into a shared library
-and returns a :class:`CPipeline`, which has the ``reset``/``step`` interface of the Python
-pipeline.
+and returns a :class:`CPipeline`, which has the ``reset``/``step`` interface of the Python pipeline.
 """
 
 from __future__ import annotations
@@ -127,12 +126,10 @@ typedef struct {{
 {_log_struct(prefix, P)}
 /* start from the state guess x0 and the encoder counts at the start */
 void {prefix}init({prefix}state *s, const {prefix}real x0[7], long count_r, long count_l);
-/* the same with the gyro offsets [rad/s] of the start-up calibration (the robot held still) */
+/* the same with the start-up calibration (the robot held still): the gyro offsets [rad/s] and the
+ * accelerometer's means (x, z) [m/s^2] over its window ({{0, 0}}: none; they start the balance trim) */
 void {prefix}init_calibrated({prefix}state *s, const {prefix}real x0[7], long count_r, long count_l,
-                             const {prefix}real gyro0[3]);
-/* the same with the accelerometer's means (x, z) [m/s^2] over the window too (the start-up balance trim) */
-void {prefix}init_held({prefix}state *s, const {prefix}real x0[7], long count_r, long count_l,
-                       const {prefix}real gyro0[3], const {prefix}real accel0[2]);
+                             const {prefix}real gyro0[3], const {prefix}real accel0[2]);
 /* one sample: readings in, duty cycles (and the estimate) out */
 void {prefix}step({prefix}state *s, const {prefix}readings *r, {prefix}output *out);
 /* the logging hook: the sample's row of the log from its readings and output */
@@ -159,8 +156,7 @@ def _call_args(pipeline: Pipeline, tr: Translator, kernel: str, prefix: str) -> 
         elif how == "init":
             args.append(f"x0[{_INIT_NAMES.index(name)}]")
         elif how == "calibration":
-            args.append(f"gyro0[{('g0x', 'g0y', 'g0z').index(name)}]" if name.startswith("g") else
-                        f"accel0[{('a0x', 'a0z').index(name)}]")
+            args.append(f"gyro0[{'xyz'.index(name[2])}]" if name[0] == "g" else f"accel0[{'xz'.index(name[2])}]")
         elif how == "vector":
             args.append(f"{prefix}cfg_{name}")
         else:
@@ -264,19 +260,14 @@ def export_c(pipeline: Pipeline, out_dir: str | Path, precision: str = "float", 
 {consts}
 
 {body}
-void {prefix}init_held({prefix}state *s, const {R} x0[7], long count_r, long count_l, const {R} gyro0[3],
-                const {R} accel0[2]) {{
+void {prefix}init_calibrated({prefix}state *s, const {R} x0[7], long count_r, long count_l, const {R} gyro0[3],
+                             const {R} accel0[2]) {{
     {init_fn}({', '.join(_call_args(pipeline, tr, pipeline.init_kernel, prefix))}, s->z);
 }}
 
-void {prefix}init_calibrated({prefix}state *s, const {R} x0[7], long count_r, long count_l, const {R} gyro0[3]) {{
-    const {R} accel0[2] = {{0, 0}};
-    {prefix}init_held(s, x0, count_r, count_l, gyro0, accel0);
-}}
-
 void {prefix}init({prefix}state *s, const {R} x0[7], long count_r, long count_l) {{
-    const {R} gyro0[3] = {{0, 0, 0}};
-    {prefix}init_calibrated(s, x0, count_r, count_l, gyro0);
+    const {R} gyro0[3] = {{0, 0, 0}}, accel0[2] = {{0, 0}};
+    {prefix}init_calibrated(s, x0, count_r, count_l, gyro0, accel0);
 }}
 
 void {prefix}step({prefix}state *s, const {prefix}readings *r, {prefix}output *out) {{
@@ -381,7 +372,7 @@ class CPipeline:
         self._init = getattr(self._lib, f"{pre}init")
         self._init.argtypes = [ctypes.POINTER(State), ctypes.POINTER(real * 7), ctypes.c_long, ctypes.c_long]
         self._init.restype = None
-        self._initc = getattr(self._lib, f"{pre}init_held")
+        self._initc = getattr(self._lib, f"{pre}init_calibrated")
         self._initc.argtypes = [ctypes.POINTER(State), ctypes.POINTER(real * 7), ctypes.c_long, ctypes.c_long,
                                 ctypes.POINTER(real * 3), ctypes.POINTER(real * 2)]
         self._initc.restype = None
@@ -417,11 +408,8 @@ class CPipeline:
                 "implementation": f"c-{m['precision']}", "directory": str(self.directory)}
 
     def reset(self, x0=(0.0,) * 7, counts=(0, 0), gyro0=(0.0, 0.0, 0.0), accel0=(0.0, 0.0)) -> None:
-        x = (self._real * 7)(*[float(v) for v in x0])
-        g = (self._real * 3)(*[float(v) for v in gyro0])
-        a = (self._real * 2)(*[float(v) for v in accel0])
-        self._initc(ctypes.byref(self._s), ctypes.byref(x), int(counts[0]), int(counts[1]), ctypes.byref(g),
-                    ctypes.byref(a))
+        x, g, a = ((self._real * n)(*[float(u) for u in v]) for n, v in ((7, x0), (3, gyro0), (2, accel0)))
+        self._initc(ctypes.byref(self._s), ctypes.byref(x), int(counts[0]), int(counts[1]), *map(ctypes.byref, (g, a)))
         ctypes.memset(ctypes.byref(self.log), 0, ctypes.sizeof(self.log))
 
     def step(self, readings, vbat: float | None = None, overrun=0) -> PipelineOutput:

@@ -56,6 +56,8 @@ class Imperfections:
         resolution [V] (0: exact)
     battery_comp : the duty computed with the measured battery voltage (rc_balance's
         V_nominal / V_battery); False: with the nominal voltage
+    backlash : the gearbox's play at the wheel, its full width [rad] (0: none; a motor model without
+        inductance: :mod:`mipctl._kernels.imperfect`); the firmware has no compensation of it
 
     Every default is "none"; :data:`BUILDER` has every effect and compensation on.
     """
@@ -79,6 +81,7 @@ class Imperfections:
     adc_rate: float | None = None
     adc_lsb: float = 0.0
     battery_comp: bool = True
+    backlash: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("battery_comp", "startup_trim"):
@@ -88,10 +91,10 @@ class Imperfections:
             raise RealismError("imperfections.startup_trim = True: needs the start-up window (startup_calibration > 0)")
         check_fields(self, "imperfections", RealismError, skip=("battery_comp", "startup_trim"),
                      zero_ok=("gyro_drift", "startup_calibration", "trim", "deadband", "deadband_comp", "resistance",
-                              "adc_lsb"),
+                              "adc_lsb", "backlash"),
                      free=("mount", "com"), vectors={"gains": 2, "motor_gains": 2},
                      ranges={"deadband": (0.0, 0.5), "deadband_comp": (0.0, 0.5), "mount": (-0.2, 0.2),
-                             "com": (-0.2, 0.2), "trim_max": (0.0, 0.5)})
+                             "com": (-0.2, 0.2), "trim_max": (0.0, 0.5), "backlash": (0.0, 0.2)})
         for name in ("gains", "motor_gains"):
             if not all(0.5 <= g <= 1.5 for g in getattr(self, name)):
                 raise RealismError(f"imperfections.{name} = {getattr(self, name)!r}: each must be within [0.5, 1.5]")
@@ -128,6 +131,7 @@ class Imperfections:
         IP[KI.IP_DRIFT], IP[KI.IP_CAL_N], IP[KI.IP_MOUNT], IP[KI.IP_COM] = self.gyro_drift, n_cal, self.mount, self.com
         IP[KI.IP_DB], IP[KI.IP_GR], IP[KI.IP_GL] = self.deadband, self.gains[0], self.gains[1]
         IP[KI.IP_RINT], IP[KI.IP_ADC_N], IP[KI.IP_ADC_LSB] = self.resistance, n_adc, self.adc_lsb
+        IP[KI.IP_BL] = self.backlash
         return IP
 
     def firmware_vector(self, nominal_voltage: float) -> np.ndarray:
@@ -153,18 +157,19 @@ NONE = Imperfections()
 #: mass is 1° behind its axis with a balance-point trim learned over the same window and then
 #: followed slowly (0.02 /s: a time constant of 50 s), 5 % deadband, motors 5 % stronger and
 #: weaker than nominal (compensated as measured to within 0.5 %), a 4S pack at 16.0 V with 0.15 Ω
-#: read at 5 Hz to 5 mV
+#: read at 5 Hz to 5 mV, a gearbox with 2° of play at the wheel
 BUILDER = Imperfections(gyro_drift=0.005 * DEG, startup_calibration=0.4, mount=1.5 * DEG, com=-1.0 * DEG,
                         startup_trim=True, trim=0.02,
                         deadband=0.05, gains=(1.05, 0.95), deadband_comp=0.05, motor_gains=(1.045, 0.955),
-                        battery=16.0, resistance=0.15, adc_rate=5.0, adc_lsb=0.005, battery_comp=True)
+                        battery=16.0, resistance=0.15, adc_rate=5.0, adc_lsb=0.005, battery_comp=True,
+                        backlash=2.0 * DEG)
 #: the effects (plant fields at their none value turn each off) and the compensations
 #: (an effect off takes its compensation with it: a compensation of what is not there is another error)
 EFFECTS = {"gyro drift": {"gyro_drift": 0.0},
            "mount and balance point": {"mount": 0.0, "com": 0.0, "trim": 0.0, "startup_trim": False},
            "deadband": {"deadband": 0.0, "deadband_comp": 0.0},
            "gain mismatch": {"gains": (1.0, 1.0), "motor_gains": (1.0, 1.0)},
-           "battery sag": {"resistance": 0.0, "battery": None}}
+           "battery sag": {"resistance": 0.0, "battery": None}, "backlash": {"backlash": 0.0}}
 COMPENSATIONS = {"start-up calibration": {"startup_calibration": 0.0, "startup_trim": False},
                  "start-up trim": {"startup_trim": False}, "balance-point trim": {"trim": 0.0},
                  "deadband compensation": {"deadband_comp": 0.0}, "motor scalers": {"motor_gains": (1.0, 1.0)},
