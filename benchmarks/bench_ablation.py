@@ -8,7 +8,8 @@
    loop) — on the first ``n`` (200) runs of ``mipctl.compare.random_set(1000, seed=0)``, 25 s:
    success = status ok, within 2 cm and 2° of the goal (true state) from some time ≤ 20 s to the
    end, peak |α| ≤ 0.35 rad (bench_robot.py's definition); falls; peak |α|. The paper's x(0) to
-   the origin on 20 seeds: the time from which it stays within 2 cm / 2° (≤ 12 s counts).
+   the origin on 20 seeds: the time from which it stays within 2 cm / 2° (≤ 12 s counts); and
+   the same row on the whole set of 1000 (``target_1000``), the issue's definition.
 2. **The ablation**: the same runs with each effect off (the rest on; an effect off takes
    its compensation with it) and with each compensation off (the rest on), and the preset
    without imperfections; then the balance-point trim's choice: the on-line trim at 0.1 and
@@ -129,11 +130,16 @@ def main() -> None:
             rows[key]["paper_x0"] = paper_case(R, args.seeds)
         print(f"{key:40s} {rows[key]['success_rate']:.3f} fell {rows[key]['fell']} "
               f"peak {rows[key]['peak_alpha_max']:.3f} {rows[key]['final_pos_err_mm_p50_p90_max']}", file=sys.stderr)
+    Xa, Ga = random_set(1000, seed=0)   # the target row on the whole set too
+    target = {"label": "every effect and compensation on, random_set(1000, seed=0)", **random_case(Xa, Ga, FULL)}
+    print(f"{'all, 1000 runs':40s} {target['success_rate']:.3f} fell {target['fell']} "
+          f"peak {target['peak_alpha_max']:.3f} {target['final_pos_err_mm_p50_p90_max']}", file=sys.stderr)
     cm = cortex_m4()
     print("cortex-m4", cm, file=sys.stderr)
     write("bench_ablation", {"command": "python benchmarks/bench_ablation.py", "n": args.n,
                              "set": f"the first {args.n} of mipctl.compare.random_set(1000, seed=0)",
                              "duration": DURATION, "success_by": BY, "builder": BUILDER.to_dict(), "rows": rows,
+                             "target_1000": target,
                              "cortex_m4": cm})
 
 

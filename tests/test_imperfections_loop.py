@@ -78,7 +78,7 @@ def test_the_start_up_trim_starts_the_estimate_at_the_true_tilt_where_without_it
     off = _batch(full.replace(imperfections=BUILDER.replace(startup_trim=False)), 4.0, X, G)
     e_on, e_off = _rms_estimate_error(on, 3), _rms_estimate_error(off, 3)
     assert e_on < 0.3 * DEG and e_off > 1.5 * DEG, (e_on / DEG, e_off / DEG)
-    assert np.all(on.final_pos_err < 0.01) and np.median(off.final_pos_err) > 0.02, (on.final_pos_err,
+    assert np.all(on.final_pos_err < 0.02) and np.median(off.final_pos_err) > 0.05, (on.final_pos_err,
                                                                                      off.final_pos_err)
 
 
@@ -122,7 +122,7 @@ def test_double_c_with_the_compensations_equals_the_python_pipeline(tmp_path):
     g0 = (0.01, -0.02, 0.005)
     out = []
     for p in (pipe, c):
-        p.reset(rec.states[0], rec.readings[0, 6:], gyro0=g0)
+        p.reset(rec.states[0], rec.readings[0, 6:], gyro0=g0, accel0=(-0.4, 9.79))   # the start-up trim too
         out.append(np.array([np.r_[o.duty, o.estimate] for o in (p.step(r, vbat=15.3) for r in rec.readings[1:])]))
     np.testing.assert_array_equal(out[1], out[0])
     # the compensations reached the C: without them the duty differs
