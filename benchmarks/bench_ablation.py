@@ -8,10 +8,13 @@
    loop) — on the first ``n`` (200) runs of ``mipctl.compare.random_set(1000, seed=0)``, 25 s:
    success = status ok, within 2 cm and 2° of the goal (true state) from some time ≤ 20 s to the
    end, peak |α| ≤ 0.35 rad (bench_robot.py's definition); falls; peak |α|. The paper's x(0) to
-   the origin on 20 seeds: the time from which it stays within 2 cm / 2° (≤ 12 s counts).
+   the origin on 20 seeds: the time from which it stays within 2 cm / 2° (≤ 12 s counts); and
+   the same row on the whole set of 1000 (``target_1000``), the issue's definition.
 2. **The ablation**: the same runs with each effect off (the rest on; an effect off takes
    its compensation with it) and with each compensation off (the rest on), and the preset
-   without imperfections.
+   without imperfections; then the balance-point trim's choice: the on-line trim at 0.1 and
+   0.5 /s with the start-up trim, and the firmware before the start-up trim (on-line at 0.5 /s
+   only; with the paper's x(0) too).
 3. **Cortex-M4F** (when ``arm-none-eabi-gcc`` and ``qemu-system-arm`` are installed): the sizes
    of the exported EKF + posture pipeline with the compensations (``mipctl.export.cortexm``, as
    bench_safety.py) and without, and the emulated float build against the host's over the
@@ -52,6 +55,12 @@ def cases() -> dict[str, tuple[str, mipctl.Realism]]:
         out[f"effect: {name}"] = (f"{name} off", FULL.replace(imperfections=BUILDER.replace(**change)))
     for name, change in COMPENSATIONS.items():
         out[f"compensation: {name}"] = (f"{name} off", FULL.replace(imperfections=BUILDER.replace(**change)))
+    # the balance-point trim's choice: the on-line trim's rate with the start-up trim, and the firmware before it
+    for rate in (0.1, 0.5):
+        out[f"trim: on-line {rate:g} /s"] = (f"the on-line trim at {rate:g} /s (start-up trim on)",
+                                             FULL.replace(imperfections=BUILDER.replace(trim=rate)))
+    out["trim: before"] = ("no start-up trim, the on-line trim at 0.5 /s (the firmware before the start-up trim)",
+                           FULL.replace(imperfections=BUILDER.replace(startup_trim=False, trim=0.5)))
     return out
 
 
@@ -117,15 +126,20 @@ def main() -> None:
     rows = {}
     for key, (label, R) in cases().items():
         rows[key] = {"label": label, **random_case(X, G, R)}
-        if key in ("all", "none"):
+        if key in ("all", "none", "trim: before"):
             rows[key]["paper_x0"] = paper_case(R, args.seeds)
         print(f"{key:40s} {rows[key]['success_rate']:.3f} fell {rows[key]['fell']} "
               f"peak {rows[key]['peak_alpha_max']:.3f} {rows[key]['final_pos_err_mm_p50_p90_max']}", file=sys.stderr)
+    Xa, Ga = random_set(1000, seed=0)   # the target row on the whole set too
+    target = {"label": "every effect and compensation on, random_set(1000, seed=0)", **random_case(Xa, Ga, FULL)}
+    print(f"{'all, 1000 runs':40s} {target['success_rate']:.3f} fell {target['fell']} "
+          f"peak {target['peak_alpha_max']:.3f} {target['final_pos_err_mm_p50_p90_max']}", file=sys.stderr)
     cm = cortex_m4()
     print("cortex-m4", cm, file=sys.stderr)
     write("bench_ablation", {"command": "python benchmarks/bench_ablation.py", "n": args.n,
                              "set": f"the first {args.n} of mipctl.compare.random_set(1000, seed=0)",
                              "duration": DURATION, "success_by": BY, "builder": BUILDER.to_dict(), "rows": rows,
+                             "target_1000": target,
                              "cortex_m4": cm})
 
 

@@ -8,7 +8,8 @@ Plant side (what really happens; vector ``IP``, :meth:`mipctl.realism.Imperfecti
 * the start-up calibration window: before the run the robot is held still for ``IP_CAL_N``
   IMU samples and the firmware averages the gyro: its mean is the power-up bias plus the mean
   of that many white-noise samples (:func:`still_mean`; the readings' quantisation is
-  neglected — the MPU-6050's 1/131 °/s is below the noise);
+  neglected — the MPU-6050's 1/131 °/s is below the noise); the accelerometer's means over the
+  same window are gravity at the IMU's pitch plus its biases and the mean of its noise;
 * the IMU's pitch on the chassis is off by ``IP_MOUNT`` [rad], and the centre of mass lies
   ``IP_COM`` [rad] ahead of the body axis: the plant's pitch α is that of the centre of mass
   (the model's), the chassis is at α − com (the encoders count against it) and the IMU at
@@ -18,7 +19,16 @@ Plant side (what really happens; vector ``IP``, :meth:`mipctl.realism.Imperfecti
   motors differ): the bridge applies g · sign(d) · max(|d| − d_b, 0) (:func:`effective_duty`);
 * battery: internal resistance ``IP_RINT`` [Ω]: the bus voltage sags with the battery current,
   V = V_oc − R_int (d_r i_r + d_l i_l) (:func:`bus_voltage`), read by an ADC every
-  ``IP_ADC_N`` IMU samples to a resolution ``IP_ADC_LSB`` [V] (:func:`adc_read`).
+  ``IP_ADC_N`` IMU samples to a resolution ``IP_ADC_LSB`` [V] (:func:`adc_read`);
+* gearbox backlash at the wheel: a play of full width ``IP_BL`` [rad] between the gearbox's output
+  (the motor side) and the wheel; its position δ ∈ [−IP_BL/2, IP_BL/2] (the motor side's angle
+  less the wheel's, at the wheel) is an auxiliary plant state (the slot of the motor current,
+  which a motor without inductance does not use).  The motor side is taken as massless (its rotor
+  inertia stays in the wheel's, as without backlash): in contact — δ at the stop the motor pushes
+  towards — the wheel gets the motor torque and δ stays; otherwise the wheel gets none and the
+  motor side turns at its no-load speed d V / (k_e N) relative to the chassis, so that δ̇ is that
+  speed less the wheel's (:func:`play_open`, :func:`motor_side_speed`, :func:`play_rate`): after a
+  reversal of the torque the wheel is driven again once the play is crossed.
 
 Firmware side (vector ``W``, :meth:`mipctl.realism.Imperfections.firmware_vector`; the
 on-board pipeline of :mod:`.onboard`):
@@ -26,7 +36,9 @@ on-board pipeline of :mod:`.onboard`):
 * the gyro offsets of the start-up calibration are subtracted from every reading (the EKF's
   bias states track what is left);
 * a balance-point trim ε̂ (an integral term): the IMU readings are turned back by ε̂ about the
-  pitch axis before the estimator, and ε̂ integrates the accelerometer's tilt
+  pitch axis before the estimator; ε̂ starts from the start-up window's accelerometer tilt less
+  the pitch the robot was held at (``W_TRIM0`` = 1, :func:`startup_trim`: the mount and
+  balance-point offset, up to the accelerometer's bias and noise) and integrates the accelerometer's tilt
   atan2(−a_x, a_z) of those readings at rate ``W_TRIM`` [1/s] while the body is quasi-static
   for ``W_TRIM_T`` seconds in a row (|v̂| < ``W_TRIM_V``, |α̇̂| and |θ̇̂| < ``W_TRIM_W``):
   balanced and not pitching, the specific force at the IMU lies along the centre of mass'
@@ -48,7 +60,7 @@ imperfections computes exactly what it computed before them.
 
 import numpy as np
 
-from .motors import clip_duty, motor_current
+from .motors import clip_duty, motor_current, no_load_speed
 
 # ---------------------------------------------------------------- plant vector IP
 IP_DRIFT = 0        # std of the per-run gyro drift rate [rad/s per s]
@@ -61,7 +73,8 @@ IP_GL = 6           # ... left
 IP_RINT = 7         # battery internal resistance [Ω]
 IP_ADC_N = 8        # IMU samples between two battery ADC readings (>= 1)
 IP_ADC_LSB = 9      # battery ADC resolution [V] (0: exact)
-NIP = 10
+IP_BL = 10          # gearbox backlash at the wheel: the play's full width [rad] (0: none)
+NIP = 11
 # ---------------------------------------------------------------- firmware vector W
 W_DB = 0            # deadband compensation (duty added in the duty's direction)
 W_GR = 1            # the motor gain the firmware believes, right (the motor scaler is 1 / W_GR)
@@ -73,7 +86,8 @@ W_TRIM_V = 6        # standing still: |v̂| below this [m/s]
 W_TRIM_W = 7        # ... and |α̇̂| below this [rad/s]
 W_TRIM_MAX = 8      # |ε̂| at most this [rad]
 W_TRIM_T = 9        # ... for this long in a row [s]
-NW = 10
+W_TRIM0 = 10        # 1: the trim starts from the start-up window's accelerometer tilt (0: from zero)
+NW = 11
 # ---------------------------------------------------------------- pipeline block X (gyro offsets, trim)
 X_GX = 0
 X_TRIM = 3
@@ -165,10 +179,41 @@ def trim_step(trim, n, ax, az, ald, v, thd, per, W):
     return np.where(W[W_TRIM] > 0.0, t, trim), np.where(W[W_TRIM] > 0.0, n1, n)
 
 
+def startup_trim(a0x, a0z, al, W):
+    """The balance-point trim at the start [rad]: the tilt atan2(−ā_x, ā_z) of the accelerometer's
+    means (``a0x``, ``a0z`` [m/s²]) over the start-up window, while the robot was held still at the
+    pitch ``al`` the pipeline is started from, less that pitch, within ±W_TRIM_MAX; 0 without
+    (W_TRIM0 = 0, or no window: ā_z = 0)."""
+    e = np.minimum(np.maximum(np.arctan2(0.0 - a0x, a0z) - al, -W[W_TRIM_MAX]), W[W_TRIM_MAX])
+    return np.where((W[W_TRIM0] > 0.5) & (a0z > 0.0), e, 0.0 * al)
+
+
 def window_stats(s1, s2, n):
     """Mean and standard deviation of ``n`` samples from their sum ``s1`` and sum of squares ``s2``."""
     m = s1 / n
     return m, np.sqrt(np.maximum(s2 / n - m * m, 0.0))
+
+
+def play_open(gap, duty, w, voc, M, IP):
+    """1 where the gearbox's play (position ``gap`` [rad], full width ``IP[IP_BL]``) is open: not at
+    the stop the motor pushes towards — the upper one when its no-load speed (under the applied
+    ``duty`` at the open-circuit ``voc``) is above the wheel's relative speed ``w``, the lower one when
+    below; 0 in contact."""
+    h = 0.5 * IP[IP_BL]
+    f = no_load_speed(duty, voc, M)
+    return np.where(((gap >= h) & (f > w)) | ((gap <= 0.0 - h) & (f < w)), 0.0, 1.0)
+
+
+def motor_side_speed(opened, duty, w, vbat, M):
+    """The speed the motor turns at [rad/s, at the wheel, relative to the chassis]: the wheel's ``w``
+    in contact, its no-load speed at ``vbat`` where the play is open (then it gives no torque)."""
+    return np.where(opened > 0.5, no_load_speed(duty, vbat, M), w)
+
+
+def play_rate(opened, duty, w, voc, M):
+    """The play's rate dδ/dt [rad/s]: the motor's no-load speed (at the open-circuit ``voc``) less the
+    wheel's where it is open, 0 in contact."""
+    return np.where(opened > 0.5, no_load_speed(duty, voc, M) - w, 0.0 * w)
 
 
 def supply_voltage(vbat, W):

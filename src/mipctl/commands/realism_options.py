@@ -46,6 +46,10 @@ def add_realism_options(p) -> None:
                    help="an absolute position fix fused by the robot's EKF, with --realism robot: mocap (motion "
                         "capture, 0.5 mm at 200 Hz, with heading), uwb (UWB beacons, 15 cm at 10 Hz) or camera "
                         "(AprilTags, 1 cm at 20 Hz, seen intermittently); docs/robot.md (default: none)")
+    p.add_argument("--imperfect", action="store_true",
+                   help="with --realism robot: the robot with every imperfection builders fight and the firmware's "
+                        "compensation of each (gyro power-up bias and drift, IMU mount and balance point, duty "
+                        "deadband, motor gain mismatch, battery sag: Realism.robot(imperfect=True), docs/robot.md)")
     p.add_argument("--delay", default=None,
                    help="computation delay [s], a whole multiple of --dt (default: none)")
     p.add_argument("--noise", default=None,
@@ -123,6 +127,9 @@ def realism_from_args(args) -> Realism | None:
             raise UsageError(f"--fix {fix}: only with --realism robot and its EKF")
         if fix not in FIX_PRESETS:
             raise UsageError(f"--fix {fix}: must be one of {', '.join(FIX_PRESETS)}")
+    imperfect = bool(getattr(args, "imperfect", False))
+    if imperfect and profile != "robot":
+        raise UsageError("--imperfect: only with --realism robot (the imperfections are the robot's)")
     if profile == "robot":
         for part, option, why in (("saturation", "--torque-limit", "the motors' current limit and the battery "
                                    "bound the torque"), ("noise", "--noise", "the robot's sensors model the noise"),
@@ -132,7 +139,7 @@ def realism_from_args(args) -> Realism | None:
                 raise UsageError(f"{option}: not with --realism robot ({why})")
     try:
         if profile == "robot":
-            return Realism.robot(est or "ekf", fix=fix).replace(**parts)
+            return Realism.robot(est or "ekf", fix=fix, imperfect=imperfect).replace(**parts)
         if profile == "default":
             return REALISTIC.replace(**parts)
         if not parts or set(parts) == {"seed"}:
@@ -152,6 +159,8 @@ def realism_text(realism: Realism | None) -> str:
         parts.append(f"robot ({realism.estimator.kind.upper()}, IMU and encoders, DC motors)")
         if realism.fix is not None:
             parts.append(f"position fix {realism.fix.rate:g} Hz")
+        if realism.imperfections is not None:
+            parts.append("imperfections")
     if d.get("control_period"):
         parts.append(f"sampled {1 / d['control_period']:.0f} Hz")
     if d.get("delay"):
