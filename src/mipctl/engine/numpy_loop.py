@@ -178,9 +178,10 @@ class _External:
         self.pipe = pipe
 
     def init(self, s, cnt_r, cnt_l, cal):
-        g0 = tuple(float(c[0]) for c in cal)   # (given only with a start-up calibration: the protocol's reset)
+        g0 = tuple(float(c[0]) for c in cal[:3])   # (given only with a start-up calibration: the protocol's reset)
+        a0 = tuple(float(c[0]) for c in cal[3:])
         self.pipe.reset(np.asarray(s[0], dtype=float), (float(cnt_r[0]), float(cnt_l[0])),
-                        **({"gyro0": g0} if any(g0) else {}))
+                        **({"gyro0": g0, "accel0": a0} if any(g0) else {}))
         self.k, self.prev, self.dis = 0, np.nan, (np.array([-1.0]), np.array([0.0]))
         Z = getattr(self.pipe, "Z", None)   # (the protocol has no state: NaN unless it shows one)
         return np.array([np.nan]) if Z is None else np.asarray(Z, dtype=float).reshape(-1)[-B.NQ + B.Q_ST:][:1]
@@ -204,8 +205,10 @@ def _robot_deriv(spec, y, duty):
     battery's terminal voltage (N,)."""
     rb = spec.robot
     fv, fc, fs = spec.friction if spec.friction is not None else (0.0, 0.0, 1.0)
-    k = libm.kernels().robot.robot_derivative(*_cols(y), duty[:, 0], duty[:, 1], rb.vbat, spec.QP.T, rb.MT, rb.IP,
-                                              spec.extra, fv, fc, fs, 1.0 if rb.inductive else 0.0)
+    K = libm.kernels().robot
+    k = (K.geared_derivative if rb.backlash else K.robot_derivative)(*_cols(y), duty[:, 0], duty[:, 1], rb.vbat,
+                                                                     spec.QP.T, rb.MT, rb.IP, spec.extra, fv, fc,
+                                                                     fs, 1.0 if rb.inductive else 0.0)
     n = y.shape[0]
     return _rows_of(k[:11], n).T, _rows_of(k[11:13], n).T, _rows_of(k[13:14], n)[0]
 
@@ -302,9 +305,10 @@ def _robot_start(spec, S, Cw, n: int):
     A[:, 0] = A[:, 1] = S[:, 3]
     LK = libm.kernels().robot
     SS = _rows_of(LK.sensors_start(A[:, 0], A[:, 1], S[:, 3], spec.keys, np.zeros(n, dtype=np.uint64), rb.ST, rb.IP,
-                                   rb.vbat), n)
+                                   rb.vbat, rb.PB[7]), n)
     pipe = _Onboard(rb, Cw.T, n) if rb.pipeline is None else _External(rb.pipeline)
-    saf = pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1], [SS[KRB.SS_CAL + i] for i in range(3)])
+    saf = pipe.init(S, SS[KRB.SS_CNT], SS[KRB.SS_CNT + 1], [SS[KRB.SS_CAL + i] for i in range(3)]
+                    + [SS[KRB.SS_CAL_A], SS[KRB.SS_CAL_A + 1]])
     FS = _rows_of(libm.kernels().fix.fix_start(S[:, 0], S[:, 1], S[:, 2]), n) if rb.FV is not None else None
     return A, LK, SS, pipe, saf, FS
 

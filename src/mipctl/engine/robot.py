@@ -10,8 +10,9 @@ whose duty cycles are the plant's input.
 
 The pipeline is either the kernel of the chosen estimator, generic in the law (paper, posture,
 lqr, pathak: compiled or NumPy), or an *external pipeline* — an object with
-``reset(x0, counts[, gyro0])`` (``gyro0``: the start-up calibration's gyro offsets, given
-when there is one), ``step(readings, vbat) -> out`` (``out.duty``, ``out.estimate``) and
+``reset(x0, counts[, gyro0, accel0])`` (``gyro0``, ``accel0``: the start-up calibration's gyro
+offsets and accelerometer means (x, z), given when there is one), ``step(readings, vbat) -> out``
+(``out.duty``, ``out.estimate``) and
 ``onboard_info()`` (estimator, period, goal), such as the exported C of
 :func:`mipctl.export.load_c` — called once per sample with the same readings (NumPy path).
 """
@@ -27,6 +28,7 @@ from .._kernels import estimators as KE
 from .._kernels import onboard as KO
 from .._kernels import robot as KRB
 from .._kernels.sensors import NS as KRB_NS
+from .._kernels import imperfect as KIP
 from .._kernels.imperfect import NIP, NW
 from .layout import (NQ, NRV, Q_KD, Q_WHY, RV_EB, RV_FBURST, RV_FHOLD, RV_FON, RV_FV, RV_IND, RV_IP, RV_LAW, RV_MB,
                      RV_MT, RV_PB, RV_SB, RV_SF, RV_ST, RV_VBAT, RV_W)
@@ -70,6 +72,11 @@ class RobotChain:
     FV: np.ndarray | None = None  # (NFV,) the position fix and its pose filter (PositionFix.vector); None: none
     fix_hold: int = 0             # steps per fix sample
     fix_burst: int = 1            # fix samples per dropout decision
+
+    @property
+    def backlash(self) -> bool:
+        """The plant has gearbox backlash (:func:`mipctl._kernels.robot.geared_derivative`)."""
+        return self.IP is not None and self.IP[KIP.IP_BL] > 0.0
 
     @property
     def npz(self) -> int:
