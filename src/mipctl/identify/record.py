@@ -80,11 +80,12 @@ class LogRecorder:
     def onboard_info(self) -> dict[str, Any]:
         return self.pipeline.onboard_info()
 
-    def reset(self, x0=(0.0,) * 7, counts=(0.0, 0.0), gyro0=(0.0, 0.0, 0.0)) -> None:
-        """Start the wrapped pipeline (``gyro0``: the start-up calibration's gyro offsets [rad/s])
-        and an empty log."""
+    def reset(self, x0=(0.0,) * 7, counts=(0.0, 0.0), gyro0=(0.0, 0.0, 0.0), accel0=(0.0, 0.0)) -> None:
+        """Start the wrapped pipeline (``gyro0``, ``accel0``: the start-up calibration's gyro
+        offsets [rad/s] and accelerometer means (x, z) [m/s²], as
+        :meth:`mipctl.export.Pipeline.reset` takes them) and an empty log."""
         self.rows = []
-        self.pipeline.reset(x0, counts, gyro0)
+        self.pipeline.reset(x0, counts, gyro0, accel0)
 
     def step(self, readings, vbat: float | None = None, overrun=0.0):
         """One sample of the wrapped pipeline, logged; returns its output."""

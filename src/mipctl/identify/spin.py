@@ -71,9 +71,9 @@ class GoalDriver:
     def onboard_info(self):
         return self.pipeline.onboard_info()
 
-    def reset(self, x0=(0.0,) * 7, counts=(0.0, 0.0), gyro0=(0.0, 0.0, 0.0)) -> None:
+    def reset(self, x0=(0.0,) * 7, counts=(0.0, 0.0), gyro0=(0.0, 0.0, 0.0), accel0=(0.0, 0.0)) -> None:
         self.k = 0
-        self.pipeline.reset(x0, counts, gyro0)
+        self.pipeline.reset(x0, counts, gyro0, accel0)
 
     def step(self, readings, vbat=None, overrun=0.0):
         self.k += 1
