@@ -37,3 +37,13 @@ def wait_for(cond, timeout: float = 60.0) -> bool:
             return True
         time.sleep(0.05)
     return False
+
+
+def as_from_a_terminal() -> None:
+    """``preexec_fn`` of a child that is sent Ctrl-C: SIGINT at its default action, as a shell
+    in a terminal starts a command (a parent started in the background by a shell without job
+    control ignores SIGINT, and an ignored signal stays ignored across exec)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})

@@ -348,10 +348,13 @@ def test_sigterm_exits_143_and_ctrl_c_130():
     import sys
     import time
 
+    from _procs import as_from_a_terminal
+
     for sig, code in ((signal.SIGTERM, 143), (signal.SIGINT, 130)):
         p = subprocess.Popen([sys.executable, "-c", "import sys; from mipctl.cli import main; sys.exit(main())",
                               "simulate", "--method", "adaptive", "--duration", "3000", "--record-every", "1000"],
-                             stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+                             stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+                             preexec_fn=as_from_a_terminal)
         time.sleep(4.0)
         p.send_signal(sig)
         _, err = p.communicate(timeout=60)

@@ -227,13 +227,14 @@ def test_a_signal_stops_compare_and_keeps_what_finished(tmp_path, sig, code):
     import sys
     import threading
 
-    from _procs import alive, children, wait_for
+    from _procs import alive, as_from_a_terminal, children, wait_for
 
     pytest.importorskip("casadi")   # (the T* solves keep the pool busy after the first groups)
     out = tmp_path / "cmp"
     proc = subprocess.Popen([sys.executable, "-m", "mipctl.cli", "compare", "--controllers", "lqr", "--quick",
                              "--n-random", "2", "--duration", "21", "--no-figures", "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=as_from_a_terminal)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
     reader.start()
