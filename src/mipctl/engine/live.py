@@ -57,12 +57,18 @@ class Job:
         self.loop, self.x0, self.goal, self.events = loop, x0, goal, events
         self.n, self.dt, self.every, self.gen = n, dt, every, gen
 
+    def _options(self) -> dict:
+        opts = {} if self.every is None else {"record_every": self.every}
+        return dict(duration=self.n * self.dt, dt=self.dt, goal=self.goal, events=list(self.events) or None, **opts)
+
     def run(self):
         """The segment's run (:meth:`ClosedLoop.response <mipctl.engine.ClosedLoop.response>`):
         a :class:`~mipctl.Result`."""
-        opts = {} if self.every is None else {"record_every": self.every}
-        return self.loop.response(self.x0, duration=self.n * self.dt, dt=self.dt, goal=self.goal,
-                                  events=list(self.events) or None, **opts)
+        return self.loop.response(self.x0, **self._options())
+
+    def check(self) -> None:
+        """The run's checks without the run (:meth:`ClosedLoop.check <mipctl.engine.ClosedLoop.check>`)."""
+        self.loop.check(self.x0, **self._options())
 
 
 class LiveLoop:
@@ -140,12 +146,14 @@ class LiveLoop:
         self._start(x0, self.loop.controller if controller is None else controller,
                     self.loop.realism if realism is None else realism, self.goal_now if goal is None else goal)
 
-    def _job(self, lead: float = LEAD) -> Job:
+    def _job(self, lead: float = LEAD, events: list | None = None) -> Job:
         """The segment from its start to ``lead`` [s] past the present (at least the half of the
-        time run so far more, so that the work per step stays bounded)."""
+        time run so far more, so that the work per step stays bounded), with ``events`` (None:
+        the segment's)."""
         ahead = max(lead, 0.5 * self.k * self.dt)
         n = min(self.max_steps, self.k + int(math.ceil(ahead / self.dt / self.every)) * self.every)
-        return Job(self.loop, self.x0, self.goal, tuple(self.events), n, self.dt, self.every, self._gen)
+        return Job(self.loop, self.x0, self.goal, tuple(self.events if events is None else events), n, self.dt,
+                   self.every, self._gen)
 
     def _ask(self) -> None:
         """A run of the segment as it now is: computed now, or (``defer``) left in :attr:`pending`."""
@@ -251,16 +259,15 @@ class LiveLoop:
 
     def _add(self, event) -> None:
         events = [*self.events, event]
+        job = self._job(events=events)
         if self.defer:   # the run's checks, at once (the run itself later)
-            self.loop.check(self.x0, duration=self._job().n * self.dt, dt=self.dt, goal=self.goal, events=events,
-                            record_every=self.every)
+            job.check()
             self.events = events
             self._gen += 1
             self._shown = min(self._shown, self.k)   # what the run with the event shares with this one
             self._ask()
             return
-        self._install(Job(self.loop, self.x0, self.goal, tuple(events), self._job().n, self.dt, self.every,
-                          self._gen), None)   # (raises before anything changed)
+        self._install(job, None)   # (raises before anything changed)
         self.events = events
 
     # ---- what is shown
