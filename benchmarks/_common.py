@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from mipctl.fileio import write_file
+
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
@@ -51,6 +53,6 @@ def write(name: str, data: dict) -> Path:
     RESULTS.mkdir(parents=True, exist_ok=True)
     path = RESULTS / f"{name}.json"
     data = {"benchmark": name, "machine": machine(), **data}
-    path.write_text(json.dumps(data, indent=1) + "\n")
+    write_file(path, json.dumps(data, indent=1) + "\n")   # atomic: an interrupted run leaves the old file whole
     print(f"-> {path}", file=sys.stderr)
     return path

@@ -54,6 +54,7 @@ import numpy as np
 from _common import RESULTS, write
 from mipctl import DCMotor, Params, Realism, WheelFriction
 from mipctl.identify import experiment, fit, robot_values
+from mipctl.fileio import write_file
 
 GROUPS = {"c_z": ("c_z",), "I_y": ("I_y",), "torque_constant": ("torque_constant_r", "torque_constant_l"),
           "resistance": ("resistance_r", "resistance_l"),
@@ -307,7 +308,7 @@ def main(argv=None) -> int:
     if args.resummarize:
         data = json.loads((RESULTS / "bench_identify.json").read_text())
         data["summary"] = summarize(data["runs"])
-        (RESULTS / "bench_identify.json").write_text(json.dumps(data, indent=1) + "\n")
+        write_file((RESULTS / "bench_identify.json"), json.dumps(data, indent=1) + "\n")
         print(data["summary"], file=sys.stderr)
         return 0
     rows = []

@@ -31,6 +31,7 @@ from mipctl import simulate_batch  # noqa: E402
 from mipctl.compare import scenarios  # noqa: E402
 from mipctl.controllers.nmpc import NMPCController  # noqa: E402
 from mipctl.realism import REALISTIC  # noqa: E402
+from mipctl.fileio import write_file
 
 OUT = RESULTS / "bench_nmpc.json"
 
@@ -97,7 +98,7 @@ def main(argv=None) -> int:
     data[f"warm_start_{args.warm_start}"] = out
     data.setdefault("machine", {})[f"warm_start_{args.warm_start}"] = machine()
     OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(data, indent=1) + "\n")
+    write_file(OUT, json.dumps(data, indent=1) + "\n")
     print(f"-> {OUT}", file=sys.stderr)
     return 0
 

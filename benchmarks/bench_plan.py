@@ -39,6 +39,7 @@ from mipctl.integrators import rk4_step  # noqa: E402
 from mipctl.models import FullModel  # noqa: E402
 from mipctl.plan import min_time  # noqa: E402
 from mipctl.realism import REALISTIC  # noqa: E402
+from mipctl.fileio import write_file
 
 OUT = RESULTS / "bench_plan.json"
 #: the bounds of T* and of the planner runs: the comparison's (success rule + cruise limits)
@@ -70,7 +71,7 @@ def _save(key: str, value) -> None:
     data["benchmark"] = "bench_plan"
     data.setdefault("machine", {})[key] = machine()
     OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(data, indent=1, default=float) + "\n")
+    write_file(OUT, json.dumps(data, indent=1, default=float) + "\n")
     print(f"-> {OUT} [{key}]", file=sys.stderr)
 
 
@@ -236,7 +237,7 @@ def part_track_shard(n: int, case: str, shard: str) -> dict:
            "peak_alpha": r.peak_alpha.tolist(), "status": [str(s) for s in r.status],
            "wall_s": time.perf_counter() - t0}
     SHARDS.mkdir(parents=True, exist_ok=True)
-    (SHARDS / f"{case}_{n}_{k}of{m}.json").write_text(json.dumps(rec) + "\n")
+    write_file((SHARDS / f"{case}_{n}_{k}of{m}.json"), json.dumps(rec) + "\n")
     print(f"  shard {shard} {case}: {int(ok.sum())}/{len(idx)} in {rec['wall_s']:.0f} s", flush=True)
     return rec
 

@@ -35,6 +35,7 @@ import mipctl
 from mipctl.compare import LIMIT_ALPHA, LIMIT_TAU, TOL_ANG, TOL_POS, random_set, success_mask
 from mipctl.controllers.posture import PostureController
 from mipctl.realism import REALISTIC
+from mipctl.fileio import write_file
 
 ROOT = Path(__file__).resolve().parent
 
@@ -107,7 +108,7 @@ def main(argv=None) -> int:
     print(json.dumps({k: v for k, v in out["random_realism"].items() if k != "failures"}), flush=True)
     out["compute_time_per_step_s"] = compute_time_per_step()
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=1))
+    write_file(Path(args.out), json.dumps(out, indent=1))
     print(f"wrote {args.out}")
     return 0
 

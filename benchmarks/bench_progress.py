@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 from _common import RESULTS, machine
+from mipctl.fileio import write_file
 
 COMMANDS = {
     "compare": ["compare", "--jobs", "2", "--out", "compare_out"],
@@ -117,7 +118,7 @@ def main() -> None:
     data["runs"][args.label]["cold"] = args.cold
     data["runs"][args.label]["machine"] = machine()
     RESULTS.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=1) + "\n")
+    write_file(path, json.dumps(data, indent=1) + "\n")
     print(f"-> {path}", file=sys.stderr)
 
 

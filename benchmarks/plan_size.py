@@ -19,6 +19,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, machine  # noqa: E402
+from mipctl.fileio import write_file  # noqa: E402
 
 OUT = RESULTS / "plan_size.json"
 SIZES = ("60x2", "60x6", "60x12", "120x6", "240x6")
@@ -37,6 +38,7 @@ N, sub = int(sys.argv[1]), int(sys.argv[2])
 from mipctl.params import Params
 from mipctl.plan.bounds import Bounds
 from mipctl.plan.transcription import transcription
+from mipctl.fileio import write_file
 base = peak()
 t0 = time.perf_counter()
 nlp = transcription(Params.paper(), N, sub)
@@ -71,7 +73,7 @@ def main() -> None:
               f"({1e3 * r['build_s_per_step']:.1f} ms per step), 5 iterations in {r['iterations_5_s']:.2f} s",
               flush=True)
     command = "python benchmarks/plan_size.py --sizes " + " ".join(args.sizes)
-    OUT.write_text(json.dumps({"machine": machine(), "command": command, "rows": rows}, indent=1))
+    write_file(OUT, json.dumps({"machine": machine(), "command": command, "rows": rows}, indent=1))
     print(f"-> {OUT}")
 
 
