@@ -38,7 +38,6 @@ N, sub = int(sys.argv[1]), int(sys.argv[2])
 from mipctl.params import Params
 from mipctl.plan.bounds import Bounds
 from mipctl.plan.transcription import transcription
-from mipctl.fileio import write_file
 base = peak()
 t0 = time.perf_counter()
 nlp = transcription(Params.paper(), N, sub)
