@@ -191,43 +191,63 @@ def test_compiled_exact_build_equals_numpy_with_a_fix():
     assert np.abs(plain.estimates[:, :, :2] - bn.estimates[:, :, :2]).max() > 1e-4   # (the fix acted)
 
 
-def test_exported_c_fix_equals_the_python_filter_bit_for_bit(tmp_path):
-    """mip_fix (double) after each mip_step equals FixFilter after each Pipeline step, bit for bit,
-    in the pipeline's state and in the filter's, over 200 samples of a recorded run with a fix of
-    the true pose every 4th sample, 10 ms old, noisy, and an outlier now and then."""
+def _fix_run(n=200):
+    """A recorded run (1 s, seed 7) and, per sample 1..n, the latest fix delivered: the true pose
+    every 4th sample, 10 ms old, 1 cm of noise (heading 0.01 rad), every 7th fix 1 m off."""
     import sys
     from pathlib import Path
     sys.path.insert(0, str(Path(__file__).parent))
     from _robot_data import record
 
-    from mipctl.export import Pipeline, export_c, load_c
+    rec = record(duration=1.0, seed=7)
+    rng = np.random.default_rng(0)
+    reading, n_fix, out = (0.0, 0.0, 0.0, 0.0, 0.0), 0, []
+    for k in range(1, n + 1):
+        if k % 4 == 0 and k >= 2:
+            n_fix += 1
+            s = rec.states[k - 2, :3] + np.r_[0.01 * rng.normal(size=2), 0.0]
+            s[0] += 1.0 if n_fix % 7 == 0 else 0.0
+            reading = (s[0], s[1], s[2] + 0.01 * rng.normal(), (k - 2) * 0.005, n_fix)
+        out.append(reading)
+    return rec, PositionFix(rate=50.0, noise=0.01, latency=0.01, heading_noise=0.01), np.array(out)
+
+
+@pytest.mark.parametrize("ring", [None, 5])
+def test_exported_c_fix_equals_the_python_filter_bit_for_bit(tmp_path, ring):
+    """mip_fix (double) after each mip_step equals FixFilter after each Pipeline step, bit for bit,
+    in the pipeline's state and in the filter's, over 200 samples of a recorded run with a fix of
+    the true pose every 4th sample, 10 ms old, noisy, and an outlier now and then; with the
+    Python filter's ring of 32 samples, and with the shortest ring the fix's latency allows (5:
+    the same poses, the ring's newest 5 samples those of the 32)."""
+    from mipctl.export import ExportError, Pipeline, export_c, load_c
     from mipctl.export.cfix import FixFilter, export_fix_c, load_fix_c
 
-    rec = record(duration=1.0, seed=7)
-    fix = PositionFix(rate=50.0, noise=0.01, latency=0.01, heading_noise=0.01)
+    rec, fix, fixes = _fix_run()
     pipe = Pipeline("posture", "ekf")
     flt = FixFilter(pipe, fix)
-    d = export_fix_c(flt, export_c(pipe, tmp_path, precision="double"), precision="double")
+    d = export_c(pipe, tmp_path, precision="double")
+    if ring is not None:
+        with pytest.raises(ExportError, match=r"ring = 4: must be a whole number of samples >= 5 \(the pose history"):
+            export_fix_c(flt, d, precision="double", ring=ring - 1)
+    d = export_fix_c(flt, d, precision="double", ring=ring)
     c = load_c(d)
     cf = load_fix_c(c)
+    nr = KF.NR if ring is None else ring
+    assert cf.nfz == KF.FZ_R + 3 * nr
     x0, c0 = rec.states[0], rec.readings[0, 6:]
     pipe.reset(x0, c0)
     flt.reset()
     c.reset(x0, c0)
     cf.reset()
-    np.testing.assert_array_equal(cf.F, flt.F)
-    rng = np.random.default_rng(0)
-    reading, n = (0.0, 0.0, 0.0, 0.0, 0.0), 0
-    for k, r in enumerate(rec.readings[1:201], start=1):
+    np.testing.assert_array_equal(cf.F[:KF.FZ_R + 3 * nr], flt.F[:KF.FZ_R + 3 * nr])
+    for k, (r, reading) in enumerate(zip(rec.readings[1:201], fixes), start=1):
         pipe.step(r)
         c.step(r)
-        if k % 4 == 0 and k >= 2:
-            n += 1
-            s = rec.states[k - 2, :3] + np.r_[0.01 * rng.normal(size=2), 0.0]
-            s[0] += 1.0 if n % 7 == 0 else 0.0
-            reading = (s[0], s[1], s[2] + 0.01 * rng.normal(), (k - 2) * pipe.period, n)
         flt.update(reading)
         cf.update(reading)
         np.testing.assert_array_equal(c.Z, pipe.Z)
-        np.testing.assert_array_equal(cf.F, flt.F)
+        np.testing.assert_array_equal(cf.F[:KF.FZ_R], flt.F[:KF.FZ_R])
+        for j in range(max(0, k - nr + 1), k + 1):   # the ring's samples, slot j mod its length
+            a, b = KF.FZ_R + 3 * (j % nr), KF.FZ_R + 3 * (j % KF.NR)
+            np.testing.assert_array_equal(cf.F[a:a + 3], flt.F[b:b + 3])
     assert flt.F[KF.FZ_ACC] > 30 and flt.F[KF.FZ_REJ] >= 3   # fixes fused, outliers gated

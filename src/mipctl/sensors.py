@@ -414,10 +414,19 @@ class PositionFix:
         (period ``period`` [s]) must still hold the pose of a sample's capture time when it arrives."""
         hold = check_period("fix.period", 1.0 / self.rate, dt)
         lat = whole_steps("fix.latency", self.latency, dt, 0, SensorError, of=f"the simulation step dt = {dt!r}")
-        if self.latency + period > (KF.NR - 2) * period:
+        if self.history(period) > KF.NR:
             raise SensorError(f"fix.latency = {self.latency!r}: must be at most {(KF.NR - 3) * period:g} s (the "
                               f"pose history of {KF.NR} pipeline samples)")
         return hold, lat
+
+    def history(self, period: float) -> int:
+        """Samples of the pose history (the pose filter's ring, :data:`mipctl._kernels.fix.NR`)
+        that a fix of this latency needs on board at the pipeline's ``period`` [s]: the samples
+        from its capture to the one that reads it, and one to interpolate in."""
+        n = 3
+        while self.latency + period > (n - 2) * period:
+            n += 1
+        return n
 
     def vector(self, period: float, track: float) -> np.ndarray:
         """The fix's vector ``FV`` (:mod:`mipctl._kernels.fix`): its model, and the pose filter's

@@ -30,7 +30,7 @@ from .cexport import CPipeline, ExportError, c_array, compile_shared, read_manif
 from .ctrans import Translator
 from .pipeline import Pipeline
 
-__all__ = ["FixFilter", "CFix", "export_fix_c", "load_fix_c"]
+__all__ = ["FixFilter", "CFix", "export_fix_c", "load_fix_c", "fix_ring"]
 
 #: the pipeline state's entries the filter sets: odometry x, y, the heading offset, the gyro-aided heading
 POSE_ENTRIES = (KE.Z_PX, KE.Z_PY, KE.Z_TH0, KE.Z_TH)
@@ -71,16 +71,37 @@ class FixFilter:
         self.F = np.asarray(out[4], dtype=float)
 
 
-def export_fix_c(flt: FixFilter, out_dir: str | Path, precision: str = "float", prefix: str = "mip_") -> Path:
+def fix_ring(flt: FixFilter, ring: int | None = None) -> int:
+    """The length [samples] of the C's pose history for ``flt``: ``ring``, checked against what
+    the fix's latency needs (:meth:`~mipctl.sensors.PositionFix.history`), or the Python
+    filter's own (:data:`mipctl._kernels.fix.NR`) when None."""
+    if ring is None:
+        return KF.NR
+    need = flt.fix.history(flt.pipeline.period)
+    if isinstance(ring, bool) or not isinstance(ring, (int, np.integer)) or ring < need:
+        raise ExportError(f"ring = {ring!r}: must be a whole number of samples >= {need} (the pose history a fix "
+                          f"{flt.fix.latency:g} s old needs at the pipeline's period {flt.pipeline.period:g} s)")
+    return int(ring)
+
+
+def export_fix_c(flt: FixFilter, out_dir: str | Path, precision: str = "float", prefix: str = "mip_",
+                 ring: int | None = None) -> Path:
     """Write ``<prefix>fix.h`` and ``<prefix>fix.c`` of the filter ``flt`` into ``out_dir``, the
     directory of its pipeline's export (:func:`~mipctl.export.export_c`, same precision and
-    prefix); returns the directory."""
+    prefix); returns the directory.
+
+    ``ring``: the pose history's length [samples] in the C (:func:`fix_ring`; default: the
+    Python filter's 32, the same state as :attr:`FixFilter.F`).  A shorter ring that still holds
+    the fix's latency gives the same poses bit for bit (the interpolation reads the same two
+    samples) in ``45 + 3 ring`` numbers of state instead of 141."""
     d = Path(out_dir)
     man = read_manifest(d)
     if man["prefix"] != prefix or man["precision"] != precision or man["estimator"] != "ekf":
         raise ExportError(f"{str(d)!r}: holds a {man['precision']} {man['estimator']} pipeline with prefix "
                           f"{man['prefix']!r}; the fix needs the EKF pipeline's export in {precision} with {prefix!r}")
-    tr = Translator(precision, prefix)
+    nr = fix_ring(flt, ring)
+    tr = Translator(precision, prefix, constants={"fix": {"NR": nr}})
+    nfz = tr.mods["fix"].constants["NFZ"]   # the kernel's state length with that ring
     body = tr.translate(["fix.pipeline_pose", "fix.fix_init", "fix.fix_update"])
     pose, init, upd = (tr.info("fix", n).cname for n in ("pipeline_pose", "fix_init", "fix_update"))
     P, R = prefix.upper(), f"{prefix}real"
@@ -91,7 +112,7 @@ def export_fix_c(flt: FixFilter, out_dir: str | Path, precision: str = "float", 
 #ifndef {P}FIX_H
 #define {P}FIX_H
 #include "{prefix}pipeline.h"
-#define {P}NFZ {KF.NFZ}
+#define {P}NFZ {nfz}
 typedef struct {{ {R} f[{P}NFZ]; }} {prefix}fix_state;
 typedef struct {{ {R} x, y, th, t_capture, count; }} {prefix}fix_reading;
 void {prefix}fix_init({prefix}fix_state *f, const {prefix}state *s);
@@ -121,7 +142,7 @@ void {prefix}fix({prefix}fix_state *f, {prefix}state *s, const {prefix}fix_readi
 }}
 """
     write_sources(d, {f"{prefix}fix.h": header, f"{prefix}fix.c": src,
-                      f"{prefix}fix.json": json.dumps({"fix": flt.fix.to_dict(), "nfz": KF.NFZ}, indent=1)})
+                      f"{prefix}fix.json": json.dumps({"fix": flt.fix.to_dict(), "nfz": nfz, "ring": nr}, indent=1)})
     return d
 
 
@@ -132,12 +153,13 @@ class CFix:
     def __init__(self, lib: Path, cpipe: CPipeline) -> None:
         real = ctypes.c_float if cpipe.manifest["precision"] == "float" else ctypes.c_double
         nz = cpipe.nz
+        self.nfz = json.loads((cpipe.directory / f"{cpipe.manifest['prefix']}fix.json").read_text())["nfz"]
 
         class State(ctypes.Structure):
             _fields_ = [("z", real * nz)]
 
         class FixState(ctypes.Structure):
-            _fields_ = [("f", real * KF.NFZ)]
+            _fields_ = [("f", real * self.nfz)]
 
         class Reading(ctypes.Structure):
             _fields_ = [(n, real) for n in ("x", "y", "th", "t_capture", "count")]

@@ -42,7 +42,7 @@ class Translator:
     """Translates kernel functions and everything they call into one C99 translation unit."""
 
     def __init__(self, precision: str = "float", prefix: str = "mip_", kernel_dir: Path = KERNEL_DIR,
-                 fixed: dict[str, float] | None = None) -> None:
+                 fixed: dict[str, float] | None = None, constants: dict[str, dict[str, float]] | None = None) -> None:
         if precision not in ("float", "double"):
             raise ExportError(f"precision {precision!r}: must be 'float' or 'double'")
         #: configuration scalars known at translation time: a parameter of this name in any
@@ -51,7 +51,8 @@ class Translator:
         self.fixed = dict(fixed or {})
         self.precision = precision
         self.prefix = prefix
-        self.mods = load_modules(kernel_dir)
+        #: module constants replaced in this translation (module -> name -> value; :func:`.source.load_modules`)
+        self.mods = load_modules(kernel_dir, constants)
         self.analyser = Analyser(self.mods, prefix, Branches(self.fixed, self.mods))
         self.infos = self.analyser.infos
         self.ex = CExpressions(self.analyser, precision)

@@ -60,10 +60,11 @@ def const_eval(node: ast.AST, env: dict[str, Any], where: str):
     raise KernelSyntaxError(f"{where}: module-level value must be a numeric constant expression")
 
 
-def _module_constants(m: KernelModule, node: ast.Assign, where: str) -> None:
-    """Record ``NAME = expr`` and ``(A, B, ...) = (expr, expr, ...)`` numeric constants.  Other
-    module-level values (tables for the Python side) are no constants: a kernel that reads one
-    is refused when it is translated."""
+def _module_constants(m: KernelModule, node: ast.Assign, where: str, given: dict[str, Any]) -> None:
+    """Record ``NAME = expr`` and ``(A, B, ...) = (expr, expr, ...)`` numeric constants (a name in
+    ``given`` takes that value instead, and the constants after it follow).  Other module-level
+    values (tables for the Python side) are no constants: a kernel that reads one is refused
+    when it is translated."""
     tgt, val = node.targets[0], node.value
     pairs = []
     if isinstance(tgt, ast.Name):
@@ -71,14 +72,21 @@ def _module_constants(m: KernelModule, node: ast.Assign, where: str) -> None:
     elif isinstance(tgt, ast.Tuple) and isinstance(val, ast.Tuple) and len(tgt.elts) == len(val.elts):
         pairs = [(t.id, v) for t, v in zip(tgt.elts, val.elts) if isinstance(t, ast.Name)]
     for nm, v in pairs:
+        if nm in given:
+            m.constants[nm] = given[nm]
+            continue
         try:
             m.constants[nm] = const_eval(v, m.constants, where)
         except KernelSyntaxError:
             m.constants.pop(nm, None)
 
 
-def load_modules(kernel_dir: Path = KERNEL_DIR) -> dict[str, KernelModule]:
-    """Every kernel module of ``kernel_dir`` (name -> :class:`KernelModule`)."""
+def load_modules(kernel_dir: Path = KERNEL_DIR,
+                 constants: dict[str, dict[str, float]] | None = None) -> dict[str, KernelModule]:
+    """Every kernel module of ``kernel_dir`` (name -> :class:`KernelModule`); ``constants``
+    (module -> name -> value) replaces module constants for this translation (e.g.
+    ``{"fix": {"NR": 16}}``: the pose filter's ring of 16 samples, and ``NFZ`` with it)."""
+    given = constants or {}
     mods: dict[str, KernelModule] = {}
     trees = {p.stem: ast.parse(p.read_text(), str(p)) for p in sorted(kernel_dir.glob("*.py"))
              if p.stem != "__init__"}
@@ -107,11 +115,15 @@ def load_modules(kernel_dir: Path = KERNEL_DIR) -> dict[str, KernelModule]:
                 if isinstance(node, ast.FunctionDef):
                     m.functions[node.name] = node
                 elif isinstance(node, ast.Assign) and len(node.targets) == 1:
-                    _module_constants(m, node, f"{name} line {node.lineno}")
+                    _module_constants(m, node, f"{name} line {node.lineno}", given.get(name, {}))
             mods[name] = m
             pending.remove(name)
     if pending:
         raise KernelSyntaxError(f"kernel modules {pending}: circular imports")
+    for mod, names in given.items():
+        for nm in names:
+            if mod not in mods or nm not in mods[mod].constants:
+                raise KernelSyntaxError(f"constants: {mod}.{nm} is not a constant of the kernel modules")
     return mods
 
 
