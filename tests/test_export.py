@@ -303,6 +303,39 @@ def test_cli_export(tmp_path, capsys):
         assert msg in err and len(err.strip().splitlines()) == 1
 
 
+def test_cli_export_with_the_position_fix(tmp_path, capsys):
+    """--fix writes mip_fix.h/.c beside the EKF pipeline (the pose history as short as the preset's
+    latency allows: UWB's 50 ms at 200 Hz, 13 samples), --check compiles both; misuse: one line, exit 2."""
+    import json
+
+    out = tmp_path / "fw"
+    assert main(["export", "c", "--fix", "uwb", "--out", str(out), "--check"]) == 0
+    said = capsys.readouterr().out
+    assert "compiled libmip_pipeline.so" in said and "compiled libmip_fix.so" in said and "13 samples" in said
+    assert "#define MIP_NFZ 84" in (out / "mip_fix.h").read_text()      # 45 + 3 x 13
+    assert "/* fix.fix_update */" in (out / "mip_fix.c").read_text()
+    meta = json.loads((out / "mip_fix.json").read_text())
+    assert meta["ring"] == 13 and meta["fix"]["rate"] == 10.0 and meta["fix"]["latency"] == 0.05
+    for argv, msg in [
+        (["--fix", "uwb", "--estimator", "cf"], "--fix uwb: only with --estimator ekf"),
+        (["--fix-ring", "16"], "--fix-ring 16: only with --fix"),
+        (["--fix", "uwb", "--fix-ring", "12"], "--fix-ring = 12: must be a whole number of samples within [13, 32]"),
+        (["--fix", "mocap", "--fix-ring", "33"], "--fix-ring = 33: must be a whole number of samples within [4, 32]"),
+        (["--fix", "gps"], "invalid choice: 'gps'"),
+    ]:
+        assert main(["export", "c", *argv, "--out", str(tmp_path / "bad")]) == 2
+        err = capsys.readouterr().err
+        assert msg in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / "bad").exists()     # nothing written
+
+
+def test_translator_replaces_a_kernel_constant_and_refuses_an_unknown_one():
+    tr = Translator("double", constants={"fix": {"NR": 7}})
+    assert tr.mods["fix"].constants["NFZ"] == 45 + 3 * 7 and Translator("double").mods["fix"].constants["NR"] == 32
+    with pytest.raises(KernelSyntaxError, match="constants: fix.NQ is not a constant of the kernel modules"):
+        Translator("double", constants={"fix": {"NQ": 7}})
+
+
 def test_load_c_refuses_a_directory_without_an_export(tmp_path):
     with pytest.raises(ExportError, match="no manifest.json"):
         load_c(tmp_path)

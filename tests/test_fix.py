@@ -227,7 +227,7 @@ def test_exported_c_fix_equals_the_python_filter_bit_for_bit(tmp_path, ring):
     flt = FixFilter(pipe, fix)
     d = export_c(pipe, tmp_path, precision="double")
     if ring is not None:
-        with pytest.raises(ExportError, match=r"ring = 4: must be a whole number of samples >= 5 \(the pose history"):
+        with pytest.raises(ExportError, match=r"ring = 4: must be a whole number of samples within \[5, 32\]"):
             export_fix_c(flt, d, precision="double", ring=ring - 1)
     d = export_fix_c(flt, d, precision="double", ring=ring)
     c = load_c(d)

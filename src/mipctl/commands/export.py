@@ -36,9 +36,18 @@ def add_parser(sub):
                    help="how the firmware arms: hold (default: DISARMED at power-up, armed once held upright for "
                         "0.4 s, as firmware to flash must) or start (armed at once when started upright, as the "
                         "simulator's runs)")
+    p.add_argument("--fix", default=None, choices=["mocap", "uwb", "camera"],
+                   help="also write the pose filter of an absolute position fix (mip_fix.h, mip_fix.c: "
+                        "mip_fix after each mip_step), with --estimator ekf only: mocap (motion capture), uwb "
+                        "(UWB beacons) or camera (AprilTags), the PositionFix presets of simulate --realism robot "
+                        "--fix; docs/robot.md (default: none)")
+    p.add_argument("--fix-ring", default=None, type=int, metavar="N",
+                   help="with --fix: the pose history's length [samples] (default: the shortest the preset's "
+                        "latency needs at 200 Hz: mocap 4, uwb 13, camera 11; the Python filter keeps 32)")
     p.add_argument("--prefix", default="mip_", help="prefix of every C name (default mip_)")
     p.add_argument("--check", action="store_true",
-                   help="compile the result with gcc and the warning flags (default: off)")
+                   help="compile the result (and the fix's, with --fix) with gcc and the warning flags "
+                        "(default: off)")
     add_gain_options(p)
     return p
 
@@ -47,13 +56,18 @@ def run(args) -> int:
     from ..actuators import DCMotor
     from ..controllers import get_controller
     from ..estimators import EKFTuning
-    from ..export import LAWS, ExportError, Pipeline, compile_shared, export_c
+    from ..export import LAWS, ExportError, FixFilter, Pipeline, compile_shared, export_c, export_fix_c, fix_ring
     from ..safety import Safety
+    from ..sensors import PositionFix
 
     if args.controller not in LAWS:
         raise ExportError(f"--controller: {args.controller!r} is not one of {', '.join(LAWS)}")
     if args.stage is not None and args.controller != "paper":
         raise UsageError(f"--stage: only for --controller paper (not {args.controller})")
+    if args.fix is not None and args.estimator != "ekf":
+        raise UsageError(f"--fix {args.fix}: only with --estimator ekf (the fix corrects the EKF pipeline's pose)")
+    if args.fix_ring is not None and args.fix is None:
+        raise UsageError(f"--fix-ring {args.fix_ring}: only with --fix")
     motor, tuning, comp = DCMotor(), None, None
     if args.motor is not None:   # the identified motor, friction and deadband (mipctl identify's motor.toml)
         from ..identify.report import read_compensation, read_motor_toml
@@ -75,10 +89,19 @@ def run(args) -> int:
         opts["stage"] = args.stage
     pipe = Pipeline(get_controller(args.controller, **opts), args.estimator, params=params, motor=motor,
                     tuning=tuning, safety=Safety(arm=args.arm), imperfections=comp)
+    flt = ring = None
+    if args.fix is not None:   # checked before anything is written
+        flt = FixFilter(pipe, PositionFix.preset(args.fix))
+        ring = fix_ring(flt, flt.fix.history(pipe.period) if args.fix_ring is None else args.fix_ring, "--fix-ring")
     out = export_c(pipe, args.out, precision=args.precision, prefix=args.prefix, check=args.check)
+    if flt is not None:
+        export_fix_c(flt, out, precision=args.precision, prefix=args.prefix, ring=ring)
     files = sorted(p.name for p in out.iterdir() if p.suffix in (".c", ".h", ".json"))
     print(f"wrote {', '.join(files)} to {out}")
+    if flt is not None:
+        print(f"position fix {args.fix}: the pose filter's history of {ring} samples ({ring * pipe.period:g} s)")
     if args.check:
-        lib = compile_shared(out)
-        print(f"compiled {lib.name} with gcc -std=c99 -Wall -Wextra -Werror -pedantic")
+        for part in ("pipeline",) + (("fix",) if flt is not None else ()):
+            lib = compile_shared(out, part=part)
+            print(f"compiled {lib.name} with gcc -std=c99 -Wall -Wextra -Werror -pedantic")
     return 0

@@ -9,15 +9,16 @@
 * :class:`FixFilter`, :func:`export_fix_c`, :func:`load_fix_c` — the position fix's pose filter
   after each sample of the EKF pipeline, in Python and as C (``mip_fix``, :mod:`.cfix`).
 
-CLI: ``mipctl export c --controller paper --estimator ekf --out DIR [--precision float|double]``.
+CLI: ``mipctl export c --controller paper --estimator ekf --out DIR [--precision float|double]
+[--fix mocap|uwb|camera [--fix-ring N]]``.
 """
 
 from .cexport import WARNING_FLAGS, CPipeline, ExportError, compile_shared, export_c, load_c
-from .cfix import CFix, FixFilter, export_fix_c, load_fix_c
+from .cfix import CFix, FixFilter, export_fix_c, fix_ring, load_fix_c
 from .ctrans import Translator, translate
 from .ctrans.source import KernelSyntaxError
 from .pipeline import LAWS, OUTPUTS, READINGS, Pipeline, PipelineOutput
 
 __all__ = ["Pipeline", "PipelineOutput", "export_c", "load_c", "CPipeline", "ExportError", "compile_shared",
            "WARNING_FLAGS", "KernelSyntaxError", "Translator", "translate", "LAWS", "READINGS", "OUTPUTS",
-           "FixFilter", "CFix", "export_fix_c", "load_fix_c"]
+           "FixFilter", "CFix", "export_fix_c", "load_fix_c", "fix_ring"]

@@ -71,16 +71,18 @@ class FixFilter:
         self.F = np.asarray(out[4], dtype=float)
 
 
-def fix_ring(flt: FixFilter, ring: int | None = None) -> int:
+def fix_ring(flt: FixFilter, ring: int | None = None, name: str = "ring") -> int:
     """The length [samples] of the C's pose history for ``flt``: ``ring``, checked against what
     the fix's latency needs (:meth:`~mipctl.sensors.PositionFix.history`), or the Python
-    filter's own (:data:`mipctl._kernels.fix.NR`) when None."""
+    filter's own (:data:`mipctl._kernels.fix.NR`, also the longest) when None; ``name`` names it
+    in the error."""
     if ring is None:
         return KF.NR
     need = flt.fix.history(flt.pipeline.period)
-    if isinstance(ring, bool) or not isinstance(ring, (int, np.integer)) or ring < need:
-        raise ExportError(f"ring = {ring!r}: must be a whole number of samples >= {need} (the pose history a fix "
-                          f"{flt.fix.latency:g} s old needs at the pipeline's period {flt.pipeline.period:g} s)")
+    if isinstance(ring, bool) or not isinstance(ring, (int, np.integer)) or not need <= ring <= KF.NR:
+        raise ExportError(f"{name} = {ring!r}: must be a whole number of samples within [{need}, {KF.NR}] (at least "
+                          f"the pose history a fix {flt.fix.latency:g} s old needs at the pipeline's period "
+                          f"{flt.pipeline.period:g} s, at most the Python filter's)")
     return int(ring)
 
 
