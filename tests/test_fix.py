@@ -4,6 +4,8 @@ compiled loop = the NumPy path with it."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -191,6 +193,7 @@ def test_compiled_exact_build_equals_numpy_with_a_fix():
     assert np.abs(plain.estimates[:, :, :2] - bn.estimates[:, :, :2]).max() > 1e-4   # (the fix acted)
 
 
+@functools.lru_cache(maxsize=1)
 def _fix_run(n=200):
     """A recorded run (1 s, seed 7) and, per sample 1..n, the latest fix delivered: the true pose
     every 4th sample, 10 ms old, 1 cm of noise (heading 0.01 rad), every 7th fix 1 m off."""
@@ -251,3 +254,36 @@ def test_exported_c_fix_equals_the_python_filter_bit_for_bit(tmp_path, ring):
             a, b = KF.FZ_R + 3 * (j % nr), KF.FZ_R + 3 * (j % KF.NR)
             np.testing.assert_array_equal(cf.F[a:a + 3], flt.F[b:b + 3])
     assert flt.F[KF.FZ_ACC] > 30 and flt.F[KF.FZ_REJ] >= 3   # fixes fused, outliers gated
+
+
+def test_float_fix_on_the_emulated_cortex_m4_follows_the_double_filter(tmp_path):
+    """The float build (pipeline + mip_fix, ring 5) on QEMU's Cortex-M4 over 120 samples of the
+    recorded run with its fixes: the fix's pose within float's rounding of the Python filter's
+    (= the double C, the test above), the same fixes accepted at every sample; the stack's
+    high-water mark of the run holds at least mip_step's own frame."""
+    from mipctl.export import Pipeline, cortexm, export_c
+    from mipctl.export.cfix import FixFilter, export_fix_c
+
+    if not (cortexm.have_cross_compiler() and cortexm.have_qemu()):
+        pytest.skip("arm-none-eabi-gcc or qemu-system-arm not installed")
+    rec, fix, fixes = _fix_run()
+    R, fixes = rec.readings[1:121], fixes[:120]
+    x0, c0 = rec.states[0], rec.readings[0, 6:]
+    pipe = Pipeline("posture", "ekf")
+    flt = FixFilter(pipe, fix)
+    d = export_fix_c(flt, export_c(pipe, tmp_path, precision="float"), precision="float", ring=5)
+    target, stack = cortexm.run_qemu(d, x0, c0, R, fix=fixes, stack=True)
+    pipe.reset(x0, c0)
+    flt.reset()
+    ref = []
+    for r, f in zip(R, fixes):
+        pipe.step(r)
+        flt.update(f)
+        ref.append(np.r_[flt.F[:3], flt.F[KF.FZ_ACC]])
+    ref = np.array(ref)
+    assert target.shape == (120, 17)
+    np.testing.assert_array_equal(target[:, 16], ref[:, 3])          # the same fixes accepted
+    assert ref[-1, 3] > 20 and np.ptp(ref[:, 0]) > 0.02                # fixes fused, the robot moved
+    assert np.abs(target[:, 13:15] - ref[:, :2]).max() < 5e-3          # [m]: float's rounding (1.1 mm seen)
+    assert np.abs(target[:, 15] - ref[:, 2]).max() < 1e-3              # [rad]
+    assert stack > cortexm.object_sizes(d)["stack_step"]
