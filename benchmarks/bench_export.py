@@ -8,8 +8,14 @@ Per configuration (law posture / paper, estimator ekf / cf, precision double / f
   pipeline (``mipctl.export.Pipeline``, with the C library's elementary functions), the
   reference the simulator's NumPy path runs;
 * Cortex-M4F sizes (``arm-none-eabi-gcc -Os``): code of the module, flash and static RAM of a
-  minimal firmware with newlib-nano's libm, stack of ``mip_step`` (when the cross compiler is
-  installed).
+  minimal firmware with newlib-nano's libm, the frame of ``mip_step`` (when the cross compiler is
+  installed), and the stack that firmware really takes on QEMU's Cortex-M4 (its high-water mark;
+  when ``qemu-system-arm`` is installed too);
+* the position fix (``"fix"``): the firmware's pipeline (EKF + posture, ``arm="hold"``, as
+  ``mipctl export c`` writes it) alone and with ``mip_fix`` of each preset, its pose history as
+  short as the preset's latency allows and the Python filter's 32 samples, float and double:
+  sizes, RAM with the stack, whether within 32 KB / 4 KB; and the float build of pipeline + fix
+  on the emulator against the Python (double) filter over 200 recorded samples with fixes.
 
 Run: ``python benchmarks/bench_export.py`` -> ``benchmarks/results/bench_export.json``.
 """
@@ -28,9 +34,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import write  # noqa: E402
 
 import mipctl  # noqa: E402
-from mipctl.export import Pipeline, export_c, load_c  # noqa: E402
+from mipctl._kernels import fix as KF  # noqa: E402
+from mipctl.export import FixFilter, Pipeline, export_c, export_fix_c, load_c  # noqa: E402
 from mipctl.export import cortexm  # noqa: E402
-from mipctl.sensors import Sensors  # noqa: E402
+from mipctl.safety import Safety  # noqa: E402
+from mipctl.sensors import FIX_PRESETS, PositionFix, Sensors  # noqa: E402
 
 N_SAMPLES = 2000
 REPEAT = 20
@@ -89,6 +97,58 @@ def per_call(fn, n: int) -> float:
     return (time.perf_counter() - t) / n * 1e9
 
 
+def fix_sizes() -> dict:
+    """Sizes of the firmware's pipeline alone and with each preset's fix (two ring lengths)."""
+    out = {}
+    emulate = cortexm.have_qemu()
+    for prec in ("float", "double"):
+        pipe = Pipeline("posture", "ekf", safety=Safety(arm="hold"))
+        with tempfile.TemporaryDirectory() as tmp:
+            d = export_c(pipe, tmp, precision=prec)
+            rows = {"pipeline": {**cortexm.object_sizes(d), **cortexm.firmware_sizes(d, stack=emulate)}}
+            for name in FIX_PRESETS:
+                flt = FixFilter(pipe, PositionFix.preset(name))
+                for ring in sorted({flt.fix.history(pipe.period), KF.NR}):
+                    export_fix_c(flt, d, precision=prec, ring=ring)
+                    row = {"ring": ring, "latency": flt.fix.latency, **cortexm.object_sizes(d, part="fix"),
+                           **cortexm.firmware_sizes(d, fix=True, stack=emulate)}
+                    rows[f"{name}_ring{ring}"] = row
+            for row in rows.values():
+                if emulate:
+                    row["within_32k_4k"] = row["flash"] <= 32 * 1024 and row["ram_with_stack"] <= 4 * 1024
+        out[f"ekf_posture_{prec}"] = rows
+        print(prec, rows, file=sys.stderr)
+    return out
+
+
+def fix_emulated() -> dict:
+    """The float pipeline + fix (ring 5) on QEMU against the Python filter (= the double C, bit
+    for bit: tests/test_fix.py) over the recorded run of the tests, with its fixes."""
+    if not cortexm.have_qemu():
+        return {"skipped": "qemu-system-arm not installed"}
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from test_fix import _fix_run
+    rec, fix, fixes = _fix_run()
+    R, x0, c0 = rec.readings[1:len(fixes) + 1], rec.states[0], rec.readings[0, 6:]
+    pipe = Pipeline("posture", "ekf")
+    flt = FixFilter(pipe, fix)
+    with tempfile.TemporaryDirectory() as tmp:
+        d = export_fix_c(flt, export_c(pipe, tmp, precision="float"), precision="float", ring=5)
+        target, stack = cortexm.run_qemu(d, x0, c0, R, fix=fixes, stack=True)
+    pipe.reset(x0, c0)
+    flt.reset()
+    ref = []
+    for r, f in zip(R, fixes):
+        pipe.step(r)
+        flt.update(f)
+        ref.append(np.r_[flt.F[:3], flt.F[KF.FZ_ACC]])
+    ref = np.array(ref)
+    err = np.abs(target[:, 13:16] - ref[:, :3]).max(axis=0)
+    return {"samples": len(R), "fix": fix.to_dict(), "ring": 5, "pose_max_abs_diff_x_y_theta": err.tolist(),
+            "accepted_equal_every_sample": bool(np.array_equal(target[:, 16], ref[:, 3])),
+            "accepted": int(ref[-1, 3]), "x_range_m": float(np.ptp(ref[:, 0])), "stack_O2": stack}
+
+
 def main() -> None:
     x0, c0, R = readings()
     rows = []
@@ -115,13 +175,17 @@ def main() -> None:
                     row["python_ns_per_step"] = per_call(run_py, 200 if est == "ekf" else 1000)
                 if cortexm.have_cross_compiler():
                     row["cortex_m4_object_Os"] = cortexm.object_sizes(d, "-Os")
-                    row["cortex_m4_firmware_Os"] = cortexm.firmware_sizes(d, "-Os")
+                    row["cortex_m4_firmware_Os"] = cortexm.firmware_sizes(d, "-Os", stack=cortexm.have_qemu())
                     row["cortex_m4_firmware_O2"] = cortexm.firmware_sizes(d, "-O2")
             rows.append(row)
             print(row, file=sys.stderr)
+    fix = {}
+    if cortexm.have_cross_compiler():
+        fix = {"sizes": fix_sizes(), "emulated": fix_emulated()}
+        print("fix", fix["emulated"], file=sys.stderr)
     write("bench_export", {"samples": len(R), "repeat": REPEAT, "x0": list(mipctl.PAPER_X0),
                            "host_compiler": "gcc -std=c99 -O2", "m4_flags": list(cortexm.M4_FLAGS),
-                           "results": rows})
+                           "results": rows, "fix": fix})
 
 
 if __name__ == "__main__":

@@ -155,6 +155,24 @@ def _need_cross() -> None:
                           "(Debian: apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)")
 
 
+def _need_qemu() -> None:
+    if not have_qemu():
+        raise ExportError(f"{QEMU}: not on PATH (Debian: apt-get install qemu-system-arm)")
+
+
+def _emulate(elf: Path, timeout: float = 300.0) -> str:
+    """What the firmware ``elf`` writes through semihosting, run on QEMU's ``mps2-an386``."""
+    log = elf.parent / "semihosting.txt"
+    _run([QEMU, "-M", "mps2-an386", "-cpu", "cortex-m4", "-nographic", "-monitor", "none", "-serial", "none",
+          "-chardev", f"file,id=sh,path={log}", "-semihosting-config", "enable=on,target=native,chardev=sh",
+          "-kernel", str(elf)], timeout=timeout)
+    return log.read_text()
+
+
+def _stack_lines(out: str) -> list[int]:
+    return [int(line.split()[1]) for line in out.splitlines() if line.startswith("stack ")]
+
+
 def _size(path: Path) -> dict[str, int]:
     out = _run(["arm-none-eabi-size", "-A", str(path)])
     sizes: dict[str, int] = {}
@@ -218,12 +236,16 @@ def _firmware(d: Path, build: Path, main_c: str, opt: str, fix: bool = False, st
     return elf
 
 
-def firmware_sizes(directory: str | Path, opt: str = "-Os", fix: bool = False) -> dict[str, int]:
+def firmware_sizes(directory: str | Path, opt: str = "-Os", fix: bool = False, stack: bool = False) -> dict[str, int]:
     """Flash (code + constants + initialised data) and static RAM (data + bss) of a minimal
     firmware: start-up, one state, a loop of ``<prefix>step`` on volatile readings, libm;
     ``fix``: with the export's position fix too (``<prefix>fix_init``, and ``<prefix>fix`` after
-    each step on a volatile fix reading; ``fix_state`` its state's bytes)."""
+    each step on a volatile fix reading; ``fix_state`` its state's bytes).  ``stack``: run it
+    on QEMU (the readings zero) for the stack's high-water mark [B], ``stack`` and
+    ``ram_with_stack`` (static RAM + stack: the 4 KB target's measure)."""
     _need_cross()
+    if stack:
+        _need_qemu()
     d = Path(directory)
     man = read_manifest(d)
     pre = man["prefix"]
@@ -254,14 +276,18 @@ int main(void) {{
 }}
 """
     with tempfile.TemporaryDirectory() as tmp:
-        elf = _firmware(d, Path(tmp), main_c, opt, fix=fix)
-        s = _size(elf)
+        s = _size(_firmware(d, Path(tmp), main_c, opt, fix=fix))
+        used = _stack_lines(_emulate(_firmware(d, Path(tmp), main_c, opt, fix=fix, stack=True))) if stack else []
     flash = s.get(".text", 0) + s.get(".ARM.exidx", 0) + s.get(".data", 0)
     ram = s.get(".data", 0) + s.get(".bss", 0)
     real = 4 * (1 if man["precision"] == "float" else 2)
     out = {"flash": flash, "ram_static": ram, "state": real * man["nz"]}
     if fix:
         out["fix_state"] = real * json.loads((d / f"{pre}fix.json").read_text())["nfz"]
+    if stack:
+        if len(used) != 1:
+            raise ExportError("qemu: the firmware did not report its stack")
+        out.update(stack=used[0], ram_with_stack=ram + used[0])
     return out
 
 
@@ -351,8 +377,7 @@ def run_qemu(directory: str | Path, x0, counts0, readings, vbat: float = 14.8, o
     and the fixes it accepted.  ``stack``: return (result, bytes) with the stack's high-water
     mark of the whole run [B] (the stack painted below the top of RAM, scanned after ``main``)."""
     _need_cross()
-    if not have_qemu():
-        raise ExportError(f"{QEMU}: not on PATH (Debian: apt-get install qemu-system-arm)")
+    _need_qemu()
     d = Path(directory)
     man = read_manifest(d)
     R = np.asarray(readings, dtype=float)
@@ -362,13 +387,9 @@ def run_qemu(directory: str | Path, x0, counts0, readings, vbat: float = 14.8, o
     n = QEMU_COLUMNS + (QEMU_FIX_COLUMNS if F is not None else 0)
     with tempfile.TemporaryDirectory() as tmp:
         elf = _firmware(d, Path(tmp), _qemu_main(man, x0, counts0, R, vbat, F), opt, fix=F is not None, stack=stack)
-        log = Path(tmp) / "semihosting.txt"
-        _run([QEMU, "-M", "mps2-an386", "-cpu", "cortex-m4", "-nographic", "-monitor", "none", "-serial", "none",
-              "-chardev", f"file,id=sh,path={log}", "-semihosting-config", "enable=on,target=native,chardev=sh",
-              "-kernel", str(elf)], timeout=timeout)
-        out = log.read_text()
+        out = _emulate(elf, timeout)
     rows = [line.split() for line in out.splitlines() if line.strip() and not line.startswith("stack ")]
-    used = [int(line.split()[1]) for line in out.splitlines() if line.startswith("stack ")] + [0]
+    used = _stack_lines(out) + [0]
     code = "<f" if man["precision"] == "float" else "<d"
     vals = [[struct.unpack(code, bytes.fromhex(h)[::-1])[0] for h in row] for row in rows]
     res = np.array(vals, dtype=float)
