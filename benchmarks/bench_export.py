@@ -127,24 +127,11 @@ def fix_emulated() -> dict:
     if not cortexm.have_qemu():
         return {"skipped": "qemu-system-arm not installed"}
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-    from test_fix import _fix_run
-    rec, fix, fixes = _fix_run()
-    R, x0, c0 = rec.readings[1:len(fixes) + 1], rec.states[0], rec.readings[0, 6:]
-    pipe = Pipeline("posture", "ekf")
-    flt = FixFilter(pipe, fix)
+    from test_fix import emulated_fix
     with tempfile.TemporaryDirectory() as tmp:
-        d = export_fix_c(flt, export_c(pipe, tmp, precision="float"), precision="float", ring=5)
-        target, stack = cortexm.run_qemu(d, x0, c0, R, fix=fixes, stack=True)
-    pipe.reset(x0, c0)
-    flt.reset()
-    ref = []
-    for r, f in zip(R, fixes):
-        pipe.step(r)
-        flt.update(f)
-        ref.append(np.r_[flt.F[:3], flt.F[KF.FZ_ACC]])
-    ref = np.array(ref)
+        target, ref, stack, fix = emulated_fix(tmp)
     err = np.abs(target[:, 13:16] - ref[:, :3]).max(axis=0)
-    return {"samples": len(R), "fix": fix.to_dict(), "ring": 5, "pose_max_abs_diff_x_y_theta": err.tolist(),
+    return {"samples": len(ref), "fix": fix.to_dict(), "ring": 5, "pose_max_abs_diff_x_y_theta": err.tolist(),
             "accepted_equal_every_sample": bool(np.array_equal(target[:, 16], ref[:, 3])),
             "accepted": int(ref[-1, 3]), "x_range_m": float(np.ptp(ref[:, 0])), "stack_O2": stack}
 

@@ -256,22 +256,20 @@ def test_exported_c_fix_equals_the_python_filter_bit_for_bit(tmp_path, ring):
     assert flt.F[KF.FZ_ACC] > 30 and flt.F[KF.FZ_REJ] >= 3   # fixes fused, outliers gated
 
 
-def test_float_fix_on_the_emulated_cortex_m4_follows_the_double_filter(tmp_path):
-    """The float build (pipeline + mip_fix, ring 5) on QEMU's Cortex-M4 over 120 samples of the
-    recorded run with its fixes: the fix's pose within float's rounding of the Python filter's
-    (= the double C, the test above), the same fixes accepted at every sample; the stack's
-    high-water mark of the run holds at least mip_step's own frame."""
+def emulated_fix(directory, n=200):
+    """The float pipeline + fix (ring 5) exported into ``directory`` and run on QEMU's Cortex-M4
+    over the first ``n`` samples of :func:`_fix_run`, and the Python (double) filter over the
+    same: (target (n, 17) of ``cortexm.run_qemu``, reference (n, 4): the filter's x, y, θ and
+    fixes accepted, the run's stack [B], the fix).  Also ``benchmarks/bench_export.py``'s."""
     from mipctl.export import Pipeline, cortexm, export_c
     from mipctl.export.cfix import FixFilter, export_fix_c
 
-    if not (cortexm.have_cross_compiler() and cortexm.have_qemu()):
-        pytest.skip("arm-none-eabi-gcc or qemu-system-arm not installed")
     rec, fix, fixes = _fix_run()
-    R, fixes = rec.readings[1:121], fixes[:120]
+    R, fixes = rec.readings[1:n + 1], fixes[:n]
     x0, c0 = rec.states[0], rec.readings[0, 6:]
     pipe = Pipeline("posture", "ekf")
     flt = FixFilter(pipe, fix)
-    d = export_fix_c(flt, export_c(pipe, tmp_path, precision="float"), precision="float", ring=5)
+    d = export_fix_c(flt, export_c(pipe, directory, precision="float"), precision="float", ring=5)
     target, stack = cortexm.run_qemu(d, x0, c0, R, fix=fixes, stack=True)
     pipe.reset(x0, c0)
     flt.reset()
@@ -280,10 +278,22 @@ def test_float_fix_on_the_emulated_cortex_m4_follows_the_double_filter(tmp_path)
         pipe.step(r)
         flt.update(f)
         ref.append(np.r_[flt.F[:3], flt.F[KF.FZ_ACC]])
-    ref = np.array(ref)
+    return target, np.array(ref), stack, fix
+
+
+def test_float_fix_on_the_emulated_cortex_m4_follows_the_double_filter(tmp_path):
+    """The float build (pipeline + mip_fix, ring 5) on QEMU's Cortex-M4 over 120 samples of the
+    recorded run with its fixes: the fix's pose within float's rounding of the Python filter's
+    (= the double C, the test above), the same fixes accepted at every sample; the stack's
+    high-water mark of the run holds at least mip_step's own frame."""
+    from mipctl.export import cortexm
+
+    if not (cortexm.have_cross_compiler() and cortexm.have_qemu()):
+        pytest.skip("arm-none-eabi-gcc or qemu-system-arm not installed")
+    target, ref, stack, _ = emulated_fix(tmp_path, 120)
     assert target.shape == (120, 17)
     np.testing.assert_array_equal(target[:, 16], ref[:, 3])          # the same fixes accepted
     assert ref[-1, 3] > 20 and np.ptp(ref[:, 0]) > 0.02                # fixes fused, the robot moved
     assert np.abs(target[:, 13:15] - ref[:, :2]).max() < 5e-3          # [m]: float's rounding (1.1 mm seen)
     assert np.abs(target[:, 15] - ref[:, 2]).max() < 1e-3              # [rad]
-    assert stack > cortexm.object_sizes(d)["stack_step"]
+    assert stack > cortexm.object_sizes(tmp_path)["stack_step"]
