@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from . import UsageError
+from ..sensors import FIX_PRESETS
 from .common import STATE_BOUND, add_gain_options, check_controller_options, floats, gains_from_args, load_params
 
 
@@ -36,14 +37,14 @@ def add_parser(sub):
                    help="how the firmware arms: hold (default: DISARMED at power-up, armed once held upright for "
                         "0.4 s, as firmware to flash must) or start (armed at once when started upright, as the "
                         "simulator's runs)")
-    p.add_argument("--fix", default=None, choices=["mocap", "uwb", "camera"],
+    p.add_argument("--fix", default=None, choices=list(FIX_PRESETS),
                    help="also write the pose filter of an absolute position fix (mip_fix.h, mip_fix.c: "
                         "mip_fix after each mip_step), with --estimator ekf only: mocap (motion capture), uwb "
                         "(UWB beacons) or camera (AprilTags), the PositionFix presets of simulate --realism robot "
                         "--fix; docs/robot.md (default: none)")
     p.add_argument("--fix-ring", default=None, type=int, metavar="N",
                    help="with --fix: the pose history's length [samples] (default: the shortest the preset's "
-                        "latency needs at 200 Hz: mocap 4, uwb 13, camera 11; the Python filter keeps 32)")
+                        "latency needs, PositionFix.history, printed; at most the Python filter's 32)")
     p.add_argument("--prefix", default="mip_", help="prefix of every C name (default mip_)")
     p.add_argument("--check", action="store_true",
                    help="compile the result (and the fix's, with --fix) with gcc and the warning flags "
