@@ -150,6 +150,7 @@ BAD_KERNELS = {
     "early": ("def f(x):\n    if x > 0:\n        return x\n    return -x\n", "only one return, as the last statement"),
     "vector_arg": ("def g(x):\n    return x\n\ndef f(P):\n    return g(P)\n", "vector 'P' passed as the scalar 'x'"),
     "npnotin": ("def f(x):\n    return np.clip(x, 0.0, 1.0)\n", "np.clip is not in the subset"),
+    "reserved": ("def f(x):\n    t0_ = x\n    return t0_\n", "the name 't0_' is reserved by the translator"),
     "intdiv": ("def f(x):\n    A = [0.0] * 4\n    for i in range(4):\n        A[i] = i / i\n    return A\n",
                "division of two integers"),
 }
@@ -178,6 +179,13 @@ def helper(x, y):
     return o0, x - y
 
 
+def swap(A):
+    W = [0.0] * 2
+    W[0] = A[1]
+    W[1] = A[0] + W[0]
+    return W
+
+
 def f(t, x, C, Z):
     k = A_OFF
     K = (C[A_GAIN], C[A_GAIN + 1])
@@ -186,13 +194,16 @@ def f(t, x, C, Z):
     V = [0.0] * 3
     for i in range(3):
         V[i] += K[0] * i
-    return np.where(big, a, b) + V[2], K[0] * x ** 2
+    U = [x, t]
+    U = swap(U)
+    return np.where(big, a, b) + V[2] + U[1] * U[0], K[0] * x ** 2
 """
 
 
 def test_translator_features_used_by_the_law_kernels(tmp_path):
     """Tuple displays, tuple-unpacked constants, tables beside the kernels, np.where of
-    comparisons, integer constants as indices, locals named like output pointers."""
+    comparisons, integer constants as indices, locals named like output pointers, a returned
+    list written in place (``swap``) and a call whose result replaces its own argument."""
     import ctypes
     import subprocess
     import sys

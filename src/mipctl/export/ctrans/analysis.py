@@ -119,9 +119,10 @@ class Analyser:
         names = {n.id for n in ast.walk(node) if isinstance(n, ast.Name)} | set(params)
         while any(re.fullmatch(re.escape(info.outp) + r"\d+", n) for n in names):
             info.outp += "_"
-        # loop counters of the copies (k_) must not clash either
-        if "k_" in names:
-            self._err(info, node, "the name 'k_' is reserved by the translator")
+        # loop counters of the copies (k_) and the temporaries of a call (t0_, t1_, ...) must not clash either
+        for n in sorted(names):
+            if n == "k_" or re.fullmatch(r"t\d+_", n):
+                self._err(info, node, f"the name {n!r} is reserved by the translator")
         return info
 
     def _kind(self, info: FunctionInfo, node: ast.AST, loops: set[str]):
