@@ -263,14 +263,34 @@ needs_qemu = pytest.mark.skipif(not (cortexm.have_cross_compiler() and cortexm.h
 @needs_cross
 @pytest.mark.parametrize("estimator", ["ekf", "cf"])
 def test_cortex_m4_build_fits_the_targets(tmp_path, estimator):
-    """With the safety machine (armed by holding: what a builder flashes)."""
+    """With the safety machine (armed by holding: what a builder flashes): 32 KB of flash."""
     d = export_c(Pipeline("posture", estimator, safety=Safety(arm="hold")), tmp_path, precision="float")
     assert "/* safety.safety_step */" in (d / "mip_pipeline.c").read_text()
     obj = cortexm.object_sizes(d)
     fw = cortexm.firmware_sizes(d)
     assert fw["flash"] <= 32 * 1024 and obj["code"] < fw["flash"]
-    assert fw["ram_static"] + obj["stack_step"] <= 4 * 1024
     assert obj["data"] == 0 and obj["bss"] == 0            # nothing static but constants
+
+
+@needs_qemu
+def test_cortex_m4_firmware_fits_4_kb_of_ram_with_the_stack_it_takes(tmp_path):
+    """The EKF + posture firmware (float, armed by holding) within 4 KB of RAM: static RAM and
+    the stack's high-water mark on the emulator (callees and libm included, not only the frame of
+    ``mip_step``) — alone, and with the motion-capture fix's pose filter on its shortest ring."""
+    from mipctl.export import FixFilter, export_fix_c
+    from mipctl.sensors import PositionFix
+
+    pipe = Pipeline("posture", "ekf", safety=Safety(arm="hold"))
+    d = export_c(pipe, tmp_path, precision="float")
+    obj = cortexm.object_sizes(d)
+    fw = cortexm.firmware_sizes(d, stack=True)
+    assert fw["stack"] > obj["stack_step"] > 0             # the step's frame and what it calls
+    assert fw["ram_with_stack"] == fw["ram_static"] + fw["stack"] <= 4 * 1024
+    flt = FixFilter(pipe, PositionFix.preset("mocap"))
+    export_fix_c(flt, d, precision="float", ring=flt.fix.history(pipe.period))
+    with_fix = cortexm.firmware_sizes(d, fix=True, stack=True)
+    assert with_fix["flash"] <= 32 * 1024 and with_fix["ram_with_stack"] <= 4 * 1024
+    assert with_fix["ram_static"] >= fw["ram_static"] + with_fix["fix_state"]
 
 
 @needs_qemu
