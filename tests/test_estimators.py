@@ -36,27 +36,23 @@ def _check_chi2(stat, dof):
     assert abs(stat.mean() / dof - 1.0) < 0.05, stat.mean()
 
 
-def _linear_system(rng, T=0.05):
-    """F with the EKF's structure (:func:`KE.cov_predict`): I, F[0, 1] = T, a 5×4 block G in rows
-    1..5 and columns 0..3 (I + T J there); G (20,) as the kernel takes it."""
-    G = np.eye(5, 4, k=1) + T * rng.normal(size=(5, 4))
-    F = np.eye(9)
-    F[0, 1] = T
-    F[1:6, 0:4] = G
+def _linear_system(rng):
+    A = rng.normal(size=(9, 9))
+    F = 0.95 * np.linalg.qr(A)[0] @ np.diag(rng.uniform(0.8, 1.0, 9))
     H = rng.normal(size=(8, 9))
     q = rng.uniform(0.01, 0.1, 9)
     r = rng.uniform(0.05, 0.5, 8)
-    return F, T, G.ravel(), H, q, r
+    return F, H, q, r
 
 
 def test_sequential_update_equals_the_batch_kalman_update():
     rng = np.random.default_rng(0)
-    F, T, G, H, q, r = _linear_system(rng)
+    F, H, q, r = _linear_system(rng)
     L = rng.normal(size=(9, 9))
     P0 = L @ L.T + np.eye(9)
     x = rng.normal(size=9)
     y = rng.normal(size=8)
-    Pp = np.array(KE.cov_predict(_Z_with(P0), T, G, q)).reshape(9, 9)
+    Pp = np.array(KE.cov_predict(_Z_with(P0), F.ravel(), q)).reshape(9, 9)
     np.testing.assert_allclose(Pp, F @ P0 @ F.T + np.diag(q), rtol=1e-13)
     assert np.array_equal(Pp, Pp.T)
     Xn, Pn = KE.kalman_update(x, Pp.ravel(), H.ravel(), y, H @ x, r)
@@ -66,45 +62,10 @@ def test_sequential_update_equals_the_batch_kalman_update():
     np.testing.assert_allclose(np.array(Pn).reshape(9, 9), Pp - K @ S @ K.T, rtol=1e-10, atol=1e-12)
 
 
-def test_covariance_prediction_is_the_full_product_bit_for_bit():
-    """cov_predict leaves F's structural zeros out: the numbers of the full 9×9 products, each
-    sum from 0.0 in the order of k (a plain loop here, upper triangle mirrored), bit for bit —
-    with exact zeros of either sign in P and in the block, on 64 rows at once."""
-    rng = np.random.default_rng(4)
-    _, T, G, _, q, _ = _linear_system(rng)
-    M = 64
-    G = np.repeat(G[:, None], M, axis=1)
-    G[rng.random(G.shape) < 0.2] = 0.0
-    F = np.zeros((9, 9, M)) + np.eye(9)[:, :, None]
-    F[0, 1] = T
-    F[1:6, 0:4] = G.reshape(5, 4, M)
-    P = rng.normal(size=(9, 9, M))
-    P[rng.random(P.shape) < 0.3] = 0.0
-    P[rng.random(P.shape) < 0.1] = -0.0
-    FP = np.zeros((9, 9, M))
-    want = np.zeros((9, 9, M))
-    for i in range(9):
-        for j in range(9):
-            acc = 0.0
-            for k in range(9):
-                acc = acc + F[i, k] * P[k, j]
-            FP[i, j] = acc
-    for i in range(9):
-        for j in range(i, 9):
-            acc = 0.0
-            for k in range(9):
-                acc = acc + FP[i, k] * F[j, k]
-            want[i, j] = want[j, i] = acc
-        want[i, i] = want[i, i] + q[i]
-    got = np.array(KE.cov_predict(_Z_with(P), T, list(G), q)).reshape(9, 9, M)
-    assert got.tobytes() == want.tobytes()
-    assert np.signbit(P).any() and (P == 0.0).mean() > 0.3 and (G == 0.0).any()
-
-
 def test_kalman_kernels_are_consistent_on_a_linear_system():
     """NEES and NIS of 300 Monte-Carlo runs (rows) within their chi-square bounds."""
     rng = np.random.default_rng(1)
-    F, T, G, H, q, r = _linear_system(rng)
+    F, H, q, r = _linear_system(rng)
     M, K = 300, 40
     P = np.repeat(np.eye(9)[:, :, None], M, axis=2)
     x_true = rng.normal(size=(9, M))
@@ -113,7 +74,7 @@ def test_kalman_kernels_are_consistent_on_a_linear_system():
     for _ in range(K):
         x_true = F @ x_true + np.sqrt(q)[:, None] * rng.normal(size=(9, M))
         y = H @ x_true + np.sqrt(r)[:, None] * rng.normal(size=(8, M))
-        Pp = np.array(KE.cov_predict(_Z_with(P), T, G, q))          # (81, M)
+        Pp = np.array(KE.cov_predict(_Z_with(P), F.ravel(), q))          # (81, M)
         xp = F @ x_hat
         nu = y - H @ xp
         Ppm = Pp.reshape(9, 9, M)

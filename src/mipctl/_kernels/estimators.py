@@ -177,70 +177,44 @@ def model_outputs(al, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E):
 
 def model_jacobian(al, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E):
     """:func:`model_outputs` at the point (11 values) and its derivatives with respect to
-    (α, α̇, v, θ̇) by central differences (11×4, row-major), one column at a time: only the
-    two perturbed outputs of the column are held (the firmware's stack)."""
+    (α, α̇, v, θ̇) by central differences (11×4, row-major)."""
     f0 = model_outputs(al, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E)
+    pa = model_outputs(al + FD_H, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E)
+    ma = model_outputs(al - FD_H, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E)
+    pb = model_outputs(al, ald + FD_H, v, thd, duty_r, duty_l, vbat, P, M, S, E)
+    mb = model_outputs(al, ald - FD_H, v, thd, duty_r, duty_l, vbat, P, M, S, E)
+    pc = model_outputs(al, ald, v + FD_H, thd, duty_r, duty_l, vbat, P, M, S, E)
+    mc = model_outputs(al, ald, v - FD_H, thd, duty_r, duty_l, vbat, P, M, S, E)
+    pd = model_outputs(al, ald, v, thd + FD_H, duty_r, duty_l, vbat, P, M, S, E)
+    md = model_outputs(al, ald, v, thd - FD_H, duty_r, duty_l, vbat, P, M, S, E)
     J = [0.0] * 44
     k = 0.5 / FD_H
-    p = model_outputs(al + FD_H, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E)
-    m = model_outputs(al - FD_H, ald, v, thd, duty_r, duty_l, vbat, P, M, S, E)
     for i in range(11):
-        J[4 * i] = (p[i] - m[i]) * k
-    p = model_outputs(al, ald + FD_H, v, thd, duty_r, duty_l, vbat, P, M, S, E)
-    m = model_outputs(al, ald - FD_H, v, thd, duty_r, duty_l, vbat, P, M, S, E)
-    for i in range(11):
-        J[4 * i + 1] = (p[i] - m[i]) * k
-    p = model_outputs(al, ald, v + FD_H, thd, duty_r, duty_l, vbat, P, M, S, E)
-    m = model_outputs(al, ald, v - FD_H, thd, duty_r, duty_l, vbat, P, M, S, E)
-    for i in range(11):
-        J[4 * i + 2] = (p[i] - m[i]) * k
-    p = model_outputs(al, ald, v, thd + FD_H, duty_r, duty_l, vbat, P, M, S, E)
-    m = model_outputs(al, ald, v, thd - FD_H, duty_r, duty_l, vbat, P, M, S, E)
-    for i in range(11):
-        J[4 * i + 3] = (p[i] - m[i]) * k
+        J[4 * i] = (pa[i] - ma[i]) * k
+        J[4 * i + 1] = (pb[i] - mb[i]) * k
+        J[4 * i + 2] = (pc[i] - mc[i]) * k
+        J[4 * i + 3] = (pd[i] - md[i]) * k
     return f0, J
 
 
 # ===================================================================== EKF: linear algebra
-def cov_predict(Z, dt, G, Q):
-    """F P Fᵀ + diag(Q) with P read from ``Z`` (at :data:`Z_P`), for the EKF's F = I + T ∂f/∂ξ
-    (``dt`` the period T [s]): row α (1, T, 0, …); rows α̇, v, θ̇, φ_r, φ_l the block ``G`` in
-    columns α..θ̇ (5×4, row-major: I + T J there) and φ_r, φ_l their own 1 on the diagonal;
-    the biases' rows those of I.  Symmetric by construction.
-
-    F's structural zeros are left out of the products: each sum starts from 0.0 and adds the
-    other terms in the order of the full product, which is exact — for a finite p the skipped
-    term 0 p is ±0, and acc + ±0 = acc, since a sum that starts at +0 is never −0 when
-    rounding to nearest — so the result is that of the full 9×9 product bit for bit (products
-    with F's ones are the values themselves).  A non-finite P gives non-finite entries in both,
-    which the measurement update then spreads to the whole estimate."""
-    FP = [0.0] * 81       # F P; the biases' rows are 0.0 + P below
-    for j in range(9):
-        acc = 0.0 + Z[Z_P + j]
-        FP[j] = acc + dt * Z[Z_P + 9 + j]
-    for i in range(5):
-        for j in range(9):
-            acc = 0.0
-            for k in range(4):
-                acc = acc + G[4 * i + k] * Z[Z_P + 9 * k + j]
-            FP[9 * i + 9 + j] = acc
-    for i in range(4, 9):  # the ones of φ_r, φ_l (after their block) and of the biases
-        for j in range(9):
-            FP[9 * i + j] = FP[9 * i + j] + Z[Z_P + 9 * i + j]
-    Pn = [0.0] * 81       # (F P) Fᵀ, the upper triangle (i ≤ j) by the rows j of F, then mirrored
-    Pn[0] = 0.0 + FP[0] + FP[1] * dt
-    for j in range(1, 6):
-        for i in range(j + 1):
-            acc = 0.0
-            for k in range(4):
-                acc = acc + FP[9 * i + k] * G[4 * j - 4 + k]
-            Pn[9 * i + j] = acc
-    for j in range(4, 9):
-        for i in range(j + 1):
-            Pn[9 * i + j] = Pn[9 * i + j] + FP[9 * i + j]
+def cov_predict(Z, F, Q):
+    """F P Fᵀ + diag(Q) with P read from ``Z`` (at :data:`Z_P`); symmetric by construction."""
+    FP = [0.0] * 81
     for i in range(9):
-        for j in range(i + 1, 9):
-            Pn[9 * j + i] = Pn[9 * i + j]
+        for j in range(9):
+            acc = 0.0
+            for k in range(9):
+                acc = acc + F[9 * i + k] * Z[Z_P + 9 * k + j]
+            FP[9 * i + j] = acc
+    Pn = [0.0] * 81
+    for i in range(9):
+        for j in range(i, 9):
+            acc = 0.0
+            for k in range(9):
+                acc = acc + FP[9 * i + k] * F[9 * j + k]
+            Pn[9 * i + j] = acc
+            Pn[9 * j + i] = acc
     for i in range(9):
         Pn[10 * i] = Pn[10 * i] + Q[i]
     return Pn
@@ -305,16 +279,17 @@ def ekf_predict(Z, vbat, P, M, S, E):
     f, J = model_jacobian(Z[0], Z[1], Z[2], Z[3], Z[Z_DR], Z[Z_DL], vbat, P, M, S, E)
     Xp = [Z[0] + T * Z[1], Z[1] + T * f[0], Z[2] + T * f[1], Z[3] + T * f[2], Z[4] + T * f[3],
           Z[5] + T * f[4], Z[6], Z[7], Z[8]]
-    G = [0.0] * 20      # F = I + T J in rows α̇, v, θ̇, φ_r, φ_l (outputs 0..4 of the model), columns α..θ̇
-    G[1] = 1.0
-    G[6] = 1.0
-    G[11] = 1.0
-    for i in range(20):
-        G[i] = G[i] + T * J[i]
+    F = [0.0] * 81
+    for i in range(9):
+        F[10 * i] = 1.0
+    F[1] = T
+    for i in range(5):  # rows α̇, v, θ̇, φ_r, φ_l: outputs 0..4 of the model
+        for j in range(4):
+            F[9 * (i + 1) + j] = F[9 * (i + 1) + j] + T * J[4 * i + j]
     qb = E[E_Q_B] * T
     qp = E[E_Q_PHI] * T
     q = [0.0, E[E_Q_AL] * T, E[E_Q_V] * T, E[E_Q_TH] * T, qp, qp, qb, qb, qb]
-    Pp = cov_predict(Z, T, G, q)
+    Pp = cov_predict(Z, F, q)
     return Xp, Pp
 
 
