@@ -75,6 +75,41 @@ class CFunctions:
         ty = "int" if kind in (INT, BOOL) else self.ex.T
         return f"{ty} {c} = {init or '0'};"
 
+    def _assign(self, info: FunctionInfo, tgt: ast.Name, val: ast.AST, first: bool, ind: str) -> list[str]:
+        """C statements of ``name = value`` (``first``: its declaration goes here)."""
+        lines: list[str] = []
+        name = cname(tgt.id)
+        kind = info.local_kinds[tgt.id]
+        if isinstance(val, (ast.List, ast.Tuple)):
+            elts = [self.ex.expr(info, e)[0] for e in val.elts]
+            if first and tgt.id not in self._alias:
+                lines.append(ind + self._decl(info, tgt.id, "{" + ", ".join(elts) + "}"))
+            else:
+                if first:
+                    lines.append(ind + self._decl(info, tgt.id))
+                lines += [f"{ind}{name}[{i}] = {e};" for i, e in enumerate(elts)]
+        elif isinstance(val, ast.BinOp) and isinstance(val.left, ast.List):
+            n = self.analyser.const_int(info, val.right)
+            fill = self.ex.expr(info, val.left.elts[0])[0]
+            zero = fill in ("0", "0.0", "0.0f")
+            if first:
+                lines.append(ind + self._decl(info, tgt.id))
+            if not (first and zero and tgt.id not in self._alias):
+                lines.append(f"{ind}for (int k_ = 0; k_ < {n}; ++k_) {name}[k_] = {fill};")
+        elif isinstance(kind, tuple):
+            if first:
+                lines.append(ind + self._decl(info, tgt.id))
+            callee = self.analyser.callee(info, val.func.id)
+            if len(callee.outputs) == 1 and isinstance(callee.outputs[0], tuple):
+                lines += self._call_stmt(info, val, [name], callee.outputs, {tgt.id}, ind)
+            else:
+                lines += self._call_stmt(info, val, [f"{name}[{i}]" for i in range(kind[1])],
+                                         [T] * kind[1], {tgt.id}, ind)
+        else:
+            code = self.ex.expr(info, val, index=kind == INT)[0]
+            lines.append(ind + (self._decl(info, tgt.id, code) if first else f"{name} = {code};"))
+        return lines
+
     def _stmts(self, info: FunctionInfo, body: list[ast.stmt], ind: str, declared: set[str]) -> list[str]:
         """C statements of ``body``.  Locals not in ``declared`` are declared where first
         assigned when that is at the top level of the function (else they were hoisted)."""
@@ -106,37 +141,7 @@ class CFunctions:
                 elif isinstance(tgt, ast.Subscript):
                     lines.append(f"{ind}{self.ex.expr(info, tgt)[0]} = {self.ex.expr(info, val)[0]};")
                 else:
-                    name = cname(tgt.id)
-                    kind = info.local_kinds[tgt.id]
-                    first = new(tgt.id)
-                    if isinstance(val, (ast.List, ast.Tuple)):
-                        elts = [self.ex.expr(info, e)[0] for e in val.elts]
-                        if first and tgt.id not in self._alias:
-                            lines.append(ind + self._decl(info, tgt.id, "{" + ", ".join(elts) + "}"))
-                        else:
-                            if first:
-                                lines.append(ind + self._decl(info, tgt.id))
-                            lines += [f"{ind}{name}[{i}] = {e};" for i, e in enumerate(elts)]
-                    elif isinstance(val, ast.BinOp) and isinstance(val.left, ast.List):
-                        n = self.analyser.const_int(info, val.right)
-                        fill = self.ex.expr(info, val.left.elts[0])[0]
-                        zero = fill in ("0", "0.0", "0.0f")
-                        if first:
-                            lines.append(ind + self._decl(info, tgt.id))
-                        if not (first and zero and tgt.id not in self._alias):
-                            lines.append(f"{ind}for (int k_ = 0; k_ < {n}; ++k_) {name}[k_] = {fill};")
-                    elif isinstance(kind, tuple):
-                        if first:
-                            lines.append(ind + self._decl(info, tgt.id))
-                        callee = self.analyser.callee(info, val.func.id)
-                        if len(callee.outputs) == 1 and isinstance(callee.outputs[0], tuple):
-                            lines += self._call_stmt(info, val, [name], callee.outputs, {tgt.id}, ind)
-                        else:
-                            lines += self._call_stmt(info, val, [f"{name}[{i}]" for i in range(kind[1])],
-                                                     [T] * kind[1], {tgt.id}, ind)
-                    else:
-                        code = self.ex.expr(info, val, index=kind == INT)[0]
-                        lines.append(ind + (self._decl(info, tgt.id, code) if first else f"{name} = {code};"))
+                    lines += self._assign(info, tgt, val, new(tgt.id), ind)
             elif isinstance(st, ast.AugAssign):
                 op = ARITH[type(st.op)]
                 tgt = self.ex.expr(info, st.target)[0]
