@@ -2,8 +2,9 @@
 
 The subset (defined in the docstring of :mod:`mipctl._kernels`) is small enough to map
 statement by statement onto C: scalars become ``T`` (``float`` or ``double``), parameter
-vectors ``const T *``, list locals ``T name[N]`` on the stack, ``for i in range(...)`` a C
-``for``, ``np.where`` a conditional expression, tuple results output pointers.  The output
+vectors ``const T *``, list locals ``T name[N]`` on the stack (a list the function returns is
+its output array, written in place), ``for i in range(...)`` a C ``for``, ``np.where`` a
+conditional expression, tuple results output pointers.  The output
 keeps the kernel's names, statements and the exact grouping of every operation (Python and C
 evaluate ``a + b + c`` alike, and every literal is a floating literal, so there is no integer
 division); module constants are inlined.  Anything outside the subset is refused with the
