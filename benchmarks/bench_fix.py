@@ -13,6 +13,11 @@ inertias ±20 %; EKF, posture law on board; compiled loop) on the first ``n`` (2
 end, peak |α| ≤ 0.35 rad (bench_robot.py's definition).  Also: falls, peak |α|, the final
 position and heading errors, and what the pose filter did (fixes accepted and rejected are not
 outputs of the loop: the final errors of the estimate against the truth show it).
+
+The controller: the posture law on board with its final mode for a robot with a fix (``PostureGains.r_final``,
+``--gain r_final=...``): r_final = half the row's position tolerance, 1 cm for motion capture and the camera, 2 cm
+for UWB (``FIX_GAINS``; ``gains`` in each row of the JSON); the rows "..., default law" run the default gains
+(r_final = 0, no final mode), as before the final mode existed, for contrast.  Without a fix the default gains.
 """
 
 from __future__ import annotations
@@ -30,20 +35,31 @@ from _common import write  # noqa: E402
 
 import mipctl  # noqa: E402
 from mipctl.compare import random_set  # noqa: E402
+from mipctl.controllers.posture import PostureController  # noqa: E402
 from mipctl.sensors import FIX_PRESETS  # noqa: E402
 
 DURATION, BY, ALPHA_MAX = 25.0, 20.0, 0.35
 DEG2 = math.radians(2.0)
-#: case -> (the fix, the target's position tolerance [m], the target's success rate, the robot calibrated)
-CASES = {"none": (None, 0.02, None, False), "mocap": ("mocap", 0.02, 0.99, False),
-         "uwb": ("uwb", 0.05, 0.95, False), "camera": ("camera", 0.02, None, False),
-         "mocap, calibrated robot": ("mocap", 0.02, None, True)}
+#: the posture gains of a robot with a fix: the final mode within half the position tolerance
+FIX_GAINS = {0.02: {"r_final": 0.01}, 0.05: {"r_final": 0.02}}
+#: case -> (the fix, the target's position tolerance [m], the target's success rate, the robot calibrated, the
+#: posture gains)
+CASES = {"none": (None, 0.02, None, False, {}), "mocap": ("mocap", 0.02, 0.99, False, FIX_GAINS[0.02]),
+         "uwb": ("uwb", 0.05, 0.95, False, FIX_GAINS[0.05]), "camera": ("camera", 0.02, None, False, FIX_GAINS[0.02]),
+         "mocap, calibrated robot": ("mocap", 0.02, None, True, FIX_GAINS[0.02]),
+         "mocap, default law": ("mocap", 0.02, None, False, {}), "uwb, default law": ("uwb", 0.05, None, False, {})}
 
 
-def run_case(X, G, fix, tol, calibrated=False) -> dict:
+def controller(R, gains):
+    """The posture law on the parameters the on-board software believes (those a controller given by name is
+    built on: Table 2 with the motors' rotor inertia), with ``gains``."""
+    return PostureController(params=R.motors.motor.reflected_params(mipctl.Params.paper()), **gains)
+
+
+def run_case(X, G, fix, tol, calibrated=False, gains=None) -> dict:
     R = mipctl.Realism.robot(calibrated=calibrated, fix=fix)
     t = time.perf_counter()
-    b = mipctl.simulate_batch(X, controller="posture", goal=G, realism=R, duration=DURATION,
+    b = mipctl.simulate_batch(X, controller=controller(R, gains or {}), goal=G, realism=R, duration=DURATION,
                               pose_tolerance=(tol, DEG2), tolerances=(0.02, 0.05))
     ok = (b.status_code == 0) & (b.t_settle_pose <= BY) & (b.peak_alpha <= ALPHA_MAX)
     e = b.final_states[:, 2] - G[:, 2]
@@ -64,11 +80,12 @@ def wrapped_deg(a) -> np.ndarray:
     return np.degrees(np.abs((a + np.pi) % (2 * np.pi) - np.pi))
 
 
-def diagnosis(X, G, fix) -> dict:
+def diagnosis(X, G, fix, gains) -> dict:
     """Where the heading error comes from: the estimate against the truth and the estimate (what the
     law sees) against the goal, recorded every 0.5 s (percentiles 50 / 90 / 100 over the runs)."""
-    b = mipctl.simulate_batch(X, controller="posture", goal=G, realism=mipctl.Realism.robot(calibrated=False, fix=fix),
-                              duration=DURATION, mode="trajectories", record_every=500)
+    R = mipctl.Realism.robot(calibrated=False, fix=fix)
+    b = mipctl.simulate_batch(X, controller=controller(R, gains), goal=G, realism=R, duration=DURATION,
+                              mode="trajectories", record_every=500)
     est, st = b.estimates, b.states
     pct = lambda v: [float(x) for x in np.percentile(v, [50, 90, 100])]   # noqa: E731
     late = slice(2, None)   # from 1 s on
@@ -95,20 +112,21 @@ def main() -> None:
     mipctl.simulate_batch(X[:64], controller="posture", goal=G[:64], realism=mipctl.Realism.robot(fix="mocap"),
                           duration=0.1)  # compile / load
     rows = {}
-    for key, (fix, tol, target, cal) in CASES.items():
-        rows[key] = {"fix": FIX_PRESETS.get(fix), "target": target, "calibrated": cal,
-                     **run_case(X, G, fix, tol, cal)}
+    for key, (fix, tol, target, cal, gains) in CASES.items():
+        rows[key] = {"fix": FIX_PRESETS.get(fix), "target": target, "calibrated": cal, "gains": gains,
+                     **run_case(X, G, fix, tol, cal, gains)}
         r = rows[key]
         print(f"{key:8s} {r['success_rate']:.3f} fell {r['fell']} peak {r['peak_alpha_max']:.3f} "
               f"pos {r['final_pos_err_mm_p50_p90_max']} head {r['final_heading_err_deg_p50_p90_max']} "
               f"pos-only {r['position_only_2cm']:.3f} / {r['position_only_5cm']:.3f} {r['wall_s']:.0f} s",
               file=sys.stderr)
         if fix is not None and not cal:
-            r["diagnosis"] = diagnosis(X[:args.probe], G[:args.probe], fix)
+            r["diagnosis"] = diagnosis(X[:args.probe], G[:args.probe], fix, gains)
             print(f"         {r['diagnosis']}", file=sys.stderr)
     write("bench_fix", {"command": "python benchmarks/bench_fix.py", "n": args.n,
                         "set": f"the first {args.n} of mipctl.compare.random_set(1000, seed=0)",
                         "realism": "Realism.robot(calibrated=False, fix=...)", "duration": DURATION,
+                        "controller": "posture, gains per row (FIX_GAINS: the final mode with a fix)",
                         "success_by": BY, "rows": rows})
 
 

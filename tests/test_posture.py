@@ -132,3 +132,53 @@ def test_registry_gains_and_errors():
     res = mipctl.simulate(mipctl.PAPER_X0, controller=PostureController(v_max=1.0), duration=0.05)
     assert res.meta["controller"]["gains"]["v_max"] == 1.0
     assert math.isfinite(res.final_state[0])
+
+
+def test_final_mode_latch_has_hysteresis_and_its_weight_ramps():
+    """The kernel's final mode by hand: r_final = 1 cm (left beyond 2 cm), t_final = 0.5 s (weight rate 2 /s)."""
+    from mipctl._kernels.laws import posture_controller
+    c = PostureController(r_final=0.01, l_pose=0.0)
+    C = c.law_params()
+
+    def step(x, m, latch, h=0.1):
+        Z = [1.0 - h, x, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, m, latch]
+        out = posture_controller(1.0, x, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, C, Z)
+        return float(out[12]), float(out[13])
+
+    assert step(0.015, 0.0, 0.0) == (0.0, 0.0)      # between the radii, off: stays off
+    assert step(0.005, 0.0, 0.0) == (0.0, 1.0)      # within r_final: on (the weight follows from the next call)
+    assert step(0.015, 0.2, 1.0) == (pytest.approx(0.4), 1.0)   # on, between the radii: stays on, m += 0.1 s × 2 /s
+    assert step(0.025, 0.9, 1.0) == (1.0, 0.0)      # beyond 2 r_final: off; the weight clamped at 1
+    assert step(0.025, 0.3, 0.0) == (pytest.approx(0.1), 0.0)   # off: the weight ramps down
+    assert step(0.005, 0.0, 1.0, h=0.0) == (0.0, 1.0)           # called again at the same time: m does not move
+    off = PostureController(l_pose=0.0).law_params()            # the default (r_final = 0): never on
+    Z = [0.9, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    assert posture_controller(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, off, Z)[12:] == (0.0, 0.0)
+
+
+def test_final_mode_holds_the_heading_where_the_blended_law_starts_a_parking_manoeuvre():
+    """At rest 8 mm beside the goal, on the goal heading (as after a fix moved the estimate sideways): the blended
+    law (default) turns toward the goal, tens of degrees off; the final mode (r_final = 1 cm) holds the heading and
+    the position.  Nominal plant, compiled batch (one row each); the final-mode row = the NumPy path."""
+    x0 = np.array([[0.0, 0.008, 0.0, 0, 0, 0, 0]] * 2)
+    ctrl = [PostureController(), PostureController(r_final=0.01)]
+    b = mipctl.simulate_batch(x0, controller=ctrl, duration=3.0, mode="trajectories", record_every=10)
+    head = np.degrees(np.abs(wrap_angle(b.states[:, :, 2])))
+    dist = np.hypot(b.states[:, :, 0], b.states[:, :, 1])
+    assert head[0].max() > 10.0                          # the blended law: a parking manoeuvre
+    assert head[1].max() < 0.5 and dist[1].max() < 0.0085  # the final mode: heading and position held
+    n = mipctl.simulate(x0[1], controller=ctrl[1], duration=1.0, compiled=False)
+    np.testing.assert_allclose(n.states[::10], b.states[1, : len(n.t[::10])], atol=1e-9)
+
+
+def test_final_mode_gains_are_checked_and_described():
+    assert PostureController().describe()["switching"] is False
+    d = PostureController(r_final=0.02).describe()
+    assert d["switching"] is True and d["gains"]["r_final"] == 0.02
+    assert "final mode (weight, latch)" in d["internal_state"]
+    with pytest.raises(mipctl.ControllerError, match=r"^final_hysteresis = 1.0: must be > 1"):
+        PostureController(r_final=0.01, final_hysteresis=1.0)
+    with pytest.raises(mipctl.ControllerError, match=r"^r_final = -0.01: must be finite and >= 0"):
+        PostureController(r_final=-0.01)
+    with pytest.raises(mipctl.ControllerError, match=r"^t_final = 0.0: must be finite and > 0"):
+        PostureController(t_final=0.0)

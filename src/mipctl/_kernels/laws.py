@@ -5,20 +5,18 @@ Every law has the same signature::
     law(t, x, y, th, al, ald, v, thd, C, Z) -> (tau_r, tau_l, z0, ..., z11)
     init(t, x, y, th, al, ald, v, thd, C) -> (z0, ..., z11)
 
-``(x, ..., thd)`` is the state the controller sees (the measured state), ``C`` the law's
-parameter vector (its layout: the ``*_C`` index constants below, filled by the controller
-classes of :mod:`mipctl.controllers`), ``Z`` its internal state: :data:`NZ` numbers, zero
-for the stateless laws.  ``init`` gives ``Z`` before the first call of a run; ``law``
-returns the torques and the next ``Z``.  Both work element-wise on scalars or on arrays of
-rows (``C[i]`` may then be a scalar or one value per row).
+``(x, ..., thd)`` is the state the controller sees (the measured state), ``C`` the law's parameter vector (its
+layout: the ``*_C`` index constants below, filled by the controller classes of :mod:`mipctl.controllers`), ``Z`` its
+internal state: :data:`NZ` numbers, zero for the stateless laws.  ``init`` gives ``Z`` before the first call of a run;
+``law`` returns the torques and the next ``Z``.  Both work element-wise on scalars or on arrays of rows (``C[i]`` may
+then be a scalar or one value per row).
 
-The laws act in the goal frame (:func:`~mipctl._kernels.dynamics.goal_frame`): the goal
-``(x_d, y_d, θ_d)`` is part of ``C``, and so are cos θ_d and sin θ_d (:func:`goal_trig`, at the
-index of :data:`GOAL_SLOTS`), computed once per run by whoever fills ``C`` instead of at every
-evaluation: the controller classes on the NumPy path, the compiled loop with its own
-functions (:func:`mipctl.engine.passes.goal_trig_pass`).  Angles are wrapped by
-:func:`wrap_angle` (one definition for the whole package).  No Python ``if`` on a value, selects with ``np.where``,
-no division that can see 0/0 (the NumPy path raises on floating-point warnings in tests).
+The laws act in the goal frame (:func:`~mipctl._kernels.dynamics.goal_frame`): the goal ``(x_d, y_d, θ_d)`` is part
+of ``C``, and so are cos θ_d and sin θ_d (:func:`goal_trig`, at the index of :data:`GOAL_SLOTS`), computed once per
+run by whoever fills ``C`` instead of at every evaluation: the controller classes on the NumPy path, the compiled loop
+with its own functions (:func:`mipctl.engine.passes.goal_trig_pass`).  Angles are wrapped by :func:`wrap_angle` (one
+definition for the whole package).  No Python ``if`` on a value, selects with ``np.where``, no division that can see
+0/0 (the NumPy path raises on floating-point warnings in tests).
 """
 
 from __future__ import annotations
@@ -40,10 +38,9 @@ def wrap_angle(a):
 def polar_goal_coordinates(x, y, th):
     """(e, γ, δ) of a pose seen from the goal frame (goal at the origin, heading 0).
 
-    ``e`` distance to the goal; ``ψ = atan2(−y, −x)`` direction from the robot to the goal
-    (written ``0 − y``, ``0 − x`` so that no negative zero reaches atan2); ``γ = ψ − θ`` its
-    bearing from the robot's heading; ``δ = ψ`` its angle from the goal heading.
-    Kinematics: ė = −v cosγ, γ̇ = −ω + v sinγ / e, δ̇ = v sinγ / e.
+    ``e`` distance to the goal; ``ψ = atan2(−y, −x)`` direction from the robot to the goal (written ``0 − y``,
+    ``0 − x`` so that no negative zero reaches atan2); ``γ = ψ − θ`` its bearing from the robot's heading; ``δ = ψ``
+    its angle from the goal heading.  Kinematics: ė = −v cosγ, γ̇ = −ω + v sinγ / e, δ̇ = v sinγ / e.
     """
     e = np.sqrt(x * x + y * y)
     psi = np.arctan2(0.0 - y, 0.0 - x)
@@ -56,10 +53,9 @@ def distance_to_go(x, y, th):
 
 
 def bearing_trig(x, y, th, e, d):
-    """(cos γ, sin γ) of the bearing γ of :func:`polar_goal_coordinates` (``e`` its distance,
-    ``d`` the :func:`distance_to_go`), from the heading's cosine and sine instead of
-    trigonometric functions of γ: cos γ = d / e, sin γ = (x sinθ − y cosθ) / e; at the goal
-    itself (e = 0, ψ = 0) γ = −θ."""
+    """(cos γ, sin γ) of the bearing γ of :func:`polar_goal_coordinates` (``e`` its distance, ``d`` the
+    :func:`distance_to_go`), from the heading's cosine and sine instead of trigonometric functions of γ:
+    cos γ = d / e, sin γ = (x sinθ − y cosθ) / e; at the goal itself (e = 0, ψ = 0) γ = −θ."""
     c = np.cos(th)
     s = np.sin(th)
     pos = e > 0.0
@@ -102,16 +98,14 @@ def paper_controller(t, x, y, th, al, ald, v, thd, C, Z):
 
 # ============================================================================ posture
 #: layout of the posture controller's C (see :class:`mipctl.controllers.PostureGains`)
-(PO_GOAL, PO_VMAX, PO_AMAX, PO_VSAT, PO_KGAM, PO_H, PO_OMAX, PO_KAPPA, PO_EPS, PO_KTH, PO_KOM,
- PO_LDOB, PO_WMAX, PO_LPOSE, PO_KRHO, PO_KLQR, PO_TRIG, PO_N) = (10, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22,
-                                                               23, 24, 25, 26, 27, 31, 33)
+(PO_GOAL, PO_VMAX, PO_AMAX, PO_VSAT, PO_KGAM, PO_H, PO_OMAX, PO_KAPPA, PO_EPS, PO_KTH, PO_KOM, PO_LDOB, PO_WMAX,
+ PO_LPOSE, PO_KRHO, PO_KLQR, PO_TRIG, PO_RFIN, PO_FHYS, PO_RATE, PO_N) = (10, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22,
+                                                                         23, 24, 25, 26, 27, 31, 33, 34, 35, 36)
 
 
 def speed_profile(d, k_rho, a_max, v_max):
-    """φ(d): speed toward the goal for a signed distance to go ``d``.
-
-    ``sign(d) (sqrt(2 a |d| + c²) − c)`` with ``c = a/k_ρ`` — slope k_ρ at d = 0 and
-    constant braking demand ``φ φ' ≤ a`` far from it — then softly capped at ``v_max``.
+    """φ(d): speed toward the goal for a signed distance to go ``d``: ``sign(d) (sqrt(2 a |d| + c²) − c)`` with
+    ``c = a/k_ρ`` — slope k_ρ at d = 0 and constant braking demand ``φ φ' ≤ a`` far from it — softly capped at v_max.
     """
     c = a_max / k_rho
     phi = np.sign(d) * (np.sqrt(2.0 * a_max * np.abs(d) + c * c) - c)
@@ -125,9 +119,10 @@ def _aicardi(k_gamma, h, gam, dlt, cs, gamma1, cg):
     return k_gamma * gam + ratio * (gam + h * dlt)
 
 
-def posture_references(x, y, th, C):
-    """(v_d, ω_d) of the kinematic posture law (Aicardi et al. 1995, ``docs/posture.md``)
-    for a pose in the world frame."""
+def posture_references(x, y, th, m, C):
+    """(v_d, ω_d, e) of the kinematic posture law (Aicardi et al. 1995, ``docs/posture.md``) for a pose in the
+    world frame (e its distance to the goal); ``m`` ∈ [0, 1] the weight of the final mode (``posture_controller``):
+    it fades the bearing terms out, leaving the heading regulation and the speed profile along the heading."""
     xr, yr, thr = goal_frame(x, y, th, C[PO_GOAL], C[PO_GOAL + 1], C[PO_GOAL + 2], C[PO_TRIG], C[PO_TRIG + 1])
     k_rho = C[PO_KRHO]
     k_gamma = C[PO_KGAM]
@@ -150,7 +145,8 @@ def posture_references(x, y, th, C):
     kap = np.where(kappa > 0.0, kappa, 1.0)
     wf = 0.5 * (1.0 + np.tanh(cg / kap + 0.5 * w * w))
     om = np.where(kappa > 0.0, wf * om + (1.0 - wf) * om_rev, om)
-    om = w * om - (1.0 - w) * C[PO_KTH] * wrap_angle(thr)
+    om_b = w * om - (1.0 - w) * C[PO_KTH] * wrap_angle(thr)
+    om = om_b - m * w * (om + C[PO_KTH] * wrap_angle(thr))    # = the same with w(1 − m) for w
     q = om / C[PO_OMAX]
     q2 = q * q
     sigma = 1.0 / np.sqrt(np.sqrt(1.0 + q2 * q2))
@@ -165,42 +161,47 @@ def disturbance_observer(rate, z_rate, z_w, u, h, lam, wmax):
 
 
 def posture_init(t, x, y, th, al, ald, v, thd, C):
-    """Observers at the first sample: Z = (t, x̂, ŷ, θ̂, θ̇̂, ŵ_θ, α̇̂, ŵ_α, u1, u2, 0, 0)."""
+    """Observers at the first sample: Z = (t, x̂, ŷ, θ̂, θ̇̂, ŵ_θ, α̇̂, ŵ_α, u1, u2, m, latch); the final mode off."""
     z = 0.0 * t
     return t, x, y, th, thd, z, ald, z, z, z, z, z
 
 
 def posture_controller(t, x, y, th, al, ald, v, thd, C, Z):
-    """The posture controller (``docs/posture.md``): observers advanced to ``t``, the kinematic
-    law, the speed/yaw-rate loops, partial feedback linearisation of the complete model.
-
-    Observers (internal state): disturbance observers on θ̈ = u1 + w_θ and α̈ = u2 + w_α
-    (double pole at −l_dob, ŵ clamped at ±w_max) and a kinematic pose observer of (x, y, θ)
-    driven by the measured v and θ̇ (gain l_pose; not used when l_pose = 0).  They advance by
-    explicit Euler over h = t − t_last (zero when called again at the same time).
+    """The posture controller (``docs/posture.md``): observers advanced to ``t``, the kinematic law, the speed/yaw-rate
+    loops, partial feedback linearisation of the complete model.  Observers: disturbance observers on θ̈ = u1 + w_θ
+    and α̈ = u2 + w_α (double pole at −l_dob, ŵ clamped at ±w_max) and a kinematic pose observer of (x, y, θ) driven
+    by the measured v and θ̇ (gain l_pose; unused when 0), by explicit Euler over h = t − t_last (0 when called again
+    at the same time); so is the final mode: its weight m ramps at 1/t_final toward the latch held since the last
+    call, then the latch follows the distance at t with hysteresis (on within r_final, off beyond final_hysteresis ×
+    r_final; never with r_final = 0), by clamps, not a select (a branch in the compiled builds would change how the
+    rest of the law compiles: with r_final = 0 its numbers are those of the law without the mode, bit for bit).
     """
     h = np.maximum(t - Z[0], 0.0)
-    lam = C[PO_LDOB]
-    wmax = C[PO_WMAX]
     lp = C[PO_LPOSE]
     # disturbance observers (with l_dob = 0, ŵ stays 0 and nothing is cancelled)
-    o0, o1 = disturbance_observer(thd, Z[4], Z[5], Z[8], h, lam, wmax)
-    o2, o3 = disturbance_observer(ald, Z[6], Z[7], Z[9], h, lam, wmax)
+    o0, o1 = disturbance_observer(thd, Z[4], Z[5], Z[8], h, C[PO_LDOB], C[PO_WMAX])
+    o2, o3 = disturbance_observer(ald, Z[6], Z[7], Z[9], h, C[PO_LDOB], C[PO_WMAX])
     # pose observer: ẋ = v cosθ, ẏ = v sinθ, θ̇ measured, corrected toward the measured pose
     th_mid = Z[3] + 0.5 * h * thd
     p0 = Z[1] + h * (v * np.cos(th_mid) + lp * (x - Z[1]))
     p1 = Z[2] + h * (v * np.sin(th_mid) + lp * (y - Z[2]))
     p2 = Z[3] + h * (thd + lp * wrap_angle(th - Z[3]))
     use = lp > 0.0
-    v_d, w_d = posture_references(np.where(use, p0, x), np.where(use, p1, y), np.where(use, p2, th), C)
+    m = np.minimum(np.maximum(Z[10] + h * (2.0 * Z[11] - 1.0) * C[PO_RATE], 0.0), 1.0)
+    px = np.where(use, p0, x)
+    py = np.where(use, p1, y)
+    v_d, w_d = posture_references(px, py, np.where(use, p2, th), m, C)
+    dx = px - C[PO_GOAL]
+    dy = py - C[PO_GOAL + 1]
+    r2 = C[PO_RFIN] * C[PO_RFIN] * (1.0 + Z[11] * (C[PO_FHYS] * C[PO_FHYS] - 1.0))     # the latch's radius²
+    on = np.minimum(np.maximum((r2 - (dx * dx + dy * dy)) * 1e30, 0.0), 1.0)    # 1 inside, 0 outside: no select
     u1 = C[PO_KOM] * (w_d - thd) - o1
     vs = C[PO_VSAT]
     # = −(K_p p + K_v v + K_α α + K_α̇ α̇) with p = −v_d/k_ρ, the velocity error saturated
-    u2 = 0.0 - (C[PO_KLQR + 1] * vs * np.tanh((v - v_d) / vs) + C[PO_KLQR + 2] * al
-                + C[PO_KLQR + 3] * ald) - o3
+    u2 = 0.0 - (C[PO_KLQR + 1] * vs * np.tanh((v - v_d) / vs) + C[PO_KLQR + 2] * al + C[PO_KLQR + 3] * ald) - o3
     P = (C[0], C[1], C[2], C[3], C[4], C[5], C[6], C[7], C[8], C[9])
     tr, tl = pfl_torques(al, ald, v, thd, u1, u2, P, 1.0)
-    return (tr, tl, np.maximum(t, Z[0]), p0, p1, p2, o0, o1, o2, o3, u1, u2, Z[10], Z[11])
+    return (tr, tl, np.maximum(t, Z[0]), p0, p1, p2, o0, o1, o2, o3, u1, u2, m, on)
 
 
 # ============================================================================ LQR baseline, basic
@@ -275,19 +276,18 @@ def pathak_basic_controller(t, x, y, th, al, ald, v, thd, C, Z):
 
 # ============================================================================ the baselines' approach
 def approach_errors(xr, yr, thr, h, eps):
-    """(d, e, e_θ) of a pose in the goal frame: the distance to go along the heading
-    (:func:`distance_to_go`), the distance, and the heading error of the approach::
+    """(d, e, e_θ) of a pose in the goal frame: the distance to go along the heading (:func:`distance_to_go`), the
+    distance, and the heading error of the approach::
 
         e_θ = −w cos γ_f (γ_f + h δ_f) + (1 − w) wrap(θ̃),   w = e²/(e² + ε²)
 
-    with γ_f the bearing γ of the goal (:func:`polar_goal_coordinates`) folded into
-    [−π/2, π/2) (the axis turns to the goal forward or backward, whichever is closer) and
-    δ_f = wrap(θ̃ + γ_f) the direction of the goal from the robot, against the goal heading,
-    folded alike.  Far away (w → 1) ``ω = −k e_θ`` is the polar go-to-pose law of Astolfi
-    (ω = k_α γ + k_β β with β = −δ, k_β = −h k_α), which brings the robot onto the goal along
-    the goal heading, weighted by cos γ_f so that it fades where the goal is abeam (where the
-    fold turns forward into backward); within about ε (w → 0) the error is the heading error
-    θ̃: no mode, the robot turns to the goal heading wherever it stops, the nearer the more.
+    with γ_f the bearing γ of the goal (:func:`polar_goal_coordinates`) folded into [−π/2, π/2) (the axis turns to
+    the goal forward or backward, whichever is closer) and δ_f = wrap(θ̃ + γ_f) the direction of the goal from the
+    robot, against the goal heading, folded alike.  Far away (w → 1) ``ω = −k e_θ`` is the polar go-to-pose law of
+    Astolfi (ω = k_α γ + k_β β with β = −δ, k_β = −h k_α), which brings the robot onto the goal along the goal
+    heading, weighted by cos γ_f so that it fades where the goal is abeam (where the fold turns forward into
+    backward); within about ε (w → 0) the error is the heading error θ̃: no mode, the robot turns to the goal
+    heading wherever it stops, the nearer the more.
     """
     e, gam, dlt = polar_goal_coordinates(xr, yr, thr)
     d = distance_to_go(xr, yr, thr)

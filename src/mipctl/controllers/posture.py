@@ -115,6 +115,9 @@ class PostureGains:
     k_omega [1/s] : yaw-rate loop gain
     l_dob [1/s] : bandwidth of the disturbance observers (0: none); w_max [rad/s²] clamp
     l_pose [1/s] : gain of the pose observer (0: use the measured pose)
+    r_final [m] : radius of the final mode (0: none, the default): within it the bearing terms fade out over
+        t_final [s] and the law holds the position along the heading and turns to the goal heading, until the
+        distance exceeds final_hysteresis (> 1) × r_final (for a robot with a position fix: docs/robot.md)
     """
 
     q_p: float = 30.0
@@ -135,9 +138,16 @@ class PostureGains:
     l_dob: float = 40.0
     w_max: float = 20.0
     l_pose: float = 2.0
+    r_final: float = 0.0
+    final_hysteresis: float = 2.0
+    t_final: float = 0.5
 
     def __post_init__(self) -> None:
-        check_fields(self, "", ControllerError, zero_ok=("kappa", "eps", "l_dob", "l_pose", "q_alpha", "q_alpha_dot"))
+        check_fields(self, "", ControllerError,
+                     zero_ok=("kappa", "eps", "l_dob", "l_pose", "q_alpha", "q_alpha_dot", "r_final"))
+        if self.final_hysteresis <= 1.0:
+            raise ControllerError(f"final_hysteresis = {self.final_hysteresis!r}: must be > 1 (the final mode is left "
+                                  "beyond final_hysteresis × r_final, entered within r_final)")
 
 
 class PostureController(Controller):
@@ -187,24 +197,26 @@ class PostureController(Controller):
                          (KL.PO_KGAM, g.k_gamma), (KL.PO_H, g.h), (KL.PO_OMAX, g.omega_max),
                          (KL.PO_KAPPA, g.kappa), (KL.PO_EPS, g.eps), (KL.PO_KTH, g.k_theta),
                          (KL.PO_KOM, g.k_omega), (KL.PO_LDOB, g.l_dob), (KL.PO_WMAX, g.w_max),
-                         (KL.PO_LPOSE, g.l_pose), (KL.PO_KRHO, self.k_rho)):
+                         (KL.PO_LPOSE, g.l_pose), (KL.PO_KRHO, self.k_rho), (KL.PO_RFIN, g.r_final),
+                         (KL.PO_FHYS, g.final_hysteresis), (KL.PO_RATE, 1.0 / g.t_final)):
             C[idx] = val
         C[KL.PO_KLQR:KL.PO_KLQR + 4] = self.K_lqr
         return C
 
     def references(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(v_d, ω_d, d) of the kinematic posture law for states (..., 7) in the world frame;
-        ``d`` is the distance to go along the heading.  Stateless."""
+        ``d`` is the distance to go along the heading.  Stateless (outside the final mode)."""
         s = np.asarray(state, dtype=float)
         C = self.law_params()
-        v_d, w_d = posture_references(s[..., 0], s[..., 1], s[..., 2], C)
+        v_d, w_d = posture_references(s[..., 0], s[..., 1], s[..., 2], 0.0, C)
         r = self.frame.relative(s)
         return v_d, w_d, distance_to_go(r[..., 0], r[..., 1], r[..., 2])
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "goal": self.goal.tolist(), "gains": gains_dict(self.gains),
-                "K_lqr": self.K_lqr.tolist(), "k_rho": self.k_rho, "switching": False,
-                "internal_state": ["pose observer", "disturbance observers"]}
+                "K_lqr": self.K_lqr.tolist(), "k_rho": self.k_rho, "switching": self.gains.r_final > 0.0,
+                "internal_state": ["pose observer", "disturbance observers"]
+                + (["final mode (weight, latch)"] if self.gains.r_final > 0.0 else [])}
 
 
 def _factory(params: Params | None = None, goal=(0.0, 0.0, 0.0), gains=None, **kw) -> PostureController:

@@ -28,7 +28,7 @@ BLOCK = 64
 LANE_GROUP = 16
 NZ = 12
 #: length of every law's parameter vector in the compiled loop (shorter ones are zero-padded)
-NC = 34
+NC = 36
 #: below this many rows a Stepper (an environment) runs them fused, one after the other
 ROWS_MAX = 8
 #: a batch goes to the threads from this much work (rows × steps) and more than one block:
@@ -171,7 +171,7 @@ def ldC(Q, j):
             Q[8 * B + j], Q[9 * B + j], Q[10 * B + j], Q[11 * B + j], Q[12 * B + j], Q[13 * B + j], Q[14 * B + j],
             Q[15 * B + j], Q[16 * B + j], Q[17 * B + j], Q[18 * B + j], Q[19 * B + j], Q[20 * B + j], Q[21 * B + j],
             Q[22 * B + j], Q[23 * B + j], Q[24 * B + j], Q[25 * B + j], Q[26 * B + j], Q[27 * B + j], Q[28 * B + j],
-            Q[29 * B + j], Q[30 * B + j], Q[31 * B + j], Q[32 * B + j], Q[33 * B + j])
+            Q[29 * B + j], Q[30 * B + j], Q[31 * B + j], Q[32 * B + j], Q[33 * B + j], Q[34 * B + j], Q[35 * B + j])
 
 
 def ldP(Q, j):
@@ -203,7 +203,7 @@ def colC(A, j):
     return (A[0, j], A[1, j], A[2, j], A[3, j], A[4, j], A[5, j], A[6, j], A[7, j], A[8, j], A[9, j], A[10, j],
             A[11, j], A[12, j], A[13, j], A[14, j], A[15, j], A[16, j], A[17, j], A[18, j], A[19, j], A[20, j],
             A[21, j], A[22, j], A[23, j], A[24, j], A[25, j], A[26, j], A[27, j], A[28, j], A[29, j], A[30, j],
-            A[31, j], A[32, j], A[33, j])
+            A[31, j], A[32, j], A[33, j], A[34, j], A[35, j])
 
 
 def ax7(s, c, k):
