@@ -89,13 +89,20 @@ def diagnosis(X, G, fix, gains) -> dict:
     est, st = b.estimates, b.states
     pct = lambda v: [float(x) for x in np.percentile(v, [50, 90, 100])]   # noqa: E731
     late = slice(2, None)   # from 1 s on
+    by = slice(int(round(2 * BY)), None)   # from 20 s on: what the success rule sees
+    est_by = wrapped_deg(est[:, by, 2] - st[:, by, 2]).max(axis=1)
     return {"n": len(X), "estimate_pos_err_mm_max_from_1s": float(1e3 * np.hypot(
                 *(est[:, late, :2] - st[:, late, :2]).transpose(2, 0, 1)).max()),
             "estimate_heading_err_deg_max_from_1s": float(wrapped_deg(est[:, late, 2] - st[:, late, 2]).max()),
             "at_end_estimate_heading_err_deg": pct(wrapped_deg(st[:, -1, 2] - est[:, -1, 2])),
             "at_end_estimate_pos_err_mm": pct(1e3 * np.hypot(*(est[:, -1, :2] - st[:, -1, :2]).T)),
             "at_end_law_heading_from_goal_deg": pct(wrapped_deg(est[:, -1, 2] - G[:, 2])),
-            "at_end_law_distance_to_goal_mm": pct(1e3 * np.hypot(*(est[:, -1, :2] - G[:, :2]).T))}
+            "at_end_law_distance_to_goal_mm": pct(1e3 * np.hypot(*(est[:, -1, :2] - G[:, :2]).T)),
+            # from 20 s to the end, the largest error of each run: the estimate's heading against the truth, and the
+            # heading the law holds (the estimate against the goal)
+            "from_20s_estimate_heading_err_deg_max": pct(est_by), "from_20s_estimate_heading_err_above_2deg":
+                float((est_by > 2.0).mean()),
+            "from_20s_law_heading_from_goal_deg_max": pct(wrapped_deg(est[:, by, 2] - G[:, 2:3]).max(axis=1))}
 
 
 def pos_ok(b, k, by) -> np.ndarray:

@@ -231,3 +231,20 @@ def test_exported_c_fix_equals_the_python_filter_bit_for_bit(tmp_path):
         np.testing.assert_array_equal(c.Z, pipe.Z)
         np.testing.assert_array_equal(cf.F, flt.F)
     assert flt.F[KF.FZ_ACC] > 30 and flt.F[KF.FZ_REJ] >= 3   # fixes fused, outliers gated
+
+
+def test_final_mode_holds_the_heading_the_default_law_loses_to_a_fix_near_the_goal():
+    """The uncalibrated robot with motion capture, at rest 8 mm beside its goal on the goal heading (4 s, compiled,
+    the same robot in both rows): the posture law's default hand-over starts a parking manoeuvre and turns away
+    from the goal heading; with the final mode (r_final = 1 cm, the benchmark's setting for motion capture) the
+    heading and the position are held (docs/robot.md, "A robot with a fix should use the posture law's final mode")."""
+    from mipctl.controllers.posture import PostureController
+    R = Realism.robot(calibrated=False, fix="mocap")
+    P = R.motors.motor.reflected_params(mipctl.Params.paper())
+    X = np.array([[0.0, 0.008, 0.0, 0.0, 0.0, 0.0, 0.0]] * 2)
+    b = mipctl.simulate_batch(X, controller=[PostureController(params=P), PostureController(params=P, r_final=0.01)],
+                              realism=R, run_ids=[4, 4], duration=4.0, mode="trajectories", record_every=50)
+    head = np.degrees(np.abs((b.states[:, :, 2] + np.pi) % (2 * np.pi) - np.pi))
+    dist = np.hypot(b.states[:, :, 0], b.states[:, :, 1])
+    assert head[0].max() > 5.0, head[0].max()
+    assert head[1].max() < 1.0 and dist[1].max() < 0.015, (head[1].max(), dist[1].max())
