@@ -66,6 +66,35 @@ def test_compiled_law_equals_the_numpy_controller():
     np.testing.assert_allclose(fast.final_states, ref.final_states, rtol=0, atol=1e-9)
 
 
+_LAW_PASS_FRESH = r"""
+import numpy as np
+from numba.core.caching import NullCache
+from mipctl.engine import compiled as CP, layout as B
+d = CP.law_loop("rl").block.py_func.__globals__["law_pass"]
+d._cache = NullCache()   # compiled afresh (the law it calls loads from the cache)
+n = B.BLOCK
+d(0.0, np.zeros(7 * n), np.zeros(B.NC * n), np.zeros(B.NZ * n), np.zeros(2 * n), 1.0, 2)
+print(len(d.overloads))
+"""
+
+
+def test_the_policys_loop_compiles_without_llvm_remarks():
+    """The law's pass over the lanes of a block, compiled in a fresh process, prints nothing on
+    stderr: the policy's units stay calls, so its loop stays scalar, and at a forced vector
+    width LLVM prints a remark for it (compiled._AUTO_WIDTH_LAW)."""
+    import os
+    import subprocess
+    import sys
+
+    from mipctl.engine import compiled as CP
+
+    CP.prepare("rl", "fast", ("serial",), quiet=True)     # the law itself in the cache
+    p = subprocess.run([sys.executable, "-c", _LAW_PASS_FRESH], env=dict(os.environ), capture_output=True,
+                       text=True, check=True)
+    assert p.stdout.split()[-1] == "1", p.stdout      # (it ran: one signature compiled)
+    assert "remark" not in p.stderr, p.stderr
+
+
 def _good() -> dict:
     return R.random_weights(1)
 

@@ -115,6 +115,10 @@ _LOOP_ROBOT = ("rderiv", "sense", "sensor_clocks", "pipe_start", "pipe", "robot_
 #: whose loop over lanes vectorises only once inlined into the block; and the environment's passes
 _AUTO_WIDTH = frozenset({"run_rows", "run_serial", "run_parallel", "deriv_pass", "deriv_friction_pass",
                          "update_pass", "observation_pass", "reward_pass", "event_pass", "row_event"})
+#: a law's loop functions compiled with LLVM's own vectoriser in that law's loop only: the learned
+#: policy's units stay calls (not inlined), so its loops over lanes stay scalar (and at a forced
+#: width LLVM prints a remark on stderr for each)
+_AUTO_WIDTH_LAW = {"rl": frozenset({"law_pass", "stage_pass", "run_block"})}
 _ROBOT_KERNELS = ("robot_derivative", "sensors_start", "imu_read", "encoders_read", "fix_start", "fix_capture",
                   "fix_deliver", "fix_init", "fix_update", "pipeline_pose")
 #: the robot builds: estimator -> (pipeline init, pipeline step, pipeline state size)
@@ -209,19 +213,20 @@ def _build(name: str) -> Variant:
     return v
 
 
-def bind_loop(kernels: BuildKernels, names, tag: str, opts: dict, nominal: bool, namespace: dict | None = None):
+def bind_loop(kernels: BuildKernels, names, tag: str, opts: dict, nominal: bool, namespace: dict | None = None,
+              auto: frozenset = frozenset()):
     """The loop's functions ``names`` bound to the build ``kernels``: a namespace (the loop
     modules' globals, ``namespace`` if given, ``kernels``' names) in which each function is a
     compiled copy (qualified name ``<function>__<tag>``) whose globals are that namespace, so
     that the loop's calls resolve, at compile time, to the build's kernels and to each other.
     ``nominal``: the nominal loop (8 lanes, :data:`~mipctl.engine.jit.NOMINAL_VECTORISER`, for
-    all but :data:`_AUTO_WIDTH`), else the robot builds (LLVM's own width)."""
+    all but :data:`_AUTO_WIDTH` and ``auto``), else the robot builds (LLVM's own width)."""
     if namespace is None:
         namespace = {k: val for m in _LOOP_MODULES for k, val in vars(m).items()}
         namespace["prange"] = prange
     namespace.update(kernels._asdict())
     for fname in names:
-        vec = NOMINAL_VECTORISER if nominal and fname not in _AUTO_WIDTH else None
+        vec = NOMINAL_VECTORISER if nominal and fname not in _AUTO_WIDTH and fname not in auto else None
         parallel = fname == "run_parallel"
         copy = _renamed(_LOOP_FUNCS[fname], namespace, tag + ("_par" if parallel else ""))
         namespace[fname] = jit(copy, vectoriser=vec, **({"parallel": True} if parallel else {}), **opts)
@@ -281,7 +286,8 @@ def law_loop(law: str, name: str = "fast") -> Loop:
                 kernels = kernels._replace(robot_derivative=v.compiled["geared_derivative"])
             # copies of their own of the loop's shared functions (LLVM's own vector width there)
             names = (*_LOOP_HELPERS, *_LOOP_SHARED, *_LOOP_ROBOT, *names)
-        ns = bind_loop(kernels, names, tag, v.opts, nominal=robot is None, namespace=dict(v.loop_globals))
+        ns = bind_loop(kernels, names, tag, v.opts, nominal=robot is None, namespace=dict(v.loop_globals),
+                       auto=_AUTO_WIDTH_LAW.get(base, frozenset()))
         loop = Loop(law=law, variant=name, rows=ns["run_rows"], serial=ns["run_serial"], parallel=ns["run_parallel"],
                     block=ns["run_block"], row=ns["run_row"], trig=ns["goal_trig_pass"])
         v.loops[law] = loop
