@@ -35,8 +35,11 @@ def random_states(rng, n, alpha_max=1.2):
 WARM_BUILDS = (("robot-ekf", "exact", 400), ("robot-ekf", "fast", 290), ("robot-ekf+backlash", "fast", 290),
                ("robot-cf", "fast", 190),
                ("robot-ekf+events", "fast", 180), ("posture+events", "fast", 130), ("posture", "fast", 130),
-               ("pathak", "fast", 110), ("rl", "fast", 90), ("held", "fast", 75), ("lqr", "fast", 75),
+               ("pathak", "fast", 110), ("rl", "fast", 60), ("held", "fast", 75), ("lqr", "fast", 75),
                ("paper", "fast", 70))
+#: the kernels of a build the suite runs, where not all three: the policy "rl" runs in batches only
+#: (tests/test_rl.py, compare), so its fused single-run kernel is not compiled up front
+WARM_KERNELS = {"rl": ("serial", "parallel")}
 WHOLE_SUITE = 600     # items collected: fewer is a chosen subset, which compiles only what it runs
 
 
@@ -58,4 +61,4 @@ def pytest_collection_finish(session):
     from mipctl.engine import compiled as CP
 
     for law, build in warm_share(int(worker[2:]), int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))):
-        CP.prepare(law, build, ("rows", "serial", "parallel"), quiet=True)
+        CP.prepare(law, build, WARM_KERNELS.get(law, ("rows", "serial", "parallel")), quiet=True)
