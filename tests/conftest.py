@@ -37,9 +37,11 @@ WARM_BUILDS = (("robot-ekf", "exact", 400), ("robot-ekf", "fast", 290), ("robot-
                ("robot-ekf+events", "fast", 180), ("posture+events", "fast", 130), ("posture", "fast", 130),
                ("pathak", "fast", 110), ("rl", "fast", 60), ("held", "fast", 75), ("lqr", "fast", 75),
                ("paper", "fast", 70))
-#: the kernels of a build the suite runs, where not all three: the policy "rl" runs in batches only
-#: (tests/test_rl.py, compare), so its fused single-run kernel is not compiled up front
-WARM_KERNELS = {"rl": ("serial", "parallel")}
+#: the kernels of a build compiled up front: the single run's and the serial batch's (the
+#: threaded kernel is compiled by the few tests that run it, as a user's first large batch does);
+#: the policy "rl" runs in batches only (tests/test_rl.py, compare): no fused single-run kernel
+WARM_DEFAULT = ("rows", "serial")
+WARM_KERNELS = {"rl": ("serial",)}
 WHOLE_SUITE = 600     # items collected: fewer is a chosen subset, which compiles only what it runs
 
 
@@ -61,4 +63,4 @@ def pytest_collection_finish(session):
     from mipctl.engine import compiled as CP
 
     for law, build in warm_share(int(worker[2:]), int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))):
-        CP.prepare(law, build, WARM_KERNELS.get(law, ("rows", "serial", "parallel")), quiet=True)
+        CP.prepare(law, build, WARM_KERNELS.get(law, WARM_DEFAULT), quiet=True)

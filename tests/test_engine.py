@@ -2,6 +2,7 @@
 realism), a single run = a row of a batch, the realism parts against hand-checked behaviour,
 per-run randomness, statuses, and input validation."""
 
+import dataclasses
 import math
 import os
 import re
@@ -78,13 +79,30 @@ def test_a_row_does_not_depend_on_its_batch(law):
             np.testing.assert_array_equal(getattr(sub, k), getattr(full, k)[idx], err_msg=f"{k} {idx[:2]}")
 
 
-def test_parallel_equals_serial_and_loads_both_kernels():
+def test_parallel_equals_serial():
     X, G = _set(130, seed=8)
     a = simulate_batch(X, controller="paper", goal=G, duration=0.3, threads=1)
     b = simulate_batch(X, controller="paper", goal=G, duration=0.3, threads=2)
     np.testing.assert_array_equal(a.final_states, b.final_states)
+    assert {"serial", "parallel"} <= CP.law_loop("paper").ready
+
+
+def test_a_batch_loads_the_other_kernel_only_from_the_cache(monkeypatch):
+    """A small batch compiles its serial kernel; the threaded one comes with it only when the
+    compile cache holds it (then a later large batch pays nothing), never compiled unasked."""
+    X, G = _set(130, seed=8)
+    simulate_batch(X, controller="paper", goal=G, duration=0.05, threads=2)   # both kernels in the cache
     loop = CP.law_loop("paper")
-    assert {"serial", "parallel"} <= loop.ready   # a batch prepares both: no hidden compile later
+    assert CP._cached(loop, "parallel") and CP._cached(loop, "serial")
+    fresh = dataclasses.replace(loop, ready=set())
+    monkeypatch.setattr(CP, "law_loop", lambda law, name="fast": fresh)
+    CP.prepare("paper", "fast", ("serial",), cached_too=("parallel",), quiet=True)
+    assert fresh.ready == {"block", "serial", "parallel"}
+    fresh.ready.clear()
+    monkeypatch.setattr(loop.parallel._cache, "files", lambda: [])    # as if never compiled
+    assert not CP._cached(fresh, "parallel")
+    CP.prepare("paper", "fast", ("serial",), cached_too=("parallel",), quiet=True)
+    assert fresh.ready == {"block", "serial"}
 
 
 def test_the_robot_builds_share_no_loop_function_with_the_nominal_ones():

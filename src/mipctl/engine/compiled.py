@@ -39,8 +39,8 @@ editing any formula can never reuse stale machine code.  The cache itself is
 :mod:`mipctl.engine.cache` (``MIPCTL_CACHE_DIR``, every entry checked before use).
 
 Compiling a law's loop cold takes tens of seconds; :func:`prepare` compiles (or loads from
-the cache) the serial and the threaded kernel of a law up front and says so on stderr
-when it takes more than a second.
+the cache) the kernel a call runs up front — and loads the other batch kernel with it when the
+cache holds it — and says so on stderr when it takes more than a second.
 """
 
 from __future__ import annotations
@@ -375,11 +375,22 @@ def _tiny_call(loop: Loop, which: str) -> None:
         getattr(loop, which)(*args)
 
 
-def prepare(law: str, name: str = "fast", kernels=("serial", "parallel"), quiet: bool = False) -> Loop:
+def _cached(loop: Loop, which: str) -> bool:
+    """Whether the compile cache holds entries of ``loop``'s kernel ``which`` and of its callee."""
+    def has(kernel) -> bool:
+        files = getattr(getattr(kernel, "_cache", None), "files", None)
+        return bool(files and files())
+    return all(c in loop.ready or has(getattr(loop, c)) for c in (_CALLEE[which], which))
+
+
+def prepare(law: str, name: str = "fast", kernels=("serial", "parallel"), quiet: bool = False,
+            cached_too=()) -> Loop:
     """The loop of ``law`` with ``kernels`` ("rows", "serial", "parallel") compiled or loaded
-    now, so that no later call pays a hidden compile; says so on stderr when that takes more
+    now, and those of ``cached_too`` loaded too if the compile cache holds them (never compiled
+    here), so that no later call pays a hidden compile; says so on stderr when that takes more
     than a second."""
     loop = law_loop(law, name)
+    kernels = [*kernels, *(w for w in cached_too if w not in kernels and _cached(loop, w))]
     todo = [w for w in kernels if w not in loop.ready]
     todo = [*dict.fromkeys(c for w in todo for c in (_CALLEE[w], w) if c not in loop.ready)]
     if not todo:

@@ -142,7 +142,11 @@ def choose_kernel(rows: int, n_steps: int, threads: int | None = None, fused: bo
     return "serial" if (small or threads == 1) else "parallel"
 
 
-def kernels_to_load(kernel: str) -> tuple[str, ...]:
-    """The kernels to compile or load up front for a call of ``kernel``: a batch loads both the
-    serial and the threaded kernel, so that a later call of either size pays no compile."""
-    return ("rows",) if kernel == "rows" else ("serial", "parallel")
+def kernels_to_load(kernel: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The kernels a call of ``kernel`` prepares: (those compiled or loaded now, those loaded too
+    when the compile cache already holds them).  A batch loads the serial and the threaded kernel
+    together once both are cached, so that a later call of the other size pays nothing; it never
+    compiles the one it does not run (a process of small batches compiles no threaded kernel)."""
+    if kernel == "rows":
+        return ("rows",), ()
+    return (kernel,), (("parallel",) if kernel == "serial" else ("serial",))

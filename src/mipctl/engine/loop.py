@@ -184,7 +184,8 @@ def _run_compiled(spec: LoopSpec, variant: str, threads: int | None, fused: bool
         build += CP.BACKLASH_SUFFIX
     if spec.events is not None:
         build += CP.EVENTS_SUFFIX
-    loop = CP.prepare(build, variant, kernels_to_load(kernel))
+    now, cached = kernels_to_load(kernel)
+    loop = CP.prepare(build, variant, now, cached_too=cached)
     args = KernelArgs.from_spec(spec)
     if spec.law in GOAL_SLOTS:   # cos θ_d, sin θ_d of the goals into the parameter vectors
         gi, ti = GOAL_SLOTS[spec.law]

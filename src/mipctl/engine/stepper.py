@@ -65,7 +65,8 @@ class Stepper:
             from . import compiled as CP
 
             kernel = choose_kernel(self.n, self.spec.n_steps, fused=self.n < B.ROWS_MAX)
-            self._kernel = getattr(CP.prepare("held", "fast", kernels_to_load(kernel)), kernel)
+            now, cached = kernels_to_load(kernel)
+            self._kernel = getattr(CP.prepare("held", "fast", now, cached_too=cached), kernel)
 
     def set_params(self, rows, params: Params) -> None:
         """Rows ``rows`` (an index or indices) get the parameters ``params``."""
