@@ -249,8 +249,9 @@ def test_progress_runs_a_long_batch_in_chunks_with_the_same_numbers(monkeypatch,
     X[:, 3] = rng.uniform(-0.3, 0.3, 300)
     G = np.column_stack([rng.uniform(-1, 1, 300), rng.uniform(-1, 1, 300), rng.uniform(-3, 3, 300)])
     kw = dict(controller="posture", goal=G, duration=0.2, realism=Realism(), mode="trajectories", record_every=7)
-    simulate_batch(X[:2], progress=False, **{**kw, "goal": G[:2]})   # the kernels compiled or loaded
-    capsys.readouterr()                                               # (and what that said)
+    simulate_batch(X, progress=False, **kw)          # the kernels of both calls compiled or loaded
+    simulate_batch(X, progress=False, threads=2, **kw)
+    capsys.readouterr()                             # (and what that said)
     whole = simulate_batch(X, progress=False, **kw)
     assert capsys.readouterr().err == ""
     monkeypatch.setattr(L, "CHUNK_WORK", 1000)            # 2 threads x 2 blocks = 256 rows a chunk

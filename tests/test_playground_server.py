@@ -26,6 +26,12 @@ PAUSED = {"type": "hello", "config": {"paused": True}}
 @pytest.fixture(scope="module")
 def client():
     with TestClient(app(hosts=("testserver",), max_sessions=3)) as c:
+        # the runs of the controller these tests switch to, compiled (or loaded) first, by a
+        # session of its own: a cold compile outlasts the frames `until` reads in the tests
+        with c.websocket_connect("/ws") as ws:
+            reply(ws, {"type": "hello", "config": {"controller": "lqr", "paused": True}})
+            ws.send_text(json.dumps({"type": "step", "ms": 100}))
+            until(ws, lambda m: "re" in m and m["type"] == "frame", n=100_000)
         yield c
 
 
