@@ -120,8 +120,8 @@ def _aicardi(k_gamma, h, gam, dlt, cs, gamma1, cg):
 
 
 def posture_references(x, y, th, m, C):
-    """(v_d, ω_d, e) of the kinematic posture law (Aicardi et al. 1995, ``docs/posture.md``) for a pose in the
-    world frame (e its distance to the goal); ``m`` ∈ [0, 1] the weight of the final mode (``posture_controller``):
+    """(v_d, ω_d) of the kinematic posture law (Aicardi et al. 1995, ``docs/posture.md``) for a pose in the
+    world frame; ``m`` ∈ [0, 1] the weight of the final mode (``posture_controller``):
     it fades the bearing terms out, leaving the heading regulation and the speed profile along the heading."""
     xr, yr, thr = goal_frame(x, y, th, C[PO_GOAL], C[PO_GOAL + 1], C[PO_GOAL + 2], C[PO_TRIG], C[PO_TRIG + 1])
     k_rho = C[PO_KRHO]

@@ -30,7 +30,7 @@ from .cexport import CPipeline, ExportError, c_array, compile_shared, read_manif
 from .ctrans import Translator
 from .pipeline import Pipeline
 
-__all__ = ["FixFilter", "CFix", "export_fix_c", "load_fix_c", "fix_ring"]
+__all__ = ["FixFilter", "CFix", "export_fix_c", "load_fix_c", "fix_ring", "read_fix_manifest"]
 
 #: the pipeline state's entries the filter sets: odometry x, y, the heading offset, the gyro-aided heading
 POSE_ENTRIES = (KE.Z_PX, KE.Z_PY, KE.Z_TH0, KE.Z_TH)
@@ -148,6 +148,14 @@ void {prefix}fix({prefix}fix_state *f, {prefix}state *s, const {prefix}fix_readi
     return d
 
 
+def read_fix_manifest(d: Path, prefix: str) -> dict:
+    """The ``<prefix>fix.json`` of an export directory (the fix baked in, its state's length, its ring)."""
+    p = Path(d) / f"{prefix}fix.json"
+    if not p.exists():
+        raise ExportError(f"{str(d)!r}: no {p.name} (not written by mipctl export c --fix, export_fix_c)")
+    return json.loads(p.read_text())
+
+
 class CFix:
     """The exported pose filter loaded through ctypes, next to its :class:`CPipeline` (whose
     state it reads and sets through ``CPipeline.Z``)."""
@@ -155,7 +163,7 @@ class CFix:
     def __init__(self, lib: Path, cpipe: CPipeline) -> None:
         real = ctypes.c_float if cpipe.manifest["precision"] == "float" else ctypes.c_double
         nz = cpipe.nz
-        self.nfz = json.loads((cpipe.directory / f"{cpipe.manifest['prefix']}fix.json").read_text())["nfz"]
+        self.nfz = read_fix_manifest(cpipe.directory, cpipe.manifest["prefix"])["nfz"]
 
         class State(ctypes.Structure):
             _fields_ = [("z", real * nz)]

@@ -23,7 +23,6 @@ QEMU run with the semihosting call ``SYS_EXIT``.  Memory map of the AN386 image:
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import shutil
@@ -36,6 +35,7 @@ import numpy as np
 
 from .._kernels import fix as KF
 from .cexport import WARNING_FLAGS, ExportError, read_manifest, write_sources
+from .cfix import read_fix_manifest
 
 __all__ = ["M4_FLAGS", "CROSS_CC", "QEMU", "ENTRIES", "have_cross_compiler", "have_qemu", "object_sizes",
            "firmware_sizes", "run_qemu"]
@@ -283,7 +283,7 @@ int main(void) {{
     real = 4 * (1 if man["precision"] == "float" else 2)
     out = {"flash": flash, "ram_static": ram, "state": real * man["nz"]}
     if fix:
-        out["fix_state"] = real * json.loads((d / f"{pre}fix.json").read_text())["nfz"]
+        out["fix_state"] = real * read_fix_manifest(d, pre)["nfz"]
     if stack:
         if len(used) != 1:
             raise ExportError("qemu: the firmware did not report its stack")
